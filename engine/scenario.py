@@ -1,0 +1,576 @@
+"""Scenario files: TOML -> validated, frozen dataclasses in SI units.
+
+A scenario file has the tables ``[run]``, ``[fleet]``, ``[initial]``, ``[motion]``
+(with ``[[motion.segment]]`` entries), ``[oscillation]`` and ``[imu.gyro]`` /
+``[imu.accel]``. Every physical value is a quantity string with a unit
+("2 ms", "0.01 deg/h", see ``engine/units.py``); a bare number is an error.
+Unknown keys anywhere are errors. Only ``run.duration``, ``initial.latitude``
+and ``initial.longitude`` are required; ``scenarios/seed-paper.toml`` shows
+every key.
+
+Motion: the ship starts at ``initial.speed`` on ``initial.course`` and flies
+the ``[[motion.segment]]`` entries in order. If the segments end before the
+run does, the ship continues straight at its final speed; segments that run
+past the end of the run are truncated.
+
+Oscillation: each angular channel is ``mean + sum A cos(omega t + phase)``
+(at most ``MAX_TERMS`` terms); the linear channels (surge, sway, heave) are
+displacements in m, in body axes for ``velocity_model = "body"`` and in the
+level track frame (along-course, starboard, down) for ``"course"``.
+
+Every problem raises ``ScenarioError(path, key, message)`` where ``key`` is the
+dotted name of the offending key (``oscillation.roll[0].period``,
+``imu.gyro.bias[2]``), or ``--ships`` / ``--seed`` / ``--duration`` for
+command-line overrides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import units
+from .units import UnitError
+
+__all__ = [
+    "MAX_SEGMENTS",
+    "MAX_TERMS",
+    "Scenario",
+    "ScenarioError",
+    "Segment",
+    "SensorSpec",
+    "Sinusoid",
+    "load_scenario",
+    "parse_scenario",
+]
+
+MAX_TERMS = 4
+MAX_SEGMENTS = 32
+
+ALGORITHMS = ("two-sample", "three-sample")
+VERTICAL_CHANNELS = ("truth", "free", "hold")
+VELOCITY_MODELS = ("body", "course")
+SWAY_PHASES = ("fixed", "random")
+SEGMENT_KINDS = ("straight", "accelerate", "turn", "moored")
+
+MAX_SHIPS = 2**31 - 1
+SEED_LIMIT = 2**64  # exclusive
+STEP_LIMIT = 2**32  # exclusive
+MAX_DT = 0.1  # s
+MAX_HEIGHT = 10e3  # m
+POLE_LIMIT_DEG = 89.0  # NED mechanization (tan L, 1/cos L) breaks down near the poles
+MULTIPLE_RTOL = 1e-9
+
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
+_RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
+_FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
+_INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
+_MOTION_KEYS = ("velocity_model", "segment")
+_OSCILLATION_KEYS = ("roll_mean", "pitch_mean", "yaw_mean", "roll", "pitch", "yaw", "surge", "sway", "heave")
+_SENSOR_KEYS = ("bias", "bias_sigma", "scale_factor", "scale_factor_sigma", "noise")
+_TERM_KEYS = ("amplitude", "period", "frequency", "phase")
+_SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn")
+_SEGMENT_EXTRAS = {  # optional keys allowed beside kind and duration
+    "straight": (),
+    "accelerate": ("acceleration",),
+    "turn": ("acceleration", "turn_rate", "turn"),
+    "moored": (),
+}
+
+
+class ScenarioError(Exception):
+    """An unreadable or invalid scenario; ``key`` is "" for file-level problems."""
+
+    def __init__(self, path: str, key: str, message: str):
+        # args carry the parts so the exception pickles (e.g. across dask workers).
+        super().__init__(str(path), key, message)
+        self.path = str(path)
+        self.key = key
+        self.message = message
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.key}: {self.message}" if self.key else f"{self.path}: {self.message}"
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    amplitude: float  # rad or m
+    omega: float  # rad/s
+    phase: float  # rad
+
+
+@dataclass(frozen=True)
+class Segment:
+    kind: str
+    duration: float  # s
+    acceleration: float  # m/s^2, along the track
+    turn_rate: float  # rad/s, course change rate
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """One sensor triad (x, y, z body axes); see the error model in docs/CONVENTIONS.md."""
+
+    bias: tuple[float, float, float]  # rad/s or m/s^2
+    bias_sigma: tuple[float, float, float]  # per-ship random constant, added to bias
+    scale_factor: tuple[float, float, float]  # dimensionless
+    scale_factor_sigma: tuple[float, float, float]
+    noise_density: tuple[float, float, float]  # rad/sqrt(s) or m/s/sqrt(s)
+
+    @classmethod
+    def zero(cls) -> SensorSpec:
+        zeros = (0.0, 0.0, 0.0)
+        return cls(zeros, zeros, zeros, zeros, zeros)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: str
+    name: str
+    description: str
+    text: str = dataclasses.field(repr=False)
+    dt: float
+    duration: float
+    output_interval: float
+    steps: int
+    output_every: int
+    epochs: int
+    algorithm: str
+    vertical_channel: str
+    ships: int
+    seed: int
+    sway_phase: str
+    course_sigma: float
+    position_sigma: float
+    latitude: float
+    longitude: float
+    height: float
+    course: float
+    speed: float
+    velocity_model: str
+    roll_mean: float
+    pitch_mean: float
+    yaw_mean: float
+    roll: tuple[Sinusoid, ...]
+    pitch: tuple[Sinusoid, ...]
+    yaw: tuple[Sinusoid, ...]
+    surge: tuple[Sinusoid, ...]
+    sway: tuple[Sinusoid, ...]
+    heave: tuple[Sinusoid, ...]
+    segments: tuple[Segment, ...]
+    gyro: SensorSpec
+    accel: SensorSpec
+
+    def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
+        """Copy with command-line style overrides, validated like the file values."""
+        changes: dict[str, Any] = {}
+        try:
+            if ships is not None:
+                changes["ships"] = _override_ships(ships)
+            if seed is not None:
+                changes["seed"] = _override_seed(seed)
+            if duration is not None:
+                changes["duration"] = _override_duration(duration)
+                changes.update(_timing(self.dt, self.output_interval, changes["duration"], "--duration"))
+        except _Invalid as err:
+            raise ScenarioError(self.path, err.key, err.message) from None
+        return dataclasses.replace(self, **changes)
+
+    def perfect(self) -> Scenario:
+        """Copy with error-free sensors (no bias, scale factor or noise, fixed or random)."""
+        return dataclasses.replace(self, gyro=SensorSpec.zero(), accel=SensorSpec.zero())
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable SI summary: every field except the TOML source text."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "text"}
+
+
+def load_scenario(path, *, ships=None, seed=None, duration=None) -> Scenario:
+    """Read and validate a scenario file; any problem raises ScenarioError."""
+    path = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(path, "", f"not UTF-8 text ({err.reason} at byte {err.start})") from None
+    except OSError as err:
+        raise ScenarioError(path, "", f"cannot read file: {err.strerror or err}") from None
+    return parse_scenario(text, path, ships=ships, seed=seed, duration=duration)
+
+
+def parse_scenario(text: str, path: str = "<string>", *, ships=None, seed=None, duration=None) -> Scenario:
+    """Validate scenario TOML source; ``path`` is used for the name default and in errors."""
+    path = str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(path, "", f"invalid TOML: {err}") from None
+    try:
+        fields = _parse(_Table(data, "", _ROOT_KEYS), path, _Overrides(ships, seed, duration))
+    except _Invalid as err:
+        raise ScenarioError(path, err.key, err.message) from None
+    return Scenario(path=path, text=text, **fields)
+
+
+# --- reading TOML tables ---------------------------------------------------------------------------------
+
+
+class _Invalid(Exception):
+    """Raised while parsing; turned into ScenarioError (which also knows the path) at the API boundary."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(key, message)
+        self.key = key
+        self.message = message
+
+
+_MISSING = object()
+
+
+class _Table:
+    """A TOML table with its dotted key; unknown keys are rejected up front."""
+
+    def __init__(self, data: dict, key: str, allowed):
+        self.data = data
+        self.key = key
+        for name in data:
+            if name not in allowed:
+                raise _Invalid(self.child(name), _unknown_key_message(name, allowed))
+
+    def child(self, name: str) -> str:
+        return f"{self.key}.{name}" if self.key else name
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, required: bool = False):
+        if required and name not in self.data:
+            raise _Invalid(self.child(name), "missing required key")
+        return self.data.get(name, _MISSING)
+
+    def table(self, name: str, allowed) -> _Table:
+        value = self.data.get(name, {})
+        if not isinstance(value, dict):
+            raise _Invalid(self.child(name), "table expected")
+        return _Table(value, self.child(name), allowed)
+
+    def tables(self, name: str, allowed) -> list[_Table]:
+        value = self.data.get(name, [])
+        if not isinstance(value, list):
+            raise _Invalid(self.child(name), "array of tables expected, e.g. [ { ... } ]")
+        key = self.child(name)
+        items = []
+        for i, item in enumerate(value):
+            if not isinstance(item, dict):
+                raise _Invalid(f"{key}[{i}]", "table expected")
+            items.append(_Table(item, f"{key}[{i}]", allowed))
+        return items
+
+    def quantity(self, name: str, dimension: str, default: str | None = None, required: bool = False) -> float:
+        value = self.raw(name, required)
+        return _quantity(default if value is _MISSING else value, self.child(name), dimension)
+
+    def string(self, name: str, default: str | None = None, choices=None, required: bool = False) -> str:
+        value = self.raw(name, required)
+        if value is _MISSING:
+            return default
+        if not isinstance(value, str):
+            raise _Invalid(self.child(name), "string expected")
+        if choices is not None and value not in choices:
+            raise _Invalid(self.child(name), f"{value!r} is not one of {', '.join(map(repr, choices))}")
+        return value
+
+    def integer(self, name: str, default: int) -> int:
+        value = self.raw(name)
+        return default if value is _MISSING else _integer(value, self.child(name))
+
+    def triad(self, name: str, dimension: str, minimum: float | None = None) -> tuple[float, float, float]:
+        """One quantity for all three axes, or an array of three."""
+        value = self.raw(name)
+        key = self.child(name)
+        if value is _MISSING:
+            return (0.0, 0.0, 0.0)
+        if not isinstance(value, list):
+            return (_bounded_quantity(value, key, dimension, minimum),) * 3
+        if len(value) != 3:
+            raise _Invalid(key, f"array of 3 expected (x, y, z), got {len(value)} values")
+        return tuple(_bounded_quantity(v, f"{key}[{i}]", dimension, minimum) for i, v in enumerate(value))
+
+
+def _quantity(value, key: str, dimension: str) -> float:
+    try:
+        return units.parse_quantity(value, dimension)
+    except UnitError as err:
+        raise _Invalid(key, str(err)) from None
+
+
+def _bounded_quantity(value, key: str, dimension: str, minimum: float | None) -> float:
+    quantity = _quantity(value, key, dimension)
+    return quantity if minimum is None else _at_least(quantity, minimum, key)
+
+
+def _integer(value, key: str) -> int:
+    # bool is an int subclass in Python; TOML true/false is not an integer.
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _Invalid(key, f"integer expected, got {_toml_type(value)}")
+    return value
+
+
+def _toml_type(value) -> str:
+    names = {bool: "boolean", str: "string", float: "float", int: "integer", list: "array", dict: "table"}
+    return next((n for t, n in names.items() if isinstance(value, t)), type(value).__name__)
+
+
+def _unknown_key_message(name: str, allowed) -> str:
+    close = difflib.get_close_matches(name, allowed, n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return f"unknown key; {hint}allowed: {', '.join(allowed)}"
+
+
+def _at_least(value: float, minimum: float, key: str) -> float:
+    if value < minimum:
+        raise _Invalid(key, f"must be >= {minimum:g}")
+    return value
+
+
+def _positive(value: float, key: str) -> float:
+    if not value > 0.0:
+        raise _Invalid(key, "must be > 0")
+    return value
+
+
+def _multiple(value: float, step: float) -> int | None:
+    """``value / step`` if it is a whole number >= 1 (within MULTIPLE_RTOL), else None."""
+    ratio = value / step
+    count = round(ratio)
+    return count if count >= 1 and abs(ratio - count) <= MULTIPLE_RTOL * count else None
+
+
+def _plain(value):
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# --- sections --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Overrides:
+    """Command-line values that replace the file's (which are then neither read nor required)."""
+
+    ships: Any = None
+    seed: Any = None
+    duration: Any = None
+
+
+def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
+    fields = _run(root.table("run", _RUN_KEYS), path, overrides.duration)
+    fields.update(_fleet(root.table("fleet", _FLEET_KEYS), overrides))
+    fields.update(_initial(root.table("initial", _INITIAL_KEYS)))
+    motion = root.table("motion", _MOTION_KEYS)
+    fields["velocity_model"] = motion.string("velocity_model", "course", VELOCITY_MODELS)
+    fields["segments"] = _segments(motion, fields["dt"], fields["speed"])
+    fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS)))
+    imu = root.table("imu", ("gyro", "accel"))
+    fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS), "rate", "arw")
+    fields["accel"] = _sensor(imu.table("accel", _SENSOR_KEYS), "accel", "vrw")
+    return fields
+
+
+def _run(run: _Table, path: str, duration_override) -> dict[str, Any]:
+    dt = run.quantity("dt", "time", "2 ms")
+    _positive(dt, run.child("dt"))
+    if dt > MAX_DT:
+        raise _Invalid(run.child("dt"), f"must be <= {MAX_DT:g} s")
+    output_interval = _positive(run.quantity("output_interval", "time", "1 s"), run.child("output_interval"))
+    if duration_override is None:
+        duration, duration_key = run.quantity("duration", "time", required=True), run.child("duration")
+    else:
+        duration, duration_key = _override_duration(duration_override), "--duration"
+    return {
+        "name": run.string("name", Path(path).stem),
+        "description": run.string("description", ""),
+        "dt": dt,
+        "output_interval": output_interval,
+        "duration": duration,
+        **_timing(dt, output_interval, duration, duration_key),
+        "algorithm": run.string("algorithm", "two-sample", ALGORITHMS),
+        "vertical_channel": run.string("vertical_channel", "truth", VERTICAL_CHANNELS),
+    }
+
+
+def _timing(dt: float, output_interval: float, duration: float, duration_key: str) -> dict[str, int]:
+    output_every = _multiple(output_interval, dt)
+    if output_every is None:
+        raise _Invalid("run.output_interval", f"must be a whole multiple of run.dt ({dt:g} s)")
+    _positive(duration, duration_key)
+    steps = _multiple(duration, dt)
+    if steps is None:
+        raise _Invalid(duration_key, f"must be a whole multiple of run.dt ({dt:g} s)")
+    if steps >= STEP_LIMIT:
+        raise _Invalid(duration_key, f"{steps} steps of run.dt is too many (limit 2**32 - 1)")
+    if steps % output_every:
+        raise _Invalid(duration_key, f"must be a whole multiple of run.output_interval ({output_interval:g} s)")
+    return {"steps": steps, "output_every": output_every, "epochs": steps // output_every + 1}
+
+
+def _fleet(fleet: _Table, overrides: _Overrides) -> dict[str, Any]:
+    return {
+        "ships": _override_ships(overrides.ships) if overrides.ships is not None
+        else _check_ships(fleet.integer("ships", 1), fleet.child("ships")),
+        "seed": _override_seed(overrides.seed) if overrides.seed is not None
+        else _check_seed(fleet.integer("seed", 0), fleet.child("seed")),
+        "sway_phase": fleet.string("sway_phase", "fixed", SWAY_PHASES),
+        "course_sigma": _at_least(fleet.quantity("course_sigma", "angle", "0 rad"), 0.0, fleet.child("course_sigma")),
+        "position_sigma": _at_least(fleet.quantity("position_sigma", "length", "0 m"), 0.0,
+                                    fleet.child("position_sigma")),
+    }
+
+
+def _check_ships(ships: int, key: str) -> int:
+    if not 1 <= ships <= MAX_SHIPS:
+        raise _Invalid(key, f"must be between 1 and 2**31 - 1, got {ships}")
+    return ships
+
+
+def _check_seed(seed: int, key: str) -> int:
+    if not 0 <= seed < SEED_LIMIT:
+        raise _Invalid(key, f"must be between 0 and 2**64 - 1, got {seed}")
+    return seed
+
+
+def _override_ships(ships) -> int:
+    return _check_ships(_integer(ships, "--ships"), "--ships")
+
+
+def _override_seed(seed) -> int:
+    return _check_seed(_integer(seed, "--seed"), "--seed")
+
+
+def _override_duration(duration) -> float:
+    """A quantity string ("600 s"), or a plain number already in seconds (Python callers)."""
+    if isinstance(duration, (int, float)) and not isinstance(duration, bool):
+        if not math.isfinite(duration):
+            raise _Invalid("--duration", "must be a finite number of seconds")
+        return float(duration)
+    return _quantity(duration, "--duration", "time")
+
+
+def _initial(initial: _Table) -> dict[str, float]:
+    latitude = initial.quantity("latitude", "angle", required=True)
+    if abs(math.degrees(latitude)) > 90.0 + 1e-9:
+        raise _Invalid(initial.child("latitude"), "out of range (|latitude| <= 90 deg)")
+    if abs(math.degrees(latitude)) > POLE_LIMIT_DEG:
+        raise _Invalid(initial.child("latitude"),
+                       f"too close to the pole for the NED mechanization (|latitude| <= {POLE_LIMIT_DEG:g} deg)")
+    longitude = initial.quantity("longitude", "angle", required=True)
+    if not -180.0 - 1e-9 <= math.degrees(longitude) <= 360.0 + 1e-9:
+        raise _Invalid(initial.child("longitude"), "out of range (-180 deg to 360 deg)")
+    height = initial.quantity("height", "length", "0 m")
+    if abs(height) > MAX_HEIGHT:
+        raise _Invalid(initial.child("height"), "out of range (|height| <= 10 km)")
+    return {
+        "latitude": latitude,
+        "longitude": longitude,
+        "height": height,
+        "course": initial.quantity("course", "angle", "0 rad"),
+        "speed": _at_least(initial.quantity("speed", "speed", "0 m/s"), 0.0, initial.child("speed")),
+    }
+
+
+def _segments(motion: _Table, dt: float, speed: float) -> tuple[Segment, ...]:
+    tables = motion.tables("segment", _SEGMENT_KEYS)
+    if len(tables) > MAX_SEGMENTS:
+        raise _Invalid(motion.child("segment"), f"at most {MAX_SEGMENTS} segments, got {len(tables)}")
+    segments = []
+    for table in tables:
+        segment = _segment(table, dt)
+        speed = _speed_after(segment, speed, table)
+        segments.append(segment)
+    return tuple(segments)
+
+
+def _segment(table: _Table, dt: float) -> Segment:
+    kind = table.string("kind", choices=SEGMENT_KINDS, required=True)
+    for name in _SEGMENT_KEYS[2:]:
+        if table.has(name) and name not in _SEGMENT_EXTRAS[kind]:
+            raise _Invalid(table.child(name), f"not allowed in a {kind!r} segment")
+    duration = _positive(table.quantity("duration", "time", required=True), table.child("duration"))
+    if _multiple(duration, dt) is None:
+        raise _Invalid(table.child("duration"), f"must be a whole multiple of run.dt ({dt:g} s)")
+    acceleration = table.quantity("acceleration", "accel", "0 m/s^2", required=kind == "accelerate")
+    turn_rate = _turn_rate(table, duration) if kind == "turn" else 0.0
+    return Segment(kind, duration, acceleration, turn_rate)
+
+
+def _turn_rate(table: _Table, duration: float) -> float:
+    if table.has("turn_rate") and table.has("turn"):
+        raise _Invalid(table.child("turn"), "give turn_rate or turn, not both")
+    if table.has("turn"):
+        return table.quantity("turn", "angle") / duration
+    if not table.has("turn_rate"):
+        raise _Invalid(table.child("turn_rate"), "missing required key (or give turn, the total course change)")
+    return table.quantity("turn_rate", "rate")
+
+
+def _speed_after(segment: Segment, speed: float, table: _Table) -> float:
+    """Speed at the end of ``segment``; speed is linear within a segment, so checking the end suffices."""
+    tolerance = 1e-9 * max(1.0, speed)
+    if segment.kind == "moored":
+        if speed > tolerance:
+            raise _Invalid(table.child("kind"), f"a moored segment needs speed 0 at its start (it is {speed:g} m/s)")
+        return 0.0
+    end = speed + segment.acceleration * segment.duration
+    if end < -tolerance:
+        raise _Invalid(table.child("acceleration"),
+                       f"speed would go negative in this segment ({end:g} m/s at its end)")
+    return max(end, 0.0)
+
+
+def _oscillation(osc: _Table) -> dict[str, Any]:
+    fields = {f"{axis}_mean": osc.quantity(f"{axis}_mean", "angle", "0 rad") for axis in ("roll", "pitch", "yaw")}
+    for channel in ("roll", "pitch", "yaw"):
+        fields[channel] = _terms(osc, channel, "angle")
+    for channel in ("surge", "sway", "heave"):
+        fields[channel] = _terms(osc, channel, "length")
+    peak_pitch = abs(fields["pitch_mean"]) + sum(term.amplitude for term in fields["pitch"])
+    if peak_pitch >= math.pi / 2:
+        raise _Invalid(osc.child("pitch"), "pitch_mean plus the amplitudes reaches 90 deg (Euler-angle singularity)")
+    return fields
+
+
+def _terms(osc: _Table, channel: str, dimension: str) -> tuple[Sinusoid, ...]:
+    tables = osc.tables(channel, _TERM_KEYS)
+    if len(tables) > MAX_TERMS:
+        raise _Invalid(osc.child(channel), f"at most {MAX_TERMS} terms, got {len(tables)}")
+    return tuple(_term(table, dimension) for table in tables)
+
+
+def _term(table: _Table, dimension: str) -> Sinusoid:
+    amplitude = _at_least(table.quantity("amplitude", dimension, required=True), 0.0, table.child("amplitude"))
+    if table.has("period") and table.has("frequency"):
+        raise _Invalid(table.child("frequency"), "give period or frequency, not both")
+    if table.has("frequency"):
+        omega = _positive(table.quantity("frequency", "frequency"), table.child("frequency"))
+    elif table.has("period"):
+        omega = 2.0 * math.pi / _positive(table.quantity("period", "time"), table.child("period"))
+    else:
+        raise _Invalid(table.child("period"), "missing required key (or give frequency)")
+    return Sinusoid(amplitude, omega, table.quantity("phase", "angle", "0 rad"))
+
+
+def _sensor(table: _Table, bias_dimension: str, noise_dimension: str) -> SensorSpec:
+    return SensorSpec(
+        bias=table.triad("bias", bias_dimension),
+        bias_sigma=table.triad("bias_sigma", bias_dimension, minimum=0.0),
+        scale_factor=table.triad("scale_factor", "ratio"),
+        scale_factor_sigma=table.triad("scale_factor_sigma", "ratio", minimum=0.0),
+        noise_density=table.triad("noise", noise_dimension, minimum=0.0),
+    )

@@ -1,0 +1,78 @@
+"""Earth model: WGS-84 ellipsoid radii, Somigliana normal gravity with the height term, earth and transport rate.
+
+The same functions serve the trajectory truth and the mechanization, so the simulated INS and its truth live on
+one Earth. NED navigation frame, latitude/longitude in rad, height in m.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+WGS84_A = wp.constant(wp.float64(6378137.0))
+WGS84_F = wp.constant(wp.float64(1.0 / 298.257223563))
+WGS84_E2 = wp.constant(wp.float64((1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)))
+EARTH_RATE = wp.constant(wp.float64(7.292115e-5))
+GAMMA_E = wp.constant(wp.float64(9.7803253359))      # normal gravity at the equator
+SOMIGLIANA_K = wp.constant(wp.float64(0.00193185265241))
+GRAVITY_M = wp.constant(wp.float64(0.00344978650684))  # w^2 a^2 b / GM
+
+
+@wp.struct
+class EarthPoint:
+    """Earth quantities at one position: trig of latitude, radii, normal gravity."""
+
+    sin_lat: wp.float64
+    cos_lat: wp.float64
+    r_meridian: wp.float64      # R_M + h
+    r_normal: wp.float64        # R_N + h
+    gravity: wp.float64         # normal gravity magnitude, along +down
+
+
+@wp.func
+def earth_point(sin_lat: wp.float64, cos_lat: wp.float64, h: wp.float64):
+    one = wp.float64(1.0)
+    s2 = sin_lat * sin_lat
+    w = one - WGS84_E2 * s2
+    sqrt_w = wp.sqrt(w)
+    rn = WGS84_A / sqrt_w
+    rm = rn * (one - WGS84_E2) / w
+    g0 = GAMMA_E * (one + SOMIGLIANA_K * s2) / sqrt_w
+    height_term = one - wp.float64(2.0) * h / WGS84_A * (one + WGS84_F + GRAVITY_M - wp.float64(2.0) * WGS84_F * s2) \
+        + wp.float64(3.0) * h * h / (WGS84_A * WGS84_A)
+    p = EarthPoint()
+    p.sin_lat = sin_lat
+    p.cos_lat = cos_lat
+    p.r_meridian = rm + h
+    p.r_normal = rn + h
+    p.gravity = g0 * height_term
+    return p
+
+
+@wp.func
+def earth_rate_ned(p: EarthPoint):
+    return wp.vec3d(EARTH_RATE * p.cos_lat, wp.float64(0.0), -EARTH_RATE * p.sin_lat)
+
+
+@wp.func
+def transport_rate_ned(p: EarthPoint, v: wp.vec3d):
+    return wp.vec3d(v[1] / p.r_normal, -v[0] / p.r_meridian, -v[1] * p.sin_lat / (p.cos_lat * p.r_normal))
+
+
+@wp.func
+def gravity_ned(p: EarthPoint):
+    return wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.gravity)
+
+
+@wp.func
+def position_rate(p: EarthPoint, v: wp.vec3d):
+    """(dlat/dt, dlon/dt, dh/dt) for NED velocity v."""
+    return wp.vec3d(v[0] / p.r_meridian, v[1] / (p.r_normal * p.cos_lat), -v[2])
+
+
+@wp.func
+def shifted_trig(sin_a: wp.float64, cos_a: wp.float64, delta: wp.float64):
+    """sin and cos of (a + delta) for |delta| < 1e-3 from those of a: exact to rounding, no transcendental call."""
+    d2 = delta * delta
+    cos_d = wp.float64(1.0) - d2 * (wp.float64(0.5) - d2 * (wp.float64(1.0 / 24.0) - d2 * wp.float64(1.0 / 720.0)))
+    sin_d = delta * (wp.float64(1.0) - d2 * (wp.float64(1.0 / 6.0) - d2 * (wp.float64(1.0 / 120.0) - d2 * wp.float64(1.0 / 5040.0))))
+    return wp.vec2d(sin_a * cos_d + cos_a * sin_d, cos_a * cos_d - sin_a * sin_d)

@@ -1,0 +1,173 @@
+"""Fused fleet kernels: one thread per ship, the time loop inside, state in registers, decimated outputs.
+
+    trajectory generator -> gyro / accelerometer simulators -> strapdown solver -> error vs truth
+
+`fleet_init` sets every ship at t = 0 (truth and an exactly initialised INS) and writes epoch 0;
+`fleet_advance` runs `n_steps` 2-sample updates from `step0`, carrying the state across launches bit-exactly, so
+any time-chunking gives identical results. `mechanize_replay` runs the same strapdown on user increments.
+"""
+
+import warp as wp
+
+from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler
+from .error import write_epoch
+from .imu import ImuModel, Increments, sense
+from .strapdown import NavState, strapdown_update
+from .trajectory import Motion, TruthState, segment_at, truth_start, truth_subinterval
+
+wp.set_module_options({"enable_backward": False})
+
+VERTICAL = {"truth": 0, "free": 1, "hold": 2}
+VERTICAL_TRUTH = wp.constant(0)
+VERTICAL_FREE = wp.constant(1)
+VERTICAL_HOLD = wp.constant(2)
+
+
+@wp.struct
+class RunConfig:
+    ship0: wp.int64          # global id of launch-local ship 0 (noise key)
+    dt: wp.float64           # update interval T; sub-interval T/2
+    algorithm: wp.int32
+    vertical: wp.int32
+    output_every: wp.int32   # updates per output epoch
+    record: wp.int32         # 1 when some ship records its increments
+
+
+@wp.func
+def apply_vertical(nav: NavState, truth: TruthState, vertical: wp.int32):
+    out = nav
+    if vertical == VERTICAL_TRUTH:
+        out.h = truth.h
+        out.v = wp.vec3d(nav.v[0], nav.v[1], truth.node.vel[2])
+    elif vertical == VERTICAL_HOLD:
+        out.h = nav.h_hold
+        out.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
+    return out
+
+
+@wp.kernel
+def fleet_init(motion: Motion, truth_states: wp.array(dtype=TruthState), nav_states: wp.array(dtype=NavState),
+               out: wp.array3d(dtype=wp.float64)):
+    i = wp.tid()
+    zero = wp.float64(0.0)
+    st = TruthState()
+    st.lat = motion.ship_lat0[i]
+    st.lon = motion.ship_lon0[i]
+    st.h = motion.ship_h0[i]
+    st.lat_c = zero
+    st.lon_c = zero
+    st.h_c = zero
+    st.segment = segment_at(motion, 0, zero)
+    st.node = truth_start(motion, i, zero, st.lat, st.h, st.segment)
+    nav = NavState()
+    rpy = st.node.rpy
+    nav.q = quat_from_euler(rpy[0], rpy[1], rpy[2])
+    nav.v = st.node.vel
+    nav.lat = st.lat
+    nav.lon = st.lon
+    nav.h = st.h
+    nav.dv_prev = wp.vec3d(zero, zero, zero)
+    nav.dtheta_prev = wp.vec3d(zero, zero, zero)
+    nav.dv_sub_prev = wp.vec3d(zero, zero, zero)
+    nav.has_prev = 0
+    nav.h_hold = st.h
+    truth_states[i] = st
+    nav_states[i] = nav
+    write_epoch(out, 0, i, st, nav)
+
+
+@wp.kernel
+def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: wp.array(dtype=TruthState),
+                  nav_states: wp.array(dtype=NavState), step0: wp.int64, n_steps: wp.int32,
+                  out: wp.array3d(dtype=wp.float64), record_slot: wp.array(dtype=wp.int32),
+                  record: wp.array3d(dtype=wp.float64)):
+    i = wp.tid()
+    st = truth_states[i]
+    nav = nav_states[i]
+    hs = cfg.dt * wp.float64(0.5)
+    ship_global = cfg.ship0 + wp.int64(i)
+    slot = wp.int32(-1)
+    if cfg.record != 0:
+        slot = record_slot[i]
+    for j in range(n_steps):
+        step = step0 + wp.int64(j)
+        first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
+        second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
+        st = second.state
+        true_inc = Increments()
+        true_inc.dtheta1 = first.dtheta
+        true_inc.dtheta2 = second.dtheta
+        true_inc.dv1 = first.dv
+        true_inc.dv2 = second.dv
+        meas = sense(imu, i, ship_global, step, true_inc, hs)
+        if slot >= 0:
+            r = 2 * j
+            for a in range(3):
+                record[slot, r, a] = meas.dtheta1[a]
+                record[slot, r, a + 3] = meas.dv1[a]
+                record[slot, r + 1, a] = meas.dtheta2[a]
+                record[slot, r + 1, a + 3] = meas.dv2[a]
+        nav = apply_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), st, cfg.vertical)
+        if (j + 1) % cfg.output_every == 0:
+            write_epoch(out, (j + 1) / cfg.output_every - 1, i, st, nav)
+    truth_states[i] = st
+    nav_states[i] = nav
+
+
+@wp.kernel
+def mechanize_replay(dtheta: wp.array3d(dtype=wp.float64), dv: wp.array3d(dtype=wp.float64),
+                     nav_states: wp.array(dtype=NavState), update0: wp.int32, n_updates: wp.int32,
+                     dt: wp.float64, algorithm: wp.int32, vertical: wp.int32, decimate: wp.int32,
+                     out_pos: wp.array3d(dtype=wp.float64), out_vel: wp.array3d(dtype=wp.float64),
+                     out_q: wp.array3d(dtype=wp.float64), out_rpy: wp.array3d(dtype=wp.float64)):
+    """Strapdown on user increments [ship, 2*update + sub, axis]; outputs at every `decimate`-th update."""
+    i = wp.tid()
+    nav = nav_states[i]
+    for j in range(n_updates):
+        u = update0 + j
+        inc = Increments()
+        inc.dtheta1 = wp.vec3d(dtheta[i, 2 * u, 0], dtheta[i, 2 * u, 1], dtheta[i, 2 * u, 2])
+        inc.dtheta2 = wp.vec3d(dtheta[i, 2 * u + 1, 0], dtheta[i, 2 * u + 1, 1], dtheta[i, 2 * u + 1, 2])
+        inc.dv1 = wp.vec3d(dv[i, 2 * u, 0], dv[i, 2 * u, 1], dv[i, 2 * u, 2])
+        inc.dv2 = wp.vec3d(dv[i, 2 * u + 1, 0], dv[i, 2 * u + 1, 1], dv[i, 2 * u + 1, 2])
+        nav = strapdown_update(nav, inc, dt, algorithm)
+        if vertical == VERTICAL_HOLD:
+            nav.h = nav.h_hold
+            nav.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
+        if (u + 1) % decimate == 0:
+            e = (u + 1) / decimate
+            out_pos[i, e, 0] = nav.lat
+            out_pos[i, e, 1] = nav.lon
+            out_pos[i, e, 2] = nav.h
+            rpy = euler_from_dcm(dcm_from_quat(nav.q))
+            for a in range(3):
+                out_vel[i, e, a] = nav.v[a]
+                out_rpy[i, e, a] = rpy[a]
+                out_q[i, e, a] = nav.q[a]
+            out_q[i, e, 3] = nav.q[3]
+    nav_states[i] = nav
+
+
+@wp.kernel
+def truth_profile(motion: Motion, truth_states: wp.array(dtype=TruthState), n_sub: wp.int32, every: wp.int32,
+                  hs: wp.float64, out: wp.array3d(dtype=wp.float64)):
+    """Truth at every `every`-th sub-interval boundary from t = 0: lat lon h, vel(3), quat(4), f_b(3), w_ib_b(3)."""
+    i = wp.tid()
+    st = truth_states[i]
+    for j in range(n_sub + 1):
+        if j % every == 0:
+            e = j / every
+            n = st.node
+            q = quat_from_euler(n.rpy[0], n.rpy[1], n.rpy[2])
+            out[i, e, 0] = st.lat
+            out[i, e, 1] = st.lon
+            out[i, e, 2] = st.h
+            for a in range(3):
+                out[i, e, 3 + a] = n.vel[a]
+                out[i, e, 11 + a] = n.f_b[a]
+                out[i, e, 14 + a] = n.w_ib_b[a]
+            for a in range(4):
+                out[i, e, 7 + a] = q[a]
+        if j < n_sub:
+            st = truth_subinterval(motion, i, st, wp.int64(j), hs).state
+    truth_states[i] = st

@@ -1,0 +1,78 @@
+"""Gyro and accelerometer simulators (seed eq. 8, 9, 12): scale factor, constant bias and white noise per axis.
+
+Measured increment over a sub-interval h:  d~ = (I + dK) (d + b h + n),  n ~ N(0, N^2 h) per axis, with N the
+white-noise density (angle / velocity random walk). Noise is Philox4x32-10 keyed by (run seed) and counted by
+(global ship, step, stream), so every value is reproducible in any launch order, chunking or sharding.
+"""
+
+import warp as wp
+
+from .rng import normal_pair
+
+wp.set_module_options({"enable_backward": False})
+
+NOISE_STREAM_GYRO = 0    # streams 0..2: gyro noise of the two sub-samples (six values)
+NOISE_STREAM_ACCEL = 3   # streams 3..5: accelerometer noise
+
+
+@wp.struct
+class ImuModel:
+    key: wp.vec2ui
+    gyro_noise: wp.vec3d                       # rad/sqrt(s)
+    accel_noise: wp.vec3d                      # m/s/sqrt(s)
+    gyro_noise_on: wp.int32
+    accel_noise_on: wp.int32
+    gyro_bias: wp.array(dtype=wp.vec3d)        # rad/s, per launch-local ship
+    gyro_scale: wp.array(dtype=wp.vec3d)
+    accel_bias: wp.array(dtype=wp.vec3d)       # m/s^2
+    accel_scale: wp.array(dtype=wp.vec3d)
+
+
+@wp.struct
+class Increments:
+    dtheta1: wp.vec3d
+    dtheta2: wp.vec3d
+    dv1: wp.vec3d
+    dv2: wp.vec3d
+
+
+@wp.func
+def white_noise_pair(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint32, sigma: wp.vec3d):
+    """Six independent draws: noise of the first and the second sub-sample of one update."""
+    a = normal_pair(key, ship, step, stream0)
+    b = normal_pair(key, ship, step, stream0 + wp.uint32(1))
+    c = normal_pair(key, ship, step, stream0 + wp.uint32(2))
+    first = wp.vec3d(a[0] * sigma[0], a[1] * sigma[1], b[0] * sigma[2])
+    second = wp.vec3d(b[1] * sigma[0], c[0] * sigma[1], c[1] * sigma[2])
+    return first, second
+
+
+@wp.func
+def sensor_output(true_inc: wp.vec3d, bias: wp.vec3d, scale: wp.vec3d, noise: wp.vec3d, h: wp.float64):
+    one = wp.float64(1.0)
+    raw = true_inc + bias * h + noise
+    return wp.vec3d((one + scale[0]) * raw[0], (one + scale[1]) * raw[1], (one + scale[2]) * raw[2])
+
+
+@wp.func
+def sense(imu: ImuModel, ship: wp.int32, ship_global: wp.int64, step: wp.int64, truth: Increments, h: wp.float64):
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    sqrt_h = wp.sqrt(h)
+    g1 = zero
+    g2 = zero
+    a1 = zero
+    a2 = zero
+    if imu.gyro_noise_on != 0:
+        g1, g2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO), imu.gyro_noise * sqrt_h)
+    if imu.accel_noise_on != 0:
+        a1, a2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_ACCEL), imu.accel_noise * sqrt_h)
+    gb = imu.gyro_bias[ship]
+    gs = imu.gyro_scale[ship]
+    ab = imu.accel_bias[ship]
+    acs = imu.accel_scale[ship]
+    out = Increments()
+    out.dtheta1 = sensor_output(truth.dtheta1, gb, gs, g1, h)
+    out.dtheta2 = sensor_output(truth.dtheta2, gb, gs, g2, h)
+    out.dv1 = sensor_output(truth.dv1, ab, acs, a1, h)
+    out.dv2 = sensor_output(truth.dv2, ab, acs, a2, h)
+    return out

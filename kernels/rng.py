@@ -1,0 +1,97 @@
+"""Counter-based random numbers for Warp kernels: Philox4x32-10 (Salmon et al., SC'11; Random123).
+
+A draw is a pure function of (key, counter), so any (ship, step, stream) value can be
+recomputed anywhere, in any launch, on any device, without carried RNG state.
+The numpy twin in ``fleetins.engine.rng`` is bit-identical and serves as the reference.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+vec4u = wp.types.vector(length=4, dtype=wp.uint32)
+
+PHILOX_M0 = wp.constant(wp.uint64(0xD2511F53))
+PHILOX_M1 = wp.constant(wp.uint64(0xCD9E8D57))
+PHILOX_W0 = wp.constant(wp.uint32(0x9E3779B9))
+PHILOX_W1 = wp.constant(wp.uint32(0xBB67AE85))
+
+LOW32 = wp.constant(wp.uint64(0xFFFFFFFF))
+SHIFT32 = wp.constant(wp.uint64(32))
+SHIFT12 = wp.constant(wp.uint64(12))
+TWO_POW_M52 = wp.constant(wp.float64(2.0**-52))
+TWO_PI = wp.constant(wp.float64(6.283185307179586))
+
+DOMAIN_SENSOR_NOISE = wp.constant(wp.uint32(0))
+DOMAIN_SHIP_CONSTANTS = wp.constant(wp.uint32(1))
+DOMAIN_FLEET_DISPERSION = wp.constant(wp.uint32(2))
+
+
+@wp.func
+def mulhilo32(a: wp.uint32, m: wp.uint64) -> wp.vec2ui:
+    """Exact 32x32->64 product, returned as (lo, hi)."""
+    p = wp.uint64(a) * m
+    return wp.vec2ui(wp.uint32(p & LOW32), wp.uint32(p >> SHIFT32))
+
+
+@wp.func
+def philox_round(ctr: vec4u, key: wp.vec2ui) -> vec4u:
+    p0 = mulhilo32(ctr[0], PHILOX_M0)
+    p1 = mulhilo32(ctr[2], PHILOX_M1)
+    return vec4u(p1[1] ^ ctr[1] ^ key[0], p1[0], p0[1] ^ ctr[3] ^ key[1], p0[0])
+
+
+@wp.func
+def philox_bump_key(key: wp.vec2ui) -> wp.vec2ui:
+    return wp.vec2ui(key[0] + PHILOX_W0, key[1] + PHILOX_W1)
+
+
+@wp.func
+def philox4x32_10(ctr: vec4u, key: wp.vec2ui) -> vec4u:
+    c = ctr
+    k = key
+    for _r in range(9):
+        c = philox_round(c, k)
+        k = philox_bump_key(k)
+    return philox_round(c, k)
+
+
+@wp.func
+def uniform_open01(lo: wp.uint32, hi: wp.uint32) -> wp.float64:
+    """Uniform in (0, 1) on the grid (x + 1/2) 2^-52, x the top 52 bits of (hi, lo).
+
+    52 rather than 53 bits: (x + 1/2) 2^-53 is not representable for x >= 2^52 and the
+    largest x would round to exactly 1.0; on the 52-bit grid every value is exact and
+    the range is [2^-53, 1 - 2^-53].
+    """
+    x = ((wp.uint64(hi) << SHIFT32) | wp.uint64(lo)) >> SHIFT12
+    return (wp.float64(x) + wp.float64(0.5)) * TWO_POW_M52
+
+
+@wp.func
+def stream_id(domain: wp.uint32, draw: wp.uint32) -> wp.uint32:
+    return (domain << wp.uint32(16)) | (draw & wp.uint32(0xFFFF))
+
+
+@wp.func
+def draw_counter(ship: wp.int64, step: wp.int64, stream: wp.uint32) -> vec4u:
+    return vec4u(
+        wp.uint32(step & wp.int64(0xFFFFFFFF)),
+        stream,
+        wp.uint32(ship & wp.int64(0xFFFFFFFF)),
+        wp.uint32(ship >> wp.int64(32)),
+    )
+
+
+@wp.func
+def box_muller(u1: wp.float64, u2: wp.float64) -> wp.vec2d:
+    r = wp.sqrt(wp.float64(-2.0) * wp.log(u1))
+    theta = TWO_PI * u2
+    return wp.vec2d(r * wp.cos(theta), r * wp.sin(theta))
+
+
+@wp.func
+def normal_pair(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream: wp.uint32) -> wp.vec2d:
+    """Two independent N(0,1) draws for one (ship, step, stream)."""
+    w = philox4x32_10(draw_counter(ship, step, stream), key)
+    return box_muller(uniform_open01(w[0], w[1]), uniform_open01(w[2], w[3]))

@@ -1,0 +1,296 @@
+"""Ship trajectory generator: analytic motion truth in t, integrated position truth, exact IMU increments.
+
+Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
+oscillation (surge, sway, heave) adds to the mean motion. Two velocity models: "body" (seed eq. 4,
+V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
+level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
+
+Position truth integrates d(lat, lon, h)/dt with 4-point Lobatto IIIA collocation per IMU sub-interval (order 6)
+and compensated summation, so it is accurate to rounding. The IMU increments are the same quadrature of the
+analytic body rate (seed eq. 6-7) and specific force (seed eq. 10-11) over each sub-interval, so an error-free IMU
+carries no generation error.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .earth import EarthPoint, earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
+
+wp.set_module_options({"enable_backward": False})
+
+VELOCITY_BODY = 0
+VELOCITY_COURSE = 1
+CHANNEL_INDEX = {"roll": 0, "pitch": 1, "yaw": 2, "surge": 3, "sway": 4, "heave": 5}
+
+
+def _lobatto4():
+    """Nodes, weights and Lobatto IIIA matrix of the 4-point Gauss-Lobatto rule on [0, 1]."""
+    r5 = math.sqrt(5.0)
+    c = np.array([0.0, (5.0 - r5) / 10.0, (5.0 + r5) / 10.0, 1.0])
+    # A[i, j] = integral_0^{c_i} l_j(s) ds with l_j the Lagrange basis on the nodes (collocation condition C(4)).
+    vander = np.vander(c, 4, increasing=True)            # vander[j, k] = c_j^k
+    powers = np.array([[ci ** (k + 1) / (k + 1) for k in range(4)] for ci in c])
+    a = np.linalg.solve(vander.T, powers.T).T
+    return c, a[3].copy(), a
+
+
+_C, _B, _A = _lobatto4()
+LOBATTO_C = _C
+LOBATTO_B = _B
+LOBATTO_A = _A
+
+C2 = wp.constant(wp.float64(_C[1]))
+C3 = wp.constant(wp.float64(_C[2]))
+B0 = wp.constant(wp.float64(_B[0]))
+B1 = wp.constant(wp.float64(_B[1]))
+A10 = wp.constant(wp.float64(_A[1, 0]))
+A11 = wp.constant(wp.float64(_A[1, 1]))
+A12 = wp.constant(wp.float64(_A[1, 2]))
+A13 = wp.constant(wp.float64(_A[1, 3]))
+A20 = wp.constant(wp.float64(_A[2, 0]))
+A21 = wp.constant(wp.float64(_A[2, 1]))
+A22 = wp.constant(wp.float64(_A[2, 2]))
+A23 = wp.constant(wp.float64(_A[2, 3]))
+
+
+@wp.struct
+class Motion:
+    """Scenario motion shared by the fleet, plus the per-ship initial state and phase offsets."""
+
+    velocity_model: wp.int32
+    roll_mean: wp.float64
+    pitch_mean: wp.float64
+    yaw_mean: wp.float64
+    n_terms: wp.int32
+    term_channel: wp.array(dtype=wp.int32)
+    term_amplitude: wp.array(dtype=wp.float64)
+    term_omega: wp.array(dtype=wp.float64)
+    term_phase: wp.array(dtype=wp.float64)
+    n_segments: wp.int32
+    seg_t0: wp.array(dtype=wp.float64)
+    seg_speed0: wp.array(dtype=wp.float64)
+    seg_course0: wp.array(dtype=wp.float64)   # course change accumulated before the segment
+    seg_accel: wp.array(dtype=wp.float64)
+    seg_rate: wp.array(dtype=wp.float64)
+    ship_lat0: wp.array(dtype=wp.float64)     # indexed by the launch-local ship
+    ship_lon0: wp.array(dtype=wp.float64)
+    ship_h0: wp.array(dtype=wp.float64)
+    ship_course0: wp.array(dtype=wp.float64)
+    ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
+
+
+@wp.struct
+class Kinematics:
+    rpy: wp.vec3d          # roll, pitch, heading (rad)
+    cbn: wp.mat33d         # C_b^n
+    w_nb_b: wp.vec3d       # body rate relative to the navigation frame (seed eq. 6)
+    vel: wp.vec3d          # NED ground velocity
+    acc: wp.vec3d          # time derivative of the NED velocity components
+
+
+@wp.struct
+class TruthNode:
+    """Truth at one quadrature node: what the position quadrature and the IMU increments need."""
+
+    sin_lat: wp.float64
+    cos_lat: wp.float64
+    h: wp.float64
+    pos_rate: wp.vec3d     # d(lat, lon, h)/dt
+    w_ib_b: wp.vec3d       # true body angular rate w.r.t. inertial space
+    f_b: wp.vec3d          # true specific force in body axes
+    vel: wp.vec3d
+    rpy: wp.vec3d
+
+
+@wp.struct
+class TruthState:
+    lat: wp.float64
+    lon: wp.float64
+    h: wp.float64
+    lat_c: wp.float64      # compensated-summation residues
+    lon_c: wp.float64
+    h_c: wp.float64
+    segment: wp.int32
+    node: TruthNode        # truth at the current time, start node of the next sub-interval
+
+
+@wp.func
+def segment_at(m: Motion, seg: wp.int32, t: wp.float64):
+    """Segment holding time t, searched forward from seg (time only advances)."""
+    s = seg
+    while s + 1 < m.n_segments and t >= m.seg_t0[s + 1]:
+        s = s + 1
+    return s
+
+
+@wp.func
+def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    zero = wp.float64(0.0)
+    angle = wp.vec3d(m.roll_mean, m.pitch_mean, m.yaw_mean)
+    angle_rate = wp.vec3d(zero, zero, zero)
+    lin_vel = wp.vec3d(zero, zero, zero)
+    lin_acc = wp.vec3d(zero, zero, zero)
+    for i in range(m.n_terms):
+        ch = m.term_channel[i]
+        amp = m.term_amplitude[i]
+        om = m.term_omega[i]
+        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
+        c = wp.cos(arg)
+        s = wp.sin(arg)
+        if ch < 3:
+            angle[ch] = angle[ch] + amp * c
+            angle_rate[ch] = angle_rate[ch] - amp * om * s
+        else:
+            lin_vel[ch - 3] = lin_vel[ch - 3] - amp * om * s
+            lin_acc[ch - 3] = lin_acc[ch - 3] - amp * om * om * c
+
+    tau = t - m.seg_t0[seg]
+    accel = m.seg_accel[seg]
+    turn_rate = m.seg_rate[seg]
+    speed = m.seg_speed0[seg] + accel * tau
+    course = m.ship_course0[ship] + m.seg_course0[seg] + turn_rate * tau
+
+    roll = angle[0]
+    pitch = angle[1]
+    heading = course + angle[2]
+    sr = wp.sin(roll)
+    cr = wp.cos(roll)
+    sp = wp.sin(pitch)
+    cp = wp.cos(pitch)
+    sy = wp.sin(heading)
+    cy = wp.cos(heading)
+    cbn = wp.mat33d(
+        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+        -sp, cp * sr, cp * cr,
+    )
+    heading_rate = turn_rate + angle_rate[2]
+    w_nb_b = wp.vec3d(
+        angle_rate[0] - heading_rate * sp,
+        angle_rate[1] * cr + heading_rate * sr * cp,
+        -angle_rate[1] * sr + heading_rate * cr * cp,
+    )
+
+    v_local = wp.vec3d(speed + lin_vel[0], lin_vel[1], lin_vel[2])
+    a_local = wp.vec3d(accel + lin_acc[0], lin_acc[1], lin_acc[2])
+    vel = wp.vec3d()
+    acc = wp.vec3d()
+    if m.velocity_model == VELOCITY_BODY:
+        # seed eq. 4: V^n = C_b^n V^b, so dV^n/dt = C_b^n (w_nb^b x V^b + dV^b/dt)
+        vel = cbn * v_local
+        acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
+    else:
+        sc = wp.sin(course)
+        cc = wp.cos(course)
+        rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
+        vel = rz * v_local
+        acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
+
+    k = Kinematics()
+    k.rpy = wp.vec3d(roll, pitch, heading)
+    k.cbn = cbn
+    k.w_nb_b = w_nb_b
+    k.vel = vel
+    k.acc = acc
+    return k
+
+
+@wp.func
+def truth_node(k: Kinematics, sin_lat: wp.float64, cos_lat: wp.float64, h: wp.float64):
+    """IMU truth at one instant: seed eq. 7 (body rate) and eq. 10-11 (specific force by the Coriolis theorem)."""
+    p = earth_point(sin_lat, cos_lat, h)
+    w_ie = earth_rate_ned(p)
+    w_en = transport_rate_ned(p, k.vel)
+    cnb = wp.transpose(k.cbn)
+    n = TruthNode()
+    n.sin_lat = sin_lat
+    n.cos_lat = cos_lat
+    n.h = h
+    n.pos_rate = position_rate(p, k.vel)
+    n.w_ib_b = k.w_nb_b + cnb * (w_ie + w_en)
+    n.f_b = cnb * (k.acc + wp.cross(wp.float64(2.0) * w_ie + w_en, k.vel) - gravity_ned(p))
+    n.vel = k.vel
+    n.rpy = k.rpy
+    return n
+
+
+@wp.func
+def truth_start(m: Motion, ship: wp.int32, t: wp.float64, lat: wp.float64, h: wp.float64, seg: wp.int32):
+    k = ship_kinematics(m, ship, seg, t)
+    return truth_node(k, wp.sin(lat), wp.cos(lat), h)
+
+
+@wp.func
+def two_sum_add(s: wp.float64, c: wp.float64, x: wp.float64):
+    """Kahan-compensated s += x; returns (s, c)."""
+    y = x - c
+    t = s + y
+    return t, (t - s) - y
+
+
+@wp.struct
+class SubInterval:
+    """IMU truth increments over one sub-interval and the truth state at its end."""
+
+    dtheta: wp.vec3d
+    dv: wp.vec3d
+    state: TruthState
+
+
+@wp.func
+def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64, hs: wp.float64):
+    """Advance the truth over sub-interval `index` ([index*hs, (index+1)*hs]) by Lobatto IIIA collocation."""
+    t0 = wp.float64(index) * hs
+    t1 = wp.float64(index + wp.int64(1)) * hs
+    s = segment_at(m, st.segment, (wp.float64(index) + wp.float64(0.5)) * hs)
+    n0 = st.node
+    if s != st.segment:
+        # the start node belongs to the new segment (its acceleration or turn rate jumps here)
+        n0 = truth_start(m, ship, t0, st.lat, st.h, s)
+
+    k1 = ship_kinematics(m, ship, s, t0 + C2 * hs)
+    k2 = ship_kinematics(m, ship, s, t0 + C3 * hs)
+    k3 = ship_kinematics(m, ship, s, t1)
+
+    # collocation heights are exact (dh/dt = -v_D needs no position); latitudes use the start radii in the
+    # predictor, an error of 1e-15 rad that moves the node forces by far less than rounding
+    p0 = earth_point(n0.sin_lat, n0.cos_lat, n0.h)
+    h1 = st.h - hs * (A10 * n0.vel[2] + A11 * k1.vel[2] + A12 * k2.vel[2] + A13 * k3.vel[2])
+    h2 = st.h - hs * (A20 * n0.vel[2] + A21 * k1.vel[2] + A22 * k2.vel[2] + A23 * k3.vel[2])
+    h3 = st.h - hs * (B0 * (n0.vel[2] + k3.vel[2]) + B1 * (k1.vel[2] + k2.vel[2]))
+    rm0 = p0.r_meridian - n0.h
+    dl1 = hs * (A10 * n0.pos_rate[0] + A11 * k1.vel[0] / (rm0 + h1) + A12 * k2.vel[0] / (rm0 + h2) + A13 * k3.vel[0] / (rm0 + h3))
+    dl2 = hs * (A20 * n0.pos_rate[0] + A21 * k1.vel[0] / (rm0 + h1) + A22 * k2.vel[0] / (rm0 + h2) + A23 * k3.vel[0] / (rm0 + h3))
+    dl3 = hs * (B0 * (n0.pos_rate[0] + k3.vel[0] / (rm0 + h3)) + B1 * (k1.vel[0] / (rm0 + h1) + k2.vel[0] / (rm0 + h2)))
+    t1s = shifted_trig(n0.sin_lat, n0.cos_lat, dl1)
+    t2s = shifted_trig(n0.sin_lat, n0.cos_lat, dl2)
+    n1 = truth_node(k1, t1s[0], t1s[1], h1)
+    n2 = truth_node(k2, t2s[0], t2s[1], h2)
+
+    out = SubInterval()
+    out.dtheta = hs * (B0 * (n0.w_ib_b) + B1 * (n1.w_ib_b + n2.w_ib_b))
+    out.dv = hs * (B0 * (n0.f_b) + B1 * (n1.f_b + n2.f_b))
+
+    # end node: latitude from the predictor to evaluate its rate, then the final quadrature with all exact rates
+    t3s = shifted_trig(n0.sin_lat, n0.cos_lat, dl3)
+    p3 = earth_point(t3s[0], t3s[1], h3)
+    rate3 = position_rate(p3, k3.vel)
+    incr = hs * (B0 * (n0.pos_rate + rate3) + B1 * (n1.pos_rate + n2.pos_rate))
+    new = TruthState()
+    lat, lat_c = two_sum_add(st.lat, st.lat_c, incr[0])
+    lon, lon_c = two_sum_add(st.lon, st.lon_c, incr[1])
+    h, h_c = two_sum_add(st.h, st.h_c, incr[2])
+    new.lat = lat
+    new.lat_c = lat_c
+    new.lon = lon
+    new.lon_c = lon_c
+    new.h = h
+    new.h_c = h_c
+    new.segment = s
+    new.node = truth_node(k3, wp.sin(new.lat), wp.cos(new.lat), new.h)
+    out.dv = out.dv + hs * B0 * new.node.f_b
+    out.dtheta = out.dtheta + hs * B0 * new.node.w_ib_b
+    out.state = new
+    return out

@@ -1,0 +1,342 @@
+"""Linear free-inertial error model of a strapdown INS (NED, phi-angle form) propagated along a truth profile.
+
+Pure numpy/scipy; the reference the fleet Monte Carlo is checked against (docs/CONVENTIONS.md is binding).
+
+State (21)::
+
+    x = [phi(3) | dv(3) | dL, dlam, dh | eps(3) | nabla(3) | dKg(3) | dKa(3)]
+         0:3      3:6     6    7    8    9:12     12:15     15:18    18:21
+
+phi: C_b^n(nav) = (I - [phi x]) C_b^n(true); dv = v_nav - v_true (NED); dL, dlam (rad), dh (m, up) = nav - truth;
+eps, nabla: gyro / accel bias (body axes); dKg, dKa: diagonal scale-factor errors.  With the sensor model
+w~ = (I+dKg)(w + eps + n_g), f~ = (I+dKa)(f + nabla + n_a) the first-order body-axis sensor errors are
+
+    dw_ib^b = eps + diag(w_ib^b) dKg + n_g,        df^b = nabla + diag(f^b) dKa + n_a.
+
+Error dynamics (C = C_b^n(true), w_in = w_ie + w_en, all evaluated on the truth; d(.) = nav minus truth)::
+
+    phi'  = -w_in x phi + dw_ie + dw_en - C dw_ib^b
+    dv'   =  f^n x phi + C df^b - (2 w_ie + w_en) x dv + v x (2 dw_ie + dw_en) + (0, 0, dg_D)
+    dL'   =  dv_N/(R_M+h) - v_N (R_M' dL + dh)/(R_M+h)^2
+    dlam' =  dv_E/((R_N+h) cos L) + v_E tan L sec L dL/(R_N+h) - v_E (R_N' dL + dh)/((R_N+h)^2 cos L)
+    dh'   = -dv_D
+
+with R' = dR/dL,  w_ie = W (cos L, 0, -sin L),  dw_ie = W (-sin L, 0, -cos L) dL,
+w_en = (v_E/(R_N+h), -v_N/(R_M+h), -v_E tan L/(R_N+h)) and dw_en its exact differential in dv_N, dv_E, dL, dh;
+dg_D = (d gamma/dL) dL + (d gamma/dh) dh with d gamma/dh ~ -2 gamma/a < 0: a nav height too high (dh > 0) sees
+too little gravity, dv_D' < 0, dh' = -dv_D > 0 -- the unstable vertical channel.  f^n x phi follows from
+C_nav f~ - C f = C df - [phi x] f^n.  Random constants have zero dynamics.
+
+Vertical channel: "free" -- all of the above; "truth" -- h and v_D are reset to the truth, so the rows and columns
+of dv_D and dh are removed; "hold" -- h = h(0), v_D = 0 in the mechanization: dh = h(0) - h_true(t) and
+dv_D = -v_D,true(t) are known deterministic signals, not driven by the sensors (0 sigma); they enter the mean as
+forcing of the horizontal channels through the transport rate, Coriolis and the position rates.
+
+Discretization: over each sample interval (or each of `substeps` slices of it) F and the white-noise PSD are held
+at the interval midpoint value, obtained by averaging (linearly interpolating) the two end samples; the transition
+matrix is expm(F dt) and the process noise Q_d comes from Van Loan's method on the 9 navigation-error states (the
+augmented constants carry no noise).  The covariance propagates the random parts (``*_sigma`` and the white noise),
+the mean propagates the fixed ``gyro_bias``/``accel_bias``/``gyro_scale``/``accel_scale`` parts.
+
+Euler angles (ZYX, C = Rz(psi) Ry(theta) Rx(roll)): a small rotation r^n of the attitude, dC C^T = [r x], maps to
+Euler-angle increments through r^n = E (d roll, d pitch, d psi), E = [RzRy e_x, Rz e_y, e_z]; here r^n = -phi so
+d(roll, pitch, heading) = -M phi with M = E^-1 =
+[[c psi/c th, s psi/c th, 0], [-s psi, c psi, 0], [c psi tan th, s psi tan th, 1]] (independent of roll).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = ["CHANNELS", "propagate", "earth_model", "dcm_from_quat", "euler_from_dcm", "euler_error_jacobian",
+           "system_matrices", "N_STATES"]
+
+CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading", "vel_n", "vel_e", "vel_d", "pos_n", "pos_e", "pos_d")
+N_STATES, N_NAV = 21, 9
+PHI, DV, DL, DLAM, DH = slice(0, 3), slice(3, 6), 6, 7, 8
+VD = 5
+EPS, NABLA, DKG, DKA = slice(9, 12), slice(12, 15), slice(15, 18), slice(18, 21)
+VERTICAL_MODES = ("free", "truth", "hold")
+
+WGS84_A = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+WGS84_E2 = WGS84_F * (2.0 - WGS84_F)
+GAMMA_E = 9.7803253359
+GAMMA_K = 0.00193185265241
+GRAVITY_M = 0.00344978650684
+
+_CHUNK = 2048  # intervals per batched expm call: bounds memory, keeps the batch large
+
+
+# -- earth model (docs/CONVENTIONS.md) ---------------------------------------------------------------------------
+def earth_model(lat, h) -> dict:
+    """WGS-84 radii, normal gravity and their derivatives: R_M, R_N, dR_M/dL, dR_N/dL, gamma, dgamma/dL, dgamma/dh."""
+    lat, h = np.asarray(lat, float), np.asarray(h, float)
+    s, c = np.sin(lat), np.cos(lat)
+    den = 1.0 - WGS84_E2 * s * s
+    a, e2, f = WGS84_A, WGS84_E2, WGS84_F
+    gamma0 = GAMMA_E * (1.0 + GAMMA_K * s * s) / np.sqrt(den)
+    dgamma0 = GAMMA_E * (2.0 * GAMMA_K * s * c / np.sqrt(den) + (1.0 + GAMMA_K * s * s) * e2 * s * c / den**1.5)
+    height = 1.0 - 2.0 * h / a * (1.0 + f + GRAVITY_M - 2.0 * f * s * s) + 3.0 * h * h / a**2
+    return {
+        "R_M": a * (1.0 - e2) / den**1.5,
+        "R_N": a / np.sqrt(den),
+        "dR_M": 3.0 * a * (1.0 - e2) * e2 * s * c / den**2.5,
+        "dR_N": a * e2 * s * c / den**1.5,
+        "gamma": gamma0 * height,
+        "dgamma_dL": dgamma0 * height + gamma0 * 8.0 * f * h * s * c / a,
+        "dgamma_dh": gamma0 * (-2.0 / a * (1.0 + f + GRAVITY_M - 2.0 * f * s * s) + 6.0 * h / a**2),
+    }
+
+
+# -- attitude helpers --------------------------------------------------------------------------------------------
+def skew(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def dcm_from_quat(q: np.ndarray) -> np.ndarray:
+    """C_b^n from Hamilton body-to-NED quaternions (..., 4) stored (x, y, z, w)."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def euler_from_dcm(C: np.ndarray) -> np.ndarray:
+    """(roll, pitch, heading) (..., 3) of C_b^n = Rz(heading) Ry(pitch) Rx(roll)."""
+    roll = np.arctan2(C[..., 2, 1], C[..., 2, 2])
+    pitch = -np.arcsin(np.clip(C[..., 2, 0], -1.0, 1.0))
+    heading = np.arctan2(C[..., 1, 0], C[..., 0, 0])
+    return np.stack([roll, pitch, heading], -1)
+
+
+def euler_error_jacobian(pitch, heading) -> np.ndarray:
+    """J = -M (..., 3, 3) with d(roll, pitch, heading) = J phi for the phi of docs/CONVENTIONS.md."""
+    pitch, heading = np.asarray(pitch, float), np.asarray(heading, float)
+    cp, sp = np.cos(heading), np.sin(heading)
+    ct, tt = np.cos(pitch), np.tan(pitch)
+    zero, one = np.zeros_like(cp), np.ones_like(cp)
+    M = np.stack([
+        np.stack([cp / ct, sp / ct, zero], -1),
+        np.stack([-sp, cp, zero], -1),
+        np.stack([cp * tt, sp * tt, one], -1),
+    ], -2)
+    return -M
+
+
+# -- continuous-time model ---------------------------------------------------------------------------------------
+def _rate_jacobians(lat, h, vel, earth, earth_rate):
+    """w_ie, w_en (K,3) and their Jacobians (K,3,9) w.r.t. the navigation-error states."""
+    K = lat.shape[0]
+    sL, cL, tL = np.sin(lat), np.cos(lat), np.tan(lat)
+    rm, rn = earth["R_M"] + h, earth["R_N"] + h
+    dRM, dRN = earth["dR_M"], earth["dR_N"]
+    vN, vE = vel[:, 0], vel[:, 1]
+    w_ie = earth_rate * np.stack([cL, 0.0 * cL, -sL], -1)
+    w_en = np.stack([vE / rn, -vN / rm, -vE * tL / rn], -1)
+    J_ie = np.zeros((K, 3, N_NAV))
+    J_ie[:, 0, DL], J_ie[:, 2, DL] = -earth_rate * sL, -earth_rate * cL
+    J_en = np.zeros((K, 3, N_NAV))
+    J_en[:, 0, 4], J_en[:, 0, DL], J_en[:, 0, DH] = 1.0 / rn, -vE * dRN / rn**2, -vE / rn**2
+    J_en[:, 1, 3], J_en[:, 1, DL], J_en[:, 1, DH] = -1.0 / rm, vN * dRM / rm**2, vN / rm**2
+    J_en[:, 2, 4] = -tL / rn
+    J_en[:, 2, DL] = -vE / (rn * cL**2) + vE * tL * dRN / rn**2
+    J_en[:, 2, DH] = vE * tL / rn**2
+    return w_ie, w_en, J_ie, J_en
+
+
+def _position_rows(lat, h, vel, earth):
+    """Rows (K,3,9) of dL', dlam', dh' in the navigation-error states."""
+    K = lat.shape[0]
+    sL, cL = np.sin(lat), np.cos(lat)
+    rm, rn = earth["R_M"] + h, earth["R_N"] + h
+    vN, vE = vel[:, 0], vel[:, 1]
+    rows = np.zeros((K, 3, N_NAV))
+    rows[:, 0, 3], rows[:, 0, DL], rows[:, 0, DH] = 1.0 / rm, -vN * earth["dR_M"] / rm**2, -vN / rm**2
+    rows[:, 1, 4] = 1.0 / (rn * cL)
+    rows[:, 1, DL] = vE * sL / (rn * cL**2) - vE * earth["dR_N"] / (rn**2 * cL)
+    rows[:, 1, DH] = -vE / (rn**2 * cL)
+    rows[:, 2, VD] = -1.0
+    return rows
+
+
+def system_matrices(profile: dict, sensors: dict, *, vertical_channel: str = "truth",
+                    earth_rate: float = 7.292115e-5, index=slice(None)):
+    """Continuous-time F (K,21,21) and white-noise PSD Qc (K,9,9) of the navigation errors at profile samples."""
+    lat = np.asarray(profile["lat"], float)[index]
+    h = np.asarray(profile["h"], float)[index]
+    vel = np.asarray(profile["vel_ned"], float)[index]
+    C = dcm_from_quat(np.asarray(profile["quat"], float)[index])
+    f_b = np.asarray(profile["f_b"], float)[index]
+    w_b = np.asarray(profile["omega_ib_b"], float)[index]
+    earth = earth_model(lat, h)
+    w_ie, w_en, J_ie, J_en = _rate_jacobians(lat, h, vel, earth, earth_rate)
+    f_n = np.einsum("kij,kj->ki", C, f_b)
+    K = lat.shape[0]
+
+    F = np.zeros((K, N_STATES, N_STATES))
+    F[:, PHI, PHI] = -skew(w_ie + w_en)
+    F[:, PHI, :N_NAV] += J_ie + J_en
+    F[:, DV, PHI] = skew(f_n)
+    F[:, DV, DV] -= skew(2.0 * w_ie + w_en)
+    F[:, DV, :N_NAV] += skew(vel) @ (2.0 * J_ie + J_en)
+    F[:, VD, DL] += earth["dgamma_dL"]
+    F[:, VD, DH] += earth["dgamma_dh"]
+    F[:, 6:9, :N_NAV] = _position_rows(lat, h, vel, earth)
+    F[:, PHI, EPS] = -C
+    F[:, PHI, DKG] = -C * w_b[:, None, :]
+    F[:, DV, NABLA] = C
+    F[:, DV, DKA] = C * f_b[:, None, :]
+
+    Qc = np.zeros((K, N_NAV, N_NAV))
+    C_T = np.swapaxes(C, 1, 2)
+    Qc[:, PHI, PHI] = (C * np.asarray(sensors["gyro_noise"], float) ** 2) @ C_T
+    Qc[:, DV, DV] = (C * np.asarray(sensors["accel_noise"], float) ** 2) @ C_T
+
+    if vertical_channel != "free":
+        F[:, [VD, DH], :] = 0.0  # h and v_D do not evolve by the inertial equations
+        Qc[:, VD, :] = Qc[:, :, VD] = 0.0
+        if vertical_channel == "truth":
+            F[:, :, [VD, DH]] = 0.0
+    return F, Qc
+
+
+# -- discretization ----------------------------------------------------------------------------------------------
+def _van_loan(F_nav, Qc, dt):
+    """Q_d = int_0^dt e^{F s} Qc e^{F^T s} ds for a batch of piecewise-constant (F, Qc)."""
+    n = F_nav.shape[-1]
+    A = np.zeros(F_nav.shape[:-2] + (2 * n, 2 * n))
+    A[..., :n, :n] = -F_nav
+    A[..., :n, n:] = Qc
+    A[..., n:, n:] = np.swapaxes(F_nav, -1, -2)
+    B = expm(A * dt[:, None, None])
+    Phi_T = B[..., n:, n:]
+    return np.swapaxes(Phi_T, -1, -2) @ B[..., :n, n:]
+
+
+def _slice_matrices(F, Qc, dt, substeps):
+    """Midpoint (F, Qc) of each slice of each interval, interpolated between the two end samples."""
+    frac = (np.arange(substeps) + 0.5) / substeps
+    F_sub = (1.0 - frac)[None, :, None, None] * F[:-1, None] + frac[None, :, None, None] * F[1:, None]
+    Q_sub = (1.0 - frac)[None, :, None, None] * Qc[:-1, None] + frac[None, :, None, None] * Qc[1:, None]
+    dt_sub = np.repeat(dt / substeps, substeps)
+    return F_sub.reshape(-1, N_STATES, N_STATES), Q_sub.reshape(-1, N_NAV, N_NAV), dt_sub
+
+
+def _discretize(F, Qc, dt, substeps):
+    F_sub, Q_sub, dt_sub = _slice_matrices(F, Qc, dt, substeps)
+    Phi = expm(F_sub * dt_sub[:, None, None])
+    Qd = _van_loan(F_sub[:, :N_NAV, :N_NAV], Q_sub, dt_sub)
+    return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
+
+
+# -- initial conditions and forcing ------------------------------------------------------------------------------
+def _initial_state(sensors):
+    x0 = np.zeros(N_STATES)
+    P0 = np.zeros((N_STATES, N_STATES))
+    for name, sl in (("gyro_bias", EPS), ("accel_bias", NABLA), ("gyro_scale", DKG), ("accel_scale", DKA)):
+        x0[sl] = np.asarray(sensors.get(name, np.zeros(3)), float)
+        P0[sl, sl] = np.diag(np.asarray(sensors.get(name + "_sigma", np.zeros(3)), float) ** 2)
+    return x0, P0
+
+
+def _held_vertical_errors(profile):
+    """dv_D, dh (K,) of a mechanization holding h = h(0) and v_D = 0."""
+    h = np.asarray(profile["h"], float)
+    return -np.asarray(profile["vel_ned"], float)[:, 2], h[0] - h
+
+
+def _sensor_defaults(sensors):
+    out = {k: np.asarray(v, float) for k, v in sensors.items()}
+    for name in ("gyro_noise", "accel_noise"):
+        out.setdefault(name, np.zeros(3))
+    return out
+
+
+# -- propagation -------------------------------------------------------------------------------------------------
+def _propagate_states(profile, sensors, vertical_channel, substeps, earth_rate):
+    """Mean x (K,21) and covariance blocks (phi block (K,3,3), diagonal (K,21)) at every profile sample."""
+    t = np.asarray(profile["t"], float)
+    K = t.shape[0]
+    x, P = _initial_state(sensors)
+    hold = vertical_channel == "hold"
+    if hold:
+        vd_held, dh_held = _held_vertical_errors(profile)
+        x[VD], x[DH] = vd_held[0], dh_held[0]
+    x_out, diag_out, phi_out = np.zeros((K, N_STATES)), np.zeros((K, N_STATES)), np.zeros((K, 3, 3))
+    x_out[0], diag_out[0], phi_out[0] = x, np.diag(P), P[PHI, PHI]
+    frac = (np.arange(substeps) + 0.5) / substeps
+    for k0 in range(0, K - 1, _CHUNK):
+        k1 = min(k0 + _CHUNK, K - 1)
+        F, Qc = system_matrices(profile, sensors, vertical_channel=vertical_channel, earth_rate=earth_rate,
+                                index=slice(k0, k1 + 1))
+        Phi, Qd = _discretize(F, Qc, np.diff(t[k0:k1 + 1]), substeps)
+        for k in range(k0, k1):
+            for j in range(substeps):
+                s = (k - k0) * substeps + j
+                if hold:  # held-vertical errors act as piecewise-constant forcing over the slice
+                    x[VD] = (1 - frac[j]) * vd_held[k] + frac[j] * vd_held[k + 1]
+                    x[DH] = (1 - frac[j]) * dh_held[k] + frac[j] * dh_held[k + 1]
+                x = Phi[s] @ x
+                P = Phi[s] @ P @ Phi[s].T
+                P[:N_NAV, :N_NAV] += Qd[s]
+            if hold:
+                x[VD], x[DH] = vd_held[k + 1], dh_held[k + 1]
+            x_out[k + 1], diag_out[k + 1], phi_out[k + 1] = x, np.diag(P), P[PHI, PHI]
+    return x_out, np.clip(diag_out, 0.0, None), phi_out
+
+
+def _channels(profile, idx, x, var, P_phi):
+    """Map states at output epochs to the store's error channels: sigma and mean dicts."""
+    lat, h = np.asarray(profile["lat"], float)[idx], np.asarray(profile["h"], float)[idx]
+    earth = earth_model(lat, h)
+    to_n, to_e = earth["R_M"] + h, (earth["R_N"] + h) * np.cos(lat)
+    rpy = euler_from_dcm(dcm_from_quat(np.asarray(profile["quat"], float)[idx]))
+    J = euler_error_jacobian(rpy[:, 1], rpy[:, 2])
+    euler_var = np.einsum("kij,kjl,kil->ki", J, P_phi, J)
+    euler_mean = np.einsum("kij,kj->ki", J, x[:, PHI])
+    sd = np.sqrt(var)
+    sigma = {"att_n": sd[:, 0], "att_e": sd[:, 1], "att_d": sd[:, 2],
+             "vel_n": sd[:, 3], "vel_e": sd[:, 4], "vel_d": sd[:, 5],
+             "pos_n": sd[:, DL] * to_n, "pos_e": sd[:, DLAM] * to_e, "pos_d": sd[:, DH]}
+    mean = {"att_n": x[:, 0], "att_e": x[:, 1], "att_d": x[:, 2],
+            "vel_n": x[:, 3], "vel_e": x[:, 4], "vel_d": x[:, 5],
+            "pos_n": x[:, DL] * to_n, "pos_e": x[:, DLAM] * to_e, "pos_d": -x[:, DH]}
+    for i, ch in enumerate(("roll", "pitch", "heading")):
+        sigma[ch] = np.sqrt(np.clip(euler_var[:, i], 0.0, None))
+        mean[ch] = euler_mean[:, i]
+    return {ch: sigma[ch] for ch in CHANNELS}, {ch: mean[ch] for ch in CHANNELS}
+
+
+def propagate(profile: dict, sensors: dict, *, vertical_channel: str = "truth", output_index=None, substeps: int = 1,
+              earth_rate: float = 7.292115e-5) -> dict:
+    """Propagate the linear error model along `profile`; predicted sigma and mean of every error channel.
+
+    profile: t (K,), lat, lon (rad), h (m), vel_ned (K,3), quat (K,4) body-to-NED (x,y,z,w), f_b (K,3) true specific
+    force in body axes, omega_ib_b (K,3) true inertial body rate.  sensors: SI (3,) arrays gyro_bias, gyro_bias_sigma,
+    gyro_scale, gyro_scale_sigma, gyro_noise (rad/sqrt(s)), accel_bias, accel_bias_sigma, accel_scale,
+    accel_scale_sigma, accel_noise (m/s/sqrt(s)); missing entries count as zero.  Initial navigation errors are zero.
+    output_index: anything that indexes the K samples (default: all).
+    Returns {"t": t[output_index], "sigma": {channel: (E,)}, "mean": {channel: (E,)}} in rad, m/s and m.
+    """
+    if vertical_channel not in VERTICAL_MODES:
+        raise ValueError(f"vertical_channel must be one of {VERTICAL_MODES}, got {vertical_channel!r}")
+    if int(substeps) < 1:
+        raise ValueError("substeps must be >= 1")
+    sensors = _sensor_defaults(sensors)
+    t = np.asarray(profile["t"], float)
+    x, var, P_phi = _propagate_states(profile, sensors, vertical_channel, int(substeps), earth_rate)
+    idx = np.arange(t.shape[0])[slice(None) if output_index is None else output_index]
+    idx = np.atleast_1d(idx)
+    sigma, mean = _channels(profile, idx, x[idx], var[idx], P_phi[idx])
+    return {"t": t[idx], "sigma": sigma, "mean": mean}

@@ -1,0 +1,71 @@
+"""The report PDF: pages in order, TrueType (Type 42) fonts embedded, bytes fixed by the run metadata.
+
+Reproducible bytes: matplotlib writes the PDF Info dates from `metadata` (here the run's `created` time, so the
+clock and SOURCE_DATE_EPOCH do not enter), writes no /ID, and subsets fonts deterministically, so the same run
+gives the same file.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+
+import matplotlib
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+
+from . import figures
+
+RC = {
+    "pdf.fonttype": 42,
+    "ps.fonttype": 42,
+    "pdf.compression": 6,
+    "font.family": "DejaVu Sans",
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "path.simplify": True,
+}
+FALLBACK_DATE = datetime(1970, 1, 1, tzinfo=timezone.utc)
+
+
+def run_date(meta: dict) -> datetime:
+    """The run's creation time (ISO 8601); naive times are UTC; a missing one gives a fixed placeholder."""
+    try:
+        created = datetime.fromisoformat(str(meta["created"]))
+    except (KeyError, ValueError):
+        return FALLBACK_DATE
+    return created if created.tzinfo else created.replace(tzinfo=timezone.utc)
+
+
+def pdf_metadata(run) -> dict:
+    date = run_date(run.meta)
+    return {"Title": f"fleetins accuracy report: {figures.scenario_name(run)}",
+            "Subject": "Fleet INS error statistics and 95% error-growth bounds",
+            "Creator": "fleetins report", "CreationDate": date, "ModDate": date}
+
+
+def report_pages(run, extra_pages=()) -> list:
+    """(draw, landscape) in report order; extra pages go before the scenario listing."""
+    pages = [(figures.title_page, False), (figures.summary_page, False), (figures.attitude_page, False),
+             (figures.velocity_page, False), (figures.position_page, False), (figures.histogram_page, False),
+             (figures.worst_ships_page, True)]
+    pages += [(page, False) for page in extra_pages]
+    pages += [(page, False) for page in figures.scenario_pages(run)]
+    return pages
+
+
+def footer(fig, run, number: int) -> None:
+    figures.plain(fig, 0.5, 0.008, f"fleetins accuracy report · {figures.scenario_name(run)} · "
+                  f"seed {run.meta.get('seed', 'n/a')} · page {number}", ha="center", fontsize=7, color="0.4")
+
+
+def write_pdf(path, run, stats, extra_pages=()) -> int:
+    """Write the report; returns the number of pages."""
+    count = 0
+    with matplotlib.rc_context(RC), PdfPages(path, metadata=pdf_metadata(run)) as pdf:
+        for draw, landscape in report_pages(run, extra_pages):
+            fig = Figure(figsize=figures.A4_LANDSCAPE if landscape else figures.A4_PORTRAIT)
+            if draw(fig, run, stats):
+                count += 1
+                footer(fig, run, count)
+                pdf.savefig(fig)
+    return count
