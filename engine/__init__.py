@@ -11,7 +11,7 @@ __all__ = ["Run", "StoreError", "load_run", "mechanize", "run_fleet", "truth_pro
 
 def __getattr__(name):
     if name == "mechanize":
-        from .mechanize import mechanize
+        from .replay import mechanize
         return mechanize
     if name in ("run_fleet", "truth_profile"):
         from . import runner

@@ -50,6 +50,7 @@ def warp():
     with _warp_lock:
         if not getattr(warp, "_ready", False):
             wp.config.quiet = True
+            wp.config.log_level = wp.LOG_WARNING
             wp.init()
             warp._ready = True
     return wp
@@ -441,7 +442,9 @@ def run_fleet(sc: Scenario, out_dir, *, device: str = "auto", shard_ships: int |
               perfect_imu: bool = False, record_imu=(), overrides=None, progress: bool = True,
               threads: int | None = None) -> Path:
     """Run a whole fleet into a new run directory; returns its path."""
-    request = RunRequest(perfect_imu=perfect_imu, record_imu=tuple(record_imu), overrides=dict(overrides or {}))
+    # the stored overrides pin ships, seed and duration, so --resume rebuilds exactly this scenario
+    pinned = {"ships": sc.ships, "seed": sc.seed, "duration": sc.duration, **dict(overrides or {})}
+    request = RunRequest(perfect_imu=perfect_imu, record_imu=tuple(record_imu), overrides=pinned)
     writer = create_run(sc, out_dir, request, device=device, shard_ships=shard_ships)
     return complete_run(writer.run_dir, device=device, progress=progress, threads=threads)
 

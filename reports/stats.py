@@ -19,6 +19,8 @@ Diverged ships that are finite stay in the statistics (their errors are real res
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +33,7 @@ ATTITUDE_CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading")
 EPOCH_STATS = ("mean", "std", "rms", "p50", "p95", "p99", "max")
 PERCENTILES = (50.0, 95.0, 99.0)
 SAMPLE_SHIPS = 5
+MAX_WORKERS = 2      # peak memory is about 5 x 8 bytes x ships x epochs per worker
 
 DIVERGED_HORIZ_FACTOR = 1000.0
 DIVERGED_HORIZ_M = 1e7
@@ -105,16 +108,9 @@ def horizontal_error(pos_n: np.ndarray, pos_e: np.ndarray) -> np.ndarray:
     return np.hypot(pos_n, pos_e)
 
 
-def iter_errors(run):
-    """Yield (channel, (ships, epochs) error) in CHANNELS order, each channel read once."""
-    pos = {}
-    for ch in ERROR_CHANNELS:
-        x = read_error(run, ch)
-        if ch in ("pos_n", "pos_e"):
-            pos[ch] = x
-        yield ch, x
-        if len(pos) == 2:
-            yield "horiz", horizontal_error(pos.pop("pos_n"), pos.pop("pos_e"))
+def read_groups() -> list[tuple[str, ...]]:
+    """Channels read and reduced together: pos_n and pos_e also give horiz. Largest group first (load balance)."""
+    return [("pos_n", "pos_e", "horiz")] + [(ch,) for ch in ERROR_CHANNELS if ch not in ("pos_n", "pos_e")]
 
 
 # -- statistics ------------------------------------------------------------------------------------------------
@@ -129,14 +125,16 @@ def epoch_statistics(x: np.ndarray) -> dict[str, np.ndarray]:
         return {name: np.full(epochs, np.nan) for name in EPOCH_STATS}
     with np.errstate(over="ignore", invalid="ignore"):
         a = np.abs(x)
-        p50, p95, p99 = np.percentile(a, PERCENTILES, axis=0, method="linear")
-        return {
+        result = {
             "mean": x.mean(axis=0),
             "std": x.std(axis=0, ddof=1) if n > 1 else np.zeros(epochs),
             "rms": np.sqrt(np.mean(x ** 2, axis=0)),
-            "p50": p50, "p95": p95, "p99": p99,
             "max": a.max(axis=0),
         }
+        # `a` is a private temporary: let the partition reorder it instead of copying 8 bytes x ships x epochs
+        result["p50"], result["p95"], result["p99"] = np.percentile(a, PERCENTILES, axis=0, method="linear",
+                                                                    overwrite_input=True)
+    return {name: result[name] for name in EPOCH_STATS}
 
 
 def channel_statistics(x: np.ndarray, finite: np.ndarray, sample_ships: np.ndarray) -> ChannelStats:
@@ -149,12 +147,27 @@ def lowest_ids(finite: np.ndarray, count: int = SAMPLE_SHIPS) -> np.ndarray:
     return np.flatnonzero(finite)[:count]
 
 
-def fleet_statistics(run) -> FleetStats:
-    """Read every error channel once; channels whose own finite-ship set differs from the fleet's are re-read."""
-    channels, masks = {}, {}
-    for ch, x in iter_errors(run):
-        masks[ch] = finite_ships(x)
-        channels[ch] = channel_statistics(x, masks[ch], lowest_ids(masks[ch]))
+def group_statistics(run, group: tuple[str, ...]) -> dict[str, tuple[np.ndarray, ChannelStats]]:
+    """(own finite-ship mask, ChannelStats over that mask) of each channel in a read group."""
+    result, arrays = {}, {}
+    for ch in group:
+        x = horizontal_error(arrays.pop("pos_n"), arrays.pop("pos_e")) if ch == "horiz" else read_error(run, ch)
+        if ch in ("pos_n", "pos_e"):
+            arrays[ch] = x
+        mask = finite_ships(x)
+        result[ch] = (mask, channel_statistics(x, mask, lowest_ids(mask)))
+        del x
+    return result
+
+
+def fleet_statistics(run, workers: int | None = None) -> FleetStats:
+    """Read every error channel once (channels in parallel threads: Zarr decoding, numpy partitions and
+    reductions release the GIL); a channel whose own finite-ship set differs from the fleet's is re-read."""
+    workers = workers or min(MAX_WORKERS, os.cpu_count() or 1)
+    with ThreadPoolExecutor(workers) as pool:
+        results = list(pool.map(lambda group: group_statistics(run, group), read_groups()))
+    masks = {ch: mask for result in results for ch, (mask, _) in result.items()}
+    channels = {ch: next(r[ch][1] for r in results if ch in r) for ch in CHANNELS}
     finite = np.logical_and.reduce([masks[ch] for ch in CHANNELS])
     samples = lowest_ids(finite)
     for ch in CHANNELS:

@@ -1,0 +1,90 @@
+"""Replay of user increments through the strapdown kernels (the same `strapdown_update` the fleet kernel uses)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .runner import RunError, resolve_devices, warp
+
+VERTICAL_CHOICES = ("free", "hold")
+
+
+def _per_ship(value, ships: int, width: int | None, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64)
+    shape = (ships,) if width is None else (ships, width)
+    if a.shape == shape[1:]:
+        a = np.broadcast_to(a, shape)
+    if a.shape != shape:
+        raise RunError(f"mechanize: {name} must have shape {shape[1:] or '()'} or {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise RunError(f"mechanize: {name} is not finite")
+    return np.ascontiguousarray(a)
+
+
+def mechanize(dtheta, dv, dt, lat, lon, h, vel_ned, rpy, *, algorithm="two-sample", decimate=1, device=None,
+              vertical="free"):
+    """Strapdown navigation from sub-sample increments.
+
+    dtheta, dv: (ships, 2*updates, 3) body-axis (FRD) increments, rad and m/s, two sub-samples per update of `dt`.
+    lat, lon (rad), h (m): (ships,) or scalars; vel_ned (m/s) and rpy (roll, pitch, heading rad): (ships, 3) or (3,).
+    vertical: "free" (pure inertial) or "hold" (h held at its initial value, v_D = 0).
+    Returns a dict of arrays at t = 0 and every `decimate`-th update: t (E,), lat, lon, h (ships, E),
+    vel_ned, rpy (ships, E, 3), quaternion (ships, E, 4) body-to-NED (x, y, z, w).
+    """
+    wp = warp()
+    from fleetins.kernels.attitude import quat_from_euler  # noqa: F401 (module import compiles attitude funcs)
+    from fleetins.kernels.fleet import mechanize_replay
+    from fleetins.kernels.strapdown import ALGORITHMS, NavState
+
+    dtheta = np.asarray(dtheta, dtype=np.float64)
+    dv = np.asarray(dv, dtype=np.float64)
+    if dtheta.ndim == 2:
+        dtheta, dv = dtheta[None], dv[None]
+    if dtheta.ndim != 3 or dtheta.shape[2] != 3 or dtheta.shape != dv.shape or dtheta.shape[1] % 2:
+        raise RunError(f"mechanize: dtheta and dv must both be (ships, 2*updates, 3), got {dtheta.shape}, {dv.shape}")
+    if algorithm not in ALGORITHMS:
+        raise RunError(f"mechanize: algorithm {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if vertical not in VERTICAL_CHOICES:
+        raise RunError(f"mechanize: vertical {vertical!r} is not one of {', '.join(VERTICAL_CHOICES)}")
+    if not float(dt) > 0:
+        raise RunError("mechanize: dt must be > 0")
+    decimate = int(decimate)
+    if decimate < 1:
+        raise RunError("mechanize: decimate must be >= 1")
+    ships, updates = dtheta.shape[0], dtheta.shape[1] // 2
+    lat = _per_ship(lat, ships, None, "lat")
+    lon = _per_ship(lon, ships, None, "lon")
+    h = _per_ship(h, ships, None, "h")
+    vel = _per_ship(vel_ned, ships, 3, "vel_ned")
+    rpy = _per_ship(rpy, ships, 3, "rpy")
+    device = resolve_devices(device or "cpu")[0]
+    epochs = updates // decimate + 1
+
+    q0 = _quat_from_euler(rpy)
+    states = np.zeros(ships, dtype=NavState.numpy_dtype())
+    states["q"] = q0
+    states["v"] = vel
+    states["lat"], states["lon"], states["h"], states["h_hold"] = lat, lon, h, h
+    with wp.ScopedDevice(device):
+        nav = wp.array(states, dtype=NavState)
+        d_th = wp.array(dtheta, dtype=wp.float64)
+        d_v = wp.array(dv, dtype=wp.float64)
+        pos = wp.empty((ships, epochs, 3), dtype=wp.float64)
+        v_out = wp.empty((ships, epochs, 3), dtype=wp.float64)
+        q_out = wp.empty((ships, epochs, 4), dtype=wp.float64)
+        rpy_out = wp.empty((ships, epochs, 3), dtype=wp.float64)
+        wp.launch(mechanize_replay, dim=ships,
+                  inputs=[d_th, d_v, nav, 0, updates, float(dt), ALGORITHMS[algorithm],
+                          {"free": 1, "hold": 2}[vertical], decimate, pos, v_out, q_out, rpy_out])
+        pos, v_out, q_out, rpy_out = pos.numpy(), v_out.numpy(), q_out.numpy(), rpy_out.numpy()
+    pos[:, 0] = np.stack([lat, lon, h], axis=1)
+    v_out[:, 0], q_out[:, 0], rpy_out[:, 0] = vel, q0, rpy
+    return {"t": np.arange(epochs) * decimate * float(dt), "lat": pos[..., 0], "lon": pos[..., 1], "h": pos[..., 2],
+            "vel_ned": v_out, "quaternion": q_out, "rpy": rpy_out}
+
+
+def _quat_from_euler(rpy: np.ndarray) -> np.ndarray:
+    r, p, y = (0.5 * rpy[:, k] for k in range(3))
+    sr, cr, sp, cp, sy, cy = np.sin(r), np.cos(r), np.sin(p), np.cos(p), np.sin(y), np.cos(y)
+    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], axis=1)
