@@ -182,6 +182,12 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     m.term_amplitude = wp.array([t[1] for t in terms], dtype=wp.float64, device=device)
     m.term_omega = wp.array([t[2] for t in terms], dtype=wp.float64, device=device)
     m.term_phase = wp.array([t[3] for t in terms], dtype=wp.float64, device=device)
+    from fleetins.kernels.trajectory import LOBATTO_C
+
+    hs = 0.5 * sc.dt
+    for name, c in (("term_back1", LOBATTO_C[1]), ("term_back2", LOBATTO_C[2])):
+        back = np.array([[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms])
+        setattr(m, name, wp.array(back, dtype=wp.vec2d, device=device))
     m.n_segments = len(seg["t0"])
     m.seg_t0 = wp.array(seg["t0"], dtype=wp.float64, device=device)
     m.seg_speed0 = wp.array(seg["speed0"], dtype=wp.float64, device=device)
@@ -353,7 +359,8 @@ def scenario_for(meta: dict) -> Scenario:
     return sc.perfect() if meta.get("perfect_imu") else sc
 
 
-def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard_ships: int | None = None) -> RunWriter:
+def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard_ships: int | None = None,
+               epoch_chunk: int | None = None) -> RunWriter:
     devices = resolve_devices(device)
     for s in request.record_imu:
         if not 0 <= s < sc.ships:
@@ -375,7 +382,8 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
     }
     t = np.arange(sc.epochs) * sc.output_interval
     profile = truth_profile(sc)
-    return RunWriter.create(out_dir, meta, t=t, shard_ships=shard, epoch_chunk=default_epoch_chunk(shard, sc.epochs),
+    return RunWriter.create(out_dir, meta, t=t, shard_ships=shard,
+                            epoch_chunk=int(epoch_chunk or default_epoch_chunk(shard, sc.epochs)),
                             record_ships=tuple(request.record_imu), imu_samples=2 * sc.steps, profile=profile)
 
 
@@ -440,12 +448,12 @@ def _load_kernels(devices: list[str]) -> None:
 
 def run_fleet(sc: Scenario, out_dir, *, device: str = "auto", shard_ships: int | None = None,
               perfect_imu: bool = False, record_imu=(), overrides=None, progress: bool = True,
-              threads: int | None = None) -> Path:
+              threads: int | None = None, epoch_chunk: int | None = None) -> Path:
     """Run a whole fleet into a new run directory; returns its path."""
     # the stored overrides pin ships, seed and duration, so --resume rebuilds exactly this scenario
     pinned = {"ships": sc.ships, "seed": sc.seed, "duration": sc.duration, **dict(overrides or {})}
     request = RunRequest(perfect_imu=perfect_imu, record_imu=tuple(record_imu), overrides=pinned)
-    writer = create_run(sc, out_dir, request, device=device, shard_ships=shard_ships)
+    writer = create_run(sc, out_dir, request, device=device, shard_ships=shard_ships, epoch_chunk=epoch_chunk)
     return complete_run(writer.run_dir, device=device, progress=progress, threads=threads)
 
 

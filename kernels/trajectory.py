@@ -79,6 +79,8 @@ class Motion:
     ship_h0: wp.array(dtype=wp.float64)
     ship_course0: wp.array(dtype=wp.float64)
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
+    term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
+    term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
 
 
 @wp.struct
@@ -125,56 +127,126 @@ def segment_at(m: Motion, seg: wp.int32, t: wp.float64):
     return s
 
 
+@wp.struct
+class Oscillation:
+    """Sum of the sinusoids at one instant: angles (roll, pitch, yaw incl. means), their rates, linear velocity
+    and acceleration of surge, sway, heave."""
+
+    angle: wp.vec3d
+    rate: wp.vec3d
+    lin_vel: wp.vec3d
+    lin_acc: wp.vec3d
+
+
 @wp.func
-def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
-    zero = wp.float64(0.0)
-    angle = wp.vec3d(m.roll_mean, m.pitch_mean, m.yaw_mean)
-    angle_rate = wp.vec3d(zero, zero, zero)
-    lin_vel = wp.vec3d(zero, zero, zero)
-    lin_acc = wp.vec3d(zero, zero, zero)
+def oscillation_zero(m: Motion):
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    o = Oscillation()
+    o.angle = wp.vec3d(m.roll_mean, m.pitch_mean, m.yaw_mean)
+    o.rate = zero
+    o.lin_vel = zero
+    o.lin_acc = zero
+    return o
+
+
+@wp.func
+def oscillation_add(o: Oscillation, ch: wp.int32, amp: wp.float64, om: wp.float64, c: wp.float64, s: wp.float64):
+    """Add A cos(arg) with cos(arg) = c, sin(arg) = s."""
+    r = o
+    if ch < 3:
+        r.angle[ch] = o.angle[ch] + amp * c
+        r.rate[ch] = o.rate[ch] - amp * om * s
+    else:
+        r.lin_vel[ch - 3] = o.lin_vel[ch - 3] - amp * om * s
+        r.lin_acc[ch - 3] = o.lin_acc[ch - 3] - amp * om * om * c
+    return r
+
+
+@wp.struct
+class OscillationNodes:
+    mid1: Oscillation
+    mid2: Oscillation
+    end: Oscillation
+
+
+@wp.func
+def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
+    """Oscillation at the two interior Lobatto nodes and the end of a sub-interval: one sin/cos per term at the
+    end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h)."""
+    n = OscillationNodes()
+    n.mid1 = oscillation_zero(m)
+    n.mid2 = oscillation_zero(m)
+    n.end = oscillation_zero(m)
     for i in range(m.n_terms):
         ch = m.term_channel[i]
         amp = m.term_amplitude[i]
         om = m.term_omega[i]
-        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
+        arg = om * t_end + m.term_phase[i] + m.ship_phase[ship, i]
         c = wp.cos(arg)
         s = wp.sin(arg)
-        if ch < 3:
-            angle[ch] = angle[ch] + amp * c
-            angle_rate[ch] = angle_rate[ch] - amp * om * s
-        else:
-            lin_vel[ch - 3] = lin_vel[ch - 3] - amp * om * s
-            lin_acc[ch - 3] = lin_acc[ch - 3] - amp * om * om * c
+        n.end = oscillation_add(n.end, ch, amp, om, c, s)
+        k1 = m.term_back1[i]
+        k2 = m.term_back2[i]
+        n.mid1 = oscillation_add(n.mid1, ch, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
+        n.mid2 = oscillation_add(n.mid2, ch, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
+    return n
 
-    tau = t - m.seg_t0[seg]
+
+@wp.struct
+class Trig:
+    """sin/cos of roll, pitch, heading and course."""
+
+    roll: wp.vec2d
+    pitch: wp.vec2d
+    heading: wp.vec2d
+    course: wp.vec2d
+
+
+@wp.func
+def sin_cos(a: wp.float64):
+    return wp.vec2d(wp.sin(a), wp.cos(a))
+
+
+@wp.func
+def sin_cos_near(base: wp.vec2d, delta: wp.float64, a: wp.float64):
+    """sin/cos of a = base angle + delta: by the series shift when delta is small, else directly."""
+    if wp.abs(delta) < wp.float64(0.02):
+        return shifted_trig(base[0], base[1], delta)
+    return sin_cos(a)
+
+
+@wp.func
+def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    return m.ship_course0[ship] + m.seg_course0[seg] + m.seg_rate[seg] * (t - m.seg_t0[seg])
+
+
+@wp.func
+def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, tr: Trig,
+                    course: wp.float64):
+    zero = wp.float64(0.0)
     accel = m.seg_accel[seg]
     turn_rate = m.seg_rate[seg]
-    speed = m.seg_speed0[seg] + accel * tau
-    course = m.ship_course0[ship] + m.seg_course0[seg] + turn_rate * tau
-
-    roll = angle[0]
-    pitch = angle[1]
-    heading = course + angle[2]
-    sr = wp.sin(roll)
-    cr = wp.cos(roll)
-    sp = wp.sin(pitch)
-    cp = wp.cos(pitch)
-    sy = wp.sin(heading)
-    cy = wp.cos(heading)
+    speed = m.seg_speed0[seg] + accel * (t - m.seg_t0[seg])
+    sr = tr.roll[0]
+    cr = tr.roll[1]
+    sp = tr.pitch[0]
+    cp = tr.pitch[1]
+    sy = tr.heading[0]
+    cy = tr.heading[1]
     cbn = wp.mat33d(
         cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
         sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
         -sp, cp * sr, cp * cr,
     )
-    heading_rate = turn_rate + angle_rate[2]
+    heading_rate = turn_rate + o.rate[2]
+    # seed eq. 6
     w_nb_b = wp.vec3d(
-        angle_rate[0] - heading_rate * sp,
-        angle_rate[1] * cr + heading_rate * sr * cp,
-        -angle_rate[1] * sr + heading_rate * cr * cp,
+        o.rate[0] - heading_rate * sp,
+        o.rate[1] * cr + heading_rate * sr * cp,
+        -o.rate[1] * sr + heading_rate * cr * cp,
     )
-
-    v_local = wp.vec3d(speed + lin_vel[0], lin_vel[1], lin_vel[2])
-    a_local = wp.vec3d(accel + lin_acc[0], lin_acc[1], lin_acc[2])
+    v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
+    a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
     vel = wp.vec3d()
     acc = wp.vec3d()
     if m.velocity_model == VELOCITY_BODY:
@@ -182,18 +254,76 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         vel = cbn * v_local
         acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
     else:
-        sc = wp.sin(course)
-        cc = wp.cos(course)
+        sc = tr.course[0]
+        cc = tr.course[1]
         rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
         vel = rz * v_local
         acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
-
     k = Kinematics()
-    k.rpy = wp.vec3d(roll, pitch, heading)
+    k.rpy = wp.vec3d(o.angle[0], o.angle[1], course + o.angle[2])
     k.cbn = cbn
     k.w_nb_b = w_nb_b
     k.vel = vel
     k.acc = acc
+    return k
+
+
+@wp.func
+def direct_trig(o: Oscillation, course: wp.float64):
+    tr = Trig()
+    tr.roll = sin_cos(o.angle[0])
+    tr.pitch = sin_cos(o.angle[1])
+    tr.heading = sin_cos(course + o.angle[2])
+    tr.course = sin_cos(course)
+    return tr
+
+
+@wp.func
+def nearby_trig(ref: Trig, ref_o: Oscillation, ref_course: wp.float64, o: Oscillation, course: wp.float64):
+    tr = Trig()
+    tr.roll = sin_cos_near(ref.roll, o.angle[0] - ref_o.angle[0], o.angle[0])
+    tr.pitch = sin_cos_near(ref.pitch, o.angle[1] - ref_o.angle[1], o.angle[1])
+    heading = course + o.angle[2]
+    tr.heading = sin_cos_near(ref.heading, heading - (ref_course + ref_o.angle[2]), heading)
+    tr.course = sin_cos_near(ref.course, course - ref_course, course)
+    return tr
+
+
+@wp.func
+def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    """Kinematics at one instant, everything evaluated directly (start nodes, outputs)."""
+    o = oscillation_zero(m)
+    for i in range(m.n_terms):
+        om = m.term_omega[i]
+        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
+        o = oscillation_add(o, m.term_channel[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
+    course = course_at(m, ship, seg, t)
+    return kinematics_from(m, ship, seg, t, o, direct_trig(o, course), course)
+
+
+@wp.struct
+class KinematicsNodes:
+    mid1: Kinematics
+    mid2: Kinematics
+    end: Kinematics
+
+
+@wp.func
+def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.float64, t_end: wp.float64,
+                           hs: wp.float64):
+    """Kinematics at the interior Lobatto nodes and the end of [t0, t0 + hs]: transcendental functions only at
+    the end node, the interior nodes by exact angle shifts from it."""
+    t1 = t0 + C2 * hs
+    t2 = t0 + C3 * hs
+    osc = oscillation_nodes(m, ship, t_end)
+    course_end = course_at(m, ship, seg, t_end)
+    course1 = course_at(m, ship, seg, t1)
+    course2 = course_at(m, ship, seg, t2)
+    trig_end = direct_trig(osc.end, course_end)
+    k = KinematicsNodes()
+    k.end = kinematics_from(m, ship, seg, t_end, osc.end, trig_end, course_end)
+    k.mid1 = kinematics_from(m, ship, seg, t1, osc.mid1, nearby_trig(trig_end, osc.end, course_end, osc.mid1, course1), course1)
+    k.mid2 = kinematics_from(m, ship, seg, t2, osc.mid2, nearby_trig(trig_end, osc.end, course_end, osc.mid2, course2), course2)
     return k
 
 
@@ -250,9 +380,10 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
         # the start node belongs to the new segment (its acceleration or turn rate jumps here)
         n0 = truth_start(m, ship, t0, st.lat, st.h, s)
 
-    k1 = ship_kinematics(m, ship, s, t0 + C2 * hs)
-    k2 = ship_kinematics(m, ship, s, t0 + C3 * hs)
-    k3 = ship_kinematics(m, ship, s, t1)
+    nodes = subinterval_kinematics(m, ship, s, t0, t1, hs)
+    k1 = nodes.mid1
+    k2 = nodes.mid2
+    k3 = nodes.end
 
     # collocation heights are exact (dh/dt = -v_D needs no position); latitudes use the start radii in the
     # predictor, an error of 1e-15 rad that moves the node forces by far less than rounding

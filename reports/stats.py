@@ -20,6 +20,7 @@ Diverged ships that are finite stay in the statistics (their errors are real res
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -33,7 +34,7 @@ ATTITUDE_CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading")
 EPOCH_STATS = ("mean", "std", "rms", "p50", "p95", "p99", "max")
 PERCENTILES = (50.0, 95.0, 99.0)
 SAMPLE_SHIPS = 5
-MAX_WORKERS = 2      # peak memory is about 5 x 8 bytes x ships x epochs per worker
+MAX_WORKERS = 2      # each worker holds up to 3 buffers of 8 bytes x ships x epochs
 
 DIVERGED_HORIZ_FACTOR = 1000.0
 DIVERGED_HORIZ_M = 1e7
@@ -94,18 +95,47 @@ class FleetStats:
 
 
 # -- reading ---------------------------------------------------------------------------------------------------
-def read_error(run, ch: str) -> np.ndarray:
-    """(ships, epochs) error of one channel; reads Zarr directly so that a 10k-ship run is not cached 13 times."""
+class Workspace:
+    """Reusable float64 buffers of one worker thread: a fresh 100 MB array per channel costs more in page faults
+    than the arithmetic done on it."""
+
+    def __init__(self):
+        self._flat = {}
+
+    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        flat = self._flat.get(name)
+        if flat is None or flat.size < size:
+            flat = self._flat[name] = np.empty(size)
+        return flat[:size].reshape(shape)
+
+
+def read_error(run, ch: str, out: np.ndarray | None = None) -> np.ndarray:
+    """(ships, epochs) error of one channel, read from Zarr directly (not cached in `run.error`, which would hold
+    every channel of a 10k-ship run at once), into `out` when given."""
     if ch == "horiz":
-        return horizontal_error(read_error(run, "pos_n"), read_error(run, "pos_e"))
+        pos_n = read_error(run, "pos_n")
+        return horizontal_error(pos_n, read_error(run, "pos_e"), out=pos_n)
     try:
-        return np.asarray(run.root[f"error/{ch}"][...], dtype=np.float64)
+        arr = run.root[f"error/{ch}"]
     except KeyError:
         raise StoreError(f"{run.path}: error channel {ch!r} missing from the run store") from None
+    if out is None or out.shape != arr.shape or arr.dtype != np.float64:
+        return np.asarray(arr[...], dtype=np.float64)
+    return read_into(arr, out)
 
 
-def horizontal_error(pos_n: np.ndarray, pos_e: np.ndarray) -> np.ndarray:
-    return np.hypot(pos_n, pos_e)
+def read_into(arr, out: np.ndarray) -> np.ndarray:
+    try:
+        from zarr.core.buffer import cpu
+        arr.get_basic_selection(Ellipsis, out=cpu.NDBuffer.from_numpy_array(out))
+    except (ImportError, AttributeError, TypeError):       # a zarr without the out= buffer API
+        out[...] = arr[...]
+    return out
+
+
+def horizontal_error(pos_n: np.ndarray, pos_e: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    return np.hypot(pos_n, pos_e, out=out)
 
 
 def read_groups() -> list[tuple[str, ...]]:
@@ -118,56 +148,76 @@ def finite_ships(x: np.ndarray) -> np.ndarray:
     return np.isfinite(x).all(axis=1)
 
 
-def epoch_statistics(x: np.ndarray) -> dict[str, np.ndarray]:
-    """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array."""
+def epoch_statistics(x: np.ndarray, scratch: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array; `scratch` (same shape) is clobbered.
+
+    The operations are numpy's own (std as in np.std(ddof=1), rms as np.mean(x**2)), written out so that they
+    run in one reused buffer; the results are bit-identical to the numpy calls.
+    """
     n, epochs = x.shape
     if n == 0:
         return {name: np.full(epochs, np.nan) for name in EPOCH_STATS}
+    w = np.empty_like(x) if scratch is None else scratch
+    result = {}
     with np.errstate(over="ignore", invalid="ignore"):
-        a = np.abs(x)
-        result = {
-            "mean": x.mean(axis=0),
-            "std": x.std(axis=0, ddof=1) if n > 1 else np.zeros(epochs),
-            "rms": np.sqrt(np.mean(x ** 2, axis=0)),
-            "max": a.max(axis=0),
-        }
-        # `a` is a private temporary: let the partition reorder it instead of copying 8 bytes x ships x epochs
-        result["p50"], result["p95"], result["p99"] = np.percentile(a, PERCENTILES, axis=0, method="linear",
+        result["mean"] = x.mean(axis=0)
+        np.subtract(x, result["mean"], out=w)
+        np.square(w, out=w)
+        result["std"] = np.sqrt(w.sum(axis=0) / (n - 1)) if n > 1 else np.zeros(epochs)
+        np.square(x, out=w)
+        result["rms"] = np.sqrt(w.mean(axis=0))
+        np.abs(x, out=w)
+        result["max"] = w.max(axis=0)
+        result["p50"], result["p95"], result["p99"] = np.percentile(w, PERCENTILES, axis=0, method="linear",
                                                                     overwrite_input=True)
     return {name: result[name] for name in EPOCH_STATS}
 
 
-def channel_statistics(x: np.ndarray, finite: np.ndarray, sample_ships: np.ndarray) -> ChannelStats:
+def channel_statistics(x: np.ndarray, finite: np.ndarray, sample_ships: np.ndarray,
+                       work: Workspace | None = None) -> ChannelStats:
+    work = work or Workspace()
+    scratch = np.abs(x, out=work.array("scratch", x.shape))
+    maxabs = np.fmax.reduce(scratch, axis=1)
     rows = x if finite.all() else x[finite]
-    return ChannelStats(**epoch_statistics(rows), final=x[:, -1].copy(),
-                        maxabs=np.fmax.reduce(np.abs(x), axis=1), samples=x[sample_ships].copy())
+    return ChannelStats(**epoch_statistics(rows, work.array("scratch", rows.shape)), final=x[:, -1].copy(),
+                        maxabs=maxabs, samples=x[sample_ships].copy())
 
 
 def lowest_ids(finite: np.ndarray, count: int = SAMPLE_SHIPS) -> np.ndarray:
     return np.flatnonzero(finite)[:count]
 
 
-def group_statistics(run, group: tuple[str, ...]) -> dict[str, tuple[np.ndarray, ChannelStats]]:
-    """(own finite-ship mask, ChannelStats over that mask) of each channel in a read group."""
-    result, arrays = {}, {}
+def group_statistics(run, group: tuple[str, ...], work: Workspace) -> dict[str, tuple[np.ndarray, ChannelStats]]:
+    """(own finite-ship mask, ChannelStats over that mask) of each channel in a read group.
+
+    Nothing returned refers to the workspace buffers (ChannelStats holds copies)."""
+    result, read = {}, {}
     for ch in group:
-        x = horizontal_error(arrays.pop("pos_n"), arrays.pop("pos_e")) if ch == "horiz" else read_error(run, ch)
-        if ch in ("pos_n", "pos_e"):
-            arrays[ch] = x
+        if ch == "horiz":
+            x = horizontal_error(read["pos_n"], read["pos_e"], out=read["pos_n"])
+        else:
+            shape = (int(run.meta["ships"]), int(run.t.size))
+            x = read[ch] = read_error(run, ch, out=work.array(f"read{len(read)}", shape))
         mask = finite_ships(x)
-        result[ch] = (mask, channel_statistics(x, mask, lowest_ids(mask)))
-        del x
+        result[ch] = (mask, channel_statistics(x, mask, lowest_ids(mask), work))
     return result
 
 
 def fleet_statistics(run, workers: int | None = None) -> FleetStats:
-    """Read every error channel once (channels in parallel threads: Zarr decoding, numpy partitions and
-    reductions release the GIL); a channel whose own finite-ship set differs from the fleet's is re-read."""
+    """Read every error channel once (groups of channels in parallel threads: Zarr decoding, numpy partitions
+    and reductions release the GIL); a channel whose own finite-ship set differs from the fleet's is re-read."""
     workers = workers or min(MAX_WORKERS, os.cpu_count() or 1)
+    local = threading.local()
+
+    def task(group):
+        if not hasattr(local, "work"):
+            local.work = Workspace()
+        return group_statistics(run, group, local.work)
+
     with ThreadPoolExecutor(workers) as pool:
-        results = list(pool.map(lambda group: group_statistics(run, group), read_groups()))
-    masks = {ch: mask for result in results for ch, (mask, _) in result.items()}
-    channels = {ch: next(r[ch][1] for r in results if ch in r) for ch in CHANNELS}
+        results = {ch: value for result in pool.map(task, read_groups()) for ch, value in result.items()}
+    masks = {ch: results[ch][0] for ch in CHANNELS}
+    channels = {ch: results[ch][1] for ch in CHANNELS}
     finite = np.logical_and.reduce([masks[ch] for ch in CHANNELS])
     samples = lowest_ids(finite)
     for ch in CHANNELS:
