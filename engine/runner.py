@@ -270,7 +270,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
         for k, s in enumerate(record):
             slots[s - ship0] = k
         record_slot = wp.array(slots, dtype=wp.int32)
-        record_buf = wp.empty((max(1, len(record)), 2 * chunk * every if record else 1, 6), dtype=wp.float64)
+        record_buf = wp.empty((max(1, len(record)), 2 * chunk * every if record else 1, 12), dtype=wp.float64)
         host = np.empty((N_CHANNELS, chunk, n))
 
         wp.launch(fleet_init, dim=n, inputs=[motion, truth_states, nav_states, out])
@@ -289,8 +289,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             if record:
                 rec = record_buf.numpy()
                 for k, s in enumerate(record):
-                    writer.write_imu(record_slots_global[s], 2 * step0, rec[k, :2 * n_ep * every, :3],
-                                     rec[k, :2 * n_ep * every, 3:])
+                    writer.write_imu(record_slots_global[s], 2 * step0, rec[k, :2 * n_ep * every])
             if e_end == base + chunk or e_end == epochs:
                 writer.write_epochs(ship0, base, _blocks(host[:, :e_end - base]))
             if progress is not None:
@@ -325,7 +324,7 @@ def truth_profile(sc: Scenario, interval: float = PROFILE_INTERVAL, ship: int = 
         wp.launch(profile_kernel, dim=1, inputs=[motion, truth_states, n_sub, every, hs, out])
         v = out.numpy()[0]
     return {"t": np.arange(len(v)) * (every * hs), "lat": v[:, 0], "lon": v[:, 1], "h": v[:, 2],
-            "vel_ned": v[:, 3:6], "quat": v[:, 7:11], "f_b": v[:, 11:14], "omega_ib_b": v[:, 14:17]}
+            "vel_ned": v[:, 3:6], "quat": v[:, 6:10], "f_b": v[:, 10:13], "omega_ib_b": v[:, 13:16]}
 
 
 # --------------------------------------------------------------------------------------------- whole runs

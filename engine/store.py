@@ -9,7 +9,8 @@ Layout::
         truth/<channel>          (ships, epochs) float64
         nav/<channel>            (ships, epochs) float64
         sensors/<name>           (ships, 3) float64, the sensor constants each ship drew (SI)
-        imu/dtheta, imu/dv       (recorded ships, 2*steps, 3) full-rate sub-sample increments (rad, m/s)
+        imu/dtheta, imu/dv       (recorded ships, 2*steps, 3) full-rate measured sub-sample increments (rad, m/s)
+        imu/dtheta_true, dv_true the same ships' error-free increments
         profile/<name>           truth profile of ship 0 at a fine interval (for the covariance analysis)
     RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically
 
@@ -44,6 +45,7 @@ CHANNEL_UNITS = {
     **{ch: "m/s" for ch in ("vel_n", "vel_e", "vel_d")},
     **{ch: "m" for ch in ("pos_n", "pos_e", "pos_d", "h")},
 }
+IMU_ARRAYS = (("dtheta", "rad"), ("dv", "m/s"), ("dtheta_true", "rad"), ("dv_true", "m/s"))
 SENSOR_UNITS = {"gyro_bias": "rad/s", "gyro_scale": "1", "accel_bias": "m/s^2", "accel_scale": "1"}
 
 
@@ -116,7 +118,7 @@ class RunWriter:
                               fill_value=np.nan, attributes={"units": SENSOR_UNITS[name]})
         if record_ships:
             n = len(record_ships)
-            for name, units in (("dtheta", "rad"), ("dv", "m/s")):
+            for name, units in IMU_ARRAYS:
                 root.create_array(f"imu/{name}", shape=(n, imu_samples, 3), chunks=(1, min(imu_samples, 1 << 18), 3),
                                   dtype="f8", fill_value=np.nan, attributes={"units": units, "ships": list(record_ships)})
         for name, values in (profile or {}).items():
@@ -159,10 +161,11 @@ class RunWriter:
         for name, values in sensors.items():
             self.root[f"sensors/{name}"][ship0:ship0 + values.shape[0]] = values
 
-    def write_imu(self, slot: int, sample0: int, dtheta: np.ndarray, dv: np.ndarray) -> None:
-        n = dtheta.shape[0]
-        self.root["imu/dtheta"][slot, sample0:sample0 + n] = dtheta
-        self.root["imu/dv"][slot, sample0:sample0 + n] = dv
+    def write_imu(self, slot: int, sample0: int, increments: np.ndarray) -> None:
+        """increments (n, 12): measured dtheta, dv, then the true (error-free) dtheta, dv of sub-samples."""
+        n = increments.shape[0]
+        for k, (name, _) in enumerate(IMU_ARRAYS):
+            self.root[f"imu/{name}"][slot, sample0:sample0 + n] = increments[:, 3 * k:3 * k + 3]
 
 
 class _LazyGroup(Mapping):
@@ -211,14 +214,16 @@ class Run:
     def recorded_ships(self) -> list[int]:
         return list(self.meta.get("record_imu", []))
 
-    def imu(self, ship: int) -> tuple[np.ndarray, np.ndarray]:
-        """Full-rate sub-sample increments (dtheta rad, dv m/s), each (2*steps, 3), of a recorded ship."""
+    def imu(self, ship: int, *, true: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Full-rate sub-sample increments (dtheta rad, dv m/s), each (2*steps, 3), of a recorded ship: as measured
+        (with the sensor errors), or with `true=True` the error-free increments of the same motion."""
         ships = self.recorded_ships
         if ship not in ships:
             raise StoreError(f"{self.path}: ship {ship} was not recorded (recorded: {ships or 'none'}; "
                              "run with --record-imu)")
         slot = ships.index(ship)
-        return (np.asarray(self.root["imu/dtheta"][slot]), np.asarray(self.root["imu/dv"][slot]))
+        suffix = "_true" if true else ""
+        return (np.asarray(self.root[f"imu/dtheta{suffix}"][slot]), np.asarray(self.root[f"imu/dv{suffix}"][slot]))
 
 
 def _names(root, group):

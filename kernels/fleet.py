@@ -107,6 +107,10 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
                 record[slot, r, a + 3] = meas.dv1[a]
                 record[slot, r + 1, a] = meas.dtheta2[a]
                 record[slot, r + 1, a + 3] = meas.dv2[a]
+                record[slot, r, a + 6] = true_inc.dtheta1[a]
+                record[slot, r, a + 9] = true_inc.dv1[a]
+                record[slot, r + 1, a + 6] = true_inc.dtheta2[a]
+                record[slot, r + 1, a + 9] = true_inc.dv2[a]
         nav = apply_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), st, cfg.vertical)
         if (j + 1) % cfg.output_every == 0:
             write_epoch(out, (j + 1) / cfg.output_every - 1, i, st, nav)
@@ -164,10 +168,10 @@ def truth_profile(motion: Motion, truth_states: wp.array(dtype=TruthState), n_su
             out[i, e, 2] = st.h
             for a in range(3):
                 out[i, e, 3 + a] = n.vel[a]
-                out[i, e, 11 + a] = n.f_b[a]
-                out[i, e, 14 + a] = n.w_ib_b[a]
+                out[i, e, 10 + a] = n.f_b[a]
+                out[i, e, 13 + a] = n.w_ib_b[a]
             for a in range(4):
-                out[i, e, 7 + a] = q[a]
+                out[i, e, 6 + a] = q[a]
         if j < n_sub:
             st = truth_subinterval(motion, i, st, wp.int64(j), hs).state
     truth_states[i] = st

@@ -51,17 +51,19 @@ def overlapping_adev(samples: np.ndarray, rate_hz: float, taus=None):
 def noise_and_bias(increments: np.ndarray, interval: float) -> dict:
     """White-noise density and bias of a sensor from its increments (N, 3) over equal sub-intervals `interval` s.
 
-    noise_density = sigma(tau) sqrt(tau) at tau = 1 s (rounded to whole sub-intervals), with 1-sigma uncertainty
+    noise_density = sigma(tau) sqrt(tau) at tau = 1 s (rounded to whole sub-intervals; shorter records use the
+    longest tau with two clusters), with 1-sigma uncertainty
     noise_density / sqrt(2 (K - 1)) for K = N // m independent clusters; bias = mean rate, with the white-noise
     standard error noise_density / sqrt(N interval) (it ignores any bias instability).
     Units: gyro increments rad -> density rad/sqrt(s), bias rad/s; accel m/s -> m/s/sqrt(s), m/s^2.
     """
     inc = np.asarray(increments, float)
     rate = inc / interval
-    m = max(int(round(1.0 / interval)), 1)
     n = inc.shape[0]
-    if 2 * m > n:
-        raise ValueError(f"need at least {2 * m} increments for tau = 1 s, got {n}")
+    if n < 2:
+        raise ValueError(f"need at least 2 increments, got {n}")
+    # a record shorter than 2 s falls back to the longest tau with two clusters (reported as "tau")
+    m = min(max(int(round(1.0 / interval)), 1), n // 2)
     tau, adev = overlapping_adev(rate, 1.0 / interval, taus=[m * interval])
     density = adev[0] * np.sqrt(tau[0])
     clusters = n // m

@@ -47,10 +47,9 @@ d(roll, pitch, heading) = -M phi with M = E^-1 =
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 __all__ = ["CHANNELS", "propagate", "earth_model", "dcm_from_quat", "euler_from_dcm", "euler_error_jacobian",
-           "system_matrices", "N_STATES"]
+           "system_matrices", "expm_batched", "N_STATES"]
 
 CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading", "vel_n", "vel_e", "vel_d", "pos_n", "pos_e", "pos_d")
 N_STATES, N_NAV = 21, 9
@@ -212,6 +211,33 @@ def system_matrices(profile: dict, sensors: dict, *, vertical_channel: str = "tr
 
 
 # -- discretization ----------------------------------------------------------------------------------------------
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
+           10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def expm_batched(A: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a stack (..., n, n): Higham's [13/13] Pade with scaling and squaring.
+
+    Vectorized over the stack with numpy only; scipy's per-matrix loop stalls under CPU contention with threaded
+    OpenBLAS.  One scaling exponent serves the whole stack (the largest 1-norm decides).
+    """
+    A = np.asarray(A, float)
+    norm = np.max(np.sum(np.abs(A), axis=-2), axis=-1) if A.size else np.zeros(0)
+    s = int(max(0.0, np.ceil(np.log2(np.max(norm) / _THETA13)))) if norm.size and np.max(norm) > 0 else 0
+    A = A / 2.0**s
+    b, eye = _PADE13, np.eye(A.shape[-1])
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        R = R @ R
+    return R
+
+
 def _van_loan(F_nav, Qc, dt):
     """Q_d = int_0^dt e^{F s} Qc e^{F^T s} ds for a batch of piecewise-constant (F, Qc)."""
     n = F_nav.shape[-1]
@@ -219,7 +245,7 @@ def _van_loan(F_nav, Qc, dt):
     A[..., :n, :n] = -F_nav
     A[..., :n, n:] = Qc
     A[..., n:, n:] = np.swapaxes(F_nav, -1, -2)
-    B = expm(A * dt[:, None, None])
+    B = expm_batched(A * dt[:, None, None])
     Phi_T = B[..., n:, n:]
     return np.swapaxes(Phi_T, -1, -2) @ B[..., :n, n:]
 
@@ -235,7 +261,7 @@ def _slice_matrices(F, Qc, dt, substeps):
 
 def _discretize(F, Qc, dt, substeps):
     F_sub, Q_sub, dt_sub = _slice_matrices(F, Qc, dt, substeps)
-    Phi = expm(F_sub * dt_sub[:, None, None])
+    Phi = expm_batched(F_sub * dt_sub[:, None, None])
     Qd = _van_loan(F_sub[:, :N_NAV, :N_NAV], Q_sub, dt_sub)
     return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
 

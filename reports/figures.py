@@ -36,8 +36,9 @@ POSITION = ("pos_n", "pos_e", "pos_d", "horiz")
 
 # -- units -----------------------------------------------------------------------------------------------------
 def peak(stats, channels) -> float:
-    """Largest p99 or bound of the channels (what the plots must show), 0 if none is finite."""
-    values = [stats[ch].p99 for ch in channels] + [stats.bounds[ch].values for ch in channels if ch in stats.bounds]
+    """Largest p95 or bound of the channels (what the plots must show; p99 would let a few diverged ships of a
+    small fleet set the scale), 0 if none is finite."""
+    values = [stats[ch].p95 for ch in channels] + [stats.bounds[ch].values for ch in channels if ch in stats.bounds]
     finite = np.concatenate([v[np.isfinite(v)] for v in values])
     return float(finite.max()) if finite.size else 0.0
 
@@ -88,7 +89,7 @@ def title_page(fig, run, stats) -> bool:
         ("Duration", f"{meta['duration']} s" if "duration" in meta else "n/a"),
         ("Output epochs", f"{stats.t.size} (t = {stats.t[0]:g} ... {stats.t[-1]:g} s)" if stats.t.size else "0"),
         ("Run created", str(meta.get("created", "n/a"))),
-        ("Run directory", str(run.path)),
+        ("Run directory", run.path.name),     # the name only: a copied run gives the same bytes
     ]
     versions = meta.get("versions") or {}
     rows += [(f"Version: {k}", str(v)) for k, v in sorted(versions.items())]
@@ -192,7 +193,7 @@ def history_axes(fig, stats, ch, ax, unit, scale, th, legend):
     ax.set_ylabel(f"{ch} ({unit})")
     plain(ax, 0.01, 0.97, LABELS[ch], transform=ax.transAxes, fontsize=8, va="top")
     if bound is not None and not bound.fitted:
-        plain(ax, 0.99, 0.97, f"no bound: {bound.status}", transform=ax.transAxes, fontsize=7, va="top",
+        plain(ax, 0.99, 0.03, f"no bound: {bound.status}", transform=ax.transAxes, fontsize=7, va="bottom",
               ha="right", color="tab:red")
     ax.grid(True, lw=0.3, alpha=0.6)
     ax.tick_params(labelsize=8)
@@ -202,20 +203,23 @@ def history_axes(fig, stats, ch, ax, unit, scale, th, legend):
 
 
 def set_limits(ax, s, bound, scale):
-    """Show p99 and the bound in full; signed curves that diverged ships stretch are clipped to that span."""
+    """Show the p95 band and the bound in full; signed curves (which diverged ships stretch) are clipped to
+    1.5 x that span."""
     def extreme(arrays, fn):
         values = np.concatenate([np.ravel(v)[np.isfinite(np.ravel(v))] for v in arrays] + [np.zeros(1)])
         return float(fn(values)) / scale
 
-    top = extreme([s.p99] + ([bound.values] if bound is not None and bound.fitted else []), np.max)
-    top = max(top, min(extreme([s.mean + s.std], np.max), 1.5 * top))
-    low = max(extreme([s.mean - s.std, s.samples], np.min), -1.5 * top) if top > 0 else extreme(
-        [s.mean - s.std, s.samples], np.min)
-    if top <= 0 and low >= 0:
+    top = extreme([s.p95] + ([bound.values] if bound is not None and bound.fitted else []), np.max)
+    signed_low = extreme([s.mean - s.std, s.samples], np.min)
+    if top <= 0:
+        top = max(extreme([s.mean + s.std, s.samples], np.max), -signed_low)
+    top = max(top, min(extreme([s.mean + s.std, s.samples], np.max), 1.5 * top))
+    low = max(signed_low, -1.5 * top)
+    if top <= 0:
         ax.set_ylim(-1, 1)
         plain(ax, 0.5, 0.5, "identically zero", transform=ax.transAxes, ha="center", color="0.4")
         return
-    ax.set_ylim(low * 1.08 if low < 0 else 0.0, top * 1.08 if top > 0 else -low * 0.1)
+    ax.set_ylim(low * 1.08 if low < 0 else 0.0, top * 1.08)
 
 
 def history_page(title, channels, ncols):
@@ -251,7 +255,8 @@ def histogram_axes(ax, values, ch, unit, scale):
     if hi <= lo:
         lo, hi = lo - 0.5, hi + 0.5
     outside = int(((v < lo) | (v > hi)).sum())
-    ax.hist(v, bins=50, range=(lo, hi), color="tab:blue", alpha=0.8)
+    counts, edges = np.histogram(v, bins=50, range=(lo, hi))
+    ax.stairs(counts, edges, fill=True, color="tab:blue", alpha=0.8)     # one artist, not 50 bar patches
     ax.locator_params(axis="x", nbins=5)
     ax.set_xlabel(f"n = {v.size}" + (f"; {outside} outside the 0.5-99.5% range shown" if outside else ""),
                   fontsize=6)
@@ -273,9 +278,9 @@ def histogram_page(fig, run, stats) -> bool:
 
 # -- worst ships -----------------------------------------------------------------------------------------------
 def worst_ship_ids(stats, count: int = WORST_SHIPS) -> np.ndarray:
-    """Largest final horiz first; a non-finite final error ranks above every finite one; ties by id."""
+    """Non-finite ships first (they are the broken ones), then the largest final horiz; ties by id."""
     final = stats["horiz"].final
-    key = np.where(np.isfinite(final), final, np.inf)
+    key = np.where(stats.finite, final, np.inf)
     return np.lexsort((np.arange(final.size), -key))[:count]
 
 
@@ -294,8 +299,8 @@ def worst_ships_page(fig, run, stats) -> bool:
     rows = [[str(i), fmt(horiz.final[i]), fmt(horiz.maxabs[i]), "yes" if stats.diverged[i] else "no",
              "no" if stats.finite[i] else "yes"] + [fmt(stats.sensors[n][i], 3) for n in sensor_names]
             for i in ids]
-    plain(fig, 0.04, 0.93, f"Worst ships: the {len(ids)} largest final horizontal errors and their sensor "
-          "constants", fontsize=15, weight="bold")
+    plain(fig, 0.04, 0.93, f"Worst ships: the {len(ids)} largest final horizontal errors (non-finite ships "
+          "first) and their sensor constants", fontsize=14, weight="bold")
     ax = fig.add_axes([0.02, 0.25, 0.96, 0.62])
     table = draw_table(ax, header, rows, fontsize=6.5)
     for (row, _), cell in table.get_celld().items():

@@ -153,8 +153,8 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
     ships = ship_columns(stats)
     write_numeric_csv(paths["ships_csv"], ships, ship_formats(ships))
     write_bounds_csv(paths["bounds_csv"], stats)
-    write_pdf(paths["pdf"], run, stats, extra_pages)
-    return {**{k: str(v) for k, v in paths.items()}, "summary": summary(run, stats)}
+    pages = write_pdf(paths["pdf"], run, stats, extra_pages)
+    return {**{k: str(v) for k, v in paths.items()}, "summary": dict(summary(run, stats), pdf_pages=pages)}
 
 
 def parse_args(argv):

@@ -7,7 +7,7 @@ import pytest
 from scipy.linalg import expm
 
 from fleetins.reports.covariance import (CHANNELS, dcm_from_quat, earth_model, euler_error_jacobian, euler_from_dcm,
-                                         propagate, skew)
+                                         expm_batched, propagate, skew)
 
 W_IE = 7.292115e-5
 LAT0 = np.radians(45.0)
@@ -74,7 +74,8 @@ def test_east_gyro_bias_schuler():
 
 
 def test_gyro_white_noise_random_walk():
-    prof = stationary_profile(60.0, 0.1)
+    """t << Schuler period: the tilt feedback through dv lowers sigma by (w_s t)^2/6 (2.3e-4 at 30 s)."""
+    prof = stationary_profile(30.0, 0.1)
     N = np.radians(0.005) / 60.0  # 0.005 deg/sqrt(h)
     out = propagate(prof, {"gyro_noise": np.full(3, N)}, earth_rate=0.0)
     t = out["t"]
@@ -147,6 +148,14 @@ def test_substeps_converge():
         np.testing.assert_allclose(a[ch], b[ch], atol=2e-3 * np.max(np.abs(b[ch])))
 
 
+def test_expm_batched_matches_scipy():
+    rng = np.random.default_rng(3)
+    for scale in (1e-3, 0.3, 20.0):  # the last needs scaling and squaring
+        A = scale * rng.normal(size=(5, 21, 21)) / np.sqrt(21)
+        ref = np.stack([expm(a) for a in A])
+        np.testing.assert_allclose(expm_batched(A), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+
+
 # -- Euler-angle linearization -------------------------------------------------------------------------------------
 def rpy_dcm(roll, pitch, heading):
     def rx(a):
@@ -161,6 +170,13 @@ def rpy_dcm(roll, pitch, heading):
     return rz(heading) @ ry(pitch) @ rx(roll)
 
 
+def rotation(r):
+    """Rodrigues: exp([r x])."""
+    angle = np.linalg.norm(r)
+    K = skew(r / angle)
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
 def test_euler_linearization_against_exact_differences():
     rng = np.random.default_rng(7)
     for _ in range(200):
@@ -168,7 +184,7 @@ def test_euler_linearization_against_exact_differences():
         C = rpy_dcm(*rpy)
         np.testing.assert_allclose(euler_from_dcm(C), rpy, atol=1e-12)
         phi = rng.normal(size=3) * 1e-5
-        C_nav = expm(-skew(phi)) @ C
+        C_nav = rotation(-phi) @ C
         exact = (euler_from_dcm(C_nav) - rpy + np.pi) % (2 * np.pi) - np.pi
         linear = euler_error_jacobian(rpy[1], rpy[2]) @ phi
         scale = np.linalg.norm(phi) / np.cos(rpy[1])
@@ -308,18 +324,28 @@ def truth_profile(t, states, f_b, w_b):
 
 
 VERTICAL = ("truth", "hold", "free")
+MC_SHIPS = 100
+MC_SIGMAS = {"gyro_bias_sigma": np.radians([0.02, 0.02, 0.03]) / 3600.0,
+             "accel_bias_sigma": 9.80665e-6 * np.array([50.0, 50.0, 80.0]),
+             "gyro_scale_sigma": np.full(3, 100e-6), "accel_scale_sigma": np.full(3, 100e-6)}
 _MOVING = {}
 
 
 def moving_run(duration=600.0, dt=0.2):
-    """Truth profile and the nonlinear errors of FIXED_ERRORS under each vertical channel (cached)."""
+    """Truth profile, the nonlinear errors of FIXED_ERRORS under each vertical channel and of a small fleet of
+    ships drawing MC_SIGMAS (truth vertical channel), all integrated in one batch (cached)."""
     if not _MOVING:
         t = np.arange(int(round(duration / dt)) + 1) * dt
         f_b, w_b, start = design_inputs(t, W_IE)
-        states = rk4_fleet(t, f_b, w_b, [FIXED_ERRORS] * 3, VERTICAL, W_IE, start)
+        rng = np.random.default_rng(20240611)
+        fleet = [{k.removesuffix("_sigma"): v * rng.standard_normal(3) for k, v in MC_SIGMAS.items()}
+                 for _ in range(MC_SHIPS)]
+        states = rk4_fleet(t, f_b, w_b, [FIXED_ERRORS] * 3 + fleet, VERTICAL + ("truth",) * MC_SHIPS, W_IE, start)
         _MOVING["profile"] = truth_profile(t, states, f_b, w_b)
         for i, mode in enumerate(VERTICAL, 1):
             _MOVING[mode] = errors_from_states(states, i)
+        ships = [errors_from_states(states, i) for i in range(4, 4 + MC_SHIPS)]
+        _MOVING["fleet_sigma"] = {ch: np.std([e[ch] for e in ships], axis=0, ddof=1) for ch in CHANNELS}
     return _MOVING
 
 
@@ -351,6 +377,22 @@ def test_mean_matches_nonlinear_mechanization(vertical):
             continue
         worst = np.max(np.abs(linear[ch] - nonlinear[ch])) / scale
         assert worst < 2e-3, (ch, worst, scale)  # residual is second order: it halves with the errors
+
+
+def test_fleet_sample_sigma_inside_chi2_band():
+    """Nonlinear Monte Carlo of 100 ships with random biases and scale factors against the propagated sigma."""
+    from fleetins.reports.theory import compare
+
+    run = moving_run()
+    prof = run["profile"]
+    pred = propagate(prof, MC_SIGMAS, vertical_channel="truth", earth_rate=W_IE)["sigma"]
+    result = compare(run["fleet_sigma"], pred, MC_SHIPS, level=0.99, t=prof["t"])
+    for ch, r in result.items():
+        assert r["inside_at_final"], (ch, r)
+        if ch in ("vel_d", "pos_d"):
+            assert r["epochs"] == 0
+        else:  # epochs are strongly correlated, so the fraction is a coarse statistic
+            assert r["fraction_inside"] > 0.8 and abs(r["final_ratio"] - 1) < 0.2, (ch, r)
 
 
 def test_runtime_14500_intervals():

@@ -1,0 +1,46 @@
+"""`fleetins covariance SCENARIO.toml`: predicted 1-sigma of every error channel from the linear SINS error model
+along the scenario's truth trajectory (ship 0's truth profile from the trajectory kernel)."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+
+from .runner import PROFILE_INTERVAL, truth_profile
+from .scenario import load_scenario
+
+DISPLAY = {"rad": (180.0 / math.pi * 3600.0, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}
+
+
+def predict(sc) -> dict:
+    from fleetins.reports.covariance import propagate
+    from fleetins.reports.validation import sensors_from_scenario
+
+    prof = truth_profile(sc, PROFILE_INTERVAL)
+    t_out = np.arange(sc.epochs) * sc.output_interval
+    idx = np.rint(t_out / (prof["t"][1] - prof["t"][0])).astype(int)
+    return propagate(prof, sensors_from_scenario(sc.to_dict()), vertical_channel=sc.vertical_channel,
+                     output_index=idx)
+
+
+def covariance_command(path, out=None) -> int:
+    sc = load_scenario(path)
+    pred = predict(sc)
+    if out:
+        with open(out, "w", newline="") as f:
+            w = csv.writer(f)
+            chans = list(pred["sigma"])
+            w.writerow(["t"] + [f"{c}_sigma_pred" for c in chans] + [f"{c}_mean_pred" for c in chans])
+            for k, t in enumerate(pred["t"]):
+                w.writerow([repr(float(t))] + [repr(float(pred["sigma"][c][k])) for c in chans]
+                           + [repr(float(pred["mean"][c][k])) for c in chans])
+        print(out)
+    print(f"predicted error at t = {pred['t'][-1]:g} s ({sc.name}, vertical channel {sc.vertical_channel})")
+    print(f"  {'channel':<9}{'unit':>8}{'1-sigma':>14}{'mean':>14}")
+    for ch, sig in pred["sigma"].items():
+        unit = "m/s" if ch.startswith("vel") else "m" if ch.startswith("pos") else "rad"
+        k, label = DISPLAY[unit]
+        print(f"  {ch:<9}{label:>8}{sig[-1] * k:>14.5g}{pred['mean'][ch][-1] * k:>14.5g}")
+    return 0
