@@ -143,9 +143,10 @@ def cmd_run(args) -> int:
         _complete(run_dir, args)
     _print_summary(run_dir)
     if args.report:
-        from fleetins.reports import generate_report
+        from fleetins.reports.validation import full_report
 
-        generate_report(run_dir)
+        result = full_report(run_dir)
+        print(result["pdf"])
     return 0
 
 
@@ -189,9 +190,9 @@ def cmd_export_imu(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from fleetins.reports import generate_report
+    from fleetins.reports.validation import full_report
 
-    result = generate_report(args.run_dir, args.out)
+    result = full_report(args.run_dir, args.out)
     for key in ("epochs_csv", "ships_csv", "bounds_csv", "pdf"):
         if key in result:
             print(result[key])

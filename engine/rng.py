@@ -86,7 +86,10 @@ def stream_id(domain, draw):
 
 
 def draw_counter(ship, step, stream) -> np.ndarray:
-    """Counter (step lo32, stream, ship lo32, ship hi32), broadcast over the inputs."""
+    """Counter (step lo32, stream, ship lo32, ship hi32), broadcast over the inputs.
+
+    Only the low 32 bits of step are used: steps 2^32 apart share their numbers.
+    """
     ship, step, stream = np.broadcast_arrays(
         np.asarray(ship, dtype=np.int64), np.asarray(step, dtype=np.int64), np.asarray(stream, dtype=np.uint32)
     )

@@ -75,6 +75,7 @@ def stream_id(domain: wp.uint32, draw: wp.uint32) -> wp.uint32:
 
 @wp.func
 def draw_counter(ship: wp.int64, step: wp.int64, stream: wp.uint32) -> vec4u:
+    # only the low 32 bits of step are used: steps 2^32 apart share their numbers
     return vec4u(
         wp.uint32(step & wp.int64(0xFFFFFFFF)),
         stream,

@@ -8,6 +8,7 @@ Target: under 30 s on a 2-core machine.
 from __future__ import annotations
 
 import argparse
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -69,7 +70,8 @@ def main(argv=None) -> int:
         print(f"built {args.ships} ships x {args.epochs} epochs in {time.perf_counter() - start:.1f} s")
         start = time.perf_counter()
         generate_report(run_dir, log=lambda msg: None)
-        print(f"generate_report: {time.perf_counter() - start:.2f} s")
+        print(f"generate_report: {time.perf_counter() - start:.2f} s "
+              f"(peak RSS of the process {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB)")
     return 0
 
 

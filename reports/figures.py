@@ -183,7 +183,7 @@ def history_axes(fig, stats, ch, ax, unit, scale, th, legend):
     lo, hi = (s.mean - s.std) / scale, (s.mean + s.std) / scale
     ax.fill_between(th, lo, hi, color="tab:orange", alpha=0.30, lw=0, label="signed mean ± 1 std")
     ax.plot(th, s.mean / scale, color="tab:orange", lw=0.8, label="signed mean")
-    for k, ship in enumerate(stats.sample_ships):
+    for k in range(len(stats.sample_ships)):
         ax.plot(th, s.samples[k] / scale, color="0.35", lw=0.5, alpha=0.8,
                 label=f"ships {', '.join(map(str, stats.sample_ships))} (signed)" if k == 0 else None)
     bound = stats.bounds.get(ch)

@@ -10,7 +10,7 @@ Epoch statistics per channel (SI units of the channel, `UNITS`):
   max          max |error|
 `horiz` = sqrt(pos_n^2 + pos_e^2) is the horizontal radial error: its p50 is the CEP, its p95 the R95.
 
-A ship is flagged *diverged* when, at any epoch (non-finite values ignored), one of
+A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond every threshold), one of
   horiz > DIVERGED_HORIZ_FACTOR x the median final horiz of the finite ships (only if that median is > 0),
   horiz > DIVERGED_HORIZ_M,
   |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD.

@@ -31,8 +31,10 @@ def applicable(run) -> str | None:
     sc = run.meta.get("scenario", {})
     if "t" not in run.profile:
         return "the run store holds no truth profile"
-    if sc.get("sway_phase") == "random" or sc.get("course_sigma", 0) or sc.get("position_sigma", 0):
-        return "ships follow different trajectories (random phases or dispersion); the prediction is for one"
+    if sc.get("course_sigma", 0) or sc.get("position_sigma", 0):
+        return "ships start from dispersed positions or courses; the prediction follows one trajectory"
+    # random oscillation phases change the trajectories only by the sway itself: the prediction along ship 0's
+    # trajectory holds to the extent that the sway's projection of the sensor errors averages alike
     return None
 
 
@@ -99,3 +101,12 @@ def allan_page(fig, run, stats=None) -> bool:
         configured[name] = np.asarray(run.sensors[name][ship], float)
     draw_allan_page(fig, streams, configured)
     return True
+
+
+def full_report(run_dir, out_dir=None, log=print) -> dict:
+    """The product report: statistics, bounds, PDF and CSV, plus the theory-vs-simulation and Allan pages and
+    the predicted sigma columns wherever they apply."""
+    from .generate import generate_report
+
+    return generate_report(run_dir, out_dir, extra_pages=(theory_page, allan_page), extra_columns=sigma_columns,
+                           log=log)

@@ -58,6 +58,8 @@ def store_arrays(run_dir) -> dict[str, np.ndarray]:
     for ship in run.recorded_ships:
         dtheta, dv = run.imu(ship)
         out[f"imu/{ship}/dtheta"], out[f"imu/{ship}/dv"] = dtheta, dv
+        dtheta, dv = run.imu(ship, true=True)
+        out[f"imu/{ship}/dtheta_true"], out[f"imu/{ship}/dv_true"] = dtheta, dv
     for name in run.profile:
         out[f"profile/{name}"] = run.profile[name]
     return out
@@ -337,6 +339,9 @@ def test_white_noise_on_recorded_increments(tmp_path):
     for ship in real.recorded_ships:
         (th, dv), (th0, dv0) = real.imu(ship), perfect.imu(ship)
         assert th.shape == (2 * sc.steps, 3)
+        # the perfect run measures exactly the true increments the noisy run recorded beside its measurements
+        th_true, dv_true = real.imu(ship, true=True)
+        assert np.array_equal(th0, th_true) and np.array_equal(dv0, dv_true)
         noise = np.concatenate([(th - th0) / sigma_g, (dv - dv0) / sigma_a], axis=1)   # standardized, 6 columns
         per_ship.append(noise)
         n = noise.shape[0]
