@@ -45,6 +45,37 @@ def main():
             diff[f"{g}/{c}"] = float(np.max(np.abs(x - y)))
     report["cpu_vs_cuda_maxabs"] = diff
     print(json.dumps(report, indent=1))
+    for ships in (16384, 131072, 262144):
+        rate = kernel_rate(sc, "cuda:0", ships, 2000)
+        print(json.dumps({"kernel_only": True, "device": "cuda:0", "ships": ships, "steps": 2000,
+                          "ship_steps_per_s": rate}), flush=True)
+
+
+def kernel_rate(sc, device, ships, steps, repeats=2):
+    """Ship-steps/s of the fused fleet kernel alone (no transfers, no store), median of repeats."""
+    import warp as wp
+    from fleetins.kernels.fleet import fleet_advance, fleet_init
+    from fleetins.kernels.strapdown import NavState
+    from fleetins.kernels.trajectory import TruthState
+
+    sc = sc.with_overrides(ships=ships)
+    ids = np.arange(ships)
+    with wp.ScopedDevice(device):
+        motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
+        imu = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
+        cfg = runner.build_config(sc, 0, False)
+        ts, ns = wp.empty(ships, dtype=TruthState), wp.empty(ships, dtype=NavState)
+        out = wp.empty((30, steps // sc.output_every + 1, ships), dtype=wp.float64)
+        wp.launch(fleet_init, dim=ships, inputs=[motion, ts, ns, out])
+        rs, rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
+        times = []
+        for r in range(repeats + 1):
+            wp.synchronize()
+            t = time.perf_counter()
+            wp.launch(fleet_advance, dim=ships, inputs=[motion, imu, cfg, ts, ns, r * steps, steps, out, rs, rb])
+            wp.synchronize()
+            times.append(time.perf_counter() - t)
+    return ships * steps / float(np.median(times[1:]))
 
 
 if __name__ == "__main__":

@@ -50,7 +50,7 @@ def warp():
     with _warp_lock:
         if not getattr(warp, "_ready", False):
             wp.config.quiet = True
-            wp.config.log_level = wp.LOG_WARNING
+            wp.config.log_level = getattr(wp, "LOG_WARNING", 30)
             wp.init()
             warp._ready = True
     return wp

@@ -148,16 +148,17 @@ def finite_ships(x: np.ndarray) -> np.ndarray:
     return np.isfinite(x).all(axis=1)
 
 
-def epoch_statistics(x: np.ndarray, scratch: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array; `scratch` (same shape) is clobbered.
+def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, np.ndarray]:
+    """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array.
 
-    The operations are numpy's own (std as in np.std(ddof=1), rms as np.mean(x**2)), written out so that they
-    run in one reused buffer; the results are bit-identical to the numpy calls.
+    The operations are numpy's own (std as np.std(ddof=1), rms as np.mean(x**2)) written out to run in one
+    reused buffer; results are bit-identical to the plain numpy calls.
     """
     n, epochs = x.shape
     if n == 0:
         return {name: np.full(epochs, np.nan) for name in EPOCH_STATS}
-    w = np.empty_like(x) if scratch is None else scratch
+    work = work or Workspace()
+    w = work.array("scratch", x.shape)
     result = {}
     with np.errstate(over="ignore", invalid="ignore"):
         result["mean"] = x.mean(axis=0)
@@ -166,9 +167,13 @@ def epoch_statistics(x: np.ndarray, scratch: np.ndarray | None = None) -> dict[s
         result["std"] = np.sqrt(w.sum(axis=0) / (n - 1)) if n > 1 else np.zeros(epochs)
         np.square(x, out=w)
         result["rms"] = np.sqrt(w.mean(axis=0))
-        np.abs(x, out=w)
-        result["max"] = w.max(axis=0)
-        result["p50"], result["p95"], result["p99"] = np.percentile(w, PERCENTILES, axis=0, method="linear",
+        # Sort |error| per epoch in a contiguous (epochs, ships) view of the same buffer before np.percentile:
+        # numpy's SIMD sort is several times faster than the partition inside np.percentile, and percentiles
+        # of the sorted rows are the same numbers.
+        s = np.abs(x.T, out=work.array("scratch", (epochs, n)))
+        s.sort(axis=1)
+        result["max"] = s[:, -1].copy()
+        result["p50"], result["p95"], result["p99"] = np.percentile(s, PERCENTILES, axis=1, method="linear",
                                                                     overwrite_input=True)
     return {name: result[name] for name in EPOCH_STATS}
 
@@ -176,11 +181,10 @@ def epoch_statistics(x: np.ndarray, scratch: np.ndarray | None = None) -> dict[s
 def channel_statistics(x: np.ndarray, finite: np.ndarray, sample_ships: np.ndarray,
                        work: Workspace | None = None) -> ChannelStats:
     work = work or Workspace()
-    scratch = np.abs(x, out=work.array("scratch", x.shape))
-    maxabs = np.fmax.reduce(scratch, axis=1)
+    maxabs = np.fmax.reduce(np.abs(x, out=work.array("scratch", x.shape)), axis=1)
     rows = x if finite.all() else x[finite]
-    return ChannelStats(**epoch_statistics(rows, work.array("scratch", rows.shape)), final=x[:, -1].copy(),
-                        maxabs=maxabs, samples=x[sample_ships].copy())
+    return ChannelStats(**epoch_statistics(rows, work), final=x[:, -1].copy(), maxabs=maxabs,
+                        samples=x[sample_ships].copy())
 
 
 def lowest_ids(finite: np.ndarray, count: int = SAMPLE_SHIPS) -> np.ndarray:
