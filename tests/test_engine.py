@@ -590,7 +590,11 @@ def test_resume_after_kill_9(tmp_path):
     cmd = [sys.executable, "-m", "fleetins.engine.cli", "run", str(CRUISE), "--ships", str(ships), "--duration",
            str(duration), "--shard-ships", "1", "--device", "cpu", "--record-imu", "0,5", "--out", str(run_dir),
            "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ))
+    # one core for the child: one worker thread, so shards finish one after another whatever the host's core count
+    # (on a many-core host all eight would otherwise finish together and leave nothing to resume)
+    cpu = min(os.sched_getaffinity(0))
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ),
+                            preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
     try:
         seen = _wait_for_marker(proc, run_dir / "shards", timeout=60)
         if seen > 0:
