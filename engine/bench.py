@@ -16,34 +16,34 @@ CPU_SIZES = (2, 16, 128)
 GPU_SIZES = (16384, 131072, 262144)
 
 
-def bench_command(device="auto", as_json=False, sizes=None, duration=None, scenario=None) -> int:
+def bench_command(device="auto", as_json=False, sizes=None, duration=None, scenario=None, truth="auto") -> int:
     devices = runner.resolve_devices(device)
     gpu = devices[0] != "cpu"
     sizes = tuple(int(s) for s in sizes.split(",")) if sizes else (GPU_SIZES if gpu else CPU_SIZES)
     duration = float(duration or (20.0 if gpu else 10.0))
     threads = len(devices) if gpu else runner.cpu_threads()
     if not as_json:
-        print(f"{'device':<16}{'ships':>9}{'threads':>9}{'steps':>9}{'seconds':>10}{'ship-steps/s':>15}")
+        print(f"{'device':<16}{'truth':>9}{'ships':>9}{'threads':>9}{'steps':>9}{'seconds':>10}{'ship-steps/s':>15}")
     for ships in sizes:
         sc = load_scenario(scenario or SEED_SCENARIO, ships=ships, duration=duration)
-        result = measure(sc, device, threads)
+        result = measure(sc, device, threads, truth)
         if as_json:
             print(json.dumps(result), flush=True)
         else:
-            print(f"{result['device']:<16}{ships:>9}{threads:>9}{result['steps']:>9}{result['seconds']:>10.3f}"
+            print(f"{result['device']:<16}{result['truth']:>9}{ships:>9}{threads:>9}{result['steps']:>9}{result['seconds']:>10.3f}"
                   f"{result['ship_steps_per_s']:>15.4g}", flush=True)
     return 0
 
 
-def measure(sc, device: str, threads: int) -> dict:
+def measure(sc, device: str, threads: int, truth: str = "auto") -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="fleetins-bench-"))
     try:
-        writer = runner.create_run(sc, tmp / "run", runner.RunRequest(), device=device)
+        writer = runner.create_run(sc, tmp / "run", runner.RunRequest(truth=truth), device=device)
         runner._load_kernels(runner.resolve_devices(device))
         start = time.perf_counter()
         runner.run_shards(writer, sc, device, threads=threads)
         seconds = time.perf_counter() - start
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"device": writer.meta["device"], "ships": sc.ships, "threads": threads, "steps": sc.steps,
+    return {"device": writer.meta["device"], "truth": writer.meta["truth_mode"], "ships": sc.ships, "threads": threads, "steps": sc.steps,
             "seconds": round(seconds, 4), "ship_steps_per_s": sc.ships * sc.steps / seconds}

@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--record-imu", type=_ship_list, default=(), metavar="SHIPS",
                    help="store these ships' full-rate increments, e.g. 0,3")
     r.add_argument("--shard-ships", type=int, help="ships per shard (one task and store region each)")
+    r.add_argument("--truth", default="auto", choices=("auto", "shared", "per-ship"),
+                   help="shared: one truth per trajectory read by every ship (auto when all ships share it); "
+                        "per-ship: every ship thread integrates its own truth")
     r.add_argument("--workers", type=int, help="run shards on a local Dask cluster of N worker processes")
     r.add_argument("--scheduler", help="submit shards to an existing Dask scheduler at ADDRESS")
     r.add_argument("--resume", metavar="DIR", help="complete an interrupted run directory")
@@ -72,6 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--sizes", help="comma-separated fleet sizes (default per device)")
     b.add_argument("--duration", type=float, help="simulated seconds per size (default per device)")
     b.add_argument("--scenario", help="scenario file (default the seed scenario)")
+    b.add_argument("--truth", default="auto", choices=("auto", "shared", "per-ship"))
     return p
 
 
@@ -135,11 +139,11 @@ def cmd_run(args) -> int:
         run_dir = Path(args.out or Path("runs") / sc.name)
         if (run_dir / "run.json").exists():
             raise CliError(f"{run_dir}: already holds a run (use --resume {run_dir}, or another --out)")
-        request = runner.RunRequest(perfect_imu=args.perfect_imu, record_imu=args.record_imu,
+        request = runner.RunRequest(perfect_imu=args.perfect_imu, record_imu=args.record_imu, truth=args.truth,
                                     overrides={"ships": sc.ships, "seed": sc.seed, "duration": sc.duration})
         writer = runner.create_run(sc, run_dir, request, device=args.device, shard_ships=args.shard_ships)
         print(f"{run_dir}: {sc.name}, {sc.ships} ships x {sc.steps} updates of {sc.dt * 1e3:g} ms, seed {sc.seed}, "
-              f"{len(writer.shards)} shards on {writer.meta['device']}")
+              f"{len(writer.shards)} shards on {writer.meta['device']}, truth {writer.meta['truth_mode']}")
         _complete(run_dir, args)
     _print_summary(run_dir)
     if args.report:
@@ -208,7 +212,7 @@ def cmd_covariance(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import bench_command
 
-    return bench_command(device=args.device, as_json=args.json, sizes=args.sizes, duration=args.duration,
+    return bench_command(device=args.device, as_json=args.json, sizes=args.sizes, duration=args.duration, truth=args.truth,
                          scenario=scenario_path(args.scenario) if args.scenario else None)
 
 

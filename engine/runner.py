@@ -33,6 +33,7 @@ DOMAIN_DISPERSION = 2
 DOMAIN_PHASE = 3
 PROFILE_INTERVAL = 0.1          # s, truth profile of ship 0 for the covariance analysis
 OUT_BUFFER_BYTES = 256 << 20    # bound on one shard's epoch buffer
+TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 class RunError(Exception):
@@ -244,10 +245,73 @@ def _blocks(buf: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
+def shared_trajectory(sc: Scenario) -> bool:
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion)."""
+    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
+
+
+def truth_mode(sc: Scenario, requested: str = "auto") -> str:
+    if requested not in TRUTH_MODES:
+        raise RunError(f"--truth {requested}: expected one of {', '.join(TRUTH_MODES)}")
+    if requested == "auto":
+        return "shared" if shared_trajectory(sc) else "per-ship"
+    if requested == "shared" and not shared_trajectory(sc):
+        raise RunError("--truth shared: ships follow different trajectories (random phases or dispersion)")
+    return requested
+
+
+class FusedAdvance:
+    """Every ship thread integrates its own truth inside the fused kernel."""
+
+    def __init__(self, motion, imu, cfg, truth_states, nav_states):
+        self.args = (motion, imu, cfg, truth_states, nav_states)
+
+    def __call__(self, step0, n_steps, out, record_slot, record_buf):
+        from fleetins.kernels.fleet import fleet_advance
+
+        warp().launch(fleet_advance, dim=self.args[4].shape[0],
+                      inputs=[*self.args, step0, n_steps, out, record_slot, record_buf])
+
+
+class SharedAdvance:
+    """One truth for the whole shard, integrated on the CPU (so that every device sees the same truth bits),
+    read by every ship thread of the fleet kernel."""
+
+    def __init__(self, sc, imu, cfg, nav_states, device, chunk_steps, chunk_epochs):
+        wp = warp()
+        from fleetins.kernels.fleet import SHARED_EPOCH, SHARED_STEP, fleet_init
+        from fleetins.kernels.strapdown import NavState
+        from fleetins.kernels.trajectory import TruthState
+
+        self.sc, self.imu, self.cfg, self.nav_states, self.device = sc, imu, cfg, nav_states, device
+        with wp.ScopedDevice("cpu"):
+            self.motion = build_motion(sc, draw_dispersion(sc, ship_ids(0, 1)), "cpu")
+            self.truth = wp.empty(1, dtype=TruthState)
+            wp.launch(fleet_init, dim=1, inputs=[self.motion, self.truth, wp.empty(1, dtype=NavState),
+                                                 wp.empty((N_CHANNELS, 1, 1), dtype=wp.float64)])
+            self.steps_cpu = wp.empty((chunk_steps, SHARED_STEP), dtype=wp.float64)
+            self.epochs_cpu = wp.empty((chunk_epochs, SHARED_EPOCH), dtype=wp.float64)
+        self.steps_dev = wp.empty((chunk_steps, SHARED_STEP), dtype=wp.float64, device=device)
+        self.epochs_dev = wp.empty((chunk_epochs, SHARED_EPOCH), dtype=wp.float64, device=device)
+
+    def __call__(self, step0, n_steps, out, record_slot, record_buf):
+        wp = warp()
+        from fleetins.kernels.fleet import fleet_advance_shared, truth_chunk
+
+        wp.launch(truth_chunk, dim=1, device="cpu",
+                  inputs=[self.motion, self.truth, step0, n_steps, self.sc.output_every, 0.5 * self.sc.dt,
+                          self.steps_cpu, self.epochs_cpu])
+        wp.copy(self.steps_dev, self.steps_cpu)
+        wp.copy(self.epochs_dev, self.epochs_cpu)
+        wp.launch(fleet_advance_shared, dim=self.nav_states.shape[0], device=self.device,
+                  inputs=[self.imu, self.cfg, self.nav_states, step0, n_steps, self.steps_dev, self.epochs_dev,
+                          out, record_slot, record_buf])
+
+
 def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, progress=None) -> dict:
     """Run ships [ship0, ship1) of the fleet over the whole duration and write their store region."""
     wp = warp()
-    from fleetins.kernels.fleet import fleet_advance, fleet_init
+    from fleetins.kernels.fleet import fleet_init
     from fleetins.kernels.strapdown import NavState
     from fleetins.kernels.trajectory import TruthState
 
@@ -257,6 +321,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     sensors = draw_sensors(sc, ids)
     record = [s for s in writer.meta.get("record_imu", []) if ship0 <= s < ship1]
     record_slots_global = {s: writer.meta["record_imu"].index(s) for s in record}
+    mode = writer.meta.get("truth_mode", "per-ship")
     started = time.perf_counter()
     with wp.ScopedDevice(device):
         motion = build_motion(sc, draw_dispersion(sc, ids), device)
@@ -274,6 +339,10 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
         host = np.empty((N_CHANNELS, chunk, n))
 
         wp.launch(fleet_init, dim=n, inputs=[motion, truth_states, nav_states, out])
+        if mode == "shared":
+            advance = SharedAdvance(sc, imu, cfg, nav_states, device, chunk * every, chunk)
+        else:
+            advance = FusedAdvance(motion, imu, cfg, truth_states, nav_states)
         host[:, 0, :] = out.numpy()[:, 0, :]
         e = 1
         if epochs == 1:
@@ -283,8 +352,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             e_end = min(base + chunk, epochs)
             n_ep = e_end - e
             step0 = (e - 1) * every
-            wp.launch(fleet_advance, dim=n, inputs=[motion, imu, cfg, truth_states, nav_states, step0,
-                                                    n_ep * every, out, record_slot, record_buf])
+            advance(step0, n_ep * every, out, record_slot, record_buf)
             host[:, e - base:e_end - base, :] = out.numpy()[:, :n_ep, :]
             if record:
                 rec = record_buf.numpy()
@@ -297,7 +365,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             e = e_end
     writer.write_sensors(ship0, sensors)
     seconds = time.perf_counter() - started
-    info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds}
+    info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
     writer.mark_done(shard, info)
     return info
 
@@ -349,6 +417,7 @@ class RunRequest:
 
     perfect_imu: bool = False
     record_imu: tuple[int, ...] = ()
+    truth: str = "auto"          # "shared": one truth per trajectory; "per-ship": fused in every ship thread
     overrides: dict = field(default_factory=dict)
 
 
@@ -375,6 +444,7 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
         "algorithm": sc.algorithm, "vertical_channel": sc.vertical_channel,
         "scenario": sc.to_dict(), "scenario_text": sc.text, "scenario_path": sc.path,
         "overrides": request.overrides, "perfect_imu": request.perfect_imu,
+        "truth_mode": truth_mode(sc, request.truth),
         "device": ",".join(devices), "device_request": device, "versions": versions(),
         "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "host": platform.node(),
@@ -441,17 +511,17 @@ def _load_kernels(devices: list[str]) -> None:
     wp = warp()
     from fleetins.kernels import fleet
 
-    for d in devices:
+    for d in dict.fromkeys(["cpu", *devices]):   # the shared truth always runs on the CPU
         wp.load_module(fleet, device=d)
 
 
 def run_fleet(sc: Scenario, out_dir, *, device: str = "auto", shard_ships: int | None = None,
               perfect_imu: bool = False, record_imu=(), overrides=None, progress: bool = True,
-              threads: int | None = None, epoch_chunk: int | None = None) -> Path:
+              threads: int | None = None, epoch_chunk: int | None = None, truth: str = "auto") -> Path:
     """Run a whole fleet into a new run directory; returns its path."""
     # the stored overrides pin ships, seed and duration, so --resume rebuilds exactly this scenario
     pinned = {"ships": sc.ships, "seed": sc.seed, "duration": sc.duration, **dict(overrides or {})}
-    request = RunRequest(perfect_imu=perfect_imu, record_imu=tuple(record_imu), overrides=pinned)
+    request = RunRequest(perfect_imu=perfect_imu, record_imu=tuple(record_imu), overrides=pinned, truth=truth)
     writer = create_run(sc, out_dir, request, device=device, shard_ships=shard_ships, epoch_chunk=epoch_chunk)
     return complete_run(writer.run_dir, device=device, progress=progress, threads=threads)
 

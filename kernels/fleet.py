@@ -45,6 +45,21 @@ def apply_vertical(nav: NavState, truth: TruthState, vertical: wp.int32):
     return out
 
 
+@wp.func
+def record_increments(record: wp.array3d(dtype=wp.float64), slot: wp.int32, r: wp.int32, meas: Increments,
+                      true_inc: Increments):
+    """Sub-samples r, r+1 of a recorded ship: measured dtheta, dv, then the true dtheta, dv."""
+    for a in range(3):
+        record[slot, r, a] = meas.dtheta1[a]
+        record[slot, r, a + 3] = meas.dv1[a]
+        record[slot, r + 1, a] = meas.dtheta2[a]
+        record[slot, r + 1, a + 3] = meas.dv2[a]
+        record[slot, r, a + 6] = true_inc.dtheta1[a]
+        record[slot, r, a + 9] = true_inc.dv1[a]
+        record[slot, r + 1, a + 6] = true_inc.dtheta2[a]
+        record[slot, r + 1, a + 9] = true_inc.dv2[a]
+
+
 @wp.kernel
 def fleet_init(motion: Motion, truth_states: wp.array(dtype=TruthState), nav_states: wp.array(dtype=NavState),
                out: wp.array3d(dtype=wp.float64)):
@@ -101,16 +116,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
         true_inc.dv2 = second.dv
         meas = sense(imu, i, ship_global, step, true_inc, hs)
         if slot >= 0:
-            r = 2 * j
-            for a in range(3):
-                record[slot, r, a] = meas.dtheta1[a]
-                record[slot, r, a + 3] = meas.dv1[a]
-                record[slot, r + 1, a] = meas.dtheta2[a]
-                record[slot, r + 1, a + 3] = meas.dv2[a]
-                record[slot, r, a + 6] = true_inc.dtheta1[a]
-                record[slot, r, a + 9] = true_inc.dv1[a]
-                record[slot, r + 1, a + 6] = true_inc.dtheta2[a]
-                record[slot, r + 1, a + 9] = true_inc.dv2[a]
+            record_increments(record, slot, 2 * j, meas, true_inc)
         nav = apply_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), st, cfg.vertical)
         if (j + 1) % cfg.output_every == 0:
             write_epoch(out, (j + 1) / cfg.output_every - 1, i, st, nav)
@@ -175,3 +181,99 @@ def truth_profile(motion: Motion, truth_states: wp.array(dtype=TruthState), n_su
         if j < n_sub:
             st = truth_subinterval(motion, i, st, wp.int64(j), hs).state
     truth_states[i] = st
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Shared truth: when every ship follows one trajectory (a sensor Monte Carlo), the truth is computed once per
+# time chunk by `truth_chunk` and every ship thread of `fleet_advance_shared` reads the same increments.
+# Per ship: noise, sensor model, strapdown and errors only. Each ship's results equal those of the fused kernel
+# to rounding (the truth is the same function, compiled in another kernel).
+
+SHARED_INC = 12      # true dtheta1, dtheta2, dv1, dv2 of one update
+SHARED_STEP = 14     # + truth h and v_D at the end of the update (vertical channel "truth")
+SHARED_EPOCH = 11    # lat, lon, h, sin_lat, cos_lat, vel(3), rpy(3) at an output epoch
+
+
+@wp.kernel
+def truth_chunk(motion: Motion, truth_states: wp.array(dtype=TruthState), step0: wp.int64, n_steps: wp.int32,
+                output_every: wp.int32, hs: wp.float64, steps_out: wp.array2d(dtype=wp.float64),
+                epochs_out: wp.array2d(dtype=wp.float64)):
+    i = wp.tid()
+    st = truth_states[i]
+    for j in range(n_steps):
+        step = step0 + wp.int64(j)
+        first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
+        second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
+        st = second.state
+        for a in range(3):
+            steps_out[j, a] = first.dtheta[a]
+            steps_out[j, 3 + a] = second.dtheta[a]
+            steps_out[j, 6 + a] = first.dv[a]
+            steps_out[j, 9 + a] = second.dv[a]
+        steps_out[j, 12] = st.h
+        steps_out[j, 13] = st.node.vel[2]
+        if (j + 1) % output_every == 0:
+            e = (j + 1) / output_every - 1
+            epochs_out[e, 0] = st.lat
+            epochs_out[e, 1] = st.lon
+            epochs_out[e, 2] = st.h
+            epochs_out[e, 3] = st.node.sin_lat
+            epochs_out[e, 4] = st.node.cos_lat
+            for a in range(3):
+                epochs_out[e, 5 + a] = st.node.vel[a]
+                epochs_out[e, 8 + a] = st.node.rpy[a]
+    truth_states[i] = st
+
+
+@wp.func
+def shared_truth_at_epoch(epochs: wp.array2d(dtype=wp.float64), e: wp.int32):
+    st = TruthState()
+    st.lat = epochs[e, 0]
+    st.lon = epochs[e, 1]
+    st.h = epochs[e, 2]
+    st.node.sin_lat = epochs[e, 3]
+    st.node.cos_lat = epochs[e, 4]
+    st.node.vel = wp.vec3d(epochs[e, 5], epochs[e, 6], epochs[e, 7])
+    st.node.rpy = wp.vec3d(epochs[e, 8], epochs[e, 9], epochs[e, 10])
+    return st
+
+
+@wp.func
+def shared_increments(steps: wp.array2d(dtype=wp.float64), j: wp.int32):
+    inc = Increments()
+    inc.dtheta1 = wp.vec3d(steps[j, 0], steps[j, 1], steps[j, 2])
+    inc.dtheta2 = wp.vec3d(steps[j, 3], steps[j, 4], steps[j, 5])
+    inc.dv1 = wp.vec3d(steps[j, 6], steps[j, 7], steps[j, 8])
+    inc.dv2 = wp.vec3d(steps[j, 9], steps[j, 10], steps[j, 11])
+    return inc
+
+
+@wp.kernel
+def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dtype=NavState), step0: wp.int64,
+                         n_steps: wp.int32, steps: wp.array2d(dtype=wp.float64),
+                         epochs: wp.array2d(dtype=wp.float64), out: wp.array3d(dtype=wp.float64),
+                         record_slot: wp.array(dtype=wp.int32), record: wp.array3d(dtype=wp.float64)):
+    i = wp.tid()
+    nav = nav_states[i]
+    hs = cfg.dt * wp.float64(0.5)
+    ship_global = cfg.ship0 + wp.int64(i)
+    slot = wp.int32(-1)
+    if cfg.record != 0:
+        slot = record_slot[i]
+    for j in range(n_steps):
+        step = step0 + wp.int64(j)
+        true_inc = shared_increments(steps, j)
+        meas = sense(imu, i, ship_global, step, true_inc, hs)
+        if slot >= 0:
+            record_increments(record, slot, 2 * j, meas, true_inc)
+        nav = strapdown_update(nav, meas, cfg.dt, cfg.algorithm)
+        if cfg.vertical == VERTICAL_TRUTH:
+            nav.h = steps[j, 12]
+            nav.v = wp.vec3d(nav.v[0], nav.v[1], steps[j, 13])
+        elif cfg.vertical == VERTICAL_HOLD:
+            nav.h = nav.h_hold
+            nav.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
+        if (j + 1) % cfg.output_every == 0:
+            e = (j + 1) / cfg.output_every - 1
+            write_epoch(out, e, i, shared_truth_at_epoch(epochs, e), nav)
+    nav_states[i] = nav

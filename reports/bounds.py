@@ -154,10 +154,5 @@ def fit_bound(t: np.ndarray, p95: np.ndarray) -> Bound:
                  mean_excess=excess, mean_excess_rel=excess / ymax, max_p95=ymax)
 
 
-def evaluate(coefficients: dict, t: np.ndarray) -> np.ndarray:
-    """b(t) from unscaled coefficients (for plotting between epochs; the stored values are authoritative)."""
-    return basis_matrix(np.asarray(t, dtype=np.float64)) @ np.array([coefficients[n] for n in BASIS_NAMES])
-
-
 def fit_bounds(t: np.ndarray, p95_by_channel: dict) -> dict[str, Bound]:
     return {ch: fit_bound(t, p95) for ch, p95 in p95_by_channel.items()}

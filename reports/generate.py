@@ -102,7 +102,7 @@ def last(values: np.ndarray) -> float:
     return float(values[-1]) if values.size else float("nan")
 
 
-def summary(run, stats) -> dict:
+def summary(stats) -> dict:
     horiz = stats["horiz"]
     return {
         "ships": stats.ships,
@@ -154,7 +154,7 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
     write_numeric_csv(paths["ships_csv"], ships, ship_formats(ships))
     write_bounds_csv(paths["bounds_csv"], stats)
     pages = write_pdf(paths["pdf"], run, stats, extra_pages)
-    return {**{k: str(v) for k, v in paths.items()}, "summary": dict(summary(run, stats), pdf_pages=pages)}
+    return {**{k: str(v) for k, v in paths.items()}, "summary": dict(summary(stats), pdf_pages=pages)}
 
 
 def parse_args(argv):
