@@ -17,6 +17,8 @@ from fleetins.engine.scenario import load_scenario
 from fleetins.engine.store import GROUP_CHANNELS
 
 ROOT = Path(__file__).resolve().parent.parent
+SIZES = (16384, 131072, 262144)
+QUICK = False
 
 
 def run(sc, device, **kw):
@@ -45,14 +47,16 @@ def main():
             diff[f"{g}/{c}"] = float(np.max(np.abs(x - y)))
     report["cpu_vs_cuda_maxabs"] = diff
     print(json.dumps(report, indent=1))
-    for ships in (16384, 131072, 262144):
-        rate = kernel_rate(sc, "cuda:0", ships, 2000)
-        print(json.dumps({"kernel_only": True, "device": "cuda:0", "ships": ships, "steps": 2000,
-                          "ship_steps_per_s": rate}), flush=True)
+    for shared in (False, True):
+        for ships in (SIZES if not QUICK else (4096,)):
+            rate = kernel_rate(sc, "cuda:0", ships, 2000, shared=shared)
+            print(json.dumps({"kernel_only": True, "truth": "shared" if shared else "per-ship", "device": "cuda:0",
+                              "ships": ships, "steps": 2000, "ship_steps_per_s": rate}), flush=True)
 
 
-def kernel_rate(sc, device, ships, steps, repeats=2):
-    """Ship-steps/s of the fused fleet kernel alone (no transfers, no store), median of repeats."""
+def kernel_rate(sc, device, ships, steps, repeats=2, shared=False):
+    """Ship-steps/s of the fleet kernel alone (no transfers, no store), median of repeats; `shared` times
+    fleet_advance_shared on a precomputed truth buffer."""
     import warp as wp
     from fleetins.kernels.fleet import fleet_advance, fleet_init
     from fleetins.kernels.strapdown import NavState
@@ -69,10 +73,19 @@ def kernel_rate(sc, device, ships, steps, repeats=2):
         wp.launch(fleet_init, dim=ships, inputs=[motion, ts, ns, out])
         rs, rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
         times = []
+        if shared:
+            from fleetins.kernels.fleet import fleet_advance_shared
+
+            adv = runner.SharedAdvance(sc, imu, cfg, ns, device, steps, steps // sc.output_every)
+            adv(0, steps, out, rs, rb)   # fills the truth buffers (and warms up)
         for r in range(repeats + 1):
             wp.synchronize()
             t = time.perf_counter()
-            wp.launch(fleet_advance, dim=ships, inputs=[motion, imu, cfg, ts, ns, r * steps, steps, out, rs, rb])
+            if shared:
+                wp.launch(fleet_advance_shared, dim=ships, inputs=[imu, cfg, ns, r * steps, steps, adv.steps_dev,
+                                                                   adv.epochs_dev, out, rs, rb])
+            else:
+                wp.launch(fleet_advance, dim=ships, inputs=[motion, imu, cfg, ts, ns, r * steps, steps, out, rs, rb])
             wp.synchronize()
             times.append(time.perf_counter() - t)
     return ships * steps / float(np.median(times[1:]))

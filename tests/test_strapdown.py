@@ -115,10 +115,17 @@ def gauss_legendre(fun, t0, t1):
     return half[..., None] * np.einsum("...kj,k->...j", values, GL8_W)
 
 
-def drift_rate(t, y, skip=0.25):
-    """Least-squares slope of y(t) over the run after the first `skip` fraction (rejects start-up transients)."""
+def drift_rate(t, y, W, skip=0.25):
+    """Least-squares slope of y(t) after the first `skip` fraction of the run, fitted together with the first
+    three harmonics of W so that the zero-mean oscillating errors (e.g. the Coriolis term of the mid-interval
+    velocity extrapolation) do not leak into the drift estimate."""
     k = int(len(t) * skip)
-    return np.polyfit(t[k:], y[k:], 1)[0]
+    t = np.asarray(t[k:], dtype=float)
+    cols = [np.ones_like(t), t]
+    for m in (1, 2, 3):
+        cols += [np.cos(m * W * t), np.sin(m * W * t)]
+    coef = np.linalg.lstsq(np.stack(cols, axis=1), np.asarray(y[k:], dtype=float), rcond=None)[0]
+    return coef[1]
 
 
 # ------------------------------------------------------------------------------------------------ 1. coning
@@ -199,7 +206,7 @@ def coning_run(device, algorithm, hz, a_deg, T=0.002, duration=2.0, decimate=5):
     phi = -qlog(qmul(out["quaternion"][0], qconj(q_true(t))))     # C_nav = (I - [phi x]) C_true
     drift2 = W * math.sin(a) ** 2 * (W * T) ** 4 / 960.0
     drift3 = W * math.sin(a) ** 2 * (W * T) ** 6 / 17920.0
-    return t, phi @ axis_n, drift2, drift3
+    return t, phi @ axis_n, W, drift2, drift3
 
 
 # ---------------------------------------------------------------------------------------------- 2. sculling
@@ -260,7 +267,7 @@ def sculling_run(device, algorithm, hz, a_deg, B, lat_deg=36.0, T=0.002, duratio
            "att": -qlog(qmul(out["quaternion"][0], qconj(q_true(t))))}
     drift2 = A * B * (W * T) ** 4 / 960.0
     drift3 = A * B * (W * T) ** 6 / 17920.0
-    return t, err["v"] @ z_axis, drift2, drift3, err
+    return t, err["v"] @ z_axis, W, drift2, drift3, err
 
 
 # ------------------------------------------------------------------------- 4. numpy float64 reference update
