@@ -130,12 +130,14 @@ def drift_rate(t, y, W, skip=0.25):
 
 # ------------------------------------------------------------------------------------------------ 1. coning
 def q_cone(t, W, a):
-    """Exact attitude of classical coning: rotation by the half-cone angle a about the axis (0, cos Wt, sin Wt)
-    that precesses at W in the y-z plane,  q(t) = (0, sin(a/2) cos Wt, sin(a/2) sin Wt, cos(a/2))  (x, y, z, w).
+    """Exact attitude of classical coning: rotation by the half-cone angle a about the unit axis
+    u(t) = (0, cos Wt, sin Wt), which precesses at W in the y-z plane:
 
-    With q* (x) dq/dt = (sin(a/2) cos(a/2) u' - sin^2(a/2) u x u', 0) and u x u' = W e_x, the body rate
-    w = 2 q* (x) dq/dt is  (-2 W sin^2(a/2), -W sin a sin Wt, W sin a cos Wt): the x axis traces a cone of half
-    angle a about the reference x axis (the cone axis)."""
+        q(t) = (0, sin(a/2) cos Wt, sin(a/2) sin Wt, cos(a/2))        (x, y, z, w)
+
+    Derivation: q* (x) dq/dt = (sin(a/2) cos(a/2) u' - sin^2(a/2) u x u', 0) with u.u' = 0 and u x u' = W e_x, so
+    the body rate w = 2 vec(q* (x) dq/dt) = (-2 W sin^2(a/2), -W sin a sin Wt, W sin a cos Wt): the body x axis
+    sweeps a cone of half angle a about the reference x axis (the cone axis)."""
     t = np.asarray(t, dtype=float)
     s = math.sin(0.5 * a)
     return np.stack([np.zeros_like(t), s * np.cos(W * t), s * np.sin(W * t), np.full_like(t, math.cos(0.5 * a))],
@@ -155,17 +157,16 @@ def int_w_cone(t0, t1, W, a):
                      math.sin(a) * (np.sin(W * t1) - np.sin(W * t0))], axis=-1)
 
 
-def test_cone_attitude_closed_form_satisfies_kinematics():
-    """dq/dt of the closed form equals 0.5 q (x) (w, 0) (6th-order central differences)."""
+def test_cone_closed_form_satisfies_the_attitude_kinematics():
+    """dq/dt of the closed form (6th-order central differences) equals 0.5 q (x) (w, 0), and the closed-form
+    increments equal the Gauss-Legendre integral of w."""
     W, a = 2 * np.pi * 17.0, math.radians(4.0)
     t = np.linspace(0.0, 0.3, 41)
-    d = 1e-4 / W
+    d = 1e-3 / W
     dq = (-q_cone(t - 3 * d, W, a) + 9 * q_cone(t - 2 * d, W, a) - 45 * q_cone(t - d, W, a)
           + 45 * q_cone(t + d, W, a) - 9 * q_cone(t + 2 * d, W, a) + q_cone(t + 3 * d, W, a)) / (60 * d)
-    w = w_cone(t, W, a)
-    rhs = 0.5 * qmul(q_cone(t, W, a), np.concatenate([w, np.zeros((len(t), 1))], axis=1))
-    assert np.max(np.abs(dq - rhs)) < 1e-9 * W
-    # and the increments' closed form is the integral of the rate
+    rhs = 0.5 * qmul(q_cone(t, W, a), np.concatenate([w_cone(t, W, a), np.zeros((len(t), 1))], axis=1))
+    assert np.max(np.abs(dq - rhs)) < 1e-10 * W          # measured 1e-13 W (difference truncation + rounding)
     ref = gauss_legendre(lambda s: w_cone(s, W, a), t[:-1], t[1:])
     assert np.max(np.abs(int_w_cone(t[:-1], t[1:], W, a) - ref)) < 1e-14
 
@@ -175,10 +176,11 @@ CONE_RPY = np.radians([10.0, 20.0, 30.0])
 
 
 def coning_run(device, algorithm, hz, a_deg, T=0.002, duration=2.0, decimate=5):
-    """Stationary ship whose body cones about a fixed axis relative to NED: q_nb(t) = Q0 (x) q_c(0)* (x) q_c(t)
-    (so w_nb^b = w_cone exactly). The increments carry the full physics: w_ib^b = w_cone + C_n^b(t) w_ie^n
-    (v = 0, no transport rate) and f^b = C_n^b(t) (0, 0, -gamma). Returns t, the attitude error along the
-    cone axis (NED), and the closed-form drift rates (two-, three-sample)."""
+    """Stationary ship whose body cones relative to NED: q_nb(t) = Q0 (x) q_c(0)* (x) q_c(t), so that
+    w_nb^b = w_cone exactly and q_nb(0) = Q0 (the initial roll/pitch/heading). The increments carry the full
+    physics of a ship at rest: w_ib^b = w_cone + C_n^b(t) w_ie^n (closed form + 8-point Gauss-Legendre per
+    sub-interval) and f^b = C_n^b(t) (0, 0, -gamma) (Gauss-Legendre); vertical hold.
+    Returns t, the attitude error projected on the cone axis (NED), W, and the closed-form drifts."""
     W, a = 2 * np.pi * hz, math.radians(a_deg)
     q0 = quat_from_rpy(*CONE_RPY)
     base = qmul(q0, qconj(q_cone(0.0, W, a)))
@@ -209,19 +211,60 @@ def coning_run(device, algorithm, hz, a_deg, T=0.002, duration=2.0, decimate=5):
     return t, phi @ axis_n, W, drift2, drift3
 
 
+# Two-sample classical coning drift W sin^2(a) (W T)^4 / 960 (the nav attitude runs ahead of the truth about the
+# cone axis, phi . axis > 0). Measured drift / closed form with T = 2 ms over 2 s:
+#   10 Hz 1 deg 0.9992, 10 Hz 5 deg 0.9943, 25 Hz 1 deg 0.9968, 25 Hz 5 deg 0.9923
+# (the residual is the next order in (W T)^2, +x^2/252 relative to -x^5/30 per update with x = W T / 2, and a
+# finite-cone-angle term of order a^2; the same ratios come out of a plain numpy two-sample loop on exact coning).
+@pytest.mark.parametrize("hz,a_deg", [(10, 1.0), (10, 5.0), (25, 1.0), (25, 5.0)])
+def test_two_sample_coning_drift_matches_closed_form(device, hz, a_deg):
+    t, err, W, drift2, _ = coning_run(device, "two-sample", hz, a_deg)
+    rate = drift_rate(t, err, W)
+    assert rate / drift2 == pytest.approx(1.0, abs=0.02)
+
+
+# Three-sample (two sub-samples + the previous one, 7/10 and 1/30) coning drift W sin^2(a) (W T)^6 / 17920:
+# 25 Hz, 1 deg: measured / closed form 0.9871 (the closed form is the leading term in W T for small a; a term of
+# order a^4 (W T)^4, which the bilinear coning correction cannot remove, takes over for larger cones: 0.963 at
+# 2 deg, 0.795 at 5 deg, and -0.46 at 10 Hz 5 deg, where it dominates). Tolerance 3%.
+def test_three_sample_coning_drift_matches_closed_form(device):
+    t, err, W, _, drift3 = coning_run(device, "three-sample", 25, 1.0)
+    rate = drift_rate(t, err, W)
+    assert rate / drift3 == pytest.approx(1.0, abs=0.03)
+
+
+# At the largest cones the three-sample drift is still >= 100x below two-sample: measured 2500x (10 Hz, 5 deg),
+# 236x (25 Hz, 5 deg).
+@pytest.mark.parametrize("hz", [10, 25])
+def test_three_sample_coning_is_far_below_two_sample(device, hz):
+    t2, e2, W, _, _ = coning_run(device, "two-sample", hz, 5.0)
+    t3, e3, _, _, _ = coning_run(device, "three-sample", hz, 5.0)
+    r2, r3 = drift_rate(t2, e2, W), drift_rate(t3, e3, W)
+    assert r2 > 0
+    assert abs(r3) * 100 < r2
+
+
 # ---------------------------------------------------------------------------------------------- 2. sculling
 def sculling_run(device, algorithm, hz, a_deg, B, lat_deg=36.0, T=0.002, duration=2.0, decimate=5):
     """Classical sculling: angular oscillation theta(t) = A sin Wt about body x (w_nb^b = (A W cos Wt, 0, 0)) in
     phase with a linear acceleration B sin Wt along body y.
 
     Set-up isolating the sculling term: body x points down (roll 0, pitch -90 deg, heading 0: body y = east,
-    body z = south), so the oscillation axis is vertical, gravity stays on the rotation axis and does not scull.
-    The truth is closed form: C_b^n(t) = C_b^n(0) Rx(A sin Wt), V^n(t) = (0, (B/W)(1 - cos Wt), 0) (acceleration
-    B sin Wt east), latitude and height constant, longitude (B/W)(t - sin(Wt)/W)/((R_N + h) cos L). The body sees
-    f^b = C_n^b (dV/dt + (2 w_ie + w_en) x V - g^n) = B sin Wt (0, cos theta, -sin theta) + gravity/Coriolis
-    terms: the classical in-phase pair (w_x, f_y) of the sculling analysis, whose rectified algorithm error lies
-    along body z (south); here the truth has no rectified acceleration, so the whole drift is algorithm error.
-    Returns t, the velocity error along body z (the nominal south axis), and the closed-form drift rates."""
+    body z = south), so the oscillation axis is vertical and gravity, lying on the rotation axis, cannot scull.
+    The truth is closed form: C_b^n(t) = C_b^n(0) Rx(A sin Wt), V^n(t) = (0, (B/W)(1 - cos Wt), 0), latitude and
+    height constant, longitude lon0 + (B/W)(t - sin(Wt)/W)/((R_N + h) cos L). Its increments are
+    dtheta = (A (sin Wt1 - sin Wt0), 0, 0) + GL8 of C_n^b (w_ie + w_en), dv = GL8 of C_n^b (dV/dt + (2 w_ie + w_en)
+    x V - g^n) = B sin Wt (0, cos theta, -sin theta) + gravity and Coriolis terms: the in-phase pair (w_x, f_y) of
+    the sculling analysis. Its rectified algorithm error lies along body z; the truth has no rectified
+    acceleration, so the whole drift along body z is algorithm error.
+
+    Closed form (derived for this test, first order in A, averaged over the oscillation phase): per update the
+    two-sample body-frame velocity error along z is A B (-3x + 8 sin(x/2) - sin x) / (6 W) with x = W T, i.e. a
+    drift rate -A B (W T)^4 / 960 (1 - (W T)^2 / 33.6 + ...); three-sample (7/10, 1/30 with the previous sample):
+    A B (-15x + 45 sin(x/2) - 9 sin x + sin(3x/2)) / (30 W), i.e. -A B (W T)^6 / 17920 (1 - (W T)^2 / 20.6 + ...).
+    (The sculling analogue of the coning result: same coefficients, same error series.)
+    Returns t, the velocity error along body z (the nominal south axis), W, the closed-form drift rates and the
+    error record."""
     W, A = 2 * np.pi * hz, math.radians(a_deg)
     lat, lon, h = math.radians(lat_deg), math.radians(5.0), 20.0
     rpy = np.array([0.0, -0.5 * np.pi, 0.0])
@@ -244,8 +287,7 @@ def sculling_run(device, algorithm, hz, a_deg, B, lat_deg=36.0, T=0.002, duratio
         return np.stack([0 * t, B * np.sin(W * t), 0 * t], axis=-1)
 
     def w_rest(t):   # w_ib^b - w_nb^b = C_n^b (w_ie + w_en)
-        v = vel(t)
-        return qrot(qconj(q_true(t)), wie + transport_rate(lat, h, v))
+        return qrot(qconj(q_true(t)), wie + transport_rate(lat, h, vel(t)))
 
     def f_body(t):
         v = vel(t)
@@ -263,39 +305,122 @@ def sculling_run(device, algorithm, hz, a_deg, B, lat_deg=36.0, T=0.002, duratio
     t = out["t"]
     rm, rn = radii(lat, h)
     lon_true = lon + (B / W) * (t - np.sin(W * t) / W) / (rn * math.cos(lat))
-    err = {"v": out["vel_ned"][0] - vel(t), "lat": out["lat"][0] - lat, "lon": out["lon"][0] - lon_true,
+    err = {"v": out["vel_ned"][0] - vel(t), "pos_n": (out["lat"][0] - lat) * rm,
+           "pos_e": (out["lon"][0] - lon_true) * rn * math.cos(lat),
            "att": -qlog(qmul(out["quaternion"][0], qconj(q_true(t))))}
-    drift2 = A * B * (W * T) ** 4 / 960.0
-    drift3 = A * B * (W * T) ** 6 / 17920.0
+    drift2 = -A * B * (W * T) ** 4 / 960.0
+    drift3 = -A * B * (W * T) ** 6 / 17920.0
     return t, err["v"] @ z_axis, W, drift2, drift3, err
 
 
-# ------------------------------------------------------------------------- 4. numpy float64 reference update
-def reference_update(state, inc, T, algorithm):
-    """One strapdown update written from Savage (1998) / Titterton & Weston, in the conventions the solver's
-    docstring states (two sub-samples per update; three-sample uses the previous update's second sub-sample).
+# Two-sample: measured drift / closed form -A B (W T)^4 / 960 over 2 s: 1.0030 (10 Hz, 1 deg, 1 m/s^2) and 1.0006
+# (25 Hz, 1 deg); the same numbers at the equator. (Terms of order A^2 relative grow with the amplitude: 1.09 at
+# 5 deg, reproduced by a plain numpy two-sample loop on the same motion, so the closed form is checked at 1 deg.)
+@pytest.mark.parametrize("hz", [10, 25])
+def test_two_sample_sculling_drift_matches_closed_form(device, hz):
+    t, err, W, drift2, _, rec = sculling_run(device, "two-sample", hz, 1.0, 1.0)
+    assert drift_rate(t, err, W) / drift2 == pytest.approx(1.0, abs=0.02)
+    # the sculling error stays in the velocity: no attitude error beyond rounding, and no drift across the track
+    assert np.max(np.abs(rec["att"])) < 1e-10                                  # measured 8e-13 rad
+    assert abs(drift_rate(t, rec["v"][:, 1], W)) < 1e-3 * abs(drift2)         # measured 7e-3 ... 2e-4 relative
 
-    state: dict q (x,y,z,w), v (NED), lat, lon, h, dv_prev (velocity change of the previous update),
-    prev (dtheta0, dv0) or None. inc: (dtheta1, dtheta2, dv1, dv2)."""
+
+# Three-sample at 25 Hz: -A B (W T)^6 / 17920 needs A small enough that the O(A^2) terms (A^2 B (W T)^4-sized)
+# stay below the (W T)^6 one: with A = 0.2 deg, B = 4 m/s^2 the measured ratio is 1.0046 (36 N), 1.0074 (equator);
+# tolerance 2%. At A = 1 deg these terms give 1.29 and three-sample is still 147x below two-sample (asserted > 50x;
+# 420x at 10 Hz).
+def test_three_sample_sculling_drift_matches_closed_form(device):
+    t, err, W, _, drift3, _ = sculling_run(device, "three-sample", 25, 0.2, 4.0)
+    assert drift_rate(t, err, W) / drift3 == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.parametrize("hz", [10, 25])
+def test_three_sample_sculling_is_far_below_two_sample(device, hz):
+    t, e2, W, _, _, _ = sculling_run(device, "two-sample", hz, 1.0, 1.0)
+    _, e3, _, _, _, _ = sculling_run(device, "three-sample", hz, 1.0, 1.0)
+    r2, r3 = drift_rate(t, e2, W), drift_rate(t, e3, W)
+    assert r2 < 0
+    assert abs(r3) * 50 < abs(r2)
+
+
+def test_pure_translation_has_no_rectified_velocity_error(device):
+    """A = 0: the same oscillating east acceleration without rotation leaves no drift (measured 1.4e-13 m/s^2
+    at 36 N, 5e-16 at the equator; the mid-interval Coriolis extrapolation error oscillates at W, +-8e-9 m/s^2,
+    and is removed by the harmonic fit)."""
+    t, err, W, _, _, rec = sculling_run(device, "two-sample", 10, 0.0, 1.0)
+    assert abs(drift_rate(t, err, W)) < 2e-12
+    assert np.max(np.abs(rec["v"])) < 1e-9                                     # measured 2.3e-10 m/s
+
+
+# -------------------------------------------------------------------------------------------- 3. stationary
+STAT_LAT, STAT_LON, STAT_H = math.radians(36.0), math.radians(120.0), 0.0
+STAT_RPY = np.radians([5.0, -3.0, 30.0])     # roll, pitch, heading
+
+
+@pytest.mark.parametrize("algorithm", ["two-sample", "three-sample"])
+def test_stationary_ship_stays_at_rounding_level(device, algorithm):
+    """Ship at rest at 36 N, heading 30, roll 5, pitch -3 deg, 1450 s, vertical hold, exact increments
+    dtheta = C_n^b w_ie^n h, dv = C_n^b (0, 0, -gamma) h (h = T/2, gamma by Somigliana at 36 N, 0 m).
+
+    For this motion both algorithms are exact up to an O(zeta^2) velocity term (-1/4 or -1/12 zeta x (zeta x f T),
+    2.5e-14 m/s^2), so what remains is rounding. Measured (CPU) after 1450 s, identical for both algorithms:
+    attitude 4.6e-11 rad, velocity 1.43e-7 m/s, horizontal position 0.0 m.
+    Two remarks. (1) The rounding is deterministic: the state hardly changes, so each quaternion update rounds
+    the same way, an apparent drift of 2e-14 rad/s (4e-17 rad per update, 1e-8 deg/h); through the Schuler loop
+    it gives the 1.4e-7 m/s. (2) The position reads exactly 0 because a velocity below ~1.8e-7 m/s moves the
+    latitude by less than half an ulp per 2 ms update (ulp(0.63 rad) = 1.1e-16 rad = 0.7 nm), so the nav
+    position does not move at all (the nav, unlike the truth, has no compensated summation).
+    Floors asserted with a 10x margin."""
+    T, duration = 0.002, 1450.0
+    n = int(round(duration / T))
+    q = quat_from_rpy(*STAT_RPY)
+    w_b = qrot(qconj(q), earth_rate(STAT_LAT))
+    f_b = qrot(qconj(q), [0.0, 0.0, -gamma(STAT_LAT, STAT_H)])
+    dtheta = np.broadcast_to(w_b * (0.5 * T), (2 * n, 3))
+    dv = np.broadcast_to(f_b * (0.5 * T), (2 * n, 3))
+    out = mechanize(dtheta, dv, T, STAT_LAT, STAT_LON, STAT_H, [0.0, 0.0, 0.0], STAT_RPY, algorithm=algorithm,
+                    decimate=500, device=device, vertical="hold")
+    rm, rn = radii(STAT_LAT, STAT_H)
+    pos = np.hypot((out["lat"][0] - STAT_LAT) * rm, (out["lon"][0] - STAT_LON) * rn * math.cos(STAT_LAT))
+    vel = np.linalg.norm(out["vel_ned"][0], axis=1)
+    att = np.linalg.norm(-qlog(qmul(out["quaternion"][0], qconj(q))), axis=1)
+    assert out["t"][-1] == pytest.approx(duration)
+    assert np.max(pos) < 1e-6
+    assert np.max(vel) < 1.5e-6
+    assert np.max(att) < 5e-10
+    assert np.all(out["h"][0] == STAT_H) and np.all(out["vel_ned"][0][:, 2] == 0.0)
+    # the Euler-angle output is the attitude: roll, pitch, heading within the attitude floor
+    assert np.max(np.abs(out["rpy"][0] - STAT_RPY)) < 5e-10
+
+
+
+# ------------------------------------------------------------------------- 4. numpy float64 reference update
+def reference_update(state, inc, T, algorithm, coefficients=None):
+    """One strapdown update written from Savage (1998, "Strapdown inertial navigation integration algorithm
+    design", parts 1-2) and Titterton & Weston (2004, ch. 11), in the conventions stated by the solver's
+    docstring: two sub-samples per update; coning + rotation + sculling compensation in the body frame; the
+    navigation-frame rotation zeta = (w_ie + w_en) T at mid-interval applied as a separate quaternion,
+    q_k = q(-zeta) (x) q_{k-1} (x) q(phi), and as -1/2 zeta x dv in the velocity; gravity and Coriolis at
+    mid-interval from the state extrapolated by half the last velocity change; trapezoidal position with the
+    mid-interval radii. Three-sample: Ignagni's previous-sample coning/sculling (7/10, 1/30) and the second-order
+    velocity term 1/6 dtheta x (dtheta x dv); its first update has no previous sample and is a two-sample update.
+
+    state: dict q (x,y,z,w), v (NED), lat, lon, h, dv_prev, prev = (dtheta0, dv0) or None.
+    inc: (dtheta1, dtheta2, dv1, dv2). Returns the new state and the size of the coning/sculling corrections."""
+    k23, k710, k130, k16 = coefficients or (2.0 / 3.0, 0.7, 1.0 / 30.0, 1.0 / 6.0)
     d1, d2, v1, v2 = (np.asarray(x, dtype=float) for x in inc)
     q, v, lat, lon, h = state["q"], state["v"], state["lat"], state["lon"], state["h"]
     dth, dvel = d1 + d2, v1 + v2
-    three = algorithm == "three-sample" and state["prev"] is not None
-    # body rotation vector: increment + coning (Savage eq. 7.1.1.1-11; Ignagni's previous-sample variant)
-    if three:
+    if algorithm == "three-sample" and state["prev"] is not None:
         d0, v0 = state["prev"]
-        coning = 0.7 * np.cross(d1, d2) + (1.0 / 30.0) * np.cross(d0, d1 - d2)
-        scull = 0.7 * (np.cross(d1, v2) + np.cross(v1, d2)) \
-            + (1.0 / 30.0) * (np.cross(d0, v1 - v2) + np.cross(v0, d1 - d2))
+        coning = k710 * np.cross(d1, d2) + k130 * np.cross(d0, d1 - d2)
+        scull = k710 * (np.cross(d1, v2) + np.cross(v1, d2)) + k130 * (np.cross(d0, v1 - v2) + np.cross(v0, d1 - d2))
     else:
-        coning = (2.0 / 3.0) * np.cross(d1, d2)
-        scull = (2.0 / 3.0) * (np.cross(d1, v2) + np.cross(v1, d2))
+        coning = k23 * np.cross(d1, d2)
+        scull = k23 * (np.cross(d1, v2) + np.cross(v1, d2))
+    second = k16 * np.cross(dth, np.cross(dth, dvel)) if algorithm == "three-sample" else np.zeros(3)
     phi = dth + coning
-    # body-frame specific-force velocity change: rotation compensation + sculling (+ second order, three-sample)
-    dv_b = dvel + 0.5 * np.cross(dth, dvel) + scull
-    if algorithm == "three-sample":
-        dv_b = dv_b + np.cross(dth, np.cross(dth, dvel)) / 6.0
-    # mid-interval navigation quantities from the state extrapolated by half the last velocity change
+    dv_b = dvel + 0.5 * np.cross(dth, dvel) + scull + second
     v_mid = v + 0.5 * state["dv_prev"]
     rm0, _ = radii(lat, h)
     lat_m = lat + 0.5 * T * v_mid[0] / rm0
@@ -311,19 +436,155 @@ def reference_update(state, inc, T, algorithm):
     q_new = qmul(qmul(qexp(-zeta), q), qexp(phi))
     q_new = q_new / np.linalg.norm(q_new)
     v_avg = 0.5 * (v + v_new)
-    return {"q": q_new, "v": v_new, "lat": lat + T * v_avg[0] / rm, "lon": lon + T * v_avg[1] / (rn * math.cos(lat_m)),
-            "h": h - T * v_avg[2], "dv_prev": v_new - v, "prev": (d2, v2)}
+    new = {"q": q_new, "v": v_new, "lat": lat + T * v_avg[0] / rm, "lon": lon + T * v_avg[1] / (rn * math.cos(lat_m)),
+           "h": h - T * v_avg[2], "dv_prev": v_new - v, "prev": (d2, v2)}
+    return new, (np.linalg.norm(coning), np.linalg.norm(scull) + np.linalg.norm(second))
 
 
-def reference_run(dtheta, dv, T, lat, lon, h, vel, rpy, algorithm, vertical="free"):
-    """reference_update over all updates of one ship; returns the state after each update."""
+def reference_run(dtheta, dv, T, lat, lon, h, vel, rpy, algorithm, vertical="free", coefficients=None):
+    """reference_update over all updates of one ship: the list of states after each update, and the running sum
+    of the correction sizes (coning, sculling) up to each update."""
     st = {"q": quat_from_rpy(*rpy), "v": np.asarray(vel, dtype=float), "lat": float(lat), "lon": float(lon),
           "h": float(h), "dv_prev": np.zeros(3), "prev": None}
-    out = []
+    states, sizes, total = [], [], np.zeros(2)
     for k in range(len(dtheta) // 2):
-        st = reference_update(st, (dtheta[2 * k], dtheta[2 * k + 1], dv[2 * k], dv[2 * k + 1]), T, algorithm)
+        st, size = reference_update(st, (dtheta[2 * k], dtheta[2 * k + 1], dv[2 * k], dv[2 * k + 1]), T, algorithm,
+                                    coefficients)
         if vertical == "hold":
             st["h"] = float(h)
             st["v"] = np.array([st["v"][0], st["v"][1], 0.0])
-        out.append(dict(st))
-    return out
+        total = total + np.asarray(size)
+        states.append(dict(st))
+        sizes.append(total.copy())
+    return states, sizes
+
+
+def random_fleet(seed, ships, updates, T):
+    """Random but physical initial states and increments: latitudes to +-70 deg, heights -50..3000 m, speeds of
+    tens of m/s with a vertical part, any attitude with |roll|, |pitch| <= 40 deg; body rates of a few tenths of
+    rad/s that change between sub-samples (coning), specific forces of gravity plus a few m/s^2."""
+    rng = np.random.default_rng(seed)
+    lat = np.radians(rng.uniform(-70, 70, ships))
+    lon = np.radians(rng.uniform(-180, 180, ships))
+    h = rng.uniform(-50, 3000, ships)
+    vel = np.concatenate([rng.normal(0, 15, (ships, 2)), rng.normal(0, 2, (ships, 1))], axis=1)
+    rpy = np.stack([np.radians(rng.uniform(-40, 40, ships)), np.radians(rng.uniform(-40, 40, ships)),
+                    np.radians(rng.uniform(-180, 180, ships))], axis=1)
+    hs = 0.5 * T
+    w = rng.normal(0, 0.2, (ships, 1, 3)) + rng.normal(0, 0.3, (ships, 2 * updates, 3))
+    f = rng.normal(0, 3, (ships, 2 * updates, 3))
+    for i in range(ships):
+        f[i] += qrot(qconj(quat_from_rpy(*rpy[i])), [0.0, 0.0, -9.8])
+    return lat, lon, h, vel, rpy, w * hs, f * hs
+
+
+CASES = [("two-sample", 1), ("two-sample", 2), ("three-sample", 2)]
+REF_T = 0.01
+ULP_LAT = np.spacing(math.pi / 2)      # 2.2e-16 rad: an ulp of any latitude / an ulp of |lon| < pi is <= 4.4e-16
+
+
+def compare_to_reference(device, algorithm, updates, allowance, coefficients=None, vertical="free"):
+    """Largest scaled differences (mechanize - numpy reference) over ships and updates; each must be <= 1.
+    allowance(sizes) adds an absolute allowance to the velocity and the attitude from the correction sizes."""
+    lat, lon, h, vel, rpy, dtheta, dv = random_fleet(20260101 + updates, 6, updates, REF_T)
+    out = mechanize(dtheta, dv, REF_T, lat, lon, h, vel, rpy, algorithm=algorithm, decimate=1, device=device,
+                    vertical=vertical)
+    assert out["lat"].shape == (6, updates + 1)
+    worst = {"lat": 0.0, "lon": 0.0, "h": 0.0, "v": 0.0, "q": 0.0, "rpy": 0.0}
+    for i in range(6):
+        states, sizes = reference_run(dtheta[i], dv[i], REF_T, lat[i], lon[i], h[i], vel[i], rpy[i], algorithm,
+                                      vertical, coefficients)
+        for k, (ref, size) in enumerate(zip(states, sizes)):
+            e = k + 1
+            a_q, a_v = allowance(size)
+            worst["lat"] = max(worst["lat"], abs(out["lat"][i, e] - ref["lat"]) / (2 * ULP_LAT))
+            worst["lon"] = max(worst["lon"], abs(out["lon"][i, e] - ref["lon"]) / (4 * ULP_LAT))
+            dh = abs(ref["h"] - h[i])
+            worst["h"] = max(worst["h"], abs(out["h"][i, e] - ref["h"]) / (1e-12 * dh + 2 * np.spacing(4096.0)))
+            dvel = np.linalg.norm(ref["v"] - vel[i])
+            worst["v"] = max(worst["v"], np.linalg.norm(out["vel_ned"][i, e] - ref["v"]) / (1e-12 * dvel + a_v))
+            rot = np.linalg.norm(np.sum(dtheta[i, :2 * e], axis=0))
+            dq = np.linalg.norm(qlog(qmul(out["quaternion"][i, e], qconj(ref["q"]))))
+            worst["q"] = max(worst["q"], dq / (1e-12 * rot + 1e-16 + a_q))
+            # the Euler output of the same attitude (ZYX of C_b^n)
+            c = dcm(ref["q"])
+            ref_rpy = np.array([math.atan2(c[2, 1], c[2, 2]), math.asin(-c[2, 0]), math.atan2(c[1, 0], c[0, 0])])
+            worst["rpy"] = max(worst["rpy"], np.max(np.abs(out["rpy"][i, e] - ref_rpy)) / (1e-12 * rot + 1e-15 + a_q))
+    return worst
+
+
+# Exact textbook coefficients, tolerance 1e-12 relative to the update's own change (velocity change, rotation
+# angle, height change), plus a couple of ulps where an absolute value is the limit (lat/lon within 2-4 ulp,
+# ~1-3 nm: the per-update change of 3e-8 rad cannot carry 1e-12 relative in an absolute latitude).
+FLOAT32_BUG = (
+    "kernels/strapdown.py:45-46, 55-56, 68: wp.float64(2.0 / 3.0), wp.float64(1.0 / 30.0), wp.float64(1.0 / 6.0) "
+    "are compiled by Warp as float32 divisions (const wp::float32 2.0 / 3.0, then cast), so the coning/sculling "
+    "coefficients are 0.66666669 (+3.0e-8 relative), 1/30 (+5.2e-8) and 1/6 (+3.0e-8): one update differs from "
+    "the float64 textbook update by ~3e-8 of the correction terms (velocity 1e-12..7e-12 m/s on a 0.05 m/s "
+    "change, attitude 3e-14..3e-13 rad); the same pattern in kernels/earth.py:76-77 (shifted_trig) and "
+    "kernels/attitude.py:88-89 (quat_from_rotvec series) is numerically negligible there. Fix: Python-level "
+    "constants, e.g. TWO_THIRDS = wp.constant(wp.float64(2.0 / 3.0)).")
+
+
+@pytest.mark.xfail(strict=True, reason=FLOAT32_BUG)
+@pytest.mark.parametrize("algorithm,updates", CASES)
+def test_update_matches_numpy_reference(device, algorithm, updates):
+    worst = compare_to_reference(device, algorithm, updates, lambda size: (0.0, 0.0))
+    assert max(worst.values()) <= 1.0, worst
+
+
+# Meanwhile: the same comparison with an allowance of 1e-7 of the coning/sculling correction sizes only (what the
+# float32 coefficients can change, 3e-8..5e-8 of them), still 1e-12 of everything else: every other term of the
+# update (rotation and nav-frame compensation, gravity, Coriolis, extrapolation, radii, position) is checked at
+# 1e-12. Measured worst ratios (CPU): velocity 0.1-0.4, attitude 0.01-0.2, lat/lon 0, h <= 0.5.
+@pytest.mark.parametrize("vertical", ["free", "hold"])
+@pytest.mark.parametrize("algorithm,updates", CASES)
+def test_update_matches_numpy_reference_up_to_coefficient_rounding(device, algorithm, updates, vertical):
+    worst = compare_to_reference(device, algorithm, updates, lambda size: (1e-7 * size[0], 1e-7 * size[1]),
+                                 vertical=vertical)
+    assert max(worst.values()) <= 1.0, worst
+
+
+# ------------------------------------------------------------------------------------------ 5. bad inputs
+def _good():
+    z = np.zeros((1, 4, 3))
+    return dict(dtheta=z, dv=z, dt=0.01, lat=0.5, lon=0.1, h=0.0, vel_ned=[0.0, 0.0, 0.0], rpy=[0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("change", [
+    {"dtheta": np.zeros((1, 3, 3)), "dv": np.zeros((1, 3, 3))},       # odd number of sub-samples
+    {"dtheta": np.zeros((1, 4, 2)), "dv": np.zeros((1, 4, 2))},       # not 3 axes
+    {"dv": np.zeros((1, 6, 3))},                                      # dtheta and dv disagree
+    {"dtheta": np.zeros(12), "dv": np.zeros(12)},                     # flat
+    {"dtheta": np.zeros((1, 1, 4, 3)), "dv": np.zeros((1, 1, 4, 3))},  # too many axes
+    {"lat": [0.5, 0.6]},                                              # two latitudes for one ship
+    {"h": np.zeros((1, 1))},
+    {"vel_ned": [0.0, 0.0]},
+    {"rpy": np.zeros((2, 3))},
+    {"lat": float("nan")},
+    {"vel_ned": [0.0, float("inf"), 0.0]},
+    {"dt": 0.0},
+    {"dt": -0.01},
+    {"dt": float("nan")},
+], ids=lambda c: ",".join(c))
+def test_bad_arrays_and_step_raise_run_error(change):
+    args = dict(_good(), **change)
+    with pytest.raises(RunError):
+        mechanize(args.pop("dtheta"), args.pop("dv"), args.pop("dt"), args.pop("lat"), args.pop("lon"),
+                  args.pop("h"), args.pop("vel_ned"), args.pop("rpy"))
+
+
+@pytest.mark.parametrize("option", [{"algorithm": "four-sample"}, {"algorithm": "Two-Sample"}, {"algorithm": ""},
+                                    {"vertical": "truth"}, {"vertical": "up"}, {"decimate": 0}])
+def test_bad_options_raise_run_error(option):
+    g = _good()
+    with pytest.raises(RunError):
+        mechanize(g["dtheta"], g["dv"], g["dt"], g["lat"], g["lon"], g["h"], g["vel_ned"], g["rpy"], **option)
+
+
+def test_good_inputs_are_accepted_and_shaped():
+    """The baseline of the bad-input cases runs: 2 updates -> epochs t = 0, T, 2T, the documented shapes."""
+    g = _good()
+    out = mechanize(g["dtheta"], g["dv"], g["dt"], g["lat"], g["lon"], g["h"], g["vel_ned"], g["rpy"])
+    assert out["t"] == pytest.approx([0.0, 0.01, 0.02])
+    assert out["lat"].shape == (1, 3) and out["vel_ned"].shape == (1, 3, 3) and out["quaternion"].shape == (1, 3, 4)
