@@ -88,7 +88,7 @@ def kernel_rate(sc, device, ships, steps, repeats=2, shared=False):
                 wp.launch(fleet_advance, dim=ships, inputs=[motion, imu, cfg, ts, ns, r * steps, steps, out, rs, rb])
             wp.synchronize()
             times.append(time.perf_counter() - t)
-    return ships * steps / float(np.median(times[1:]))
+    return ships * steps / float(np.median(times[1:] or times))
 
 
 if __name__ == "__main__":

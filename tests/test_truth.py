@@ -185,3 +185,226 @@ class IndependentTruth:
         nodes = (t0 + 0.5 * hs)[:, None] + 0.5 * hs * GL16_X
         w, f = self.rates_and_forces(nodes)
         return (0.5 * hs * np.einsum("nkj,k->nj", w, GL16_W), 0.5 * hs * np.einsum("nkj,k->nj", f, GL16_W))
+
+
+# ----------------------------------------------------------------------------------------------- runs
+CASES = {  # scenario file, simulated duration (s)
+    "seed-paper": ("seed-paper.toml", 60.0),
+    "cruise": ("cruise-moderate-sea.toml", 20.0),
+    "moored": ("moored.toml", 20.0),
+}
+
+
+@pytest.fixture(scope="module", params=DEVICES)
+def truth_device(request):
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def runs(truth_device, tmp_path_factory):
+    """Perfect-IMU runs of ship 0 with recorded increments, and the independent model of the same ship."""
+    out = {}
+    for key, (fname, duration) in CASES.items():
+        sc = load_scenario(SCENARIOS / fname, ships=1, duration=duration)
+        path = run_fleet(sc, tmp_path_factory.mktemp(key) / "run", device=truth_device, perfect_imu=True,
+                         record_imu=(0,), progress=False)
+        out[key] = (sc, load_run(path), IndependentTruth(sc))
+    return out
+
+
+def sample_indices(n, count=300, seed=7):
+    rng = np.random.default_rng(seed)
+    return np.unique(np.concatenate([[0, 1, 2, n // 2, n - 2, n - 1], rng.integers(0, n, count)]))
+
+
+# -------------------------------------------------------------------- 1. increments vs analytic integrals
+# Measured (CPU), 300+ sub-intervals spread over the run, per-sample relative error |d - d_ref| / |d_ref|:
+#   dtheta: seed 3.0e-14, cruise 1.7e-14, moored 4.4e-14;  dv: seed 3.4e-14, cruise 1.0e-15, moored 1.1e-15
+# (the Lobatto quadrature of the kernel and the Gauss-Legendre here agree to rounding). Asserted: 1e-12.
+@pytest.mark.parametrize("key", list(CASES))
+def test_recorded_increments_equal_independent_integrals(runs, key):
+    sc, run, model = runs[key]
+    dtheta, dv = run.imu(0)
+    assert dtheta.shape == dv.shape == (2 * sc.steps, 3)
+    idx = sample_indices(len(dtheta))
+    ref_theta, ref_dv = model.increments(idx, 0.5 * sc.dt)
+    rel_theta = np.linalg.norm(dtheta[idx] - ref_theta, axis=1) / np.linalg.norm(ref_theta, axis=1)
+    rel_dv = np.linalg.norm(dv[idx] - ref_dv, axis=1) / np.linalg.norm(ref_dv, axis=1)
+    assert np.max(rel_theta) < 1e-12, (np.max(rel_theta), idx[np.argmax(rel_theta)])
+    assert np.max(rel_dv) < 1e-12, (np.max(rel_dv), idx[np.argmax(rel_dv)])
+
+
+def test_perfect_imu_records_the_true_increments(runs):
+    """With an error-free IMU the measured increments are the true ones, bit for bit."""
+    for sc, run, _ in runs.values():
+        measured, true = run.imu(0), run.imu(0, true=True)
+        assert np.array_equal(measured[0], true[0]) and np.array_equal(measured[1], true[1])
+        assert np.all(np.isfinite(measured[0])) and np.all(np.isfinite(measured[1]))
+
+
+# Profile of ship 0 at 0.1 s (stored for the covariance analysis) against the independent model at the same
+# instants: position (m), velocity, attitude, specific force and inertial body rate. Measured (CPU, seed 60 s):
+# position 0 / 6e-13 m, velocity 1e-13 m/s, attitude 1e-15 rad, f_b 4e-14, w_ib 2e-15 relative.
+@pytest.mark.parametrize("key", list(CASES))
+def test_profile_equals_independent_truth(runs, key):
+    sc, run, model = runs[key]
+    p = {k: np.asarray(v) for k, v in run.profile.items()}
+    t = p["t"]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(sc.duration) and np.allclose(np.diff(t), 0.1)
+    lat, lon, h = model.llh(t)
+    rm, rn = radii(lat, h)
+    assert np.max(np.abs(p["lat"] - lat) * rm) < 1e-6
+    assert np.max(np.abs(p["lon"] - lon) * rn * np.cos(lat)) < 1e-6
+    assert np.max(np.abs(p["h"] - h)) < 1e-6
+    assert np.max(np.abs(p["vel_ned"] - model.velocity(t))) < 1e-10
+    dq = qmul(p["quat"], qconj(model.quat(t)))
+    assert np.max(np.linalg.norm(dq[:, :3], axis=1)) < 1e-13
+    w_ib, f_b = model.rates_and_forces(t)
+    assert p["omega_ib_b"].shape == w_ib.shape
+    assert np.max(np.linalg.norm(p["omega_ib_b"] - w_ib, axis=1) / np.linalg.norm(w_ib, axis=1)) < 1e-11
+    assert np.max(np.linalg.norm(p["f_b"] - f_b, axis=1) / np.linalg.norm(f_b, axis=1)) < 1e-11
+
+
+# ----------------------------------------------------------------------------------------- 2. position truth
+# Stored truth lat/lon/h at the 1 s epochs against DOP853 (rtol 1e-13) of the position rates with the
+# independent V^n(t). Measured (CPU): horizontal 0.0 m (the same rounded latitudes/longitudes), height 6e-13 m
+# (seed, 60 s, up to 100 m/s); cruise and moored the same. Asserted: 1e-6 m.
+@pytest.mark.parametrize("key", list(CASES))
+def test_stored_position_truth_equals_ode_integration(runs, key):
+    sc, run, model = runs[key]
+    lat, lon, h = model.llh(run.t)
+    rm, rn = radii(lat, h)
+    truth = run.truth
+    err_n = (truth["lat"][0] - lat) * rm
+    err_e = (truth["lon"][0] - lon) * rn * np.cos(lat)
+    assert run.t[-1] == pytest.approx(sc.duration)
+    assert np.max(np.hypot(err_n, err_e)) < 1e-6
+    assert np.max(np.abs(truth["h"][0] - h)) < 1e-6
+    # and the stored truth velocity and Euler angles are the model's
+    v = model.velocity(run.t)
+    for k, ch in enumerate(("vel_n", "vel_e", "vel_d")):
+        assert np.max(np.abs(truth[ch][0] - v[:, k])) < 1e-10
+    roll, pitch, heading = model.euler(run.t)
+    assert np.max(np.abs(truth["roll"][0] - roll)) < 1e-13
+    assert np.max(np.abs(truth["pitch"][0] - pitch)) < 1e-13
+    wrapped = np.angle(np.exp(1j * (truth["heading"][0] - heading)))
+    assert np.max(np.abs(wrapped)) < 1e-13
+
+
+RHUMB = """
+[run]
+duration = "600 s"
+dt = "2 ms"
+output_interval = "5 s"
+[fleet]
+ships = 1
+[initial]
+latitude = "36 deg"
+longitude = "-20 deg"
+height = "0 m"
+course = "45 deg"
+speed = "10 m/s"
+[motion]
+velocity_model = "course"
+[[motion.segment]]
+kind = "straight"
+duration = "600 s"
+"""
+
+
+def meridian_arc(lat0, lat1):
+    """Meridian arc length from lat0 to lat1 on the ellipsoid, integral of R_M (32-point Gauss-Legendre,
+    exact to rounding over the few-km arcs used here)."""
+    x, w = np.polynomial.legendre.leggauss(32)
+    lat0, lat1 = np.asarray(lat0, dtype=float), np.asarray(lat1, dtype=float)
+    mid, half = 0.5 * (lat0 + lat1), 0.5 * (lat1 - lat0)
+    nodes = mid[..., None] + half[..., None] * x
+    return half * np.sum(w * (A_WGS * (1.0 - E2) / (1.0 - E2 * np.sin(nodes) ** 2) ** 1.5), axis=-1)
+
+
+def isometric_latitude(lat):
+    s = np.sin(lat)
+    return np.arctanh(s) - E_WGS * np.arctanh(E_WGS * s)
+
+
+def rhumb_line(lat0, lon0, course, speed, t):
+    """Constant course at constant speed on the ellipsoid at h = 0: the meridian arc grows as speed cos(course) t
+    (solved for the latitude by Newton), and lon - lon0 = tan(course) (psi(lat) - psi(lat0)) with psi the
+    isometric latitude (dlon = tan(course) R_M / (R_N cos lat) dlat)."""
+    target = speed * math.cos(course) * np.asarray(t, dtype=float)
+    lat = lat0 + target / radii(lat0, 0.0)[0]
+    for _ in range(6):
+        lat = lat - (meridian_arc(lat0, lat) - target) / radii(lat, 0.0)[0]
+    lon = lon0 + math.tan(course) * (isometric_latitude(lat) - isometric_latitude(lat0))
+    return lat, lon
+
+
+# Course 045 at 10 m/s for 600 s (4.2 km north, 4.2 km east) without oscillation: the stored truth is the
+# rhumb line. Measured (CPU): 0.0 m north, 1.1e-9 m east (the closed form's own rounding), h exactly 0.
+def test_constant_course_truth_is_the_rhumb_line(truth_device, tmp_path):
+    sc = parse_scenario(RHUMB, "rhumb.toml")
+    run = load_run(run_fleet(sc, tmp_path / "run", device=truth_device, perfect_imu=True, progress=False))
+    lat, lon = rhumb_line(sc.latitude, sc.longitude, sc.course, sc.speed, run.t)
+    rm, rn = radii(lat, 0.0)
+    truth = run.truth
+    assert np.max(np.abs(truth["lat"][0] - lat) * rm) < 1e-6
+    assert np.max(np.abs(truth["lon"][0] - lon) * rn * np.cos(lat)) < 1e-6
+    assert np.all(truth["h"][0] == 0.0)
+    assert np.allclose(truth["vel_n"][0], 10 * math.cos(sc.course), rtol=0, atol=1e-14)
+    assert np.allclose(truth["vel_e"][0], 10 * math.sin(sc.course), rtol=0, atol=1e-14)
+    # the travelled meridian arc is the north distance: 600 s x 10 m/s x cos 45
+    assert meridian_arc(sc.latitude, truth["lat"][0][-1]) == pytest.approx(6000 * math.cos(sc.course), abs=1e-6)
+
+
+# ------------------------------------------------------------------------ 3. error-free floors (fused kernel)
+def final_errors(run):
+    e = run.error
+    pos = np.hypot(e["pos_n"][0], e["pos_e"][0])
+    vel = np.hypot(e["vel_n"][0], e["vel_e"][0])
+    att = np.sqrt(e["att_n"][0] ** 2 + e["att_e"][0] ** 2 + e["att_d"][0] ** 2)
+    return pos, vel, att
+
+
+# Perfect-IMU runs, one ship, CPU, 1450 s, the scenario's own algorithm (two-sample) and vertical channel
+# (truth): the algorithm's own share of the error. Measured final values (horizontal position m, horizontal
+# velocity m/s, attitude rad), asserted with a 10x margin:
+#   seed-paper 5.07e-2 m, 7.55e-5 m/s, 8.69e-9 rad  (2.2 km/s, 30 deg mean roll, 15 deg pitch swing: the two-sample
+#              truncation, O(T^2), see the dt test below)
+#   moored     0.0 m, 1.07e-10 m/s, 3.47e-13 rad     (the nav latitude/longitude never move: with no true horizontal
+#              velocity, a velocity error below ~1.8e-7 m/s moves the latitude by less than half an ulp per 2 ms
+#              update, so the position error reads exactly 0; the 1e-10 m/s would be ~1e-7 m of position)
+#   cruise     6.90e-6 m, 2.87e-8 m/s, 1.80e-11 rad
+FLOORS = {"seed-paper": (0.51, 7.6e-4, 8.7e-8), "moored": (1e-6, 1.1e-9, 3.5e-12),
+          "cruise-moderate-sea": (6.9e-5, 2.9e-7, 1.8e-10)}
+
+
+@pytest.mark.parametrize("name", list(FLOORS))
+def test_error_free_floor(name, tmp_path):
+    sc = load_scenario(SCENARIOS / f"{name}.toml", ships=1, duration=1450)
+    run = load_run(run_fleet(sc, tmp_path / "run", device="cpu", perfect_imu=True, progress=False))
+    pos, vel, att = final_errors(run)
+    floor_pos, floor_vel, floor_att = FLOORS[name]
+    assert run.t[-1] == 1450.0
+    assert pos[-1] < floor_pos and vel[-1] < floor_vel and att[-1] < floor_att, (pos[-1], vel[-1], att[-1])
+    # vertical channel "truth": no vertical error at all
+    assert np.all(run.error["vel_d"][0] == 0.0) and np.all(run.error["pos_d"][0] == 0.0)
+
+
+# The seed floor is the two-sample algorithm's truncation error, not a defect: over 300 s, halving dt divides the
+# position, velocity and attitude errors by 4 (measured 4.00, 4.01, 3.98; O(T^2) as the omitted
+# 1/6 dtheta x (dtheta x dv) term predicts), and the three-sample algorithm, which carries that term, is ~50x
+# lower at 2 ms (measured 58x, 163x, 15x).
+def test_seed_floor_is_second_order_truncation(tmp_path):
+    text = (SCENARIOS / "seed-paper.toml").read_text()
+    errors = {}
+    for dt, algorithm in (("2 ms", "two-sample"), ("1 ms", "two-sample"), ("2 ms", "three-sample")):
+        src = text.replace('dt = "2 ms"', f'dt = "{dt}"').replace('algorithm = "two-sample"',
+                                                                  f'algorithm = "{algorithm}"')
+        sc = parse_scenario(src, "seed-paper.toml", duration=300)
+        assert (sc.dt, sc.algorithm) == (float(dt.split()[0]) * 1e-3, algorithm)
+        run = load_run(run_fleet(sc, tmp_path / f"{algorithm}-{dt.replace(' ', '')}", device="cpu",
+                                 perfect_imu=True, progress=False))
+        errors[dt, algorithm] = np.array([x[-1] for x in final_errors(run)])
+    ratio = errors["2 ms", "two-sample"] / errors["1 ms", "two-sample"]
+    assert np.all((ratio > 3.7) & (ratio < 4.3)), ratio
+    assert np.all(errors["2 ms", "three-sample"] * 8 < errors["2 ms", "two-sample"])
