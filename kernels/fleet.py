@@ -11,7 +11,7 @@ import warp as wp
 
 from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler
 from .error import write_epoch
-from .imu import ImuModel, Increments, sense
+from .imu import ImuModel, Increments, sense, ship_constants
 from .strapdown import NavState, strapdown_update
 from .trajectory import Motion, TruthState, segment_at, truth_start, truth_subinterval
 
@@ -101,6 +101,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
     nav = nav_states[i]
     hs = cfg.dt * wp.float64(0.5)
     ship_global = cfg.ship0 + wp.int64(i)
+    consts = ship_constants(imu, i)
     slot = wp.int32(-1)
     if cfg.record != 0:
         slot = record_slot[i]
@@ -114,7 +115,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
         true_inc.dtheta2 = second.dtheta
         true_inc.dv1 = first.dv
         true_inc.dv2 = second.dv
-        meas = sense(imu, i, ship_global, step, true_inc, hs)
+        meas = sense(imu, consts, ship_global, step, true_inc, hs)
         if slot >= 0:
             record_increments(record, slot, 2 * j, meas, true_inc)
         nav = apply_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), st, cfg.vertical)
@@ -257,13 +258,14 @@ def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dty
     nav = nav_states[i]
     hs = cfg.dt * wp.float64(0.5)
     ship_global = cfg.ship0 + wp.int64(i)
+    consts = ship_constants(imu, i)
     slot = wp.int32(-1)
     if cfg.record != 0:
         slot = record_slot[i]
     for j in range(n_steps):
         step = step0 + wp.int64(j)
         true_inc = shared_increments(steps, j)
-        meas = sense(imu, i, ship_global, step, true_inc, hs)
+        meas = sense(imu, consts, ship_global, step, true_inc, hs)
         if slot >= 0:
             record_increments(record, slot, 2 * j, meas, true_inc)
         nav = strapdown_update(nav, meas, cfg.dt, cfg.algorithm)

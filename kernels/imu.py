@@ -54,8 +54,29 @@ def sensor_output(true_inc: wp.vec3d, bias: wp.vec3d, scale: wp.vec3d, noise: wp
     return wp.vec3d((one + scale[0]) * raw[0], (one + scale[1]) * raw[1], (one + scale[2]) * raw[2])
 
 
+@wp.struct
+class SensorConstants:
+    """One ship's drawn constants, loaded once per launch rather than every update."""
+
+    gyro_bias: wp.vec3d
+    gyro_scale: wp.vec3d
+    accel_bias: wp.vec3d
+    accel_scale: wp.vec3d
+
+
 @wp.func
-def sense(imu: ImuModel, ship: wp.int32, ship_global: wp.int64, step: wp.int64, truth: Increments, h: wp.float64):
+def ship_constants(imu: ImuModel, ship: wp.int32):
+    c = SensorConstants()
+    c.gyro_bias = imu.gyro_bias[ship]
+    c.gyro_scale = imu.gyro_scale[ship]
+    c.accel_bias = imu.accel_bias[ship]
+    c.accel_scale = imu.accel_scale[ship]
+    return c
+
+
+@wp.func
+def sense(imu: ImuModel, k: SensorConstants, ship_global: wp.int64, step: wp.int64, truth: Increments,
+          h: wp.float64):
     zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
     sqrt_h = wp.sqrt(h)
     g1 = zero
@@ -66,13 +87,9 @@ def sense(imu: ImuModel, ship: wp.int32, ship_global: wp.int64, step: wp.int64, 
         g1, g2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO), imu.gyro_noise * sqrt_h)
     if imu.accel_noise_on != 0:
         a1, a2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_ACCEL), imu.accel_noise * sqrt_h)
-    gb = imu.gyro_bias[ship]
-    gs = imu.gyro_scale[ship]
-    ab = imu.accel_bias[ship]
-    acs = imu.accel_scale[ship]
     out = Increments()
-    out.dtheta1 = sensor_output(truth.dtheta1, gb, gs, g1, h)
-    out.dtheta2 = sensor_output(truth.dtheta2, gb, gs, g2, h)
-    out.dv1 = sensor_output(truth.dv1, ab, acs, a1, h)
-    out.dv2 = sensor_output(truth.dv2, ab, acs, a2, h)
+    out.dtheta1 = sensor_output(truth.dtheta1, k.gyro_bias, k.gyro_scale, g1, h)
+    out.dtheta2 = sensor_output(truth.dtheta2, k.gyro_bias, k.gyro_scale, g2, h)
+    out.dv1 = sensor_output(truth.dv1, k.accel_bias, k.accel_scale, a1, h)
+    out.dv2 = sensor_output(truth.dv2, k.accel_bias, k.accel_scale, a2, h)
     return out

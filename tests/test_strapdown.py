@@ -233,8 +233,8 @@ def test_three_sample_coning_drift_matches_closed_form(device):
     assert rate / drift3 == pytest.approx(1.0, abs=0.03)
 
 
-# At the largest cones the three-sample drift is still >= 100x below two-sample: measured 2500x (10 Hz, 5 deg),
-# 236x (25 Hz, 5 deg).
+# At the largest cones the three-sample drift is still >= 100x below two-sample: measured 2573x (10 Hz, 5 deg,
+# where the three-sample drift is of the opposite sign), 236x (25 Hz, 5 deg).
 @pytest.mark.parametrize("hz", [10, 25])
 def test_three_sample_coning_is_far_below_two_sample(device, hz):
     t2, e2, W, _, _ = coning_run(device, "two-sample", hz, 5.0)
@@ -322,7 +322,7 @@ def test_two_sample_sculling_drift_matches_closed_form(device, hz):
     assert drift_rate(t, err, W) / drift2 == pytest.approx(1.0, abs=0.02)
     # the sculling error stays in the velocity: no attitude error beyond rounding, and no drift across the track
     assert np.max(np.abs(rec["att"])) < 1e-10                                  # measured 8e-13 rad
-    assert abs(drift_rate(t, rec["v"][:, 1], W)) < 1e-3 * abs(drift2)         # measured 7e-3 ... 2e-4 relative
+    assert abs(drift_rate(t, rec["v"][:, 1], W)) < 1e-3 * abs(drift2)         # measured 2.3e-4, 7e-5
 
 
 # Three-sample at 25 Hz: -A B (W T)^6 / 17920 needs A small enough that the O(A^2) terms (A^2 B (W T)^4-sized)
@@ -536,7 +536,10 @@ def test_update_matches_numpy_reference(device, algorithm, updates):
 # Meanwhile: the same comparison with an allowance of 1e-7 of the coning/sculling correction sizes only (what the
 # float32 coefficients can change, 3e-8..5e-8 of them), still 1e-12 of everything else: every other term of the
 # update (rotation and nav-frame compensation, gravity, Coriolis, extrapolation, radii, position) is checked at
-# 1e-12. Measured worst ratios (CPU): velocity 0.1-0.4, attitude 0.01-0.2, lat/lon 0, h <= 0.5.
+# 1e-12. Measured worst ratios (CPU; each must be <= 1): velocity 0.29-0.30, attitude 0.30, Euler angles 0.38,
+# lat/lon 0 (identical), h 0.03. With exact coefficients (the xfail above) the worst ratios are 15-400 (velocity)
+# and 35-45 (attitude); with the coefficients rounded to float32 in the reference, the velocity agrees bit for
+# bit and the attitude to 0.09 of the tolerance, which pins the difference on the coefficients alone.
 @pytest.mark.parametrize("vertical", ["free", "hold"])
 @pytest.mark.parametrize("algorithm,updates", CASES)
 def test_update_matches_numpy_reference_up_to_coefficient_rounding(device, algorithm, updates, vertical):

@@ -243,8 +243,9 @@ def test_perfect_imu_records_the_true_increments(runs):
 
 
 # Profile of ship 0 at 0.1 s (stored for the covariance analysis) against the independent model at the same
-# instants: position (m), velocity, attitude, specific force and inertial body rate. Measured (CPU, seed 60 s):
-# position 0 / 6e-13 m, velocity 1e-13 m/s, attitude 1e-15 rad, f_b 4e-14, w_ib 2e-15 relative.
+# instants: position (m), velocity, attitude, specific force and inertial body rate. Measured (CPU, seed 60 s;
+# cruise and moored are lower): horizontal position 2.8e-9 m (1 ulp of longitude), height 1.8e-12 m, velocity
+# 2.3e-13 m/s, attitude 1.5e-15 rad, w_ib 3.0e-14 and f_b 3.8e-14 relative.
 @pytest.mark.parametrize("key", list(CASES))
 def test_profile_equals_independent_truth(runs, key):
     sc, run, model = runs[key]
