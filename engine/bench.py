@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import resource
 import shutil
 import tempfile
 import time
@@ -46,4 +47,5 @@ def measure(sc, device: str, threads: int, truth: str = "auto") -> dict:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"device": writer.meta["device"], "truth": writer.meta["truth_mode"], "ships": sc.ships, "threads": threads, "steps": sc.steps,
-            "seconds": round(seconds, 4), "ship_steps_per_s": sc.ships * sc.steps / seconds}
+            "seconds": round(seconds, 4), "ship_steps_per_s": sc.ships * sc.steps / seconds,
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}

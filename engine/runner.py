@@ -8,11 +8,13 @@ releases the GIL; one thread per core, or one per GPU), or as Dask tasks (engine
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import math
 import os
 import platform
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -52,9 +54,28 @@ def warp():
         if not getattr(warp, "_ready", False):
             wp.config.quiet = True
             wp.config.log_level = getattr(wp, "LOG_WARNING", 30)
-            wp.init()
+            _init_without_driver_warning(wp)
             warp._ready = True
     return wp
+
+
+def _init_without_driver_warning(wp) -> None:
+    """wp.init() from native code warns on stderr when a host has no NVIDIA driver; that is the normal CPU case,
+    so the line is dropped and anything else is passed on."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        lines = captured.read().decode(errors="replace").splitlines()
+    for line in lines:
+        if "Could not find or load the NVIDIA CUDA driver" not in line:
+            print(line, file=sys.stderr)
 
 
 def resolve_devices(device: str | None) -> list[str]:
@@ -345,7 +366,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             advance = FusedAdvance(motion, imu, cfg, truth_states, nav_states)
         host[:, 0, :] = out.numpy()[:, 0, :]
         e = 1
-        if epochs == 1:
+        if epochs == 1 or chunk == 1:
             writer.write_epochs(ship0, 0, _blocks(host[:, :1]))
         while e < epochs:
             base = (e // chunk) * chunk
@@ -433,9 +454,12 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
     for s in request.record_imu:
         if not 0 <= s < sc.ships:
             raise RunError(f"--record-imu: ship {s} is not in the fleet (0..{sc.ships - 1})")
-    shard = int(shard_ships or default_shard_ships(sc.ships, devices))
+    shard = int(shard_ships) if shard_ships is not None else default_shard_ships(sc.ships, devices)
     if shard < 1:
         raise RunError("--shard-ships: must be >= 1")
+    # the stored overrides pin ships, seed and duration, so that --resume rebuilds exactly this scenario
+    request = dataclasses.replace(request, overrides={**request.overrides, "ships": sc.ships, "seed": sc.seed,
+                                                      "duration": sc.duration})
     if request.perfect_imu:
         sc = sc.perfect()
     meta = {

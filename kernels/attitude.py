@@ -7,6 +7,14 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
+# Exact float64 constants: a division written inside a kernel function would be evaluated in float32.
+INV_384 = wp.constant(wp.float64(1.0 / 384.0))
+INV_3840 = wp.constant(wp.float64(1.0 / 3840.0))
+INV_46080 = wp.constant(wp.float64(1.0 / 46080.0))
+INV_48 = wp.constant(wp.float64(1.0 / 48.0))
+INV_645120 = wp.constant(wp.float64(1.0 / 645120.0))
+INV_8 = wp.constant(wp.float64(1.0 / 8.0))
+
 
 @wp.func
 def dcm_from_euler(roll: wp.float64, pitch: wp.float64, heading: wp.float64):
@@ -85,8 +93,8 @@ def quat_from_rotvec(phi: wp.vec3d):
     c = wp.float64(0.0)
     s = wp.float64(0.0)
     if n2 < wp.float64(1.0e-6):
-        c = wp.float64(1.0) - n2 * (wp.float64(1.0 / 8.0) - n2 * (wp.float64(1.0 / 384.0) - n2 * wp.float64(1.0 / 46080.0)))
-        s = wp.float64(0.5) - n2 * (wp.float64(1.0 / 48.0) - n2 * (wp.float64(1.0 / 3840.0) - n2 * wp.float64(1.0 / 645120.0)))
+        c = wp.float64(1.0) - n2 * (INV_8 - n2 * (INV_384 - n2 * INV_46080))
+        s = wp.float64(0.5) - n2 * (INV_48 - n2 * (INV_3840 - n2 * INV_645120))
     else:
         n = wp.sqrt(n2)
         c = wp.cos(wp.float64(0.5) * n)

@@ -8,6 +8,13 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
+# Exact float64 constants: a division written inside a kernel function would be evaluated in float32.
+INV_120 = wp.constant(wp.float64(1.0 / 120.0))
+INV_24 = wp.constant(wp.float64(1.0 / 24.0))
+INV_5040 = wp.constant(wp.float64(1.0 / 5040.0))
+INV_6 = wp.constant(wp.float64(1.0 / 6.0))
+INV_720 = wp.constant(wp.float64(1.0 / 720.0))
+
 WGS84_A = wp.constant(wp.float64(6378137.0))
 WGS84_F = wp.constant(wp.float64(1.0 / 298.257223563))
 WGS84_E2 = wp.constant(wp.float64((1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)))
@@ -73,6 +80,6 @@ def position_rate(p: EarthPoint, v: wp.vec3d):
 def shifted_trig(sin_a: wp.float64, cos_a: wp.float64, delta: wp.float64):
     """sin and cos of (a + delta) for |delta| < 1e-3 from those of a: exact to rounding, no transcendental call."""
     d2 = delta * delta
-    cos_d = wp.float64(1.0) - d2 * (wp.float64(0.5) - d2 * (wp.float64(1.0 / 24.0) - d2 * wp.float64(1.0 / 720.0)))
-    sin_d = delta * (wp.float64(1.0) - d2 * (wp.float64(1.0 / 6.0) - d2 * (wp.float64(1.0 / 120.0) - d2 * wp.float64(1.0 / 5040.0))))
+    cos_d = wp.float64(1.0) - d2 * (wp.float64(0.5) - d2 * (INV_24 - d2 * INV_720))
+    sin_d = delta * (wp.float64(1.0) - d2 * (INV_6 - d2 * (INV_120 - d2 * INV_5040)))
     return wp.vec2d(sin_a * cos_d + cos_a * sin_d, cos_a * cos_d - sin_a * sin_d)

@@ -20,6 +20,11 @@ from .imu import Increments
 
 wp.set_module_options({"enable_backward": False})
 
+# Exact float64 constants: a division written inside a kernel function would be evaluated in float32.
+INV_30 = wp.constant(wp.float64(1.0 / 30.0))
+INV_6 = wp.constant(wp.float64(1.0 / 6.0))
+TWO_THIRDS = wp.constant(wp.float64(2.0 / 3.0))
+
 ALGORITHMS = {"two-sample": 0, "three-sample": 1}
 ALGO_TWO_SAMPLE = wp.constant(0)
 ALGO_THREE_SAMPLE = wp.constant(1)
@@ -42,8 +47,8 @@ class NavState:
 @wp.func
 def coning_correction(algorithm: wp.int32, has_prev: wp.int32, th0: wp.vec3d, th1: wp.vec3d, th2: wp.vec3d):
     if algorithm == ALGO_THREE_SAMPLE and has_prev != 0:
-        return wp.float64(0.7) * wp.cross(th1, th2) + wp.float64(1.0 / 30.0) * wp.cross(th0, th1 - th2)
-    return wp.float64(2.0 / 3.0) * wp.cross(th1, th2)
+        return wp.float64(0.7) * wp.cross(th1, th2) + INV_30 * wp.cross(th0, th1 - th2)
+    return TWO_THIRDS * wp.cross(th1, th2)
 
 
 @wp.func
@@ -52,8 +57,8 @@ def sculling_correction(algorithm: wp.int32, has_prev: wp.int32, th0: wp.vec3d, 
     current = wp.cross(th1, v2) + wp.cross(v1, th2)
     if algorithm == ALGO_THREE_SAMPLE and has_prev != 0:
         previous = wp.cross(th0, v1) + wp.cross(v0, th1) - wp.cross(th0, v2) - wp.cross(v0, th2)
-        return wp.float64(0.7) * current + wp.float64(1.0 / 30.0) * previous
-    return wp.float64(2.0 / 3.0) * current
+        return wp.float64(0.7) * current + INV_30 * previous
+    return TWO_THIRDS * current
 
 
 @wp.func
@@ -65,7 +70,7 @@ def strapdown_update(nav: NavState, inc: Increments, T: wp.float64, algorithm: w
     dv_body = dv + half * wp.cross(dtheta, dv) + sculling_correction(
         algorithm, nav.has_prev, nav.dtheta_prev, nav.dv_sub_prev, inc.dtheta1, inc.dv1, inc.dtheta2, inc.dv2)
     if algorithm == ALGO_THREE_SAMPLE:
-        dv_body = dv_body + wp.float64(1.0 / 6.0) * wp.cross(dtheta, wp.cross(dtheta, dv))
+        dv_body = dv_body + INV_6 * wp.cross(dtheta, wp.cross(dtheta, dv))
 
     # navigation-frame rates, gravity and Coriolis at mid-interval from the extrapolated state
     v_mid = nav.v + half * nav.dv_prev

@@ -141,13 +141,6 @@ def test_errors_through_a_real_process_have_no_traceback(cmd, names, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-WARP_WARNING_BUG = (
-    "engine/runner.py warp(): on a host without the NVIDIA driver wp.init() prints 'Warp CUDA warning: Could not "
-    "find or load the NVIDIA CUDA driver...' on stderr despite wp.config.quiet, so a bad --record-imu/--device/"
-    "--shard-ships (checked after Warp starts) gives two stderr lines instead of one")
-
-
-@pytest.mark.xfail(not HAS_CUDA, strict=True, reason=WARP_WARNING_BUG)
 @pytest.mark.parametrize("args, word", [(["--record-imu", "3"], "--record-imu"), (["--device", "tpu"], "--device"),
                                         (["--shard-ships", "-1"], "--shard-ships")])
 def test_run_option_errors_after_warp_starts_are_one_line(args, word, tmp_path):
@@ -165,10 +158,6 @@ def test_run_option_errors_in_process(tmp_path, capsys):
         assert not (tmp_path / "out" / "run.json").exists()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "engine/runner.py create_run: `int(shard_ships or default_shard_ships(...))` treats --shard-ships 0 as 'not "
-    "given' and runs with the default plan (exit 0) instead of the `--shard-ships: must be >= 1` error it gives "
-    "for -1"))
 def test_shard_ships_zero_is_an_error(tmp_path, capsys):
     rc = main(["run", str(SEED), "--duration", "1", "--shard-ships", "0", "--device", "cpu", "--quiet",
                "--out", str(tmp_path / "out")])

@@ -110,12 +110,6 @@ VARIANTS = {
     "chunk_7_shard_1_threads_1": {"epoch_chunk": 7, "shard_ships": 1, "threads": 1},
 }
 
-EPOCH_CHUNK_1_BUG = (
-    "engine/runner.py simulate_shard: with epoch_chunk=1 epoch 0 is never written (the first write block starts at "
-    "base = (1 // 1) * 1 = 1, so host[:, 0] from fleet_init is dropped): every error/truth/nav channel reads NaN at "
-    "t = 0; epochs 1.. are bit-identical to the default plan")
-
-
 @pytest.fixture(scope="module", params=DEVICES)
 def det_device(request):
     return request.param
@@ -128,9 +122,7 @@ def reference(det_device, tmp_path_factory):
     return sc, store_arrays(path)
 
 
-@pytest.mark.parametrize("variant", [
-    pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=EPOCH_CHUNK_1_BUG)) if name == "epoch_chunk_1"
-    else name for name in VARIANTS])
+@pytest.mark.parametrize("variant", list(VARIANTS))
 def test_same_seed_is_bit_identical_whatever_the_plan(reference, det_device, variant, tmp_path):
     sc, ref = reference
     path = run_fleet(sc, tmp_path / "run", device=det_device, record_imu=RECORD, progress=False, **VARIANTS[variant])
@@ -550,14 +542,6 @@ def test_resume_completes_only_missing_shards(tmp_path, capsys):
     assert "already complete" in capsys.readouterr().out
 
 
-CREATE_RUN_OVERRIDES_BUG = (
-    "engine/runner.py create_run: run.json stores ships/seed/duration of the (overridden) scenario it is given, but "
-    "scenario_for() rebuilds the scenario from scenario_text + request.overrides only; with a default RunRequest() "
-    "complete_run/--resume silently simulates the file's seed (and ships/duration) instead: stored sensors/"
-    "trajectories do not belong to the seed recorded in run.json")
-
-
-@pytest.mark.xfail(strict=True, reason=CREATE_RUN_OVERRIDES_BUG)
 def test_create_run_without_explicit_overrides_resumes_the_given_scenario(tmp_path):
     sc = parse_scenario(SENSOR_TOML, "sensors.toml", seed=5, ships=3)
     writer = create_run(sc, tmp_path / "run", RunRequest(), device="cpu", shard_ships=2)

@@ -214,8 +214,8 @@ def coning_run(device, algorithm, hz, a_deg, T=0.002, duration=2.0, decimate=5):
 # Two-sample classical coning drift W sin^2(a) (W T)^4 / 960 (the nav attitude runs ahead of the truth about the
 # cone axis, phi . axis > 0). Measured drift / closed form with T = 2 ms over 2 s:
 #   10 Hz 1 deg 0.9992, 10 Hz 5 deg 0.9943, 25 Hz 1 deg 0.9968, 25 Hz 5 deg 0.9923
-# (the residual is the next order in (W T)^2, +x^2/252 relative to -x^5/30 per update with x = W T / 2, and a
-# finite-cone-angle term of order a^2; the same ratios come out of a plain numpy two-sample loop on exact coning).
+# (the residual: the next order in W T, the per-update error being -x^5/30 + x^7/252 with x = W T / 2, and a
+# finite-cone-angle term; the same ratios come out of a plain numpy two-sample loop on exact coning).
 @pytest.mark.parametrize("hz,a_deg", [(10, 1.0), (10, 5.0), (25, 1.0), (25, 5.0)])
 def test_two_sample_coning_drift_matches_closed_form(device, hz, a_deg):
     t, err, W, drift2, _ = coning_run(device, "two-sample", hz, a_deg)
@@ -224,9 +224,9 @@ def test_two_sample_coning_drift_matches_closed_form(device, hz, a_deg):
 
 
 # Three-sample (two sub-samples + the previous one, 7/10 and 1/30) coning drift W sin^2(a) (W T)^6 / 17920:
-# 25 Hz, 1 deg: measured / closed form 0.9871 (the closed form is the leading term in W T for small a; a term of
-# order a^4 (W T)^4, which the bilinear coning correction cannot remove, takes over for larger cones: 0.963 at
-# 2 deg, 0.795 at 5 deg, and -0.46 at 10 Hz 5 deg, where it dominates). Tolerance 3%.
+# 25 Hz, 1 deg: measured / closed form 0.9871 (the closed form is the leading term in W T for small a; a
+# finite-cone-angle term growing as a^4, which the bilinear coning correction cannot remove, takes over for larger
+# cones: 0.963 at 2 deg, 0.795 at 5 deg, and -0.46 at 10 Hz 5 deg, where it dominates). Tolerance 3%.
 def test_three_sample_coning_drift_matches_closed_form(device):
     t, err, W, _, drift3 = coning_run(device, "three-sample", 25, 1.0)
     rate = drift_rate(t, err, W)
@@ -325,8 +325,8 @@ def test_two_sample_sculling_drift_matches_closed_form(device, hz):
     assert abs(drift_rate(t, rec["v"][:, 1], W)) < 1e-3 * abs(drift2)         # measured 2.3e-4, 7e-5
 
 
-# Three-sample at 25 Hz: -A B (W T)^6 / 17920 needs A small enough that the O(A^2) terms (A^2 B (W T)^4-sized)
-# stay below the (W T)^6 one: with A = 0.2 deg, B = 4 m/s^2 the measured ratio is 1.0046 (36 N), 1.0074 (equator);
+# Three-sample at 25 Hz: -A B (W T)^6 / 17920 needs A small enough that the terms of relative order A^2 (which the
+# bilinear sculling correction cannot remove; they scale as A^2 at fixed W T) stay small: with A = 0.2 deg, B = 4 m/s^2 the measured ratio is 1.0046 (36 N), 1.0074 (equator);
 # tolerance 2%. At A = 1 deg these terms give 1.29 and three-sample is still 147x below two-sample (asserted > 50x;
 # 420x at 10 Hz).
 def test_three_sample_sculling_drift_matches_closed_form(device):
@@ -516,17 +516,6 @@ def compare_to_reference(device, algorithm, updates, allowance, coefficients=Non
 # Exact textbook coefficients, tolerance 1e-12 relative to the update's own change (velocity change, rotation
 # angle, height change), plus a couple of ulps where an absolute value is the limit (lat/lon within 2-4 ulp,
 # ~1-3 nm: the per-update change of 3e-8 rad cannot carry 1e-12 relative in an absolute latitude).
-FLOAT32_BUG = (
-    "kernels/strapdown.py:45-46, 55-56, 68: wp.float64(2.0 / 3.0), wp.float64(1.0 / 30.0), wp.float64(1.0 / 6.0) "
-    "are compiled by Warp as float32 divisions (const wp::float32 2.0 / 3.0, then cast), so the coning/sculling "
-    "coefficients are 0.66666669 (+3.0e-8 relative), 1/30 (+5.2e-8) and 1/6 (+3.0e-8): one update differs from "
-    "the float64 textbook update by ~3e-8 of the correction terms (velocity 1e-12..7e-12 m/s on a 0.05 m/s "
-    "change, attitude 3e-14..3e-13 rad); the same pattern in kernels/earth.py:76-77 (shifted_trig) and "
-    "kernels/attitude.py:88-89 (quat_from_rotvec series) is numerically negligible there. Fix: Python-level "
-    "constants, e.g. TWO_THIRDS = wp.constant(wp.float64(2.0 / 3.0)).")
-
-
-@pytest.mark.xfail(strict=True, reason=FLOAT32_BUG)
 @pytest.mark.parametrize("algorithm,updates", CASES)
 def test_update_matches_numpy_reference(device, algorithm, updates):
     worst = compare_to_reference(device, algorithm, updates, lambda size: (0.0, 0.0))
