@@ -6,8 +6,6 @@ Every user error ends in one line `error: ...` naming the file or key, and exit 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from . import rng
 from .scenario import Scenario, parse_scenario
-from .store import ERROR_CHANNELS, GROUP_CHANNELS, STATE_CHANNELS, RunWriter, StoreError, read_meta, load_run
+from .store import ERROR_CHANNELS, GROUP_CHANNELS, RunWriter, load_run
 
 N_CHANNELS = 30
 WGS84_A = 6378137.0

@@ -11,7 +11,7 @@ import warp as wp
 
 from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler
 from .error import write_epoch
-from .imu import ImuModel, Increments, sense, ship_constants
+from .imu import ImuModel, Increments, SensorConstants, sense, ship_constants
 from .strapdown import NavState, strapdown_update
 from .trajectory import Motion, TruthState, segment_at, truth_start, truth_subinterval
 
@@ -34,11 +34,12 @@ class RunConfig:
 
 
 @wp.func
-def apply_vertical(nav: NavState, truth: TruthState, vertical: wp.int32):
+def hold_vertical(nav: NavState, vertical: wp.int32, h_true: wp.float64, vd_true: wp.float64):
+    """The vertical channel: replaced by the truth (external height reference), held, or left free."""
     out = nav
     if vertical == VERTICAL_TRUTH:
-        out.h = truth.h
-        out.v = wp.vec3d(nav.v[0], nav.v[1], truth.node.vel[2])
+        out.h = h_true
+        out.v = wp.vec3d(nav.v[0], nav.v[1], vd_true)
     elif vertical == VERTICAL_HOLD:
         out.h = nav.h_hold
         out.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
@@ -58,6 +59,17 @@ def record_increments(record: wp.array3d(dtype=wp.float64), slot: wp.int32, r: w
         record[slot, r, a + 9] = true_inc.dv1[a]
         record[slot, r + 1, a + 6] = true_inc.dtheta2[a]
         record[slot, r + 1, a + 9] = true_inc.dv2[a]
+
+
+@wp.func
+def navigate(imu: ImuModel, consts: SensorConstants, cfg: RunConfig, ship_global: wp.int64, step: wp.int64,
+             true_inc: Increments, nav: NavState, h_true: wp.float64, vd_true: wp.float64, slot: wp.int32,
+             record: wp.array3d(dtype=wp.float64), j: wp.int32):
+    """One update of one ship: the sensors measure the true increments, the strapdown integrates them."""
+    meas = sense(imu, consts, ship_global, step, true_inc, cfg.dt * wp.float64(0.5))
+    if slot >= 0:
+        record_increments(record, slot, 2 * j, meas, true_inc)
+    return hold_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), cfg.vertical, h_true, vd_true)
 
 
 @wp.kernel
@@ -115,10 +127,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
         true_inc.dtheta2 = second.dtheta
         true_inc.dv1 = first.dv
         true_inc.dv2 = second.dv
-        meas = sense(imu, consts, ship_global, step, true_inc, hs)
-        if slot >= 0:
-            record_increments(record, slot, 2 * j, meas, true_inc)
-        nav = apply_vertical(strapdown_update(nav, meas, cfg.dt, cfg.algorithm), st, cfg.vertical)
+        nav = navigate(imu, consts, cfg, ship_global, step, true_inc, nav, st.h, st.node.vel[2], slot, record, j)
         if (j + 1) % cfg.output_every == 0:
             write_epoch(out, (j + 1) / cfg.output_every - 1, i, st, nav)
     truth_states[i] = st
@@ -143,8 +152,7 @@ def mechanize_replay(dtheta: wp.array3d(dtype=wp.float64), dv: wp.array3d(dtype=
         inc.dv2 = wp.vec3d(dv[i, 2 * u + 1, 0], dv[i, 2 * u + 1, 1], dv[i, 2 * u + 1, 2])
         nav = strapdown_update(nav, inc, dt, algorithm)
         if vertical == VERTICAL_HOLD:
-            nav.h = nav.h_hold
-            nav.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
+            nav = hold_vertical(nav, vertical, nav.h, nav.v[2])
         if (u + 1) % decimate == 0:
             e = (u + 1) / decimate
             out_pos[i, e, 0] = nav.lat
@@ -256,7 +264,6 @@ def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dty
                          record_slot: wp.array(dtype=wp.int32), record: wp.array3d(dtype=wp.float64)):
     i = wp.tid()
     nav = nav_states[i]
-    hs = cfg.dt * wp.float64(0.5)
     ship_global = cfg.ship0 + wp.int64(i)
     consts = ship_constants(imu, i)
     slot = wp.int32(-1)
@@ -264,17 +271,8 @@ def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dty
         slot = record_slot[i]
     for j in range(n_steps):
         step = step0 + wp.int64(j)
-        true_inc = shared_increments(steps, j)
-        meas = sense(imu, consts, ship_global, step, true_inc, hs)
-        if slot >= 0:
-            record_increments(record, slot, 2 * j, meas, true_inc)
-        nav = strapdown_update(nav, meas, cfg.dt, cfg.algorithm)
-        if cfg.vertical == VERTICAL_TRUTH:
-            nav.h = steps[j, 12]
-            nav.v = wp.vec3d(nav.v[0], nav.v[1], steps[j, 13])
-        elif cfg.vertical == VERTICAL_HOLD:
-            nav.h = nav.h_hold
-            nav.v = wp.vec3d(nav.v[0], nav.v[1], wp.float64(0.0))
+        nav = navigate(imu, consts, cfg, ship_global, step, shared_increments(steps, j), nav, steps[j, 12],
+                       steps[j, 13], slot, record, j)
         if (j + 1) % cfg.output_every == 0:
             e = (j + 1) / cfg.output_every - 1
             write_epoch(out, e, i, shared_truth_at_epoch(epochs, e), nav)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .earth import EarthPoint, earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
+from .earth import earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
 
 wp.set_module_options({"enable_backward": False})
 

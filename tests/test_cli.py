@@ -14,13 +14,11 @@ import pytest
 
 from fleetins.engine import load_run
 from fleetins.engine.cli import main
-from fleetins.engine.runner import warp
 from fleetins.engine.store import ERROR_CHANNELS, GROUP_CHANNELS
 
 REPO = Path(__file__).resolve().parents[1]
 SEED = REPO / "scenarios" / "seed-paper.toml"
 SEED_TEXT = SEED.read_text()
-HAS_CUDA = bool(warp().get_cuda_devices())
 
 
 def _replace(old: str, new: str):

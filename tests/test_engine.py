@@ -163,11 +163,12 @@ def test_different_seeds_differ(reference, det_device, tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ 2. CPU vs CUDA
-# Measured on an H100 after 20 s of the cruise scenario (6 ships): see CPU_CUDA_TOLERANCE. The two runs use the same
-# counter-based RNG (integer Philox, bit-identical) but double-precision sin/cos/log/sqrt/atan2 come from the host
-# libm on the CPU and from CUDA's libdevice on the GPU; both are accurate to about 1 ulp but not the same rounding,
-# and the GPU may contract a*b+c into FMAs, so the two trajectories separate at the ulp level and the difference
-# random-walks over the 10^4 updates. Sensor constants are drawn on the host in both cases: bit-identical.
+# Tolerances after 20 s of the cruise scenario (6 ships); the test prints the measured worst differences (-s).
+# Not bit-identical: the counter-based Philox words are integer arithmetic and identical, but every transcendental
+# (Box-Muller log/sqrt/sin/cos of the noise, the trajectory's sin/cos, atan2/asin of the Euler angles) comes from the
+# host libm on the CPU and from CUDA's libdevice on the GPU; both are within ~1 ulp but round differently, and nvcc
+# may contract a*b+c into FMAs. The ulp-level differences of each increment then accumulate through 10^4 strapdown
+# updates (position integrates velocity twice). Sensor constants are drawn on the host: bit-identical.
 CPU_CUDA_TOLERANCE = {"pos": 1e-6, "h": 1e-6, "vel": 1e-8, "att": 1e-12}
 
 
