@@ -11,6 +11,7 @@ export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,clocks.max.sm --format=csv | tee "$OUT/gpu.txt"
 python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"
+[ -n "${FAST:-}" ] && exit 0
 timeout 90 ncu --kernel-name regex:fleet_advance --launch-count 2 --metrics \
 sm__pipe_fp64_cycles_active.avg.pct_of_peak_sustained_active,launch__registers_per_thread,\
 sm__warps_active.avg.pct_of_peak_sustained_active,gpu__time_duration.sum,launch__occupancy_limit_registers \

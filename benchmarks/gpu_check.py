@@ -17,7 +17,7 @@ from fleetins.engine.scenario import load_scenario
 from fleetins.engine.store import GROUP_CHANNELS
 
 ROOT = Path(__file__).resolve().parent.parent
-SIZES = (131072, 262144)
+SIZES = (131072,) if __import__("os").environ.get("FAST") else (131072, 262144)
 QUICK = False
 
 
