@@ -62,6 +62,14 @@ def record_increments(record: wp.array3d(dtype=wp.float64), slot: wp.int32, r: w
 
 
 @wp.func
+def recording_slot(cfg: RunConfig, record_slot: wp.array(dtype=wp.int32), i: wp.int32):
+    """Row of this ship in the increment recording, or -1."""
+    if cfg.record != 0:
+        return record_slot[i]
+    return wp.int32(-1)
+
+
+@wp.func
 def navigate(imu: ImuModel, consts: SensorConstants, cfg: RunConfig, ship_global: wp.int64, step: wp.int64,
              true_inc: Increments, nav: NavState, h_true: wp.float64, vd_true: wp.float64, slot: wp.int32,
              record: wp.array3d(dtype=wp.float64), j: wp.int32):
@@ -114,9 +122,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
     hs = cfg.dt * wp.float64(0.5)
     ship_global = cfg.ship0 + wp.int64(i)
     consts = ship_constants(imu, i)
-    slot = wp.int32(-1)
-    if cfg.record != 0:
-        slot = record_slot[i]
+    slot = recording_slot(cfg, record_slot, i)
     for j in range(n_steps):
         step = step0 + wp.int64(j)
         first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
@@ -266,9 +272,7 @@ def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dty
     nav = nav_states[i]
     ship_global = cfg.ship0 + wp.int64(i)
     consts = ship_constants(imu, i)
-    slot = wp.int32(-1)
-    if cfg.record != 0:
-        slot = record_slot[i]
+    slot = recording_slot(cfg, record_slot, i)
     for j in range(n_steps):
         step = step0 + wp.int64(j)
         nav = navigate(imu, consts, cfg, ship_global, step, shared_increments(steps, j), nav, steps[j, 12],
