@@ -99,6 +99,7 @@ class TruthNode:
     sin_lat: wp.float64
     cos_lat: wp.float64
     h: wp.float64
+    r_meridian: wp.float64  # R_M + h
     pos_rate: wp.vec3d     # d(lat, lon, h)/dt
     w_ib_b: wp.vec3d       # true body angular rate w.r.t. inertial space
     f_b: wp.vec3d          # true specific force in body axes
@@ -338,6 +339,7 @@ def truth_node(k: Kinematics, sin_lat: wp.float64, cos_lat: wp.float64, h: wp.fl
     n.sin_lat = sin_lat
     n.cos_lat = cos_lat
     n.h = h
+    n.r_meridian = p.r_meridian
     n.pos_rate = position_rate(p, k.vel)
     n.w_ib_b = k.w_nb_b + cnb * (w_ie + w_en)
     n.f_b = cnb * (k.acc + wp.cross(wp.float64(2.0) * w_ie + w_en, k.vel) - gravity_ned(p))
@@ -387,11 +389,10 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
 
     # collocation heights are exact (dh/dt = -v_D needs no position); latitudes use the start radii in the
     # predictor, an error of 1e-15 rad that moves the node forces by far less than rounding
-    p0 = earth_point(n0.sin_lat, n0.cos_lat, n0.h)
     h1 = st.h - hs * (A10 * n0.vel[2] + A11 * k1.vel[2] + A12 * k2.vel[2] + A13 * k3.vel[2])
     h2 = st.h - hs * (A20 * n0.vel[2] + A21 * k1.vel[2] + A22 * k2.vel[2] + A23 * k3.vel[2])
     h3 = st.h - hs * (B0 * (n0.vel[2] + k3.vel[2]) + B1 * (k1.vel[2] + k2.vel[2]))
-    rm0 = p0.r_meridian - n0.h
+    rm0 = n0.r_meridian - n0.h
     dl1 = hs * (A10 * n0.pos_rate[0] + A11 * k1.vel[0] / (rm0 + h1) + A12 * k2.vel[0] / (rm0 + h2) + A13 * k3.vel[0] / (rm0 + h3))
     dl2 = hs * (A20 * n0.pos_rate[0] + A21 * k1.vel[0] / (rm0 + h1) + A22 * k2.vel[0] / (rm0 + h2) + A23 * k3.vel[0] / (rm0 + h3))
     dl3 = hs * (B0 * (n0.pos_rate[0] + k3.vel[0] / (rm0 + h3)) + B1 * (k1.vel[0] / (rm0 + h1) + k2.vel[0] / (rm0 + h2)))
