@@ -13,6 +13,7 @@ import datetime as _dt
 import math
 import os
 import platform
+import queue
 import sys
 import tempfile
 import threading
@@ -329,6 +330,39 @@ class SharedAdvance:
                           out, record_slot, record_buf])
 
 
+class BackgroundWriter:
+    """Store writes (compression, I/O) on a thread of their own, so that the next chunk computes meanwhile.
+    The queue holds at most two pending chunks, which keeps memory bounded; errors surface at `close`."""
+
+    def __init__(self):
+        self.queue = queue.Queue(maxsize=2)
+        self.error = None
+        self.thread = threading.Thread(target=self._work, daemon=True)
+        self.thread.start()
+
+    def _work(self):
+        while True:
+            item = self.queue.get()
+            if item is None:
+                return
+            if self.error is None:
+                try:
+                    item[0](*item[1:])
+                except BaseException as exc:  # re-raised in the shard's thread by close()
+                    self.error = exc
+
+    def submit(self, fn, *args):
+        if self.error is not None:
+            raise self.error
+        self.queue.put((fn, *args))
+
+    def close(self):
+        self.queue.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+
+
 def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, progress=None) -> dict:
     """Run ships [ship0, ship1) of the fleet over the whole duration and write their store region."""
     wp = warp()
@@ -366,8 +400,9 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             advance = FusedAdvance(motion, imu, cfg, truth_states, nav_states)
         host[:, 0, :] = out.numpy()[:, 0, :]
         e = 1
+        background = BackgroundWriter()
         if epochs == 1 or chunk == 1:
-            writer.write_epochs(ship0, 0, _blocks(host[:, :1]))
+            background.submit(writer.write_epochs, ship0, 0, _blocks(host[:, :1]))
         while e < epochs:
             base = (e // chunk) * chunk
             e_end = min(base + chunk, epochs)
@@ -376,14 +411,15 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             advance(step0, n_ep * every, out, record_slot, record_buf)
             host[:, e - base:e_end - base, :] = out.numpy()[:, :n_ep, :]
             if record:
-                rec = record_buf.numpy()
+                rec = record_buf.numpy()   # a fresh host copy: safe to hand to the writer thread
                 for k, s in enumerate(record):
-                    writer.write_imu(record_slots_global[s], 2 * step0, rec[k, :2 * n_ep * every])
+                    background.submit(writer.write_imu, record_slots_global[s], 2 * step0, rec[k, :2 * n_ep * every])
             if e_end == base + chunk or e_end == epochs:
-                writer.write_epochs(ship0, base, _blocks(host[:, :e_end - base]))
+                background.submit(writer.write_epochs, ship0, base, _blocks(host[:, :e_end - base]))
             if progress is not None:
                 progress(n * n_ep * every)
             e = e_end
+        background.close()
     writer.write_sensors(ship0, sensors)
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
