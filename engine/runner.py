@@ -262,7 +262,7 @@ def _blocks(buf: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     for group, channels in GROUP_CHANNELS.items():
         out[group] = {}
         for ch in channels:
-            out[group][ch] = np.ascontiguousarray(buf[c].T)
+            out[group][ch] = np.array(buf[c].T, order="C", copy=True)   # the buffer is reused
             c += 1
     return out
 
@@ -411,7 +411,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
             advance(step0, n_ep * every, out, record_slot, record_buf)
             host[:, e - base:e_end - base, :] = out.numpy()[:, :n_ep, :]
             if record:
-                rec = record_buf.numpy()   # a fresh host copy: safe to hand to the writer thread
+                rec = record_buf.numpy().copy()   # on the CPU numpy() is a view of the reused buffer
                 for k, s in enumerate(record):
                     background.submit(writer.write_imu, record_slots_global[s], 2 * step0, rec[k, :2 * n_ep * every])
             if e_end == base + chunk or e_end == epochs:
