@@ -64,10 +64,14 @@ def sigma_columns(run, stats=None) -> dict:
     return cols
 
 
-def sample_sigma(run) -> dict:
+def sample_sigma(run, stats=None) -> dict:
+    """Monte Carlo sample sigma (ddof=1, finite ships) per channel: the report's statistics when given, else read
+    channel by channel (never all channels at once)."""
+    if stats is not None:
+        return {ch: np.asarray(stats[ch].std) for ch in CHANNELS}
     out = {}
     for ch in CHANNELS:
-        e = np.asarray(run.error[ch])
+        e = np.asarray(run.root[f"error/{ch}"][...], dtype=float)
         e = e[np.all(np.isfinite(e), axis=1)]
         out[ch] = e.std(axis=0, ddof=1) if e.shape[0] > 1 else np.zeros(e.shape[1])
     return out
@@ -79,7 +83,8 @@ def theory_page(fig, run, stats=None) -> bool:
     pred = predicted(run)
     if pred is None or run.ships < 2:
         return False
-    draw_theory_page(fig, run.t, sample_sigma(run), pred["sigma"], run.ships)
+    ships = int(stats.finite_ships) if stats is not None else run.ships
+    draw_theory_page(fig, run.t, sample_sigma(run, stats), pred["sigma"], ships)
     return True
 
 
