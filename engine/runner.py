@@ -201,7 +201,9 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     m.velocity_model = VELOCITY_BODY if sc.velocity_model == "body" else VELOCITY_COURSE
     m.roll_mean, m.pitch_mean, m.yaw_mean = sc.roll_mean, sc.pitch_mean, sc.yaw_mean
     m.n_terms = len(oscillation_terms(sc))
-    m.term_channel = wp.array([t[0] for t in terms], dtype=wp.int32, device=device)
+    one_hot = np.eye(6)[[t[0] for t in terms]] if oscillation_terms(sc) else np.zeros((1, 6))
+    m.term_w_angle = wp.array(one_hot[:, :3], dtype=wp.vec3d, device=device)
+    m.term_w_lin = wp.array(one_hot[:, 3:], dtype=wp.vec3d, device=device)
     m.term_amplitude = wp.array([t[1] for t in terms], dtype=wp.float64, device=device)
     m.term_omega = wp.array([t[2] for t in terms], dtype=wp.float64, device=device)
     m.term_phase = wp.array([t[3] for t in terms], dtype=wp.float64, device=device)

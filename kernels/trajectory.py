@@ -64,7 +64,8 @@ class Motion:
     pitch_mean: wp.float64
     yaw_mean: wp.float64
     n_terms: wp.int32
-    term_channel: wp.array(dtype=wp.int32)
+    term_w_angle: wp.array(dtype=wp.vec3d)   # one-hot: which of roll, pitch, yaw the term drives (or zero)
+    term_w_lin: wp.array(dtype=wp.vec3d)     # one-hot: which of surge, sway, heave (or zero)
     term_amplitude: wp.array(dtype=wp.float64)
     term_omega: wp.array(dtype=wp.float64)
     term_phase: wp.array(dtype=wp.float64)
@@ -151,15 +152,14 @@ def oscillation_zero(m: Motion):
 
 
 @wp.func
-def oscillation_add(o: Oscillation, ch: wp.int32, amp: wp.float64, om: wp.float64, c: wp.float64, s: wp.float64):
-    """Add A cos(arg) with cos(arg) = c, sin(arg) = s."""
+def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.float64, om: wp.float64,
+                    c: wp.float64, s: wp.float64):
+    """Add A cos(arg) (cos(arg) = c, sin(arg) = s) to the channel selected by the one-hot weights: branch-free."""
     r = o
-    if ch < 3:
-        r.angle[ch] = o.angle[ch] + amp * c
-        r.rate[ch] = o.rate[ch] - amp * om * s
-    else:
-        r.lin_vel[ch - 3] = o.lin_vel[ch - 3] - amp * om * s
-        r.lin_acc[ch - 3] = o.lin_acc[ch - 3] - amp * om * om * c
+    r.angle = o.angle + (amp * c) * w_angle
+    r.rate = o.rate - (amp * om * s) * w_angle
+    r.lin_vel = o.lin_vel - (amp * om * s) * w_lin
+    r.lin_acc = o.lin_acc - (amp * om * om * c) * w_lin
     return r
 
 
@@ -179,17 +179,18 @@ def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
     n.mid2 = oscillation_zero(m)
     n.end = oscillation_zero(m)
     for i in range(m.n_terms):
-        ch = m.term_channel[i]
+        wa = m.term_w_angle[i]
+        wl = m.term_w_lin[i]
         amp = m.term_amplitude[i]
         om = m.term_omega[i]
         arg = om * t_end + m.term_phase[i] + m.ship_phase[ship, i]
         c = wp.cos(arg)
         s = wp.sin(arg)
-        n.end = oscillation_add(n.end, ch, amp, om, c, s)
+        n.end = oscillation_add(n.end, wa, wl, amp, om, c, s)
         k1 = m.term_back1[i]
         k2 = m.term_back2[i]
-        n.mid1 = oscillation_add(n.mid1, ch, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
-        n.mid2 = oscillation_add(n.mid2, ch, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
+        n.mid1 = oscillation_add(n.mid1, wa, wl, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
+        n.mid2 = oscillation_add(n.mid2, wa, wl, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
     return n
 
 
@@ -270,23 +271,28 @@ def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: 
 
 
 @wp.func
-def direct_trig(o: Oscillation, course: wp.float64):
+def direct_trig(m: Motion, o: Oscillation, course: wp.float64):
     tr = Trig()
     tr.roll = sin_cos(o.angle[0])
     tr.pitch = sin_cos(o.angle[1])
     tr.heading = sin_cos(course + o.angle[2])
-    tr.course = sin_cos(course)
+    tr.course = wp.vec2d(wp.float64(0.0), wp.float64(1.0))
+    if m.velocity_model == VELOCITY_COURSE:   # only the course-over-ground model rotates by the course
+        tr.course = sin_cos(course)
     return tr
 
 
 @wp.func
-def nearby_trig(ref: Trig, ref_o: Oscillation, ref_course: wp.float64, o: Oscillation, course: wp.float64):
+def nearby_trig(m: Motion, ref: Trig, ref_o: Oscillation, ref_course: wp.float64, o: Oscillation,
+                course: wp.float64):
     tr = Trig()
     tr.roll = sin_cos_near(ref.roll, o.angle[0] - ref_o.angle[0], o.angle[0])
     tr.pitch = sin_cos_near(ref.pitch, o.angle[1] - ref_o.angle[1], o.angle[1])
     heading = course + o.angle[2]
     tr.heading = sin_cos_near(ref.heading, heading - (ref_course + ref_o.angle[2]), heading)
-    tr.course = sin_cos_near(ref.course, course - ref_course, course)
+    tr.course = ref.course
+    if m.velocity_model == VELOCITY_COURSE:
+        tr.course = sin_cos_near(ref.course, course - ref_course, course)
     return tr
 
 
@@ -297,9 +303,9 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
     for i in range(m.n_terms):
         om = m.term_omega[i]
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
-        o = oscillation_add(o, m.term_channel[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
+        o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
     course = course_at(m, ship, seg, t)
-    return kinematics_from(m, ship, seg, t, o, direct_trig(o, course), course)
+    return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
 
 @wp.struct
@@ -320,11 +326,11 @@ def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.floa
     course_end = course_at(m, ship, seg, t_end)
     course1 = course_at(m, ship, seg, t1)
     course2 = course_at(m, ship, seg, t2)
-    trig_end = direct_trig(osc.end, course_end)
+    trig_end = direct_trig(m, osc.end, course_end)
     k = KinematicsNodes()
     k.end = kinematics_from(m, ship, seg, t_end, osc.end, trig_end, course_end)
-    k.mid1 = kinematics_from(m, ship, seg, t1, osc.mid1, nearby_trig(trig_end, osc.end, course_end, osc.mid1, course1), course1)
-    k.mid2 = kinematics_from(m, ship, seg, t2, osc.mid2, nearby_trig(trig_end, osc.end, course_end, osc.mid2, course2), course2)
+    k.mid1 = kinematics_from(m, ship, seg, t1, osc.mid1, nearby_trig(m, trig_end, osc.end, course_end, osc.mid1, course1), course1)
+    k.mid2 = kinematics_from(m, ship, seg, t2, osc.mid2, nearby_trig(m, trig_end, osc.end, course_end, osc.mid2, course2), course2)
     return k
 
 
