@@ -5,7 +5,6 @@
 
 import argparse
 import json
-import shutil
 import tempfile
 import time
 from pathlib import Path

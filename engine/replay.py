@@ -32,7 +32,6 @@ def mechanize(dtheta, dv, dt, lat, lon, h, vel_ned, rpy, *, algorithm="two-sampl
     vel_ned, rpy (ships, E, 3), quaternion (ships, E, 4) body-to-NED (x, y, z, w).
     """
     wp = warp()
-    from fleetins.kernels.attitude import quat_from_euler  # noqa: F401 (module import compiles attitude funcs)
     from fleetins.kernels.fleet import mechanize_replay
     from fleetins.kernels.strapdown import ALGORITHMS, NavState
 

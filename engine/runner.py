@@ -26,17 +26,13 @@ import numpy as np
 
 from . import rng
 from .scenario import Scenario, parse_scenario
-from .store import ERROR_CHANNELS, GROUP_CHANNELS, RunWriter, load_run
+from .store import CHANNEL_UNITS, ERROR_CHANNELS, GROUP_CHANNELS, RunWriter, load_run
 
 N_CHANNELS = 30
-WGS84_A = 6378137.0
-WGS84_E2 = (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)
-DOMAIN_SENSORS = 1
-DOMAIN_DISPERSION = 2
-DOMAIN_PHASE = 3
 PROFILE_INTERVAL = 0.1          # s, truth profile of ship 0 for the covariance analysis
 OUT_BUFFER_BYTES = 256 << 20    # bound on one shard's epoch buffer
 TRUTH_MODES = ("auto", "shared", "per-ship")
+DISPLAY_UNITS = {"rad": (180 / math.pi * 3600, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}  # factor, label
 
 
 class RunError(Exception):
@@ -119,26 +115,19 @@ def default_epoch_chunk(shard_ships: int, epochs: int) -> int:
 
 
 # ------------------------------------------------------------------------------------------ per-ship constants
-def _radii(lat: float, h: float) -> tuple[float, float]:
-    w = 1.0 - WGS84_E2 * math.sin(lat) ** 2
-    rn = WGS84_A / math.sqrt(w)
-    return rn * (1.0 - WGS84_E2) / w + h, rn + h
-
-
 def ship_ids(ship0: int, ship1: int) -> np.ndarray:
     return np.arange(ship0, ship1, dtype=np.int64)
 
 
 def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
     """Each ship's bias and scale-factor constants: fixed part + sigma N(0, 1), keyed by global ship id."""
-    z = rng.standard_normals(sc.seed, ships, DOMAIN_SENSORS, 12)
+    z = rng.standard_normals(sc.seed, ships, rng.DOMAIN_SHIP_CONSTANTS, 12)
     out = {}
     for j, (name, spec, field_) in enumerate((
             ("gyro_bias", sc.gyro, "bias"), ("gyro_scale", sc.gyro, "scale_factor"),
             ("accel_bias", sc.accel, "bias"), ("accel_scale", sc.accel, "scale_factor"))):
         fixed = np.asarray(getattr(spec, field_), dtype=np.float64)
-        sigma = np.asarray(getattr(spec, field_ + "_sigma") if field_ == "bias" else spec.scale_factor_sigma,
-                           dtype=np.float64)
+        sigma = np.asarray(getattr(spec, field_ + "_sigma"), dtype=np.float64)
         out[name] = fixed[None, :] + sigma[None, :] * z[:, 3 * j:3 * j + 3]
     return out
 
@@ -146,17 +135,19 @@ def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
 def draw_dispersion(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
     """Initial position/course of each ship, and its oscillation phase offsets."""
     n = len(ships)
-    z = rng.standard_normals(sc.seed, ships, DOMAIN_DISPERSION, 4)
-    rm, rn = _radii(sc.latitude, sc.height)
-    lat0 = sc.latitude + sc.position_sigma * z[:, 0] / rm
-    lon0 = sc.longitude + sc.position_sigma * z[:, 1] / (rn * math.cos(sc.latitude))
+    from fleetins.reports.covariance import earth_model
+
+    z = rng.standard_normals(sc.seed, ships, rng.DOMAIN_FLEET_DISPERSION, 4)
+    earth = earth_model(sc.latitude, sc.height)
+    lat0 = sc.latitude + sc.position_sigma * z[:, 0] / (earth["R_M"] + sc.height)
+    lon0 = sc.longitude + sc.position_sigma * z[:, 1] / ((earth["R_N"] + sc.height) * math.cos(sc.latitude))
     course0 = sc.course + sc.course_sigma * z[:, 2]
     terms = oscillation_terms(sc)
     phase = np.zeros((n, max(1, len(terms))))
     if sc.sway_phase == "random" and terms:
         draw = np.arange(len(terms), dtype=np.uint32)
         ctr = rng.draw_counter(ships[:, None], np.zeros((1, 1), dtype=np.int64),
-                               rng.stream_id(DOMAIN_PHASE, draw)[None, :])
+                               rng.stream_id(rng.DOMAIN_OSCILLATION_PHASE, draw)[None, :])
         w = rng.philox4x32_10(ctr, rng.seed_key(sc.seed))
         phase[:, :len(terms)] = 2.0 * math.pi * rng.uniform_open01(w[..., 0], w[..., 1])
     return {"lat0": lat0, "lon0": lon0, "h0": np.full(n, sc.height), "course0": course0, "phase": phase}
@@ -195,13 +186,14 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     wp = warp()
     from fleetins.kernels.trajectory import VELOCITY_BODY, VELOCITY_COURSE, Motion
 
-    terms = oscillation_terms(sc) or [(0, 0.0, 0.0, 0.0)]
+    real_terms = oscillation_terms(sc)
+    terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
     seg = segment_table(sc)
     m = Motion()
     m.velocity_model = VELOCITY_BODY if sc.velocity_model == "body" else VELOCITY_COURSE
     m.roll_mean, m.pitch_mean, m.yaw_mean = sc.roll_mean, sc.pitch_mean, sc.yaw_mean
-    m.n_terms = len(oscillation_terms(sc))
-    one_hot = np.eye(6)[[t[0] for t in terms]] if oscillation_terms(sc) else np.zeros((1, 6))
+    m.n_terms = len(real_terms)
+    one_hot = np.eye(6)[[t[0] for t in terms]] if real_terms else np.zeros((1, 6))
     m.term_w_angle = wp.array(one_hot[:, :3], dtype=wp.vec3d, device=device)
     m.term_w_lin = wp.array(one_hot[:, 3:], dtype=wp.vec3d, device=device)
     m.term_amplitude = wp.array([t[1] for t in terms], dtype=wp.float64, device=device)
@@ -609,10 +601,8 @@ def final_error_summary(run_dir) -> list[tuple[str, str, float, float]]:
     """(channel, unit, median, p95) of the absolute error at the last epoch, in display units."""
     run = load_run(run_dir)
     rows = []
-    scale = {"rad": (180 / math.pi * 3600, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}
     for ch in ERROR_CHANNELS:
-        unit = "rad" if ch.startswith("att") or ch in ("roll", "pitch", "heading") else ("m/s" if ch.startswith("vel") else "m")
-        k, label = scale[unit]
+        k, label = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
         last = np.abs(np.asarray(run.root[f"error/{ch}"][:, -1])) * k
         rows.append((ch, label, float(np.median(last)), float(np.percentile(last, 95))))
     pos = np.hypot(run.root["error/pos_n"][:, -1], run.root["error/pos_e"][:, -1])

@@ -4,14 +4,12 @@ along the scenario's truth trajectory (ship 0's truth profile from the trajector
 from __future__ import annotations
 
 import csv
-import math
 
 import numpy as np
 
-from .runner import PROFILE_INTERVAL, truth_profile
+from .runner import DISPLAY_UNITS, PROFILE_INTERVAL, truth_profile
 from .scenario import load_scenario
-
-DISPLAY = {"rad": (180.0 / math.pi * 3600.0, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}
+from .store import CHANNEL_UNITS
 
 
 def predict(sc) -> dict:
@@ -40,7 +38,6 @@ def covariance_command(path, out=None) -> int:
     print(f"predicted error at t = {pred['t'][-1]:g} s ({sc.name}, vertical channel {sc.vertical_channel})")
     print(f"  {'channel':<9}{'unit':>8}{'1-sigma':>14}{'mean':>14}")
     for ch, sig in pred["sigma"].items():
-        unit = "m/s" if ch.startswith("vel") else "m" if ch.startswith("pos") else "rad"
-        k, label = DISPLAY[unit]
+        k, label = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
         print(f"  {ch:<9}{label:>8}{sig[-1] * k:>14.5g}{pred['mean'][ch][-1] * k:>14.5g}")
     return 0

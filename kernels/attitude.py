@@ -17,21 +17,6 @@ INV_8 = wp.constant(wp.float64(1.0 / 8.0))
 
 
 @wp.func
-def dcm_from_euler(roll: wp.float64, pitch: wp.float64, heading: wp.float64):
-    sr = wp.sin(roll)
-    cr = wp.cos(roll)
-    sp = wp.sin(pitch)
-    cp = wp.cos(pitch)
-    sy = wp.sin(heading)
-    cy = wp.cos(heading)
-    return wp.mat33d(
-        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-        -sp, cp * sr, cp * cr,
-    )
-
-
-@wp.func
 def quat_from_euler(roll: wp.float64, pitch: wp.float64, heading: wp.float64):
     half = wp.float64(0.5)
     sr = wp.sin(half * roll)
@@ -124,20 +109,6 @@ def quat_normalize(q: wp.quatd):
     if wp.abs(n2 - wp.float64(1.0)) > wp.float64(1.0e-6):
         k = wp.float64(1.0) / wp.sqrt(n2)
     return wp.quatd(q[0] * k, q[1] * k, q[2] * k, q[3] * k)
-
-
-@wp.func
-def body_rate_from_euler_rates(roll: wp.float64, pitch: wp.float64, rates: wp.vec3d):
-    """Seed eq. 6: w_nb^b from (roll rate, pitch rate, heading rate)."""
-    sr = wp.sin(roll)
-    cr = wp.cos(roll)
-    sp = wp.sin(pitch)
-    cp = wp.cos(pitch)
-    return wp.vec3d(
-        rates[0] - rates[2] * sp,
-        rates[1] * cr + rates[2] * sr * cp,
-        -rates[1] * sr + rates[2] * cr * cp,
-    )
 
 
 @wp.func

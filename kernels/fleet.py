@@ -19,7 +19,6 @@ wp.set_module_options({"enable_backward": False})
 
 VERTICAL = {"truth": 0, "free": 1, "hold": 2}
 VERTICAL_TRUTH = wp.constant(0)
-VERTICAL_FREE = wp.constant(1)
 VERTICAL_HOLD = wp.constant(2)
 
 
@@ -121,7 +120,7 @@ def fleet_advance(motion: Motion, imu: ImuModel, cfg: RunConfig, truth_states: w
     nav = nav_states[i]
     hs = cfg.dt * wp.float64(0.5)
     ship_global = cfg.ship0 + wp.int64(i)
-    consts = ship_constants(imu, i)
+    consts = ship_constants(imu, i, cfg.dt * wp.float64(0.5))
     slot = recording_slot(cfg, record_slot, i)
     for j in range(n_steps):
         step = step0 + wp.int64(j)
@@ -157,8 +156,7 @@ def mechanize_replay(dtheta: wp.array3d(dtype=wp.float64), dv: wp.array3d(dtype=
         inc.dv1 = wp.vec3d(dv[i, 2 * u, 0], dv[i, 2 * u, 1], dv[i, 2 * u, 2])
         inc.dv2 = wp.vec3d(dv[i, 2 * u + 1, 0], dv[i, 2 * u + 1, 1], dv[i, 2 * u + 1, 2])
         nav = strapdown_update(nav, inc, dt, algorithm)
-        if vertical == VERTICAL_HOLD:
-            nav = hold_vertical(nav, vertical, nav.h, nav.v[2])
+        nav = hold_vertical(nav, vertical, nav.h, nav.v[2])   # replay has no truth: "free" or "hold" only
         if (u + 1) % decimate == 0:
             e = (u + 1) / decimate
             out_pos[i, e, 0] = nav.lat
@@ -204,8 +202,7 @@ def truth_profile(motion: Motion, truth_states: wp.array(dtype=TruthState), n_su
 # Per ship: noise, sensor model, strapdown and errors only. Each ship's results equal those of the fused kernel
 # to rounding (the truth is the same function, compiled in another kernel).
 
-SHARED_INC = 12      # true dtheta1, dtheta2, dv1, dv2 of one update
-SHARED_STEP = 14     # + truth h and v_D at the end of the update (vertical channel "truth")
+SHARED_STEP = 14     # true dtheta1, dtheta2, dv1, dv2 of one update, then truth h and v_D at its end
 SHARED_EPOCH = 11    # lat, lon, h, sin_lat, cos_lat, vel(3), rpy(3) at an output epoch
 
 
@@ -271,7 +268,7 @@ def fleet_advance_shared(imu: ImuModel, cfg: RunConfig, nav_states: wp.array(dty
     i = wp.tid()
     nav = nav_states[i]
     ship_global = cfg.ship0 + wp.int64(i)
-    consts = ship_constants(imu, i)
+    consts = ship_constants(imu, i, cfg.dt * wp.float64(0.5))
     slot = recording_slot(cfg, record_slot, i)
     for j in range(n_steps):
         step = step0 + wp.int64(j)

@@ -62,15 +62,20 @@ class SensorConstants:
     gyro_scale: wp.vec3d
     accel_bias: wp.vec3d
     accel_scale: wp.vec3d
+    gyro_sigma: wp.vec3d     # noise sigma of one sub-sample increment, N sqrt(h)
+    accel_sigma: wp.vec3d
 
 
 @wp.func
-def ship_constants(imu: ImuModel, ship: wp.int32):
+def ship_constants(imu: ImuModel, ship: wp.int32, h: wp.float64):
     c = SensorConstants()
     c.gyro_bias = imu.gyro_bias[ship]
     c.gyro_scale = imu.gyro_scale[ship]
     c.accel_bias = imu.accel_bias[ship]
     c.accel_scale = imu.accel_scale[ship]
+    sqrt_h = wp.sqrt(h)
+    c.gyro_sigma = imu.gyro_noise * sqrt_h
+    c.accel_sigma = imu.accel_noise * sqrt_h
     return c
 
 
@@ -78,15 +83,14 @@ def ship_constants(imu: ImuModel, ship: wp.int32):
 def sense(imu: ImuModel, k: SensorConstants, ship_global: wp.int64, step: wp.int64, truth: Increments,
           h: wp.float64):
     zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-    sqrt_h = wp.sqrt(h)
     g1 = zero
     g2 = zero
     a1 = zero
     a2 = zero
     if imu.gyro_noise_on != 0:
-        g1, g2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO), imu.gyro_noise * sqrt_h)
+        g1, g2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO), k.gyro_sigma)
     if imu.accel_noise_on != 0:
-        a1, a2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_ACCEL), imu.accel_noise * sqrt_h)
+        a1, a2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_ACCEL), k.accel_sigma)
     out = Increments()
     out.dtheta1 = sensor_output(truth.dtheta1, k.gyro_bias, k.gyro_scale, g1, h)
     out.dtheta2 = sensor_output(truth.dtheta2, k.gyro_bias, k.gyro_scale, g2, h)

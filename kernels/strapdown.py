@@ -26,7 +26,6 @@ INV_6 = wp.constant(wp.float64(1.0 / 6.0))
 TWO_THIRDS = wp.constant(wp.float64(2.0 / 3.0))
 
 ALGORITHMS = {"two-sample": 0, "three-sample": 1}
-ALGO_TWO_SAMPLE = wp.constant(0)
 ALGO_THREE_SAMPLE = wp.constant(1)
 
 

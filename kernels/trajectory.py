@@ -38,8 +38,6 @@ def _lobatto4():
 
 _C, _B, _A = _lobatto4()
 LOBATTO_C = _C
-LOBATTO_B = _B
-LOBATTO_A = _A
 
 C2 = wp.constant(wp.float64(_C[1]))
 C3 = wp.constant(wp.float64(_C[2]))

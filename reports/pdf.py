@@ -28,7 +28,8 @@ FALLBACK_DATE = datetime(1970, 1, 1, tzinfo=timezone.utc)
 
 
 def run_date(meta: dict) -> datetime:
-    """The run's creation time (ISO 8601); naive times are UTC; a missing one gives a fixed placeholder."""
+    """The run's creation time (ISO 8601; naive times are UTC). A run without one gets 1970-01-01, so that the
+    PDF bytes stay deterministic."""
     try:
         created = datetime.fromisoformat(str(meta["created"]))
     except (KeyError, ValueError):
