@@ -1,0 +1,98 @@
+"""Register-cap / block-size variants of the two fleet kernels on one GPU, kernel only (no transfers, no store).
+
+    python benchmarks/gpu_variants.py [--ships 131072] [--steps 2000]
+
+Each variant recompiles the unchanged kernel body with a CUDA register cap (``cuda_max_registers``, i.e.
+``__maxnreg__``) and is launched at several block sizes; the rate is ship-steps/s, median of 3 launches after a
+warm-up. Prints one JSON line per (kernel, cap, block).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from gpu_check import ROOT  # noqa: E402
+from fleetins.engine import runner  # noqa: E402
+from fleetins.engine.scenario import load_scenario  # noqa: E402
+
+
+def variant(kernel, cap):
+    import warp as wp
+
+    if cap is None:
+        return kernel
+    return wp.kernel(kernel.func, module="unique", name=f"{kernel.key}_r{cap}", cuda_max_registers=cap)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ships", type=int, default=131072)
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--shared-caps", default="none,168,128,96")
+    ap.add_argument("--fused-caps", default="none,128")
+    ap.add_argument("--blocks", default="64,128,256")
+    a = ap.parse_args()
+    wp = runner.warp()
+    from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared, fleet_init
+    from fleetins.kernels.strapdown import NavState
+    from fleetins.kernels.trajectory import TruthState
+
+    caps = lambda s: [None if c == "none" else int(c) for c in s.split(",") if c]  # noqa: E731
+    blocks = [int(b) for b in a.blocks.split(",")]
+    sc = load_scenario(ROOT / "scenarios/seed-paper.toml", ships=a.ships, duration=20)
+    ships, steps, device = a.ships, a.steps, "cuda:0"
+    ids = np.arange(ships)
+    with wp.ScopedDevice(device):
+        motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
+        imu = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
+        cfg = runner.build_config(sc, 0, False)
+        ts, ns = wp.empty(ships, dtype=TruthState), wp.empty(ships, dtype=NavState)
+        out = wp.empty((30, steps // sc.output_every + 1, ships), dtype=wp.float64)
+        wp.launch(fleet_init, dim=ships, inputs=[motion, ts, ns, out])
+        ts0, ns0 = wp.clone(ts), wp.clone(ns)
+        rs, rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
+        adv = runner.SharedAdvance(sc, imu, cfg, ns, device, steps, steps // sc.output_every)
+        adv(0, steps, out, rs, rb)
+        reference = {}
+        for name, base, cap_list in (("shared", fleet_advance_shared, caps(a.shared_caps)),
+                                     ("per-ship", fleet_advance, caps(a.fused_caps))):
+            for cap in cap_list:
+                t = time.perf_counter()
+                k = variant(base, cap)
+                wp.load_module(k.module, device=device)
+                compile_s = time.perf_counter() - t
+                for block in blocks:
+                    times = []
+                    for r in range(4):
+                        wp.copy(ns, ns0)
+                        wp.copy(ts, ts0)
+                        wp.synchronize()
+                        t = time.perf_counter()
+                        if name == "shared":
+                            wp.launch(k, dim=ships, block_dim=block,
+                                      inputs=[imu, cfg, ns, 0, steps, adv.steps_dev, adv.epochs_dev, out, rs, rb])
+                        else:
+                            wp.launch(k, dim=ships, block_dim=block,
+                                      inputs=[motion, imu, cfg, ts, ns, 0, steps, out, rs, rb])
+                        wp.synchronize()
+                        times.append(time.perf_counter() - t)
+                    result = out.numpy()
+                    same = None
+                    if name in reference:
+                        same = bool(np.array_equal(result, reference[name]))
+                    else:
+                        reference[name] = result
+                    print(json.dumps({"kernel": name, "max_registers": cap, "block": block, "ships": ships,
+                                      "steps": steps, "compile_s": round(compile_s, 2),
+                                      "ship_steps_per_s": ships * steps / float(np.median(times[1:])),
+                                      "identical_to_first": same}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
