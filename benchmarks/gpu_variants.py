@@ -37,6 +37,7 @@ def main():
     ap.add_argument("--shared-caps", default="none,168,128,96")
     ap.add_argument("--fused-caps", default="none,128")
     ap.add_argument("--blocks", default="64,128,256")
+    ap.add_argument("--device", default="cuda:0")
     a = ap.parse_args()
     wp = runner.warp()
     from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared, fleet_init
@@ -46,7 +47,7 @@ def main():
     caps = lambda s: [None if c == "none" else int(c) for c in s.split(",") if c]  # noqa: E731
     blocks = [int(b) for b in a.blocks.split(",")]
     sc = load_scenario(ROOT / "scenarios/seed-paper.toml", ships=a.ships, duration=20)
-    ships, steps, device = a.ships, a.steps, "cuda:0"
+    ships, steps, device = a.ships, a.steps, a.device
     ids = np.arange(ships)
     with wp.ScopedDevice(device):
         motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
@@ -60,6 +61,22 @@ def main():
         adv = runner.SharedAdvance(sc, imu, cfg, ns, device, steps, steps // sc.output_every)
         adv(0, steps, out, rs, rb)
         reference = {}
+        # cost split of the default shared kernel: without white noise (no Philox, no Box-Muller)
+        quiet = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
+        quiet.gyro_noise_on = 0
+        quiet.accel_noise_on = 0
+        for block in (128, 256):
+            times = []
+            for r in range(4):
+                wp.copy(ns, ns0)
+                wp.synchronize()
+                t = time.perf_counter()
+                wp.launch(fleet_advance_shared, dim=ships, block_dim=block,
+                          inputs=[quiet, cfg, ns, 0, steps, adv.steps_dev, adv.epochs_dev, out, rs, rb])
+                wp.synchronize()
+                times.append(time.perf_counter() - t)
+            print(json.dumps({"kernel": "shared", "noise": False, "block": block, "ships": ships, "steps": steps,
+                              "ship_steps_per_s": ships * steps / float(np.median(times[1:]))}), flush=True)
         for name, base, cap_list in (("shared", fleet_advance_shared, caps(a.shared_caps)),
                                      ("per-ship", fleet_advance, caps(a.fused_caps))):
             for cap in cap_list:
