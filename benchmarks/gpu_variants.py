@@ -36,6 +36,7 @@ def main():
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--shared-caps", default="none,168,128,96")
     ap.add_argument("--fused-caps", default="none,128")
+    ap.add_argument("--reload-caps", default="none,128")
     ap.add_argument("--blocks", default="64,128,256")
     ap.add_argument("--device", default="cuda:0")
     a = ap.parse_args()
@@ -43,6 +44,7 @@ def main():
     from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared, fleet_init
     from fleetins.kernels.strapdown import NavState
     from fleetins.kernels.trajectory import TruthState
+    from variant_kernels import fleet_advance_shared_reload
 
     caps = lambda s: [None if c == "none" else int(c) for c in s.split(",") if c]  # noqa: E731
     blocks = [int(b) for b in a.blocks.split(",")]
@@ -78,6 +80,7 @@ def main():
             print(json.dumps({"kernel": "shared", "noise": False, "block": block, "ships": ships, "steps": steps,
                               "ship_steps_per_s": ships * steps / float(np.median(times[1:]))}), flush=True)
         for name, base, cap_list in (("shared", fleet_advance_shared, caps(a.shared_caps)),
+                                     ("shared-reload", fleet_advance_shared_reload, caps(a.reload_caps)),
                                      ("per-ship", fleet_advance, caps(a.fused_caps))):
             for cap in cap_list:
                 t = time.perf_counter()
@@ -91,7 +94,7 @@ def main():
                         wp.copy(ts, ts0)
                         wp.synchronize()
                         t = time.perf_counter()
-                        if name == "shared":
+                        if name.startswith("shared"):
                             wp.launch(k, dim=ships, block_dim=block,
                                       inputs=[imu, cfg, ns, 0, steps, adv.steps_dev, adv.epochs_dev, out, rs, rb])
                         else:
@@ -101,10 +104,11 @@ def main():
                         times.append(time.perf_counter() - t)
                     result = out.numpy()
                     same = None
-                    if name in reference:
-                        same = bool(np.array_equal(result, reference[name]))
+                    family = name.split("-")[0]
+                    if family in reference:
+                        same = bool(np.array_equal(result, reference[family]))
                     else:
-                        reference[name] = result
+                        reference[family] = result
                     print(json.dumps({"kernel": name, "max_registers": cap, "block": block, "ships": ships,
                                       "steps": steps, "compile_s": round(compile_s, 2),
                                       "ship_steps_per_s": ships * steps / float(np.median(times[1:])),
