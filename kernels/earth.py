@@ -24,14 +24,25 @@ SOMIGLIANA_K = wp.constant(wp.float64(0.00193185265241))
 GRAVITY_M = wp.constant(wp.float64(0.00344978650684))  # w^2 a^2 b / GM
 
 
+ONE_MINUS_E2 = wp.constant(wp.float64(1.0 - (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)))
+TWO_OVER_A = wp.constant(wp.float64(2.0 / 6378137.0))
+THREE_OVER_A2 = wp.constant(wp.float64(3.0 / 6378137.0**2))
+
+
 @wp.struct
 class EarthPoint:
-    """Earth quantities at one position: trig of latitude, radii, normal gravity."""
+    """Earth quantities at one position: trig of latitude, radii and their reciprocals, normal gravity.
+
+    The reciprocals are formed once per point: the rates below multiply by them, so a position costs three
+    float64 divisions instead of one per rate component (divisions dominate the earth model on a GPU)."""
 
     sin_lat: wp.float64
     cos_lat: wp.float64
+    sec_lat: wp.float64         # 1 / cos_lat
     r_meridian: wp.float64      # R_M + h
     r_normal: wp.float64        # R_N + h
+    inv_r_meridian: wp.float64
+    inv_r_normal: wp.float64
     gravity: wp.float64         # normal gravity magnitude, along +down
 
 
@@ -39,18 +50,20 @@ class EarthPoint:
 def earth_point(sin_lat: wp.float64, cos_lat: wp.float64, h: wp.float64):
     one = wp.float64(1.0)
     s2 = sin_lat * sin_lat
-    w = one - WGS84_E2 * s2
-    sqrt_w = wp.sqrt(w)
-    rn = WGS84_A / sqrt_w
-    rm = rn * (one - WGS84_E2) / w
-    g0 = GAMMA_E * (one + SOMIGLIANA_K * s2) / sqrt_w
-    height_term = one - wp.float64(2.0) * h / WGS84_A * (one + WGS84_F + GRAVITY_M - wp.float64(2.0) * WGS84_F * s2) \
-        + wp.float64(3.0) * h * h / (WGS84_A * WGS84_A)
+    inv_sqrt_w = one / wp.sqrt(one - WGS84_E2 * s2)
+    rn = WGS84_A * inv_sqrt_w
+    rm = rn * ONE_MINUS_E2 * (inv_sqrt_w * inv_sqrt_w)
+    g0 = GAMMA_E * (one + SOMIGLIANA_K * s2) * inv_sqrt_w
+    height_term = one - h * TWO_OVER_A * (one + WGS84_F + GRAVITY_M - wp.float64(2.0) * WGS84_F * s2) \
+        + h * h * THREE_OVER_A2
     p = EarthPoint()
     p.sin_lat = sin_lat
     p.cos_lat = cos_lat
+    p.sec_lat = one / cos_lat
     p.r_meridian = rm + h
     p.r_normal = rn + h
+    p.inv_r_meridian = one / p.r_meridian
+    p.inv_r_normal = one / p.r_normal
     p.gravity = g0 * height_term
     return p
 
@@ -62,7 +75,8 @@ def earth_rate_ned(p: EarthPoint):
 
 @wp.func
 def transport_rate_ned(p: EarthPoint, v: wp.vec3d):
-    return wp.vec3d(v[1] / p.r_normal, -v[0] / p.r_meridian, -v[1] * p.sin_lat / (p.cos_lat * p.r_normal))
+    east = v[1] * p.inv_r_normal
+    return wp.vec3d(east, -v[0] * p.inv_r_meridian, -east * p.sin_lat * p.sec_lat)
 
 
 @wp.func
@@ -73,7 +87,7 @@ def gravity_ned(p: EarthPoint):
 @wp.func
 def position_rate(p: EarthPoint, v: wp.vec3d):
     """(dlat/dt, dlon/dt, dh/dt) for NED velocity v."""
-    return wp.vec3d(v[0] / p.r_meridian, v[1] / (p.r_normal * p.cos_lat), -v[2])
+    return wp.vec3d(v[0] * p.inv_r_meridian, v[1] * p.inv_r_normal * p.sec_lat, -v[2])
 
 
 @wp.func

@@ -15,7 +15,7 @@ Its first update, having no previous sample, is a two-sample update.
 import warp as wp
 
 from .attitude import dcm_from_quat, quat_from_rotvec, quat_mul, quat_normalize
-from .earth import earth_point, earth_rate_ned, gravity_ned, shifted_trig, transport_rate_ned
+from .earth import earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
 from .imu import Increments
 
 wp.set_module_options({"enable_backward": False})
@@ -74,7 +74,7 @@ def strapdown_update(nav: NavState, inc: Increments, T: wp.float64, algorithm: w
     # navigation-frame rates, gravity and Coriolis at mid-interval from the extrapolated state
     v_mid = nav.v + half * nav.dv_prev
     p0 = earth_point(wp.sin(nav.lat), wp.cos(nav.lat), nav.h)
-    dlat_half = half * T * v_mid[0] / p0.r_meridian
+    dlat_half = half * T * v_mid[0] * p0.inv_r_meridian
     trig_mid = shifted_trig(p0.sin_lat, p0.cos_lat, dlat_half)
     pm = earth_point(trig_mid[0], trig_mid[1], nav.h - half * T * v_mid[2])
     w_ie = earth_rate_ned(pm)
@@ -93,8 +93,9 @@ def strapdown_update(nav: NavState, inc: Increments, T: wp.float64, algorithm: w
     out = NavState()
     out.q = q_new
     out.v = v_new
-    out.lat = nav.lat + T * v_avg[0] / pm.r_meridian
-    out.lon = nav.lon + T * v_avg[1] / (pm.r_normal * pm.cos_lat)
+    rate = position_rate(pm, v_avg)
+    out.lat = nav.lat + T * rate[0]
+    out.lon = nav.lon + T * rate[1]
     out.h = nav.h - T * v_avg[2]
     out.dv_prev = v_new - nav.v
     out.dtheta_prev = inc.dtheta2
