@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Second of two device calls: assemble Warp from the carried parts, then run the CUDA checks, the benchmark and
 # Nsight Compute. Usage on the device machine (repo root), after a first call that left /tmp/so_aa:
-#   bash benchmarks/device_run.sh            (STAGE=setup|check|variants|ncu|bench|test limits it to one stage)
+#   bash benchmarks/device_run.sh            (STAGE=setup|check|ncu|variants|test|bench|full limits it to one stage)
 set -u
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -24,26 +24,30 @@ nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,driver_version --format=c
 python3 -c "import warp as wp; wp.init(); print('warp', wp.__version__, wp.get_cuda_devices())" | tee -a "$OUT/gpu.txt"
 run_stage() { [ "$STAGE" = all ] || [ "$STAGE" = "$1" ]; }
 if run_stage check; then
-  python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"; stamp check done
+  FAST=1 python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"; stamp check done
 fi
-if run_stage variants; then
-  python3 benchmarks/gpu_variants.py 2>&1 | tee "$OUT/variants.log"; stamp variants done
-fi
-if run_stage ncu; then
-  timeout 240 ncu --kernel-name regex:fleet_advance --launch-count 2 --set full --import-source no \
-    -f -o "$OUT/fleet" python3 benchmarks/ncu_target.py > "$OUT/ncu_run.log" 2>&1
-  ncu --import "$OUT/fleet.ncu-rep" --page details > "$OUT/ncu.txt" 2>&1
-  grep -E "fleet_advance|FP64|Registers|Achieved Occupancy|Theoretical Occupancy|Duration|Compute \(SM\)|Memory Throughput|Executed Ipc|Block Limit|Local" "$OUT/ncu.txt" | head -60
-  ncu --import "$OUT/fleet.ncu-rep" --page raw --csv --metrics \
-    sm__pipe_fp64_cycles_active.avg.pct_of_peak_sustained_active,sm__inst_executed_pipe_fp64.avg.pct_of_peak_sustained_active,launch__registers_per_thread,sm__warps_active.avg.pct_of_peak_sustained_active,gpu__time_duration.sum \
-    > "$OUT/ncu_fp64.csv" 2>&1; cat "$OUT/ncu_fp64.csv"
+if run_stage ncu; then   # the goal's counters first (cheap), the full sections at the end
+  timeout 150 ncu --kernel-name regex:fleet_advance --launch-count 2 --section SpeedOfLight --section Occupancy \
+    --section LaunchStats --metrics sm__pipe_fp64_cycles_active.avg.pct_of_peak_sustained_active,smsp__inst_executed.sum \
+    python3 benchmarks/ncu_target.py 2>&1 | tee "$OUT/ncu.log" | grep -v "^==PROF==" | tail -40
   stamp ncu done
 fi
-if run_stage bench; then
-  python3 -m fleetins.engine.cli bench --device cuda:0 --json --sizes 131072,262144 --duration 10 2>&1 | tee "$OUT/bench.log"
-  stamp bench done
+if run_stage variants; then
+  timeout 200 python3 benchmarks/gpu_variants.py 2>&1 | tee "$OUT/variants.log"; stamp variants done
 fi
 if run_stage test; then
-  python3 -m pytest -q -p no:cacheprovider tests/test_rng.py tests/test_engine.py -k "cuda" 2>&1 | tail -15 | tee "$OUT/pytest.log"
+  timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_rng.py tests/test_engine.py -k "cuda" 2>&1 \
+    | tail -15 | tee "$OUT/pytest.log"
   stamp test done
+fi
+if run_stage bench; then
+  timeout 200 python3 -m fleetins.engine.cli bench --device cuda:0 --json --sizes 131072,262144 --duration 10 2>&1 \
+    | tee "$OUT/bench.log"
+  stamp bench done
+fi
+if run_stage full; then
+  timeout 200 ncu --kernel-name regex:fleet_advance --launch-count 2 --set full --import-source no \
+    -f -o "$OUT/fleet" python3 benchmarks/ncu_target.py > "$OUT/ncu_run.log" 2>&1
+  ncu --import "$OUT/fleet.ncu-rep" --page details > "$OUT/ncu_full.txt" 2>&1
+  stamp full done
 fi
