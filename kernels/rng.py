@@ -5,6 +5,8 @@ recomputed anywhere, in any launch, on any device, without carried RNG state.
 The numpy twin in ``fleetins.engine.rng`` is bit-identical and serves as the reference.
 """
 
+import math
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -20,7 +22,12 @@ LOW32 = wp.constant(wp.uint64(0xFFFFFFFF))
 SHIFT32 = wp.constant(wp.uint64(32))
 SHIFT12 = wp.constant(wp.uint64(12))
 TWO_POW_M52 = wp.constant(wp.float64(2.0**-52))
-TWO_PI = wp.constant(wp.float64(6.283185307179586))
+HALF_PI = wp.constant(wp.float64(1.5707963267948966))
+# Taylor coefficients (-1)^k / n! of sin (n = 2k + 1) and cos (n = 2k): truncated below 1e-19 for |a| <= pi/4
+SIN3, SIN5, SIN7, SIN9, SIN11, SIN13, SIN15, SIN17 = (
+    wp.constant(wp.float64((-1.0) ** k / math.factorial(2 * k + 1))) for k in range(1, 9))
+COS2, COS4, COS6, COS8, COS10, COS12, COS14, COS16, COS18 = (
+    wp.constant(wp.float64((-1.0) ** k / math.factorial(2 * k))) for k in range(1, 10))
 
 DOMAIN_SENSOR_NOISE = wp.constant(wp.uint32(0))
 DOMAIN_SHIP_CONSTANTS = wp.constant(wp.uint32(1))
@@ -85,10 +92,32 @@ def draw_counter(ship: wp.int64, step: wp.int64, stream: wp.uint32) -> vec4u:
 
 
 @wp.func
+def sin_cos_turns(u: wp.float64) -> wp.vec2d:
+    """(sin, cos) of 2 pi u for u in [0, 1), branch-free: the nearest quarter turn q is removed exactly
+    (4u - q is exact), the remainder angle |a| <= pi/4 goes through Taylor polynomials, and the quarter turns
+    come back as a swap and signs. Random angles make libm's range-reduction branches mispredict; this has none."""
+    x = wp.float64(4.0) * u
+    q = wp.floor(x + wp.float64(0.5))
+    a = (x - q) * HALF_PI
+    a2 = a * a
+    sp = SIN3 + a2 * (SIN5 + a2 * (SIN7 + a2 * (SIN9 + a2 * (SIN11 + a2 * (SIN13 + a2 * (SIN15 + a2 * SIN17))))))
+    cp = COS2 + a2 * (COS4 + a2 * (COS6 + a2 * (COS8 + a2 * (COS10 + a2 * (COS12 + a2 * (COS14 + a2 * (
+        COS16 + a2 * COS18)))))))
+    s = a + a * (a2 * sp)
+    c = wp.float64(1.0) + a2 * cp
+    k = wp.int32(q) & 3
+    swap = (k & 1) == 1
+    sin_v = wp.where(swap, c, s)
+    cos_v = wp.where(swap, -s, c)
+    flip = wp.where(k >= 2, wp.float64(-1.0), wp.float64(1.0))
+    return wp.vec2d(flip * sin_v, flip * cos_v)
+
+
+@wp.func
 def box_muller(u1: wp.float64, u2: wp.float64) -> wp.vec2d:
     r = wp.sqrt(wp.float64(-2.0) * wp.log(u1))
-    theta = TWO_PI * u2
-    return wp.vec2d(r * wp.cos(theta), r * wp.sin(theta))
+    sc = sin_cos_turns(u2)
+    return wp.vec2d(r * sc[1], r * sc[0])
 
 
 @wp.func

@@ -6,7 +6,7 @@ import warp as wp
 from scipy import stats
 
 from fleetins.engine import rng as host
-from fleetins.kernels.rng import normal_pair, philox4x32_10, uniform_open01, vec4u
+from fleetins.kernels.rng import normal_pair, philox4x32_10, sin_cos_turns, uniform_open01, vec4u
 
 wp.set_module_options({"enable_backward": False})
 
@@ -49,6 +49,12 @@ def philox_kernel(ctr: wp.array(dtype=vec4u), key: wp.array(dtype=wp.vec2ui), ou
 def uniform_kernel(lo: wp.array(dtype=wp.uint32), hi: wp.array(dtype=wp.uint32), out: wp.array(dtype=wp.float64)):
     i = wp.tid()
     out[i] = uniform_open01(lo[i], hi[i])
+
+
+@wp.kernel
+def sin_cos_turns_kernel(u: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.vec2d)):
+    i = wp.tid()
+    out[i] = sin_cos_turns(u[i])
 
 
 @wp.kernel
@@ -176,6 +182,23 @@ def test_warp_matches_numpy_bits(device):
     wp.launch(uniform_kernel, dim=n, inputs=[wp.array(lo, device=device), wp.array(hi, device=device), out],
               device=device)
     np.testing.assert_array_equal(bits(out.numpy()), bits(host.uniform_open01(lo, hi)))
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).eps > 1e-18, reason="needs an extended-precision long double")
+@pytest.mark.parametrize("device", DEVICES)
+def test_box_muller_angle_to_an_ulp(device):
+    """The branch-free sin/cos of 2 pi u against long-double libm, with exact values at whole octants."""
+    u = np.concatenate([np.random.default_rng(7).random(200_000), np.arange(64) / 64.0,
+                        [2.0**-53, 0.125 - 2.0**-55, 0.125 + 2.0**-55, 1.0 - 2.0**-53]])
+    out = wp.zeros(u.size, dtype=wp.vec2d, device=device)
+    wp.launch(sin_cos_turns_kernel, dim=u.size, inputs=[wp.array(u, dtype=wp.float64, device=device), out],
+              device=device)
+    got = out.numpy()
+    angle = np.longdouble("6.28318530717958647692528676655900577") * u.astype(np.longdouble)
+    assert np.abs(got[:, 0] - np.sin(angle)).max() <= 2.3e-16    # ~1 ulp of values near 1
+    assert np.abs(got[:, 1] - np.cos(angle)).max() <= 2.3e-16
+    quarters = got[200_000:200_064:16]                          # u = 0, 1/4, 1/2, 3/4
+    np.testing.assert_array_equal(np.abs(quarters), [[0, 1], [1, 0], [0, 1], [1, 0]])
 
 
 @pytest.mark.parametrize("device", DEVICES)
