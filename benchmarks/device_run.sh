@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Second of two device calls: assemble Warp from the carried parts, then run the CUDA checks, the benchmark and
 # Nsight Compute. Usage on the device machine (repo root), after a first call that left /tmp/so_aa:
-#   bash benchmarks/device_run.sh            (STAGE=setup|check|ncu|variants|test|bench|full limits it to one stage)
+#   bash benchmarks/device_run.sh            (STAGE=check,ncu,... runs only those of: check ncu variants test bench full)
 set -u
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -22,7 +22,7 @@ for d in engine kernels reports scenarios; do rm -f /tmp/site/fleetins/$d; ln -s
 stamp setup done
 nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,driver_version --format=csv | tee "$OUT/gpu.txt"
 python3 -c "import warp as wp; wp.init(); print('warp', wp.__version__, wp.get_cuda_devices())" | tee -a "$OUT/gpu.txt"
-run_stage() { [ "$STAGE" = all ] || [ "$STAGE" = "$1" ]; }
+run_stage() { [ "$STAGE" = all ] || [[ ",$STAGE," == *",$1,"* ]]; }
 if run_stage check; then
   FAST=1 python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"; stamp check done
 fi
