@@ -62,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="accuracy report of a stored run")
     rep.add_argument("run_dir")
     rep.add_argument("--out")
+    rep.add_argument("--memory", type=int, metavar="MIB", help="memory budget of the statistics (default 512 MiB)")
 
     cov = sub.add_parser("covariance", help="linear covariance prediction of a scenario's error sigmas")
     cov.add_argument("scenario")
@@ -194,7 +195,9 @@ def cmd_export_imu(args) -> int:
 def cmd_report(args) -> int:
     from fleetins.reports.validation import full_report
 
-    result = full_report(args.run_dir, args.out)
+    if args.memory is not None and args.memory <= 0:
+        raise CliError(f"--memory must be a positive number of MiB, got {args.memory}")
+    result = full_report(args.run_dir, args.out, memory_budget=None if args.memory is None else args.memory << 20)
     for key in ("epochs_csv", "ships_csv", "bounds_csv", "pdf"):
         if key in result:
             print(result[key])

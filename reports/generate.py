@@ -1,4 +1,5 @@
-"""`fleetins report RUN_DIR [--out DIR]`: epochs.csv, ships.csv, bounds.csv and report.pdf of a stored run.
+"""`fleetins report RUN_DIR [--out DIR] [--memory MIB]`: epochs.csv, ships.csv, bounds.csv and report.pdf of a
+stored run (MIB bounds the memory of the statistics, see stats.py).
 
 CSV files have one header row of column names and SI values (rad, m/s, m, s) written with 17 significant digits
 (float64 round trip); the units of every channel are in bounds.csv (`units`) and in the PDF. Missing values are
@@ -18,7 +19,7 @@ from fleetins.engine.store import StoreError, load_run
 
 from . import bounds as bounds_mod
 from .pdf import write_pdf
-from .stats import CHANNELS, EPOCH_STATS, UNITS, cep_rate_nmi_per_h, fleet_statistics
+from .stats import CHANNELS, DEFAULT_MEMORY_BUDGET, EPOCH_STATS, UNITS, cep_rate_nmi_per_h, fleet_statistics
 
 FLOAT = "%.17g"
 
@@ -132,16 +133,18 @@ def log_notes(stats, log) -> None:
 
 
 # -- entry points ----------------------------------------------------------------------------------------------
-def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None, log=print) -> dict:
+def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None, log=print,
+                    memory_budget=None) -> dict:
     """Write epochs.csv, ships.csv, bounds.csv and report.pdf of a stored run; returns their paths and a summary.
 
     extra_pages: callables page(fig, run, stats) -> bool (drawn), placed before the scenario listing.
     extra_columns: callable(run, stats) -> {name: (epochs,) array}, appended to epochs.csv.
+    memory_budget: bytes for the statistics' block buffers (None: stats.DEFAULT_MEMORY_BUDGET).
     """
     run = load_run(run_dir)
     out = Path(out_dir) if out_dir is not None else Path(run_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
-    stats = fleet_statistics(run)
+    stats = fleet_statistics(run, memory_budget=memory_budget)
     stats.bounds = bounds_mod.fit_bounds(stats.t, {ch: stats[ch].p95 for ch in CHANNELS})
     log_notes(stats, log)
     paths = {"epochs_csv": out / "epochs.csv", "ships_csv": out / "ships.csv", "bounds_csv": out / "bounds.csv",
@@ -161,13 +164,23 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(prog="fleetins report", description="Accuracy report of a stored run.")
     parser.add_argument("run_dir", metavar="RUN_DIR")
     parser.add_argument("--out", metavar="DIR", default=None, help="output directory (default RUN_DIR/report)")
+    parser.add_argument("--memory", metavar="MIB", type=mebibytes, default=None,
+                        help=f"memory budget of the statistics (default {DEFAULT_MEMORY_BUDGET >> 20} MiB)")
     return parser.parse_args(argv)
+
+
+def mebibytes(text: str) -> int:
+    """Bytes from a positive whole number of MiB (an argparse type)."""
+    if not text.isdigit() or int(text) == 0:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number of MiB, got {text!r}")
+    return int(text) << 20
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        result = generate_report(args.run_dir, args.out, log=lambda msg: print(msg, file=sys.stderr))
+        result = generate_report(args.run_dir, args.out, log=lambda msg: print(msg, file=sys.stderr),
+                                 memory_budget=args.memory)
     except (StoreError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

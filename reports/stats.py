@@ -15,12 +15,24 @@ A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond e
   horiz > DIVERGED_HORIZ_M,
   |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD.
 Diverged ships that are finite stay in the statistics (their errors are real results of the run).
+
+Memory: the error channels are streamed in read blocks of epochs (every ship; a multiple of the store's epoch
+chunk where one fits, so that every chunk is decoded once), each reduced in compute blocks of at most
+COMPUTE_BLOCK epochs. The widths keep the (ships, block) float64 buffers of all worker threads together within
+`memory_budget` (DEFAULT_MEMORY_BUDGET bytes) for any ships x epochs, unless even blocks of MIN_BLOCK epochs do
+not fit; Zarr's decoded chunks in flight and the O(ships + epochs) results come on top. Epoch statistics are
+columnwise, so each block gives its epochs' final values; the per-ship values (finite flag, max |error|, final
+error, sample-ship histories) accumulate over the blocks. The first pass takes every ship as finite. Only if some
+ship turns out non-finite does a second pass read the run again and redo the epoch statistics and sample
+histories of every channel over the finite ships (an excluded ship changes every channel at every epoch). The
+numbers are bit-identical to numpy's reductions over whole (ships, epochs) arrays.
 """
 
 from __future__ import annotations
 
 import os
 import threading
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -34,7 +46,11 @@ ATTITUDE_CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading")
 EPOCH_STATS = ("mean", "std", "rms", "p50", "p95", "p99", "max")
 PERCENTILES = (50.0, 95.0, 99.0)
 SAMPLE_SHIPS = 5
-MAX_WORKERS = 2      # each worker holds up to 3 buffers of 8 bytes x ships x epochs
+MAX_WORKERS = 2
+DEFAULT_MEMORY_BUDGET = 512 << 20
+COMPUTE_BLOCK = 16   # epochs reduced at a time: narrow blocks transpose and sort in cache
+COMPUTE_BUFFERS = 2  # per worker, (ships, compute block) each: a contiguous copy of the block and the scratch
+MIN_BLOCK = 2        # epochs; see epoch_blocks
 
 DIVERGED_HORIZ_FACTOR = 1000.0
 DIVERGED_HORIZ_M = 1e7
@@ -94,10 +110,65 @@ class FleetStats:
         return int(self.finite.sum())
 
 
+# -- blocks of epochs ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Blocks:
+    """Epoch blocks: `read` from Zarr into (ships, read block) buffers, each reduced in compute blocks of at most
+    `compute` epochs."""
+
+    read: list[slice]
+    compute: int
+
+    def parts(self, cols: slice) -> list[tuple[slice, slice]]:
+        """(columns of the read buffer, epochs) of the compute blocks of the read block `cols`."""
+        return [(part, slice(cols.start + part.start, cols.start + part.stop))
+                for part in epoch_blocks(cols.stop - cols.start, self.compute)]
+
+
+def read_groups() -> list[tuple[str, ...]]:
+    """Channels read and reduced together: pos_n and pos_e also give horiz. Largest group first (load balance)."""
+    return [("pos_n", "pos_e", "horiz")] + [(ch,) for ch in ERROR_CHANNELS if ch not in ("pos_n", "pos_e")]
+
+
+def read_buffers(group: tuple[str, ...]) -> int:
+    """(ships, read block) float64 buffers a worker holds for a read group: one per channel read."""
+    return sum(ch != "horiz" for ch in group)
+
+
+def block_widths(ships: int, epochs: int, chunk: int, budget: int, reads: int, computes: int) -> tuple[int, int]:
+    """(read, compute) epochs per block such that `reads` (ships, read) and `computes` (ships, compute) float64
+    buffers fit in `budget` bytes. A read block is a multiple of the epoch chunk where one chunk fits (every
+    chunk is then decoded once), else as wide as fits."""
+    column = 8 * max(ships, 1)
+    compute = max(MIN_BLOCK, min(COMPUTE_BLOCK, budget // (column * (reads + computes))))
+    fit = (budget - column * computes * compute) // (column * reads)
+    read = min(epochs, max(MIN_BLOCK, fit // chunk * chunk if fit >= chunk else fit))
+    return read, min(compute, read)
+
+
+def epoch_blocks(epochs: int, width: int) -> list[slice]:
+    """Consecutive blocks of `width` epochs. A last block of one epoch is widened back to MIN_BLOCK (one epoch is
+    computed twice): numpy sums a single column pairwise but the columns of a wider array row by row, so a
+    one-column block would change the last bits of its sums."""
+    blocks = [slice(a, min(a + width, epochs)) for a in range(0, epochs, width)]
+    if len(blocks) > 1 and blocks[-1].stop - blocks[-1].start == 1:
+        blocks[-1] = slice(epochs - MIN_BLOCK, epochs)
+    return blocks
+
+
+def plan_blocks(run, budget: int, workers: int) -> Blocks:
+    """Blocks such that the buffers of the `workers` most demanding read groups, held at once, fit the budget."""
+    reads = sum(sorted(map(read_buffers, read_groups()), reverse=True)[:workers])
+    arr = error_array(run, ERROR_CHANNELS[0])
+    ships, epochs = arr.shape
+    read, compute = block_widths(ships, epochs, arr.chunks[1], budget, reads, COMPUTE_BUFFERS * workers)
+    return Blocks(epoch_blocks(epochs, read), compute)
+
+
 # -- reading ---------------------------------------------------------------------------------------------------
 class Workspace:
-    """Reusable float64 buffers of one worker thread: a fresh 100 MB array per channel costs more in page faults
-    than the arithmetic done on it."""
+    """Reusable float64 buffers of one worker thread: a fresh array per block costs more in page faults than the
+    arithmetic done on it."""
 
     def __init__(self):
         self._flat = {}
@@ -110,27 +181,25 @@ class Workspace:
         return flat[:size].reshape(shape)
 
 
-def read_error(run, ch: str, out: np.ndarray | None = None) -> np.ndarray:
-    """(ships, epochs) error of one channel, read from Zarr directly (not cached in `run.error`, which would hold
-    every channel of a 10k-ship run at once), into `out` when given."""
-    if ch == "horiz":
-        pos_n = read_error(run, "pos_n")
-        return horizontal_error(pos_n, read_error(run, "pos_e"), out=pos_n)
+def error_array(run, ch: str):
+    """The Zarr array of one error channel, read directly (not through `run.error`, which caches whole channels)."""
     try:
-        arr = run.root[f"error/{ch}"]
+        return run.root[f"error/{ch}"]
     except KeyError:
         raise StoreError(f"{run.path}: error channel {ch!r} missing from the run store") from None
-    if out is None or out.shape != arr.shape or arr.dtype != np.float64:
-        return np.asarray(arr[...], dtype=np.float64)
-    return read_into(arr, out)
 
 
-def read_into(arr, out: np.ndarray) -> np.ndarray:
-    try:
-        from zarr.core.buffer import cpu
-        arr.get_basic_selection(Ellipsis, out=cpu.NDBuffer.from_numpy_array(out))
-    except (ImportError, AttributeError, TypeError):       # a zarr without the out= buffer API
-        out[...] = arr[...]
+def read_columns(arr, cols: slice, out: np.ndarray) -> np.ndarray:
+    """Epochs `cols` of an error channel's Zarr array, every ship, into the (ships, block) float64 array `out`."""
+    selection = (slice(None), cols)
+    if arr.dtype == np.float64:
+        try:
+            from zarr.core.buffer import cpu
+            arr.get_basic_selection(selection, out=cpu.NDBuffer.from_numpy_array(out))
+            return out
+        except (ImportError, AttributeError, TypeError):       # a zarr without the out= buffer API
+            pass
+    out[...] = arr[selection]
     return out
 
 
@@ -138,16 +207,26 @@ def horizontal_error(pos_n: np.ndarray, pos_e: np.ndarray, out: np.ndarray | Non
     return np.hypot(pos_n, pos_e, out=out)
 
 
-def read_groups() -> list[tuple[str, ...]]:
-    """Channels read and reduced together: pos_n and pos_e also give horiz. Largest group first (load balance)."""
-    return [("pos_n", "pos_e", "horiz")] + [(ch,) for ch in ERROR_CHANNELS if ch not in ("pos_n", "pos_e")]
+def group_arrays(run, group: tuple[str, ...]) -> dict:
+    """The Zarr arrays of the channels read for a group, opened once per pass (each opening reads metadata)."""
+    return {ch: error_array(run, ch) for ch in group if ch != "horiz"}
+
+
+def group_columns(group: tuple[str, ...], arrays: dict, cols: slice,
+                  work: Workspace) -> Iterator[tuple[str, np.ndarray]]:
+    """(channel, (ships, block) error in a workspace buffer) of each channel of a read group over the epochs
+    `cols`; horiz overwrites pos_n's buffer, so pos_n must be used up before the next item is asked for."""
+    read = {}
+    for ch in group:
+        if ch == "horiz":
+            x = horizontal_error(read["pos_n"], read["pos_e"], out=read["pos_n"])
+        else:
+            shape = (arrays[ch].shape[0], cols.stop - cols.start)
+            x = read[ch] = read_columns(arrays[ch], cols, work.array(f"read{len(read)}", shape))
+        yield ch, x
 
 
 # -- statistics ------------------------------------------------------------------------------------------------
-def finite_ships(x: np.ndarray) -> np.ndarray:
-    return np.isfinite(x).all(axis=1)
-
-
 def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, np.ndarray]:
     """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array.
 
@@ -178,55 +257,106 @@ def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, 
     return {name: result[name] for name in EPOCH_STATS}
 
 
-def channel_statistics(x: np.ndarray, finite: np.ndarray, sample_ships: np.ndarray,
-                       work: Workspace | None = None) -> ChannelStats:
-    work = work or Workspace()
-    maxabs = np.fmax.reduce(np.abs(x, out=work.array("scratch", x.shape)), axis=1)
-    rows = x if finite.all() else x[finite]
-    return ChannelStats(**epoch_statistics(rows, work), final=x[:, -1].copy(), maxabs=maxabs,
-                        samples=x[sample_ships].copy())
+def store_columns(stats: ChannelStats, cols: slice, values: dict[str, np.ndarray]) -> None:
+    for name, column_values in values.items():
+        getattr(stats, name)[cols] = column_values
+
+
+def empty_channel(ships: int, epochs: int, samples: int) -> ChannelStats:
+    """A ChannelStats to fill block by block (max |error| starts all-NaN, which np.fmax ignores)."""
+    return ChannelStats(**{name: np.full(epochs, np.nan) for name in EPOCH_STATS}, final=np.full(ships, np.nan),
+                        maxabs=np.full(ships, np.nan), samples=np.full((samples, epochs), np.nan))
+
+
+def accumulate(stats: ChannelStats, finite: np.ndarray, x: np.ndarray) -> None:
+    """Max |error| and finite flag of every ship over one read block of a channel, into its ChannelStats and its
+    own finite-ship mask, by row reductions of the block itself (no |error| buffer)."""
+    low = np.fmin.reduce(x, axis=1)
+    # max |x| = max(max x, -min x) with NaN ignored; np.abs turns -0.0 and -NaN into the +0.0 and +NaN of |x|
+    np.fmax(stats.maxabs, np.abs(np.fmax(np.fmax.reduce(x, axis=1), -low)), out=stats.maxabs)
+    # np.maximum propagates NaN and shows +inf; np.fmin shows -inf
+    finite &= np.isfinite(np.maximum.reduce(x, axis=1)) & np.isfinite(low)
+
+
+def reduce_epochs(stats: ChannelStats, blocks: Blocks, cols: slice, x: np.ndarray, finite: np.ndarray | None,
+                  work: Workspace) -> None:
+    """Epoch statistics of the read block `cols` of a channel over every ship (finite None) or the finite ones,
+    each compute block copied to a contiguous buffer first: numpy reduces a strided view several times slower."""
+    rows = x.shape[0] if finite is None else int(finite.sum())
+    for part, span in blocks.parts(cols):
+        block = work.array("block", (rows, part.stop - part.start))
+        if finite is None:
+            np.copyto(block, x[:, part])
+        else:
+            np.compress(finite, x[:, part], axis=0, out=block)
+        store_columns(stats, span, epoch_statistics(block, work))
+
+
+def first_pass(group: tuple[str, ...], work: Workspace, run, blocks: Blocks, channels: dict[str, ChannelStats],
+               masks: dict[str, np.ndarray], nonfinite: threading.Event) -> None:
+    """Per-ship values of the channels of a read group (sample histories of the lowest ids, the sample ships
+    when every ship is finite), and their epoch statistics over every ship until some ship of any channel turns
+    out non-finite (from then on they are left to the second pass)."""
+    arrays = group_arrays(run, group)
+    for cols in blocks.read:
+        for ch, x in group_columns(group, arrays, cols, work):
+            stats = channels[ch]
+            stats.samples[:, cols] = x[:len(stats.samples)]
+            if cols.stop == stats.mean.size:
+                stats.final[:] = x[:, -1]
+            accumulate(stats, masks[ch], x)
+            if not masks[ch].all():
+                nonfinite.set()
+            if not nonfinite.is_set():
+                reduce_epochs(stats, blocks, cols, x, None, work)
+
+
+def second_pass(group: tuple[str, ...], work: Workspace, run, blocks: Blocks, channels: dict[str, ChannelStats],
+                finite: np.ndarray, sample_ships: np.ndarray) -> None:
+    """Epoch statistics over the finite ships and the sample ships' histories of the channels of a read group."""
+    arrays = group_arrays(run, group)
+    for cols in blocks.read:
+        for ch, x in group_columns(group, arrays, cols, work):
+            channels[ch].samples[:, cols] = x[sample_ships]
+            reduce_epochs(channels[ch], blocks, cols, x, finite, work)
 
 
 def lowest_ids(finite: np.ndarray, count: int = SAMPLE_SHIPS) -> np.ndarray:
     return np.flatnonzero(finite)[:count]
 
 
-def group_statistics(run, group: tuple[str, ...], work: Workspace) -> dict[str, tuple[np.ndarray, ChannelStats]]:
-    """(own finite-ship mask, ChannelStats over that mask) of each channel in a read group.
-
-    Nothing returned refers to the workspace buffers (ChannelStats holds copies)."""
-    result, read = {}, {}
-    for ch in group:
-        if ch == "horiz":
-            x = horizontal_error(read["pos_n"], read["pos_e"], out=read["pos_n"])
-        else:
-            shape = (int(run.meta["ships"]), int(run.t.size))
-            x = read[ch] = read_error(run, ch, out=work.array(f"read{len(read)}", shape))
-        mask = finite_ships(x)
-        result[ch] = (mask, channel_statistics(x, mask, lowest_ids(mask), work))
-    return result
-
-
-def fleet_statistics(run, workers: int | None = None) -> FleetStats:
-    """Read every error channel once (groups of channels in parallel threads: Zarr decoding, numpy partitions
-    and reductions release the GIL); a channel whose own finite-ship set differs from the fleet's is re-read."""
-    workers = workers or min(MAX_WORKERS, os.cpu_count() or 1)
+def for_each_group(workers: int, task, *args) -> None:
+    """task(group, workspace, *args) for every read group in `workers` threads, a workspace each (Zarr decoding
+    and numpy's reductions and sorts release the GIL); the workspaces go with the threads."""
     local = threading.local()
 
-    def task(group):
+    def run_task(group):
         if not hasattr(local, "work"):
             local.work = Workspace()
-        return group_statistics(run, group, local.work)
+        task(group, local.work, *args)
 
     with ThreadPoolExecutor(workers) as pool:
-        results = {ch: value for result in pool.map(task, read_groups()) for ch, value in result.items()}
-    masks = {ch: results[ch][0] for ch in CHANNELS}
-    channels = {ch: results[ch][1] for ch in CHANNELS}
+        list(pool.map(run_task, read_groups()))
+
+
+def fleet_statistics(run, workers: int | None = None, memory_budget: int | None = None) -> FleetStats:
+    """Stream every error channel once (twice if some ship is non-finite), groups of channels in parallel threads,
+    the block buffers of each pass within `memory_budget` bytes (default DEFAULT_MEMORY_BUDGET)."""
+    workers = workers or min(MAX_WORKERS, os.cpu_count() or 1)
+    budget = DEFAULT_MEMORY_BUDGET if memory_budget is None else int(memory_budget)
+    if budget <= 0:
+        raise ValueError(f"memory budget must be > 0 bytes, got {memory_budget}")
+    ships, epochs = error_array(run, ERROR_CHANNELS[0]).shape
+    channels = {ch: empty_channel(ships, epochs, min(SAMPLE_SHIPS, ships)) for ch in CHANNELS}
+    masks = {ch: np.ones(ships, dtype=bool) for ch in CHANNELS}
+    blocks = plan_blocks(run, budget, workers)
+    for_each_group(workers, first_pass, run, blocks, channels, masks, threading.Event())
     finite = np.logical_and.reduce([masks[ch] for ch in CHANNELS])
     samples = lowest_ids(finite)
-    for ch in CHANNELS:
-        if not np.array_equal(masks[ch], finite):
-            channels[ch] = channel_statistics(read_error(run, ch), finite, samples)
+    if not finite.all():
+        for stats in channels.values():
+            stats.samples = np.empty((samples.size, epochs))
+        for_each_group(workers, second_pass, run, blocks, channels, finite, samples)
     return FleetStats(t=np.asarray(run.t, dtype=np.float64), channels=channels, finite=finite,
                       diverged=diverged_ships(channels, finite), sample_ships=samples,
                       sensors=sensor_columns(run, finite.size))

@@ -108,10 +108,10 @@ def allan_page(fig, run, stats=None) -> bool:
     return True
 
 
-def full_report(run_dir, out_dir=None, log=print) -> dict:
+def full_report(run_dir, out_dir=None, log=print, memory_budget=None) -> dict:
     """The product report: statistics, bounds, PDF and CSV, plus the theory-vs-simulation and Allan pages and
     the predicted sigma columns wherever they apply."""
     from .generate import generate_report
 
     return generate_report(run_dir, out_dir, extra_pages=(theory_page, allan_page), extra_columns=sigma_columns,
-                           log=log)
+                           log=log, memory_budget=memory_budget)
