@@ -15,26 +15,28 @@ INV_5040 = wp.constant(wp.float64(1.0 / 5040.0))
 INV_6 = wp.constant(wp.float64(1.0 / 6.0))
 INV_720 = wp.constant(wp.float64(1.0 / 720.0))
 
-WGS84_A = wp.constant(wp.float64(6378137.0))
-WGS84_F = wp.constant(wp.float64(1.0 / 298.257223563))
-WGS84_E2 = wp.constant(wp.float64((1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)))
+_A = 6378137.0
+_F = 1.0 / 298.257223563
+_E2 = _F * (2.0 - _F)
+WGS84_A = wp.constant(wp.float64(_A))
+WGS84_F = wp.constant(wp.float64(_F))
+WGS84_E2 = wp.constant(wp.float64(_E2))
+ONE_MINUS_E2 = wp.constant(wp.float64(1.0 - _E2))
+TWO_OVER_A = wp.constant(wp.float64(2.0 / _A))
+THREE_OVER_A2 = wp.constant(wp.float64(3.0 / _A**2))
 EARTH_RATE = wp.constant(wp.float64(7.292115e-5))
 GAMMA_E = wp.constant(wp.float64(9.7803253359))      # normal gravity at the equator
 SOMIGLIANA_K = wp.constant(wp.float64(0.00193185265241))
 GRAVITY_M = wp.constant(wp.float64(0.00344978650684))  # w^2 a^2 b / GM
 
 
-ONE_MINUS_E2 = wp.constant(wp.float64(1.0 - (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)))
-TWO_OVER_A = wp.constant(wp.float64(2.0 / 6378137.0))
-THREE_OVER_A2 = wp.constant(wp.float64(3.0 / 6378137.0**2))
-
-
 @wp.struct
 class EarthPoint:
     """Earth quantities at one position: trig of latitude, radii and their reciprocals, normal gravity.
 
-    The reciprocals are formed once per point: the rates below multiply by them, so a position costs three
-    float64 divisions instead of one per rate component (divisions dominate the earth model on a GPU)."""
+    The reciprocals are formed once per point and the rates below multiply by them: a point costs four float64
+    divisions (1/sqrt, sec, two radii) instead of one per rate component, and divisions dominate the earth
+    model on a GPU."""
 
     sin_lat: wp.float64
     cos_lat: wp.float64

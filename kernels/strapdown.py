@@ -96,7 +96,7 @@ def strapdown_update(nav: NavState, inc: Increments, T: wp.float64, algorithm: w
     rate = position_rate(pm, v_avg)
     out.lat = nav.lat + T * rate[0]
     out.lon = nav.lon + T * rate[1]
-    out.h = nav.h - T * v_avg[2]
+    out.h = nav.h + T * rate[2]
     out.dv_prev = v_new - nav.v
     out.dtheta_prev = inc.dtheta2
     out.dv_sub_prev = inc.dv2
