@@ -8,6 +8,7 @@ import json
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -53,41 +54,62 @@ def main():
                               "ships": ships, "steps": 2000, "ship_steps_per_s": rate}), flush=True)
 
 
-def kernel_rate(sc, device, ships, steps, repeats=2, shared=False):
-    """Ship-steps/s of the fleet kernel alone (no transfers, no store), median of repeats; `shared` times
-    fleet_advance_shared on a precomputed truth buffer."""
+def fleet_setup(sc, device, ships, steps):
+    """Kernel inputs of `ships` ships of a scenario on a device, initialised at t = 0, with an output buffer for
+    `steps` updates and no increment recording."""
     import warp as wp
-    from fleetins.kernels.fleet import fleet_advance, fleet_init
+    from fleetins.kernels.fleet import fleet_init
     from fleetins.kernels.strapdown import NavState
     from fleetins.kernels.trajectory import TruthState
 
     sc = sc.with_overrides(ships=ships)
     ids = np.arange(ships)
     with wp.ScopedDevice(device):
-        motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
-        imu = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
-        cfg = runner.build_config(sc, 0, False)
-        ts, ns = wp.empty(ships, dtype=TruthState), wp.empty(ships, dtype=NavState)
-        out = wp.empty((30, steps // sc.output_every + 1, ships), dtype=wp.float64)
-        wp.launch(fleet_init, dim=ships, inputs=[motion, ts, ns, out])
-        rs, rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
-        times = []
-        if shared:
-            from fleetins.kernels.fleet import fleet_advance_shared
+        f = SimpleNamespace(sc=sc, ids=ids)
+        f.motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
+        f.imu = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
+        f.cfg = runner.build_config(sc, 0, False)
+        f.ts, f.ns = wp.empty(ships, dtype=TruthState), wp.empty(ships, dtype=NavState)
+        f.out = wp.empty((30, steps // sc.output_every + 1, ships), dtype=wp.float64)
+        wp.launch(fleet_init, dim=ships, inputs=[f.motion, f.ts, f.ns, f.out])
+        f.rs, f.rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
+    return f
 
-            adv = runner.SharedAdvance(sc, imu, cfg, ns, device, steps, steps // sc.output_every)
-            adv(0, steps, out, rs, rb)   # fills the truth buffers (and warms up)
-        for r in range(repeats + 1):
-            wp.synchronize()
-            t = time.perf_counter()
-            if shared:
-                wp.launch(fleet_advance_shared, dim=ships, inputs=[imu, cfg, ns, r * steps, steps, adv.steps_dev,
-                                                                   adv.epochs_dev, out, rs, rb])
-            else:
-                wp.launch(fleet_advance, dim=ships, inputs=[motion, imu, cfg, ts, ns, r * steps, steps, out, rs, rb])
-            wp.synchronize()
-            times.append(time.perf_counter() - t)
+
+def median_rate(launch, ships, steps, repeats, reset=None):
+    """Ship-steps/s of `launch(r)` (r = 0 .. repeats, the first a warm-up), median over the rest; `reset()`, if
+    given, runs untimed before each launch."""
+    import warp as wp
+
+    times = []
+    for r in range(repeats + 1):
+        if reset is not None:
+            reset()
+        wp.synchronize()
+        t = time.perf_counter()
+        launch(r)
+        wp.synchronize()
+        times.append(time.perf_counter() - t)
     return ships * steps / float(np.median(times[1:] or times))
+
+
+def kernel_rate(sc, device, ships, steps, repeats=2, shared=False):
+    """Ship-steps/s of the fleet kernel alone (no transfers, no store), median of repeats; `shared` times
+    fleet_advance_shared on a precomputed truth buffer."""
+    import warp as wp
+    from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared
+
+    f = fleet_setup(sc, device, ships, steps)
+    with wp.ScopedDevice(device):
+        if shared:
+            adv = runner.SharedAdvance(f.sc, f.imu, f.cfg, f.ns, device, steps, steps // f.sc.output_every)
+            adv(0, steps, f.out, f.rs, f.rb)   # fills the truth buffers (and warms up)
+            return median_rate(lambda r: wp.launch(
+                fleet_advance_shared, dim=ships, inputs=[f.imu, f.cfg, f.ns, r * steps, steps, adv.steps_dev,
+                                                         adv.epochs_dev, f.out, f.rs, f.rb]), ships, steps, repeats)
+        return median_rate(lambda r: wp.launch(
+            fleet_advance, dim=ships, inputs=[f.motion, f.imu, f.cfg, f.ts, f.ns, r * steps, steps, f.out, f.rs,
+                                              f.rb]), ships, steps, repeats)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from gpu_check import ROOT  # noqa: E402
+from gpu_check import ROOT, fleet_setup, median_rate  # noqa: E402
 from fleetins.engine import runner  # noqa: E402
 from fleetins.engine.scenario import load_scenario  # noqa: E402
 
@@ -41,44 +41,41 @@ def main():
     ap.add_argument("--device", default="cuda:0")
     a = ap.parse_args()
     wp = runner.warp()
-    from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared, fleet_init
-    from fleetins.kernels.strapdown import NavState
-    from fleetins.kernels.trajectory import TruthState
+    from fleetins.kernels.fleet import fleet_advance, fleet_advance_shared
     from variant_kernels import fleet_advance_shared_reload
 
     caps = lambda s: [None if c == "none" else int(c) for c in s.split(",") if c]  # noqa: E731
     blocks = [int(b) for b in a.blocks.split(",")]
     sc = load_scenario(ROOT / "scenarios/seed-paper.toml", ships=a.ships, duration=20)
     ships, steps, device = a.ships, a.steps, a.device
-    ids = np.arange(ships)
+    f = fleet_setup(sc, device, ships, steps)
     with wp.ScopedDevice(device):
-        motion = runner.build_motion(sc, runner.draw_dispersion(sc, ids), device)
-        imu = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
-        cfg = runner.build_config(sc, 0, False)
-        ts, ns = wp.empty(ships, dtype=TruthState), wp.empty(ships, dtype=NavState)
-        out = wp.empty((30, steps // sc.output_every + 1, ships), dtype=wp.float64)
-        wp.launch(fleet_init, dim=ships, inputs=[motion, ts, ns, out])
-        ts0, ns0 = wp.clone(ts), wp.clone(ns)
-        rs, rb = wp.full(ships, -1, dtype=wp.int32), wp.empty((1, 1, 12), dtype=wp.float64)
-        adv = runner.SharedAdvance(sc, imu, cfg, ns, device, steps, steps // sc.output_every)
-        adv(0, steps, out, rs, rb)
-        reference = {}
+        ts0, ns0 = wp.clone(f.ts), wp.clone(f.ns)
+        adv = runner.SharedAdvance(f.sc, f.imu, f.cfg, f.ns, device, steps, steps // f.sc.output_every)
+        adv(0, steps, f.out, f.rs, f.rb)
+
+        def reset():
+            """Every launch from the same initial state, so that every variant computes the same numbers."""
+            wp.copy(f.ns, ns0)
+            wp.copy(f.ts, ts0)
+
+        def launch(kernel, shared, imu, block):
+            if shared:
+                inputs = [imu, f.cfg, f.ns, 0, steps, adv.steps_dev, adv.epochs_dev, f.out, f.rs, f.rb]
+            else:
+                inputs = [f.motion, imu, f.cfg, f.ts, f.ns, 0, steps, f.out, f.rs, f.rb]
+            wp.launch(kernel, dim=ships, block_dim=block, inputs=inputs)
+
         # cost split of the default shared kernel: without white noise (no Philox, no Box-Muller)
-        quiet = runner.build_imu(sc, runner.draw_sensors(sc, ids), device)
+        quiet = runner.build_imu(f.sc, runner.draw_sensors(f.sc, f.ids), device)
         quiet.gyro_noise_on = 0
         quiet.accel_noise_on = 0
         for block in (128, 256):
-            times = []
-            for r in range(4):
-                wp.copy(ns, ns0)
-                wp.synchronize()
-                t = time.perf_counter()
-                wp.launch(fleet_advance_shared, dim=ships, block_dim=block,
-                          inputs=[quiet, cfg, ns, 0, steps, adv.steps_dev, adv.epochs_dev, out, rs, rb])
-                wp.synchronize()
-                times.append(time.perf_counter() - t)
+            rate = median_rate(lambda r: launch(fleet_advance_shared, True, quiet, block), ships, steps, 3,
+                               reset)
             print(json.dumps({"kernel": "shared", "noise": False, "block": block, "ships": ships, "steps": steps,
-                              "ship_steps_per_s": ships * steps / float(np.median(times[1:]))}), flush=True)
+                              "ship_steps_per_s": rate}), flush=True)
+        reference = {}
         for name, base, cap_list in (("shared", fleet_advance_shared, caps(a.shared_caps)),
                                      ("shared-reload", fleet_advance_shared_reload, caps(a.reload_caps)),
                                      ("per-ship", fleet_advance, caps(a.fused_caps))):
@@ -88,30 +85,14 @@ def main():
                 wp.load_module(k.module, device=device)
                 compile_s = time.perf_counter() - t
                 for block in blocks:
-                    times = []
-                    for r in range(4):
-                        wp.copy(ns, ns0)
-                        wp.copy(ts, ts0)
-                        wp.synchronize()
-                        t = time.perf_counter()
-                        if name.startswith("shared"):
-                            wp.launch(k, dim=ships, block_dim=block,
-                                      inputs=[imu, cfg, ns, 0, steps, adv.steps_dev, adv.epochs_dev, out, rs, rb])
-                        else:
-                            wp.launch(k, dim=ships, block_dim=block,
-                                      inputs=[motion, imu, cfg, ts, ns, 0, steps, out, rs, rb])
-                        wp.synchronize()
-                        times.append(time.perf_counter() - t)
-                    result = out.numpy()
-                    same = None
+                    rate = median_rate(lambda r: launch(k, name.startswith("shared"), f.imu, block), ships, steps, 3,
+                                       reset)
+                    result = f.out.numpy()
                     family = name.split("-")[0]
-                    if family in reference:
-                        same = bool(np.array_equal(result, reference[family]))
-                    else:
-                        reference[family] = result
+                    same = bool(np.array_equal(result, reference[family])) if family in reference else None
+                    reference.setdefault(family, result)
                     print(json.dumps({"kernel": name, "max_registers": cap, "block": block, "ships": ships,
-                                      "steps": steps, "compile_s": round(compile_s, 2),
-                                      "ship_steps_per_s": ships * steps / float(np.median(times[1:])),
+                                      "steps": steps, "compile_s": round(compile_s, 2), "ship_steps_per_s": rate,
                                       "identical_to_first": same}), flush=True)
 
 

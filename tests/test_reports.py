@@ -10,6 +10,7 @@ import pytest
 
 from fleetins.engine.store import ERROR_CHANNELS, RunWriter, load_run
 from fleetins.reports import generate_report, main
+from fleetins.reports.bench_report import synthetic_sensors
 from fleetins.reports.bounds import SCHULER_RATE, fit_bound
 from fleetins.reports.stats import CHANNELS, EPOCH_STATS
 
@@ -36,10 +37,7 @@ def write_run(run_dir, t, errors: dict, *, sensors=None, shard_ships=10, seed=11
                               epoch_chunk=max(1, t.size // 2))
     errors = {ch: errors.get(ch, np.zeros((ships, t.size))) for ch in ERROR_CHANNELS}
     rng = np.random.default_rng(seed)
-    sensors = sensors or {"gyro_bias": 1e-8 * rng.standard_normal((ships, 3)),
-                          "gyro_scale": 1e-5 * rng.standard_normal((ships, 3)),
-                          "accel_bias": 1e-4 * rng.standard_normal((ships, 3)),
-                          "accel_scale": 1e-5 * rng.standard_normal((ships, 3))}
+    sensors = sensors or synthetic_sensors(rng, ships)
     for shard, (a, b) in enumerate(writer.shards):
         writer.write_epochs(a, 0, {"error": {ch: v[a:b] for ch, v in errors.items()}})
         writer.write_sensors(a, {name: v[a:b] for name, v in sensors.items()})
