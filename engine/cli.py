@@ -172,10 +172,17 @@ def scenario_path(name: str) -> Path:
     return shipped if shipped.exists() else p
 
 
+def scenario_warnings(sc) -> None:
+    """One stderr line per questionable but legal setting (e.g. filter states the aiding cannot observe)."""
+    for key, message in sc.warnings:
+        print(f"warning: {sc.path}: {key}: {message}", file=sys.stderr)
+
+
 def cmd_check(args) -> int:
     from .scenario import load_scenario
 
     sc = load_scenario(scenario_path(args.scenario))
+    scenario_warnings(sc)
     ships = f"{sc.ships} ship{'s' if sc.ships != 1 else ''}"
     print(f"{sc.path}: ok: {sc.name}, {ships}, {sc.duration:g} s at {sc.dt * 1e3:g} ms "
           f"({sc.steps} updates, {sc.epochs} epochs), {sc.algorithm}, vertical {sc.vertical_channel}")
@@ -273,6 +280,7 @@ def _new_run(args) -> Path:
     overrides = {k: v for k, v in (("ships", args.ships), ("seed", args.seed), ("duration", args.duration))
                  if v is not None}
     sc = load_scenario(scenario_path(args.scenario), **overrides)
+    scenario_warnings(sc)
     run_dir = Path(args.out) if args.out is not None else Path("runs") / sc.name
     _check_out(run_dir)
     request = runner.RunRequest(perfect_imu=args.perfect_imu, record_imu=args.record_imu, truth=args.truth,

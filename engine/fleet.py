@@ -15,7 +15,8 @@ import numpy as np
 
 from .devices import load_kernel, warp
 from .errors import RunError
-from .parameters import build_config, build_imu, build_motion, draw_dispersion, draw_sensors, ship_ids
+from .parameters import (build_config, build_imu, build_motion, draw_dispersion, draw_initial_errors, draw_sensors,
+                         ship_ids)
 from .physics.channels import N_OUTPUT_CHANNELS
 from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
@@ -122,6 +123,13 @@ class Fleet:
         from fleetins.kernels.fleet import fleet_init
 
         wp.launch(fleet_init, dim=self.ships, device=self.device, inputs=[self.motion, self.state, self.output])
+        if self.sc.initial_error is not None:
+            from fleetins.kernels.fleet import apply_initial_error
+
+            errors = wp.array(draw_initial_errors(self.sc, ship_ids(self.ship0, self.ship1)), dtype=wp.float64,
+                              device=self.device)
+            wp.launch(apply_initial_error, dim=self.ships, device=self.device,
+                      inputs=[self.state, errors, self.output])
         if self.full_sensor_model:
             from fleetins.kernels.fleet import sensor_init
 

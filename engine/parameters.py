@@ -207,6 +207,17 @@ def _sensor_terms(spec, kind: str, sensors: dict, h: float, device: str, full: b
     return t
 
 
+def draw_initial_errors(sc: Scenario, ships: np.ndarray) -> np.ndarray:
+    """Each ship's INS initialisation error (ships, 9): phi N, E, D (rad), velocity N, E, D (m/s), position N, E,
+    D (m), sigma N(0, 1) per axis from DOMAIN_INITIAL_ERROR (zeros without [initial_error])."""
+    if sc.initial_error is None:
+        return np.zeros((len(ships), 9))
+    z = philox.standard_normals(sc.seed, ships, philox.DOMAIN_INITIAL_ERROR, 9)
+    e = sc.initial_error
+    sigma = np.asarray(e.attitude + e.velocity + e.position, dtype=np.float64)
+    return sigma[None, :] * z
+
+
 def build_config(sc: Scenario, ship0: int, recording: bool):
     from fleetins.kernels.fleet import RunConfig
 

@@ -97,7 +97,15 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "initial_error", "aiding", "filter")
+_INITIAL_ERROR_KEYS = ("attitude", "velocity", "position")
+AIDING_KINDS = ("gnss",)
+_AIDING_KEYS = ("kind", "rate", "position_noise", "velocity_noise", "start", "stop", "outage")
+_OUTAGE_KEYS = ("start", "duration")
+FILTER_STATES = (15,)
+_FILTER_KEYS = ("states", "rate", "gyro_noise", "accel_noise", "gyro_bias_sigma", "accel_bias_sigma",
+                "gyro_bias_drift", "accel_bias_drift", "attitude_sigma", "velocity_sigma", "position_sigma",
+                "position_noise", "velocity_noise")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
@@ -208,6 +216,57 @@ class SensorSpec:
 
 
 @dataclass(frozen=True)
+class InitialError:
+    """1-sigma per axis of each ship's INS initialisation error, drawn from DOMAIN_INITIAL_ERROR."""
+
+    attitude: tuple[float, float, float]   # phi about north, east, down, rad
+    velocity: tuple[float, float, float]   # north, east, down, m/s
+    position: tuple[float, float, float]   # north, east, down, m
+
+
+@dataclass(frozen=True)
+class Outage:
+    start: float   # s
+    stop: float    # s (exclusive)
+
+
+@dataclass(frozen=True)
+class Aiding:
+    """One aiding source: GNSS position and velocity fixes (NED) every `every` updates."""
+
+    kind: str
+    interval: float                           # s between fixes
+    every: int                                # updates between fixes
+    position_noise: tuple[float, float, float]   # 1-sigma north, east, down, m (0: not measured)
+    velocity_noise: tuple[float, float, float]   # 1-sigma north, east, down, m/s (0: not measured)
+    measure_position: bool
+    measure_velocity: bool
+    start: float                              # s, first fix at or after it
+    stop: float                               # s, last fix at or before it
+    outages: tuple[Outage, ...]
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """The error-state Kalman filter of kernels/filter.py and the models it assumes (which may be mis-tuned)."""
+
+    states: int
+    interval: float                           # s between covariance propagations
+    every: int                                # updates between covariance propagations
+    gyro_noise: tuple[float, float, float]    # assumed angle random walk, rad/sqrt(s)
+    accel_noise: tuple[float, float, float]   # assumed velocity random walk, m/s/sqrt(s)
+    gyro_bias_sigma: tuple[float, float, float]    # initial 1-sigma of the gyro bias, rad/s
+    accel_bias_sigma: tuple[float, float, float]   # initial 1-sigma of the accelerometer bias, m/s^2
+    gyro_bias_drift: tuple[float, float, float]    # assumed rate random walk of the gyro bias, rad/s/sqrt(s)
+    accel_bias_drift: tuple[float, float, float]   # assumed random walk of the accelerometer bias, m/s^2/sqrt(s)
+    attitude_sigma: tuple[float, float, float]     # initial 1-sigma of phi (N, E, D), rad
+    velocity_sigma: tuple[float, float, float]     # initial 1-sigma of the velocity error, m/s
+    position_sigma: tuple[float, float, float]     # initial 1-sigma of the position error (N, E, D), m
+    position_noise: tuple[float, float, float]     # assumed GNSS position noise, m
+    velocity_noise: tuple[float, float, float]     # assumed GNSS velocity noise, m/s
+
+
+@dataclass(frozen=True)
 class Scenario:
     path: str
     name: str
@@ -244,6 +303,10 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
+    initial_error: InitialError | None = None
+    aiding: tuple[Aiding, ...] = ()
+    filter: FilterSpec | None = None
+    warnings: tuple[tuple[str, str], ...] = ()   # (key, message): legal but questionable (one stderr line each)
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""
@@ -256,9 +319,16 @@ class Scenario:
             if duration is not None:
                 changes["duration"] = _override_duration(duration)
                 changes.update(_timing(self.dt, self.output_interval, changes["duration"], "--duration"))
+                for i, a in enumerate(self.aiding):
+                    _check_aiding_window(a, changes["duration"], f"aiding[{i}]", "--duration")
         except _Invalid as err:
             raise ScenarioError(self.path, err.key, err.message) from None
         return dataclasses.replace(self, **changes)
+
+    @property
+    def aided(self) -> bool:
+        """True when a Kalman filter runs (kernels/filter.py): the aided kernels instead of the free-inertial ones."""
+        return self.filter is not None
 
     def perfect(self) -> Scenario:
         """Copy with error-free sensors (no bias, scale factor or noise, fixed or random)."""
@@ -542,6 +612,7 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     h = 0.5 * fields["dt"]
     fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS["gyro"]), "gyro", grade, h)
     fields["accel"] = _sensor(imu.table("accel", _SENSOR_KEYS["accel"]), "accel", grade, h)
+    fields.update(_aided(root, fields))
     return fields
 
 
@@ -897,6 +968,141 @@ def _check_sigma_matrix(table: _Table, name: str, matrix):
     return matrix
 
 
+# --- initial errors, aiding, filter --------------------------------------------------------------------
+
+
+def _aided(root: _Table, fields: dict) -> dict[str, Any]:
+    """[initial_error], [[aiding]] and [filter]: present together or the filter absent (free inertial)."""
+    out: dict[str, Any] = {}
+    warnings: list[tuple[str, str]] = []
+    err = root.table("initial_error", _INITIAL_ERROR_KEYS)
+    if root.has("initial_error"):
+        out["initial_error"] = InitialError(
+            err.triad("attitude", "small_angle", 0.0), err.triad("velocity", "speed", 0.0),
+            err.triad("position", "length", 0.0))
+        vertical = fields["vertical_channel"] != VerticalChannel.FREE.label
+        if vertical and (out["initial_error"].velocity[2] or out["initial_error"].position[2]):
+            warnings.append((err.child("position" if out["initial_error"].position[2] else "velocity"),
+                             f"the down component is overwritten by run.vertical_channel = "
+                             f"{fields['vertical_channel']!r} (only 'free' keeps a vertical error)"))
+    aiding = tuple(_aiding_source(t, fields, i) for i, t in enumerate(root.tables("aiding", _AIDING_KEYS)))
+    filt = root.table("filter", _FILTER_KEYS)
+    if aiding and not root.has("filter"):
+        raise _Invalid("filter", "missing table: [[aiding]] needs a [filter] to use its fixes")
+    if root.has("filter"):
+        if not aiding:
+            raise _Invalid("aiding", "missing: a [filter] needs at least one [[aiding]] source")
+        if fields["vertical_channel"] == VerticalChannel.HOLD.label:
+            raise _Invalid("run.vertical_channel", "'hold' is not modelled by the filter: use 'truth' or 'free'")
+        out["filter"] = _filter(filt, fields, aiding, out.get("initial_error"), warnings)
+        out["aiding"] = aiding
+    else:
+        _filter(filt, fields, (), None, [])   # the schema reads every key
+    out["warnings"] = tuple(warnings)
+    return out
+
+
+def _rate_interval(table: _Table, name: str, default: str | None, dt: float, required: bool = False):
+    """A rate ("1 Hz") as its interval in seconds and in updates of run.dt (a whole multiple)."""
+    omega = _positive(table.quantity(name, "frequency", default, required=required), table.child(name))
+    interval = 2.0 * math.pi / omega
+    every = _multiple(interval, dt)
+    if every is None:
+        raise _Invalid(table.child(name), f"its interval {interval:.6g} s is not a whole multiple of run.dt "
+                                          f"({dt:g} s)")
+    return every * dt, every
+
+
+def _aiding_source(table: _Table, fields: dict, i: int) -> Aiding:
+    kind = table.string("kind", choices=AIDING_KINDS, required=True)
+    interval, every = _rate_interval(table, "rate", None, fields["dt"], required=True)
+    pos = table.triad("position_noise", "length", 0.0)
+    vel = table.triad("velocity_noise", "speed", 0.0)
+    measure_pos, measure_vel = table.has("position_noise"), table.has("velocity_noise")
+    for name, sigmas, measured in (("position_noise", pos, measure_pos), ("velocity_noise", vel, measure_vel)):
+        if measured and not all(v > 0.0 for v in sigmas):
+            raise _Invalid(table.child(name), "must be > 0 on every axis (a perfect fix is singular for the filter)")
+    if not (measure_pos or measure_vel):
+        raise _Invalid(table.child("position_noise"), "missing: give position_noise and/or velocity_noise")
+    start = _at_least(table.quantity("start", "time", "0 s"), 0.0, table.child("start"))
+    if table.has("stop"):
+        stop = table.quantity("stop", "time")
+    else:
+        _record(table, "stop", "quantity", dimension="time", default=None, required=False)
+        stop = fields["duration"]
+    outages = []
+    for o in table.tables("outage", _OUTAGE_KEYS):
+        o_start = _at_least(o.quantity("start", "time", required=True), 0.0, o.child("start"))
+        o_len = _positive(o.quantity("duration", "time", required=True), o.child("duration"))
+        outages.append(Outage(o_start, o_start + o_len))
+    source = Aiding(kind, interval, every, pos, vel, measure_pos, measure_vel, start, stop, tuple(outages))
+    _check_aiding_window(source, fields["duration"], table.key, "run.duration")
+    return source
+
+
+def _check_aiding_window(a: Aiding, duration: float, key: str, duration_key: str) -> None:
+    if a.stop <= a.start:
+        raise _Invalid(f"{key}.stop", f"must be after start ({a.start:g} s)")
+    if a.stop > duration * (1.0 + MULTIPLE_RTOL):
+        raise _Invalid(f"{key}.stop", f"{a.stop:g} s is after the end of the run ({duration:g} s, {duration_key})")
+    for k, o in enumerate(a.outages):
+        if o.start >= duration or o.stop > duration * (1.0 + MULTIPLE_RTOL):
+            raise _Invalid(f"{key}.outage[{k}]", f"{o.start:g} s to {o.stop:g} s is outside the run "
+                                                 f"(0 to {duration:g} s, {duration_key})")
+
+
+def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: InitialError | None,
+            warnings: list) -> FilterSpec | None:
+    states = table.integer("states", 15)
+    if states not in FILTER_STATES:
+        raise _Invalid(table.child("states"), f"{states} is not one of {', '.join(map(str, FILTER_STATES))} "
+                                              "(attitude, velocity, position, gyro bias, accelerometer bias)")
+    interval, every = _rate_interval(table, "rate", "10 Hz", fields["dt"])
+    for i, a in enumerate(aiding):
+        if a.every % every:
+            raise _Invalid(f"aiding[{i}].rate", f"its interval {a.interval:g} s is not a whole multiple of the "
+                                                f"filter's propagation interval ({interval:g} s, filter.rate)")
+    gyro, accel = fields["gyro"], fields["accel"]
+    rss = lambda a, b: tuple(math.hypot(x, y) for x, y in zip(a, b))  # noqa: E731
+    init = initial or InitialError(_ZERO3, _ZERO3, _ZERO3)
+    gnss = next((a for a in aiding if a.kind == "gnss"), None)
+    spec = FilterSpec(
+        states=states, interval=interval, every=every,
+        gyro_noise=_triad_or(table, "gyro_noise", "arw", gyro.noise_density),
+        accel_noise=_triad_or(table, "accel_noise", "vrw", accel.noise_density),
+        gyro_bias_sigma=_triad_or(table, "gyro_bias_sigma", "rate", rss(gyro.bias, gyro.bias_sigma)),
+        accel_bias_sigma=_triad_or(table, "accel_bias_sigma", "accel", rss(accel.bias, accel.bias_sigma)),
+        gyro_bias_drift=_triad_or(table, "gyro_bias_drift", "rrw", _ZERO3),
+        accel_bias_drift=_triad_or(table, "accel_bias_drift", "accel_rw", _ZERO3),
+        attitude_sigma=_triad_or(table, "attitude_sigma", "small_angle", init.attitude),
+        velocity_sigma=_triad_or(table, "velocity_sigma", "speed", init.velocity),
+        position_sigma=_triad_or(table, "position_sigma", "length", init.position),
+        position_noise=_triad_or(table, "position_noise", "length", gnss.position_noise if gnss else _ZERO3),
+        velocity_noise=_triad_or(table, "velocity_noise", "speed", gnss.velocity_noise if gnss else _ZERO3),
+    )
+    if not aiding:
+        return None
+    for name in ("position_noise", "velocity_noise"):
+        measured = any(getattr(a, "measure_" + name.split("_")[0]) for a in aiding)
+        if measured and table.has(name) and not all(v > 0.0 for v in getattr(spec, name)):
+            raise _Invalid(table.child(name), "must be > 0 on every axis")
+    if not any(a.measure_position for a in aiding):
+        warnings.append(("aiding", "no source measures position: the filter's latitude and longitude errors are "
+                                   "unobservable (they drift with the velocity error)"))
+    manoeuvres = any(seg.kind in ("turn", "accelerate") for seg in fields["segments"])
+    if not manoeuvres:
+        warnings.append(("filter.states", "the motion has no turn or accelerate segment: heading and the horizontal "
+                                          "accelerometer biases are unobservable (only their combination with the "
+                                          "level errors is), their sigma stays near its initial value"))
+    return spec
+
+
+def _triad_or(table: _Table, name: str, dimension: str, default: tuple) -> tuple[float, float, float]:
+    """A non-negative triad, or `default` (the scenario's own value) when absent."""
+    value = table.triad(name, dimension, 0.0)
+    return value if table.has(name) else tuple(default)
+
+
 # Every table, segment kind and alternative key once, so that parsing it reads every key the parser knows.
 _EVERY_KEY = """
 [run]
@@ -929,6 +1135,14 @@ yaw = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequenc
 surge = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 sway = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 heave = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
+[initial_error]
+attitude = "1 arcmin"
+[[aiding]]
+kind = "gnss"
+rate = "1 Hz"
+position_noise = "1 m"
+outage = [ { start = "1 s", duration = "1 s" } ]
+[filter]
 """
 
 

@@ -111,6 +111,45 @@ DESCRIPTIONS = {
        for s in ("gyro", "accel")},
     "imu.gyro.noise": "white-noise density (angle random walk); per sub-sample sigma = noise sqrt(T/2)",
     "imu.accel.noise": "white-noise density (velocity random walk); per sub-sample sigma = noise sqrt(T/2)",
+    "initial_error": "each ship's INS initialisation error, drawn per ship and axis from N(0, sigma^2) (counter "
+                     "RNG domain 9); without the table the INS starts exactly at the truth",
+    "initial_error.attitude": "1-sigma of the attitude error phi about north, east, down (C_nav = (I - [phi x]) "
+                              "C_true)",
+    "initial_error.velocity": "1-sigma of the north, east, down velocity error (down: kept only with "
+                              "run.vertical_channel = \"free\")",
+    "initial_error.position": "1-sigma of the north, east, down position error (down: kept only with "
+                              "run.vertical_channel = \"free\")",
+    "aiding": "aiding sources; with a [filter] each fix is a Kalman measurement update (kernels/filter.py)",
+    "aiding[].kind": "the source: GNSS position and velocity fixes in NED (truth plus white noise, counter RNG "
+                     "domain 7)",
+    "aiding[].rate": "fix rate; its interval must be a whole multiple of run.dt and of the filter's propagation "
+                     "interval",
+    "aiding[].position_noise": "1-sigma of the north, east, down position noise (> 0); absent: position not measured",
+    "aiding[].velocity_noise": "1-sigma of the north, east, down velocity noise (> 0); absent: velocity not measured",
+    "aiding[].start": "time of the first fix (fixes at start <= t <= stop)",
+    "aiding[].stop": "time of the last fix (default: the end of the run; within the run)",
+    "aiding[].outage": "windows without fixes, each within the run",
+    "aiding[].outage[].start": "start of the outage (no fix at start <= t < start + duration)",
+    "aiding[].outage[].duration": "length of the outage",
+    "filter": "the error-state Kalman filter, one per ship inside the fleet kernel, closed loop (its estimates "
+              "correct the INS and the IMU increments); each key is the model the filter assumes, by default the "
+              "scenario's own (set one to mis-tune the filter on purpose)",
+    "filter.states": "15: attitude error, velocity error, position error (latitude, longitude, height), gyro bias, "
+                     "accelerometer bias",
+    "filter.rate": "rate of the covariance propagation (discrete transition of the linear SINS error model)",
+    "filter.gyro_noise": "assumed gyro angle random walk (default imu.gyro.noise)",
+    "filter.accel_noise": "assumed accelerometer velocity random walk (default imu.accel.noise)",
+    "filter.gyro_bias_sigma": "initial 1-sigma of the gyro bias (default: the rss of imu.gyro.bias and bias_sigma)",
+    "filter.accel_bias_sigma": "initial 1-sigma of the accelerometer bias (default: the rss of imu.accel.bias and "
+                               "bias_sigma)",
+    "filter.gyro_bias_drift": "assumed random walk of the gyro bias (process noise keeping the filter open; "
+                              "default 0)",
+    "filter.accel_bias_drift": "assumed random walk of the accelerometer bias (default 0)",
+    "filter.attitude_sigma": "initial 1-sigma of phi (N, E, D) (default initial_error.attitude)",
+    "filter.velocity_sigma": "initial 1-sigma of the velocity error (default initial_error.velocity)",
+    "filter.position_sigma": "initial 1-sigma of the position error N, E, D (default initial_error.position)",
+    "filter.position_noise": "assumed GNSS position noise (default the aiding's position_noise)",
+    "filter.velocity_noise": "assumed GNSS velocity noise (default the aiding's velocity_noise)",
 }
 
 EXAMPLES = {
@@ -137,7 +176,17 @@ EXAMPLES = {
     "imu.gyro.scale_factor_asymmetry": "2 ppm", "imu.accel.scale_factor_asymmetry": "20 ppm",
     "imu.gyro.scale_factor_asymmetry_sigma": "2 ppm", "imu.accel.scale_factor_asymmetry_sigma": "20 ppm",
     "imu.gyro.misalignment": "10 urad", "imu.accel.misalignment": "10 arcsec",
-    "imu.gyro.misalignment_sigma": "5 arcsec", "imu.accel.misalignment_sigma": "20 urad",
+    "imu.gyro.misalignment_sigma": "5 arcsec",
+    "initial_error.attitude": "20 arcsec", "initial_error.velocity": "0.05 m/s",
+    "initial_error.position": "5 m", "aiding[].kind": "gnss", "aiding[].rate": "1 Hz",
+    "aiding[].position_noise": "2 m", "aiding[].velocity_noise": "0.05 m/s",
+    "aiding[].start": "0 s", "aiding[].stop": "3600 s", "aiding[].outage[].start": "1800 s",
+    "aiding[].outage[].duration": "300 s", "filter.states": 15, "filter.rate": "10 Hz",
+    "filter.gyro_noise": "0.002 deg/sqrt(h)", "filter.accel_noise": "10 ug/sqrt(Hz)",
+    "filter.gyro_bias_sigma": "0.005 deg/h", "filter.accel_bias_sigma": "25 ug",
+    "filter.gyro_bias_drift": "0.0001 deg/h/sqrt(h)", "filter.accel_bias_drift": "1 ug/sqrt(h)",
+    "filter.attitude_sigma": "1 arcmin", "filter.velocity_sigma": "0.1 m/s", "filter.position_sigma": "10 m",
+    "filter.position_noise": "3 m", "filter.velocity_noise": "0.1 m/s", "imu.accel.misalignment_sigma": "20 urad",
     "imu.gyro.resolution": "0.1 urad", "imu.accel.resolution": "0.05 mm/s",
     "imu.gyro.g_sensitivity": "1 deg/h/g", "imu.gyro.g_sensitivity_sigma": "0.5 deg/h/g",
 }
@@ -182,8 +231,10 @@ def _value(entry: dict) -> tuple[str, str]:
             example = f"{q} (diagonal), or [[{q}, {zero}, {zero}], [{zero}, {q}, {zero}], [{zero}, {zero}, {q}]]"
         elif entry.get("short") == "off-diagonal":
             example = f"{q} (every off-diagonal entry), or a 3x3 array"
-        else:
+        elif kind == "matrix":
             example = f"[[{zero}, {q}, {zero}], [{zero}, {zero}, {zero}], [{zero}, {zero}, {zero}]]"
+        else:
+            example = q
         return described, example
     if kind == "string":
         choices = entry.get("choices")

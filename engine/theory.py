@@ -9,7 +9,7 @@ import numpy as np
 
 from .fleet import PROFILE_INTERVAL, truth_profile
 from .physics.channels import CHANNEL_UNITS, DISPLAY_UNITS
-from .physics.linear_error import propagate, sensors_from_scenario
+from .physics.linear_error import initial_error_covariance, propagate, sensors_from_scenario
 from .scenario import load_scenario
 from .store import atomic_file
 
@@ -19,7 +19,15 @@ def predict(sc) -> dict:
     t_out = np.arange(sc.epochs) * sc.output_interval
     idx = np.rint(t_out / (prof["t"][1] - prof["t"][0])).astype(int)
     return propagate(prof, sensors_from_scenario(sc.to_dict()), vertical_channel=sc.vertical_channel,
-                     output_index=idx)
+                     output_index=idx, initial_cov=initial_covariance(sc))
+
+
+def initial_covariance(sc):
+    """P0 of the navigation errors from [initial_error] (None: the INS starts at the truth)."""
+    e = sc.initial_error
+    if e is None:
+        return None
+    return initial_error_covariance(e.attitude, e.velocity, e.position, sc.latitude, sc.height)
 
 
 def covariance_command(path, out=None) -> int:

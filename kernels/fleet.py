@@ -21,7 +21,8 @@ import warp as wp
 
 from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 
-from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler
+from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
+from .earth import earth_point
 from .error import write_epoch
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
@@ -169,6 +170,34 @@ def fleet_init(motion: Motion, state: FleetState, out: FleetOutput):
     st = initial_truth(motion, i)
     nav = initial_nav(st)
     state.truth[i] = st
+    state.nav[i] = nav
+    write_epoch(out.epochs, 0, i, st, nav)
+
+
+@wp.func
+def perturbed_nav(nav: NavState, st: TruthState, att: wp.vec3d, vel: wp.vec3d, pos: wp.vec3d):
+    """The INS initialised with errors: C_nav = (I - [phi x]) C_true (q_nav = q(-phi) q_true), v + dv, and the
+    position moved by north, east, down metres at the true point's radii."""
+    out = nav
+    out.q = quat_normalize(quat_mul(quat_from_rotvec(-att), nav.q))
+    out.v = nav.v + vel
+    p = earth_point(st.node.sin_lat, st.node.cos_lat, st.h)
+    out.lat = nav.lat + pos[0] * p.inv_r_meridian
+    out.lon = nav.lon + pos[1] * p.inv_r_normal * p.sec_lat
+    out.h = nav.h - pos[2]
+    out.h_hold = out.h
+    return without_residues(out)
+
+
+@wp.kernel
+def apply_initial_error(state: FleetState, errors: wp.array2d(dtype=wp.float64), out: FleetOutput):
+    """After `fleet_init`: each ship's drawn initialisation error [ship, 9] (engine/parameters.py
+    draw_initial_errors) applied to its INS, and epoch 0 written again."""
+    i = wp.tid()
+    st = state.truth[i]
+    nav = perturbed_nav(state.nav[i], st, wp.vec3d(errors[i, 0], errors[i, 1], errors[i, 2]),
+                        wp.vec3d(errors[i, 3], errors[i, 4], errors[i, 5]),
+                        wp.vec3d(errors[i, 6], errors[i, 7], errors[i, 8]))
     state.nav[i] = nav
     write_epoch(out.epochs, 0, i, st, nav)
 

@@ -16,6 +16,11 @@ def applicable(run) -> str | None:
     sc = run.meta.get("scenario", {})
     if "t" not in run.profile:
         return "the run store holds no truth profile"
+    if sc.get("filter"):
+        return "the ships are aided by a Kalman filter; the free-inertial prediction does not apply (aided pages)"
+    if sc.get("initial_error"):
+        return ("the INS starts with drawn initial errors; the per-source prediction covers sensor errors from an "
+                "exact start (`fleetins covariance` includes the initial errors)")
     if sc.get("course_sigma", 0) or sc.get("position_sigma", 0):
         return "ships start from dispersed positions or courses; the prediction follows one trajectory"
     # random oscillation phases change the trajectories only by the sway itself: the prediction along ship 0's

@@ -69,7 +69,7 @@ from .choices import VerticalChannel
 from .constants import EARTH_RATE
 from .earth import earth_model
 
-__all__ = ["CHANNELS", "propagate", "system_matrices", "expm_batched", "N_STATES", "sensors_from_scenario"]
+__all__ = ["CHANNELS", "propagate", "initial_error_covariance", "system_matrices", "expm_batched", "N_STATES", "sensors_from_scenario"]
 
 N_STATES, N_NAV = 21, 9
 PHI, DV, DL, DLAM, DH = slice(0, 3), slice(3, 6), 6, 7, 8
@@ -321,12 +321,39 @@ def _sensor_defaults(sensors):
 
 
 # -- propagation -------------------------------------------------------------------------------------------------
-def _propagate_states(profile, sensors, vertical_channel, substeps, earth_rate):
+def initial_error_covariance(attitude, velocity, position, lat: float, h: float) -> np.ndarray:
+    """P0 (9, 9) of the navigation-error states from independent 1-sigmas per axis: phi N, E, D (rad), velocity N,
+    E, D (m/s), position N, E, D (m) at latitude `lat`, height `h` (dL = dN/(R_M+h), dlam = dE/((R_N+h) cos L),
+    dh = -dD)."""
+    earth = earth_model(np.asarray([lat], float), np.asarray([h], float))
+    to_rad = np.array([1.0 / (earth["R_M"][0] + h), 1.0 / ((earth["R_N"][0] + h) * np.cos(lat)), 1.0])
+    sd = np.concatenate([np.asarray(attitude, float), np.asarray(velocity, float),
+                         np.asarray(position, float) * to_rad])
+    return np.diag(sd ** 2)
+
+
+def _with_initial_covariance(P, initial_cov, vertical_channel):
+    """P0 with its leading block replaced by `initial_cov` (k, k), k <= n; a vertical channel that is not free
+    keeps no dv_D, dh uncertainty (they are reset or known)."""
+    if initial_cov is None:
+        return P
+    C = np.asarray(initial_cov, float)
+    k = C.shape[0]
+    P = P.copy()
+    P[:k, :k] = 0.5 * (C + C.T)
+    if vertical_channel != "free":
+        P[[VD, DH], :] = 0.0
+        P[:, [VD, DH]] = 0.0
+    return P
+
+
+def _propagate_states(profile, sensors, vertical_channel, substeps, earth_rate, initial_cov=None):
     """Mean x (K,21) and covariance blocks (phi block (K,3,3), diagonal (K,21)) at every profile sample."""
     t = np.asarray(profile["t"], float)
     K = t.shape[0]
     layout = Layout(sensors)
     x, P = _initial_state(sensors, layout)
+    P = _with_initial_covariance(P, initial_cov, vertical_channel)
     noisy = (layout.noisy_slice,) * 2 if layout.noisy_slice is not None else np.ix_(layout.noisy, layout.noisy)
     chunk = max(64, int(_CHUNK * (N_STATES / layout.n) ** 2))
     hold = vertical_channel == "hold"
@@ -379,7 +406,7 @@ def _channels(profile, idx, x, var, P_phi):
 
 
 def propagate(profile: dict, sensors: dict, *, vertical_channel: str = "truth", output_index=None, substeps: int = 1,
-              earth_rate: float = EARTH_RATE) -> dict:
+              earth_rate: float = EARTH_RATE, initial_cov=None) -> dict:
     """Propagate the linear error model along `profile`; predicted sigma and mean of every error channel.
 
     profile: t (K,), lat, lon (rad), h (m), vel_ned (K,3), quat (K,4) body-to-NED (x,y,z,w), f_b (K,3) true specific
@@ -388,7 +415,9 @@ def propagate(profile: dict, sensors: dict, *, vertical_channel: str = "truth", 
     accel_scale_sigma, accel_noise (m/s/sqrt(s)), and of the full sensor model (`sensors_from_scenario`)
     <s>_bias_instability, <s>_bias_correlation_time, <s>_bias_instability_start ("stationary" or "zero"),
     <s>_random_walk, <s>_asym, <s>_asym_sigma (3,), <s>_misalignment, <s>_misalignment_sigma, gyro_g_sensitivity,
-    gyro_g_sensitivity_sigma (3,3); missing entries count as zero.  Initial navigation errors are zero.
+    gyro_g_sensitivity_sigma (3,3); missing entries count as zero.  Initial navigation errors are zero unless
+    `initial_cov` (k, k) gives the covariance of the first k states at t = 0 (`initial_error_covariance`; or a
+    Kalman filter's P over phi, dv, dL, dlam, dh, eps, nabla, replacing the sensors' bias sigmas there).
     output_index: anything that indexes the K samples (default: all).
     Returns {"t": t[output_index], "sigma": {channel: (E,)}, "mean": {channel: (E,)}} in rad, m/s and m.
     """
@@ -398,7 +427,7 @@ def propagate(profile: dict, sensors: dict, *, vertical_channel: str = "truth", 
         raise ValueError("substeps must be >= 1")
     sensors = _sensor_defaults(sensors)
     t = np.asarray(profile["t"], float)
-    x, var, P_phi = _propagate_states(profile, sensors, vertical_channel, int(substeps), earth_rate)
+    x, var, P_phi = _propagate_states(profile, sensors, vertical_channel, int(substeps), earth_rate, initial_cov)
     idx = np.arange(t.shape[0])[slice(None) if output_index is None else output_index]
     idx = np.atleast_1d(idx)
     sigma, mean = _channels(profile, idx, x[idx], var[idx], P_phi[idx])

@@ -24,6 +24,8 @@ DOMAIN_OSCILLATION_PHASE = 3
 DOMAIN_SENSOR_TERMS = 4      # per-ship constants of the datasheet terms (asymmetry, misalignment, g-sensitivity,
 #                              Gauss-Markov start), step 0 (layout: engine/parameters.py SENSOR_TERM_DRAWS)
 DOMAIN_SENSOR_PROCESS = 5    # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
+DOMAIN_AIDING_NOISE = 7      # measurement noise of the aiding sources, by (ship, update of the fix)
+DOMAIN_INITIAL_ERROR = 9     # per-ship initial attitude, velocity, position errors of the INS, step 0
 DRAWS_PER_DOMAIN = 1 << 16
 
 
