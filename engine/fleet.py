@@ -17,7 +17,7 @@ from .devices import load_kernel, warp
 from .errors import RunError
 from .parameters import (build_config, build_imu, build_motion, draw_dispersion, draw_initial_errors, draw_sensors,
                          ship_ids)
-from .physics.channels import N_OUTPUT_CHANNELS
+from .physics.channels import N_AIDED_CHANNELS, N_OUTPUT_CHANNELS
 from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
 from .scenario import Scenario
@@ -27,8 +27,9 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion)."""
-    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion) and no filter
+    runs (the aided kernels read each ship's own truth at its fixes)."""
+    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and not sc.aided
 
 
 def truth_mode(sc: Scenario, requested: str = "auto") -> str:
@@ -36,6 +37,8 @@ def truth_mode(sc: Scenario, requested: str = "auto") -> str:
         raise RunError(f"--truth {requested}: expected one of {', '.join(TRUTH_MODES)}")
     if requested == "auto":
         return "shared" if shared_trajectory(sc) else "per-ship"
+    if requested == "shared" and sc.aided:
+        raise RunError("--truth shared: the aided kernels integrate each ship's truth (use per-ship or auto)")
     if requested == "shared" and not shared_trajectory(sc):
         raise RunError("--truth shared: ships follow different trajectories (random phases or dispersion)")
     return requested
@@ -85,6 +88,8 @@ class Fleet:
 
         if truth not in ("shared", "per-ship"):
             raise RunError(f"Fleet: truth must be 'shared' or 'per-ship', got {truth!r}")
+        if truth == "shared" and sc.aided:
+            raise RunError("Fleet: the aided kernels need per-ship truth")
         self.sc, self.ship0, self.ship1, self.device, self.truth = sc, int(ship0), int(ship1), device, truth
         self.ships = n = self.ship1 - self.ship0
         self.chunk_epochs = int(chunk_epochs)
@@ -105,15 +110,33 @@ class Fleet:
             for k, s in enumerate(self.record_ships):
                 slots[s - self.ship0] = k
             self.output = FleetOutput()
-            self.output.epochs = wp.empty((N_OUTPUT_CHANNELS, self.chunk_epochs, n), dtype=wp.float64)
+            channels = N_OUTPUT_CHANNELS + (N_AIDED_CHANNELS if sc.aided else 0)
+            self.output.epochs = wp.empty((channels, self.chunk_epochs, n), dtype=wp.float64)
+            self.filter_model = self.filter = None
+            if sc.aided:
+                from fleetins.kernels.filter import N_ENTRIES, FilterArrays, FilterState
+
+                from .parameters import build_filter
+
+                self.filter_model = build_filter(sc, device)
+                self.filter = FilterArrays()
+                self.filter.state = wp.zeros(n, dtype=FilterState)
+                self.filter.cov = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
+                self.filter.work_a = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
+                self.filter.work_b = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
             self.output.record_slot = wp.array(slots, dtype=wp.int32)
             samples = 2 * self.chunk_epochs * every if self.record_ships else 1
             self.output.record = wp.empty((max(1, len(self.record_ships)), samples, 12), dtype=wp.float64)
         self.shared = (SharedTruthSource(sc, device, self.chunk_epochs * every, self.chunk_epochs)
                        if truth == "shared" else None)
         # built for the scenario's strapdown algorithm (benchmarks may swap in a variant)
-        self.kernel = advance_kernel(truth == "shared", full=self.full_sensor_model,
-                                     algorithm=Algorithm.from_label(sc.algorithm))
+        if sc.aided:
+            from fleetins.kernels.fleet import aided_kernel
+
+            self.kernel = aided_kernel(self.full_sensor_model, Algorithm.from_label(sc.algorithm))
+        else:
+            self.kernel = advance_kernel(truth == "shared", full=self.full_sensor_model,
+                                         algorithm=Algorithm.from_label(sc.algorithm))
         load_kernel(self.kernel, device)
         self.block_dim = 128   # measured on an H100: shared kernel 8.96e9 vs 7.56e9 ship-steps/s at 256, same bits
 
@@ -134,6 +157,11 @@ class Fleet:
             from fleetins.kernels.fleet import sensor_init
 
             wp.launch(sensor_init, dim=self.ships, device=self.device, inputs=[self.imu, self.state.sensor])
+        if self.filter is not None:
+            from fleetins.kernels.fleet import filter_init
+
+            wp.launch(filter_init, dim=self.ships, device=self.device,
+                      inputs=[self.imu, self.filter_model, self.state, self.filter, self.output])
 
     def advance(self, step0: int, n_steps: int) -> None:
         """Updates [step0, step0 + n_steps): epoch e of the launch lands in row e of the epoch buffer, the recorded
@@ -144,18 +172,26 @@ class Fleet:
                       self.output]
         else:
             inputs = [self.motion, self.imu, self.config, self.state, step0, n_steps, self.output]
+        if self.filter is not None:
+            inputs += [self.filter_model, self.filter]
         wp.launch(self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim)
 
     def checkpoint(self):
         """Copies of the carried state (benchmarks start every timed launch from the same state)."""
         wp = warp()
-        return wp.clone(self.state.truth), wp.clone(self.state.nav), wp.clone(self.state.sensor)
+        saved = (wp.clone(self.state.truth), wp.clone(self.state.nav), wp.clone(self.state.sensor))
+        if self.filter is not None:
+            saved += (wp.clone(self.filter.state), wp.clone(self.filter.cov))
+        return saved
 
     def restore(self, saved) -> None:
         wp = warp()
         wp.copy(self.state.truth, saved[0])
         wp.copy(self.state.nav, saved[1])
         wp.copy(self.state.sensor, saved[2])
+        if self.filter is not None:
+            wp.copy(self.filter.state, saved[3])
+            wp.copy(self.filter.cov, saved[4])
 
 
 def truth_blocks(sc: Scenario, ship: int = 0, every: int = 1, block: int = 1 << 18, device: str = "cpu"):

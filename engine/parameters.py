@@ -218,6 +218,38 @@ def draw_initial_errors(sc: Scenario, ships: np.ndarray) -> np.ndarray:
     return sigma[None, :] * z
 
 
+def build_filter(sc: Scenario, device: str):
+    """The filter's model (kernels/filter.py FilterModel): rates in updates, fix windows and outages as update
+    counts, the simulated GNSS noise and the models the filter assumes (variances and PSDs)."""
+    wp = warp()
+    from fleetins.kernels.filter import FilterModel
+
+    f = sc.filter
+    gnss = next(a for a in sc.aiding if a.kind == "gnss")
+    v3 = lambda values, power=1: wp.vec3d(*(float(x) ** power for x in values))  # noqa: E731
+    m = FilterModel()
+    m.n_states = f.states
+    m.prop_every = f.every
+    m.prop_dt = f.every * sc.dt
+    m.fix_every = gnss.every
+    m.fix_first = int(math.ceil(gnss.start / sc.dt - 1e-9))
+    m.fix_last = int(math.floor(gnss.stop / sc.dt + 1e-9))
+    first = [int(math.ceil(o.start / sc.dt - 1e-9)) for o in gnss.outages] or [0]
+    end = [int(math.ceil(o.stop / sc.dt - 1e-9)) for o in gnss.outages] or [0]
+    m.n_outages = len(gnss.outages)
+    m.outage_first = wp.array(np.asarray(first, dtype=np.int64), dtype=wp.int64, device=device)
+    m.outage_end = wp.array(np.asarray(end, dtype=np.int64), dtype=wp.int64, device=device)
+    m.measure_pos, m.measure_vel = int(gnss.measure_position), int(gnss.measure_velocity)
+    m.pos_noise, m.vel_noise = v3(gnss.position_noise), v3(gnss.velocity_noise)
+    m.r_pos, m.r_vel = v3(f.position_noise, 2), v3(f.velocity_noise, 2)
+    m.q_gyro, m.q_accel = v3(f.gyro_noise, 2), v3(f.accel_noise, 2)
+    m.q_gyro_bias, m.q_accel_bias = v3(f.gyro_bias_drift, 2), v3(f.accel_bias_drift, 2)
+    m.p0_att, m.p0_vel, m.p0_pos = v3(f.attitude_sigma, 2), v3(f.velocity_sigma, 2), v3(f.position_sigma, 2)
+    m.p0_gyro_bias, m.p0_accel_bias = v3(f.gyro_bias_sigma, 2), v3(f.accel_bias_sigma, 2)
+    m.vertical_free = int(sc.vertical_channel == VerticalChannel.FREE.label)
+    return m
+
+
 def build_config(sc: Scenario, ship0: int, recording: bool):
     from fleetins.kernels.fleet import RunConfig
 

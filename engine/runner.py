@@ -26,6 +26,7 @@ from .errors import RunError
 from .fleet import Fleet, truth_mode, truth_profile
 from .physics.channels import (CHANNEL_UNITS, DISPLAY_UNITS, DIVERGED_ATTITUDE_RAD, DIVERGED_HORIZ_M,
                                DIVERGED_VERTICAL_M, ERROR_CHANNELS, N_OUTPUT_CHANNELS, OUTPUT_CHANNELS, row)
+from .physics.channels import AIDED_CHANNELS
 from .parameters import sensor_term_fields
 from .progress import BackgroundWriter, Progress
 from .scenario import POLE_LIMIT_DEG, Scenario, parse_scenario
@@ -90,7 +91,7 @@ def _blocks(buf: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     """(channels, epochs, ships) kernel buffer -> store blocks of (ships, epochs), in the channel table's order;
     stored longitudes (truth, nav) are wrapped into [-pi, pi] (the kernels carry them unwrapped)."""
     out = {}
-    for c, ch in enumerate(OUTPUT_CHANNELS):
+    for c, ch in enumerate((OUTPUT_CHANNELS + AIDED_CHANNELS)[:buf.shape[0]]):
         values = np.array(buf[c].T, order="C", copy=True)   # the buffer is reused
         if ch.name == "lon" and ch.group in ("truth", "nav"):
             wrap_longitude(values)
@@ -143,7 +144,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     try:
         with wp.ScopedDevice(device):
             fleet = Fleet(sc, ship0, ship1, device, truth=mode, chunk_epochs=chunk, record_ships=record)
-            host = np.empty((N_OUTPUT_CHANNELS, chunk, n))
+            host = np.empty((fleet.output.epochs.shape[0], chunk, n))
             fleet.start()
             host[:, 0, :] = fleet.output.epochs.numpy()[:, 0, :]
             check_domain(host[:, :1], 0, ship0, sc.output_interval)
@@ -294,6 +295,8 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
         "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "host": platform.node(),
     }
+    if sc.aided:
+        meta["aided"] = True   # the store holds the filter's groups (engine.physics.channels AIDED_CHANNELS)
     t = np.arange(sc.epochs) * sc.output_interval
     profile = stored_profile(sc)
     return RunWriter.create(out_dir, meta, t=t, shard_ships=shard,

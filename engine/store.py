@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 import zarr
 
-from .physics.channels import CHANNEL_UNITS, GROUP_CHANNELS, OUTPUT_CHANNELS
+from .physics.channels import AIDED_CHANNELS, AIDED_GROUP_CHANNELS, CHANNEL_UNITS, GROUP_CHANNELS, OUTPUT_CHANNELS
 
 FORMAT = "fleetins-run/1"
 SENSOR_FIELDS = ("gyro_bias", "gyro_scale", "accel_bias", "accel_scale")
@@ -288,6 +288,10 @@ def layout(meta: dict) -> list[ArraySpec]:
             specs.append(ArraySpec(f"{group}/{ch}", (ships, epochs), (rows, cols), ("ship", "epoch"),
                                    {"units": CHANNEL_UNITS[ch], "long_name": LONG_NAMES[(group, ch)],
                                     "coordinates": "t"}))
+    if meta.get("aided"):   # the filter's estimates, sqrt(diag P) and NEES (kernels/filter.py)
+        for c in AIDED_CHANNELS:
+            specs.append(ArraySpec(f"{c.group}/{c.name}", (ships, epochs), (rows, cols), ("ship", "epoch"),
+                                   {"units": c.units, "long_name": c.long_name, "coordinates": "t"}))
     for name in SENSOR_FIELDS:
         specs.append(ArraySpec(f"sensors/{name}", (ships, 3), (rows, 3), ("ship", "axis"),
                                {"units": SENSOR_UNITS[name], "long_name": SENSOR_LONG_NAMES[name]}))
@@ -829,6 +833,9 @@ class Run:
     sensors: Mapping
     profile: Mapping
     root: object
+    estimate: Mapping | None = None      # aided runs: the filter's bias estimates
+    sigma: Mapping | None = None         # aided runs: the filter's sqrt(diag P)
+    consistency: Mapping | None = None   # aided runs: NEES
 
     @property
     def ships(self) -> int:
@@ -898,6 +905,9 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
               profile=None)
     for g, ch in GROUP_CHANNELS.items():
         setattr(run, g, _LazyGroup(run, g, ch))
+    if meta.get("aided"):
+        for g, ch in AIDED_GROUP_CHANNELS.items():
+            setattr(run, g, _LazyGroup(run, g, ch))
     run.sensors = _LazyGroup(run, "sensors", _names(root, "sensors"))
     run.profile = _LazyGroup(run, "profile", _names(root, "profile"))
     run.t = run.read("t")

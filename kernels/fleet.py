@@ -24,6 +24,8 @@ from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
 from .earth import earth_point
 from .error import write_epoch
+from .filter import (FilterArrays, FilterModel, FilterState, fix_due, gnss_fix, initial_covariance,
+                     propagate_covariance, write_filter_epoch)
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
 from .strapdown import UPDATES, NavState, strapdown_update, without_residues
@@ -248,6 +250,101 @@ def _fleet_advance(reload_constants: bool, full: bool = False, algorithm: Algori
 
 fleet_advance = wp.kernel(_fleet_advance(False), name="fleet_advance")
 fleet_advance_full = wp.kernel(_fleet_advance(False, True), name="fleet_advance_full")
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Aided kernels (kernels/filter.py): per-ship truth, the IMU increments corrected by the filter's bias estimates,
+# covariance propagation every `prop_every` updates, GNSS fixes with closed-loop feedback. Scenarios without a
+# [filter] never run them.
+
+@wp.func
+def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64):
+    out = Increments()
+    g = fs.gyro_bias * hs
+    a = fs.accel_bias * hs
+    out.dtheta1 = meas.dtheta1 - g
+    out.dtheta2 = meas.dtheta2 - g
+    out.dv1 = meas.dv1 - a
+    out.dv2 = meas.dv2 - a
+    return out
+
+
+@wp.kernel
+def filter_init(imu: ImuModel, model: FilterModel, state: FleetState, farr: FilterArrays, out: FleetOutput):
+    """After `fleet_init` (and the initial errors): P0 and zero estimates; epoch 0 of the filter's channels."""
+    i = wp.tid()
+    nav = state.nav[i]
+    initial_covariance(farr, i, model, nav.lat, nav.h)
+    write_filter_epoch(out.epochs, 0, i, model.n_states, farr, nav, state.truth[i], farr.state[i], imu.gyro_bias[i],
+                       imu.accel_bias[i])
+
+
+def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE):
+    update = UPDATES[algorithm]
+
+    def fleet_advance_aided(motion: Motion, imu: ImuModel, cfg: RunConfig, state: FleetState, step0: wp.int64,
+                            n_steps: wp.int32, out: FleetOutput, model: FilterModel, farr: FilterArrays):
+        i = wp.tid()
+        st = state.truth[i]
+        nav = state.nav[i]
+        fs = farr.state[i]
+        sum_dv = fs.sum_dv
+        hs = cfg.dt * wp.float64(0.5)
+        ship_global = cfg.ship0 + wp.int64(i)
+        consts = ship_constants(imu, i, hs)
+        slot = recording_slot(cfg, out.record_slot, i)
+        if wp.static(full):
+            sensor = state.sensor[i]
+            kg = term_constants(imu.gyro_terms, i)
+            ka = term_constants(imu.accel_terms, i)
+        for j in range(n_steps):
+            step = step0 + wp.int64(j)
+            first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
+            second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
+            st = second.state
+            true_inc = Increments()
+            true_inc.dtheta1 = first.dtheta
+            true_inc.dtheta2 = second.dtheta
+            true_inc.dv1 = first.dv
+            true_inc.dv2 = second.dv
+            if wp.static(full):
+                meas, sensor = measure_full(imu, consts, kg, ka, sensor, cfg, ship_global, step, true_inc, slot,
+                                            out.record, j)
+            else:
+                meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
+            corrected = bias_corrected(meas, fs, hs)
+            nav = hold_vertical(wp.static(update)(nav, corrected, cfg.dt), cfg.vertical, st.h, st.node.vel[2])
+            sum_dv = sum_dv + corrected.dv1 + corrected.dv2
+            k = step + wp.int64(1)
+            if k % wp.int64(model.prop_every) == wp.int64(0):
+                propagate_covariance(farr, i, model, nav, dcm_from_quat(nav.q), sum_dv / model.prop_dt)
+                sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+                if fix_due(model, k):
+                    nav, fs = gnss_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.lat, st.lon, st.h,
+                                       st.node.vel)
+                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+            if (j + 1) % cfg.output_every == 0:
+                e = (j + 1) / cfg.output_every - 1
+                write_epoch(out.epochs, e, i, st, nav)
+                write_filter_epoch(out.epochs, e, i, model.n_states, farr, nav, st, fs, consts.gyro_bias, consts.accel_bias)
+        state.truth[i] = st
+        state.nav[i] = nav
+        fs.sum_dv = sum_dv
+        farr.state[i] = fs
+        if wp.static(full):
+            state.sensor[i] = sensor
+
+    return fleet_advance_aided
+
+
+@functools.cache
+def aided_kernel(full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE):
+    """The aided advance kernel of one strapdown algorithm (per-ship truth; `full`: the full sensor model), each in
+    a module of its own so the free-inertial kernels' module is never rebuilt."""
+    algorithm = Algorithm(algorithm)
+    name = "fleet_advance_aided" + ("_full" if full else "") \
+        + (f"_{algorithm.name.lower()}" if algorithm != Algorithm.TWO_SAMPLE else "")
+    return wp.kernel(_fleet_advance_aided(full, algorithm), name=name, module="unique")
 
 
 @wp.struct

@@ -57,6 +57,38 @@ DIVERGED_ATTITUDE_RAD = 0.1        # attitude error (phi, roll, pitch, heading),
 DISPLAY_UNITS = {"rad": (180 / math.pi * 3600, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}  # factor, label
 
 
+# The aided kernels (kernels/filter.py) write these rows after the free-inertial ones: the filter's bias estimates,
+# the square roots of the diagonal of its P (position in metres N, E, D) and its NEES against the true errors.
+_AXES = ("x", "y", "z")
+_FILTER_STATES = (("att_n", "rad", "phi about north"), ("att_e", "rad", "phi about east"),
+                  ("att_d", "rad", "phi about down"), ("vel_n", "m/s", "north velocity error"),
+                  ("vel_e", "m/s", "east velocity error"), ("vel_d", "m/s", "down velocity error"),
+                  ("pos_n", "m", "north position error"), ("pos_e", "m", "east position error"),
+                  ("pos_d", "m", "down position error"),
+                  *((f"gyro_bias_{a}", "rad/s", f"gyro bias {a}") for a in _AXES),
+                  *((f"accel_bias_{a}", "m/s^2", f"accelerometer bias {a}") for a in _AXES))
+AIDED_CHANNELS = (
+    *(Channel("estimate", f"gyro_bias_{a}", "rad/s", f"filter's gyro bias estimate, {a} axis") for a in _AXES),
+    *(Channel("estimate", f"accel_bias_{a}", "m/s^2", f"filter's accelerometer bias estimate, {a} axis")
+      for a in _AXES),
+    *(Channel("sigma", name, units, f"filter's 1-sigma of the {what}") for name, units, what in _FILTER_STATES),
+    Channel("consistency", "nees", "1", "normalized estimation error squared over the filter's states"),
+)
+N_AIDED_CHANNELS = len(AIDED_CHANNELS)
+AIDED_GROUP_CHANNELS = {g: tuple(c.name for c in AIDED_CHANNELS if c.group == g)
+                        for g in ("estimate", "sigma", "consistency")}
+AIDED_UNITS = {(c.group, c.name): c.units for c in AIDED_CHANNELS}
+
+
+def aided_block(group: str, names: tuple[str, ...]) -> int:
+    """First buffer row (after the N_OUTPUT_CHANNELS free-inertial rows) of contiguous aided channels."""
+    rows = [N_OUTPUT_CHANNELS + k for n in names for k, c in enumerate(AIDED_CHANNELS)
+            if c.group == group and c.name == n]
+    if rows != list(range(rows[0], rows[0] + len(names))):
+        raise AssertionError(f"aided channels {group}/{names} are not contiguous")
+    return rows[0]
+
+
 def row(group: str, name: str) -> int:
     """Buffer row of one channel."""
     for k, c in enumerate(OUTPUT_CHANNELS):
