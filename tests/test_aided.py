@@ -91,3 +91,183 @@ def test_initial_error_growth_matches_linear_theory():
         assert inside.mean() >= 0.9 and inside[-1], (ch, sample[-1], pred["sigma"][ch][-1])
     # the errors grow (the test is not passed by the initial draw alone)
     assert pred["sigma"]["pos_n"][-1] > 3 * pred["sigma"]["pos_n"][0]
+
+
+# --- the kernel's error model against the host's linear_error (independent code) ----------------------------
+
+import warp as wp  # noqa: E402
+
+from fleetins.kernels.filter import (N_ENTRIES, FilterArrays, FilterModel, FilterState,  # noqa: E402
+                                     propagate_covariance, write_error_model)
+from fleetins.kernels.strapdown import NavState  # noqa: E402
+
+
+@wp.kernel
+def _error_model(lat: wp.array(dtype=wp.float64), h: wp.array(dtype=wp.float64), v: wp.array(dtype=wp.vec3d),
+                 q: wp.array(dtype=wp.quatd), f_b: wp.array(dtype=wp.vec3d), free: wp.int32,
+                 F: wp.array2d(dtype=wp.float64)):
+    i = wp.tid()
+    from_quat = wp.quat_to_matrix(q[i])
+    write_error_model(F, i, lat[i], h[i], v[i], from_quat, f_b[i], free, 15)
+
+
+@wp.kernel
+def _one_propagation(lat: wp.array(dtype=wp.float64), h: wp.array(dtype=wp.float64), v: wp.array(dtype=wp.vec3d),
+                     q: wp.array(dtype=wp.quatd), f_b: wp.array(dtype=wp.vec3d), model: FilterModel,
+                     arr: FilterArrays):
+    i = wp.tid()
+    nav = NavState()
+    nav.lat = lat[i]
+    nav.h = h[i]
+    nav.v = v[i]
+    nav.q = q[i]
+    propagate_covariance(arr, i, model, nav, wp.quat_to_matrix(q[i]), f_b[i])
+
+
+def _random_states(K=16, seed=3):
+    rng = np.random.default_rng(seed)
+    lat = rng.uniform(-1.2, 1.2, K)
+    h = rng.uniform(-100.0, 3000.0, K)
+    vel = rng.normal(0.0, 20.0, (K, 3))
+    quat = rng.normal(size=(K, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    f_b = rng.normal(0.0, 1.0, (K, 3)) + np.array([0.0, 0.0, -9.8])
+    return {"lat": lat, "h": h, "vel_ned": vel, "quat": quat, "f_b": f_b, "omega_ib_b": rng.normal(0, 0.1, (K, 3)),
+            "t": np.arange(K, dtype=float)}
+
+
+def _kernel_inputs(prof, device):
+    return [wp.array(prof["lat"], dtype=wp.float64, device=device), wp.array(prof["h"], dtype=wp.float64, device=device),
+            wp.array(prof["vel_ned"], dtype=wp.vec3d, device=device),
+            wp.array(prof["quat"], dtype=wp.quatd, device=device), wp.array(prof["f_b"], dtype=wp.vec3d, device=device)]
+
+
+@pytest.mark.parametrize("vertical", ["free", "truth"])
+def test_kernel_error_model_is_linear_errors_F(vertical):
+    """kernels/filter.py write_error_model equals the first 15 x 15 of linear_error.system_matrices at random
+    navigation states (latitude, height, velocity, attitude, specific force), entry by entry."""
+    from fleetins.engine.physics.linear_error import system_matrices
+
+    prof = _random_states()
+    K = len(prof["lat"])
+    F = wp.zeros((N_ENTRIES, K), dtype=wp.float64, device="cpu")
+    wp.launch(_error_model, dim=K, device="cpu", inputs=_kernel_inputs(prof, "cpu") + [int(vertical == "free"), F])
+    Fk = F.numpy().T.reshape(K, 15, 15)
+    ref, _ = system_matrices(prof, {}, vertical_channel=vertical)
+    ref = ref[:, :15, :15]
+    scale = np.abs(ref).max(axis=(1, 2), keepdims=True)
+    np.testing.assert_allclose(Fk, ref, rtol=1e-11, atol=0.0 + 1e-15 * scale.min())
+    assert np.count_nonzero(ref) > 40 * K
+
+
+def test_propagation_matches_matrix_exponential():
+    """One 0.1 s propagation without process noise: P1 = Phi P0 Phi^T with the kernel's second-order Phi equals
+    expm(F T) P0 expm(F T)^T (linear_error.expm_batched) to 1e-9 relative, for a dense random SPD P0."""
+    from fleetins.engine.physics.linear_error import expm_batched, system_matrices
+
+    prof = _random_states(8, seed=11)
+    K = 8
+    rng = np.random.default_rng(5)
+    scales = np.array([1e-4] * 3 + [0.1] * 3 + [1e-6, 1e-6, 3.0] + [1e-7] * 3 + [1e-4] * 3)
+    P0 = np.empty((K, 15, 15))
+    for k in range(K):
+        G = rng.normal(size=(15, 15))
+        P0[k] = (G @ G.T / 15 + np.eye(15)) * np.outer(scales, scales)
+    model = FilterModel()
+    model.n_states, model.prop_dt, model.vertical_free = 15, 0.1, 1
+    for name in ("q_gyro", "q_accel", "q_gyro_bias", "q_accel_bias"):
+        setattr(model, name, wp.vec3d(0.0, 0.0, 0.0))
+    arr = FilterArrays()
+    arr.state = wp.zeros(K, dtype=FilterState)
+    arr.cov = wp.array(P0.reshape(K, -1).T.copy(), dtype=wp.float64)
+    arr.work_a = wp.zeros((N_ENTRIES, K), dtype=wp.float64)
+    arr.work_b = wp.zeros((N_ENTRIES, K), dtype=wp.float64)
+    wp.launch(_one_propagation, dim=K, device="cpu", inputs=_kernel_inputs(prof, "cpu") + [model, arr])
+    P1 = arr.cov.numpy().T.reshape(K, 15, 15)
+    F, _ = system_matrices(prof, {}, vertical_channel="free")
+    Phi = expm_batched(F[:, :15, :15] * 0.1)
+    ref = Phi @ P0 @ np.swapaxes(Phi, 1, 2)
+    d = np.sqrt(np.einsum("kii->ki", ref))
+    np.testing.assert_allclose(P1 / (d[:, :, None] * d[:, None, :]), ref / (d[:, :, None] * d[:, None, :]),
+                               atol=1e-9)
+
+
+# --- consistency of the filter on a linear-Gaussian case --------------------------------------------------------
+
+LINEAR_GAUSSIAN = """
+[initial_error]
+attitude = ["20 arcsec", "20 arcsec", "2 arcmin"]
+velocity = ["0.05 m/s", "0.05 m/s", "0 m/s"]
+position = ["3 m", "3 m", "0 m"]
+[[aiding]]
+kind = "gnss"
+rate = "1 Hz"
+position_noise = "2 m"
+velocity_noise = "0.05 m/s"
+{outage}
+[filter]
+[imu.gyro]
+bias_sigma = "0.01 deg/h"
+noise = "0.002 deg/sqrt(h)"
+[imu.accel]
+bias_sigma = "50 ug"
+noise = "20 ug/sqrt(Hz)"
+"""
+
+
+def aided_buffers(buf):
+    from fleetins.engine.physics.channels import AIDED_CHANNELS, N_OUTPUT_CHANNELS
+
+    return {f"{c.group}/{c.name}": buf[N_OUTPUT_CHANNELS + k] for k, c in enumerate(AIDED_CHANNELS)}
+
+
+@pytest.fixture(scope="module")
+def consistent_fleet():
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=""), ships=200, duration="300 s", output="10 s")
+    return sc, run_epochs(sc)
+
+
+def nees_band(ships: int, dof: int, level: float = 0.99):
+    """Central `level` interval of the fleet-mean NEES of `ships` independent chi-square(dof) draws."""
+    from scipy.stats import chi2
+
+    tail = 0.5 * (1.0 - level)
+    return chi2.ppf(tail, ships * dof) / ships, chi2.ppf(1.0 - tail, ships * dof) / ships
+
+
+def test_fleet_nees_inside_chi_square_band(consistent_fleet):
+    """Exact models, small errors: the fleet-mean NEES over the 13 states the filter keeps (vertical channel from
+    the truth) lies inside the chi-square 99% band at >= 90% of the epochs; every NEES is finite (P stays
+    positive definite)."""
+    sc, buf = consistent_fleet
+    nees = aided_buffers(buf)["consistency/nees"]
+    assert np.isfinite(nees).all()
+    lo, hi = nees_band(sc.ships, 13)
+    mean = nees.mean(axis=1)
+    inside = (mean >= lo) & (mean <= hi)
+    assert inside.mean() >= 0.9, (lo, hi, mean)
+
+
+def test_sample_covariance_matches_filter_sigma(consistent_fleet):
+    """The fleet's sample sigma of each estimation error (navigation errors after feedback; bias estimate minus
+    the drawn bias) lies in the chi-square band of the filter's sigma at >= 90% of the epochs. The band is 99.9%
+    per channel: 13 channels are tested, and a bias the motion hardly observes keeps its one initial draw at every
+    epoch (here the gyro x sample sigma sits at 0.87 of the prior from t = 0), so the epochs are no independent
+    retries."""
+    from fleetins.engine.parameters import draw_sensors, ship_ids
+
+    sc, buf = consistent_fleet
+    aid = aided_buffers(buf)
+    checked = {ch: buf[row("error", ch)] for ch in ("att_n", "att_e", "att_d", "vel_n", "vel_e", "pos_n", "pos_e")}
+    sensors = draw_sensors(sc, ship_ids(0, sc.ships))
+    for a, axis in enumerate("xyz"):
+        for kind in ("gyro", "accel"):
+            name = f"{kind}_bias_{axis}"
+            checked[name] = aid[f"estimate/{name}"] - sensors[f"{kind}_bias"][:, a][None, :]
+    for ch, err in checked.items():
+        sigma = aid[f"sigma/{ch}"]
+        pred = np.sqrt((sigma ** 2).mean(axis=1))
+        lo, hi = chi2_band(sc.ships, pred, level=0.999)
+        sample = err.std(axis=1, ddof=1)
+        inside = (sample >= lo) & (sample <= hi)
+        assert inside.mean() >= 0.9, (ch, np.c_[sample, pred][::5])
