@@ -271,3 +271,89 @@ def test_sample_covariance_matches_filter_sigma(consistent_fleet):
         sample = err.std(axis=1, ddof=1)
         inside = (sample >= lo) & (sample <= hi)
         assert inside.mean() >= 0.9, (ch, np.c_[sample, pred][::5])
+
+
+# --- determinism and bad input ------------------------------------------------------------------------------
+
+
+def test_aided_run_is_independent_of_chunking():
+    """The same aided ships advanced in one launch and in launches of one 50 ms epoch each (half a propagation
+    interval: the accumulated specific force, P and the estimates cross launches) give bit-identical epochs,
+    filter channels included."""
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=""), ships=6, duration="12 s", output="50 ms")
+    whole = run_epochs(sc)
+    fleet = Fleet(sc, 0, sc.ships, "cpu", chunk_epochs=1)
+    fleet.start()
+    parts = [fleet.output.epochs.numpy()[:, :1].copy()]
+    for e in range(1, sc.epochs):
+        fleet.advance((e - 1) * sc.output_every, sc.output_every)
+        parts.append(fleet.output.epochs.numpy()[:, :1].copy())
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
+
+
+def test_ships_of_another_shard_are_the_same():
+    """Ships 3..5 computed alone equal ships 3..5 of the whole fleet (noise, fixes and initial errors keyed by
+    global ship id)."""
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=""), ships=6, duration="10 s", output="5 s")
+    whole = run_epochs(sc)
+    fleet = Fleet(sc, 3, 6, "cpu", chunk_epochs=sc.epochs)
+    fleet.start()
+    first = fleet.output.epochs.numpy()[:, :1].copy()
+    fleet.advance(0, sc.steps)
+    part = np.concatenate([first, fleet.output.epochs.numpy()[:, :sc.epochs - 1]], axis=1)
+    np.testing.assert_array_equal(part, whole[:, :, 3:])
+
+
+BAD_AIDING = [
+    ('rate = "1 Hz"', 'rate = "3 Hz"', "aiding[0].rate", "whole multiple of run.dt"),
+    ('rate = "1 Hz"', 'rate = "25 Hz"', "aiding[0].rate", "propagation interval"),
+    ('position_noise = "2 m"', 'position_noise = "-2 m"', "aiding[0].position_noise", ">= 0"),
+    ('position_noise = "2 m"', 'position_noise = "0 m"', "aiding[0].position_noise", "> 0"),
+    ("{outage}", 'outage = [ { start = "250 s", duration = "100 s" } ]', "aiding[0].outage[0]", "outside the run"),
+    ("{outage}", 'stop = "400 s"', "aiding[0].stop", "after the end of the run"),
+    ('kind = "gnss"', 'kind = "loran"', "aiding[0].kind", "not one of"),
+    ("[filter]", "[filter]\nstates = 9", "filter.states", "not one of"),
+    ("[filter]", '[filter]\nrate = "7 Hz"', "filter.rate", "whole multiple of run.dt"),
+    ("[filter]", '[filter]\ngyro_noise = "-1 deg/sqrt(h)"', "filter.gyro_noise", ">= 0"),
+]
+
+
+@pytest.mark.parametrize("old, new, key, words", BAD_AIDING)
+def test_bad_aiding_input_names_file_and_key(old, new, key, words):
+    from fleetins.engine.scenario import ScenarioError
+
+    text = LINEAR_GAUSSIAN.replace(old, new)
+    with pytest.raises(ScenarioError) as err:
+        cruise(text.replace("{outage}", ""), duration="300 s")
+    assert err.value.key == key and words in err.value.message, str(err.value)
+    assert str(err.value).startswith("cruise.toml: " + key)
+
+
+def test_aiding_without_filter_and_hold_vertical_are_refused():
+    from fleetins.engine.scenario import ScenarioError
+
+    no_filter = LINEAR_GAUSSIAN.format(outage="").replace("[filter]\n", "")
+    with pytest.raises(ScenarioError, match="filter: missing table"):
+        cruise(no_filter)
+    with pytest.raises(ScenarioError, match="run.vertical_channel: 'hold'"):
+        cruise(LINEAR_GAUSSIAN.format(outage=""), vertical="hold")
+
+
+def test_unobservable_states_warn_and_the_cli_prints_one_line(tmp_path):
+    """A straight cruise: heading and horizontal accelerometer biases are unobservable -> a warning, not an error;
+    `fleetins check` prints it as one stderr line naming the file and key and still exits 0."""
+    import subprocess
+    import sys
+
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=""))
+    assert [k for k, _ in sc.warnings] == ["filter.states"]
+    path = tmp_path / "straight.toml"
+    path.write_text(sc.text)
+    out = subprocess.run([sys.executable, "-m", "fleetins.engine.cli", "check", str(path), "--no-estimate"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(lines) == 1 and lines[0].startswith(f"warning: {path}: filter.states: "), out.stderr
+    turning = sc.text.replace('[[motion.segment]]\nkind = "straight"\nduration = "600 s"',
+                              '[[motion.segment]]\nkind = "turn"\nduration = "60 s"\nturn = "90 deg"')
+    assert parse_scenario(turning, "turn.toml").warnings == ()
