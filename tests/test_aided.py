@@ -357,3 +357,37 @@ def test_unobservable_states_warn_and_the_cli_prints_one_line(tmp_path):
     turning = sc.text.replace('[[motion.segment]]\nkind = "straight"\nduration = "600 s"',
                               '[[motion.segment]]\nkind = "turn"\nduration = "60 s"\nturn = "90 deg"')
     assert parse_scenario(turning, "turn.toml").warnings == ()
+
+
+# --- an outage: free-inertial growth from the filter's P ---------------------------------------------------------
+
+
+def test_outage_growth_matches_free_inertial_covariance_from_filter_P():
+    """GNSS lost at 200 s for 200 s: the fleet's sample sigma of the horizontal velocity and position errors
+    through the outage follows linear_error.propagate started from the filter's P at the outage (fleet mean of
+    the 15 x 15 P, no GNSS, the IMU's white noise) inside the chi-square 99% band at >= 90% of the epochs, and
+    the error grows several-fold over the outage."""
+    outage = 'outage = [ { start = "200 s", duration = "200 s" } ]'
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=outage), ships=200, duration="400 s", output="10 s")
+    start = int(round(200.0 / sc.dt))
+    fleet = Fleet(sc, 0, sc.ships, "cpu", chunk_epochs=sc.epochs)
+    fleet.start()
+    fleet.advance(0, start)
+    P = fleet.filter.cov.numpy().T.reshape(sc.ships, 15, 15).mean(axis=0)
+    k0 = start // sc.output_every
+    at_start = fleet.output.epochs.numpy()[:, k0 - 1:k0].copy()        # the epoch at 200 s
+    fleet.advance(start, sc.steps - start)
+    errors = np.concatenate([at_start, fleet.output.epochs.numpy()[:, :sc.epochs - 1 - k0]], axis=1)
+    prof = truth_profile(sc, 0.1)
+    i0 = int(round(200.0 / 0.1))
+    sub = {k: np.asarray(v)[i0:] for k, v in prof.items()}
+    sub["t"] = sub["t"] - sub["t"][0]
+    sensors = {"gyro_noise": np.asarray(sc.gyro.noise_density), "accel_noise": np.asarray(sc.accel.noise_density)}
+    idx = np.rint(np.arange(errors.shape[1]) * sc.output_interval / 0.1).astype(int)
+    pred = propagate(sub, sensors, vertical_channel=sc.vertical_channel, output_index=idx, initial_cov=P)
+    for ch in ("vel_n", "vel_e", "pos_n", "pos_e"):
+        sample = errors[row("error", ch)].std(axis=1, ddof=1)
+        lo, hi = chi2_band(sc.ships, pred["sigma"][ch], level=0.99)
+        inside = (sample >= lo) & (sample <= hi)
+        assert inside.mean() >= 0.9, (ch, np.c_[sample, pred["sigma"][ch]])
+    assert pred["sigma"]["pos_n"][-1] > 5 * pred["sigma"]["pos_n"][0]
