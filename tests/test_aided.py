@@ -391,3 +391,59 @@ def test_outage_growth_matches_free_inertial_covariance_from_filter_P():
         inside = (sample >= lo) & (sample <= hi)
         assert inside.mean() >= 0.9, (ch, np.c_[sample, pred["sigma"][ch]])
     assert pred["sigma"]["pos_n"][-1] > 5 * pred["sigma"]["pos_n"][0]
+
+
+# --- observability ---------------------------------------------------------------------------------------------
+
+MANOEUVRES = """
+[[motion.segment]]
+kind = "straight"
+duration = "100 s"
+[[motion.segment]]
+kind = "turn"
+duration = "30 s"
+turn = "90 deg"
+[[motion.segment]]
+kind = "straight"
+duration = "70 s"
+[[motion.segment]]
+kind = "turn"
+duration = "30 s"
+turn = "-90 deg"
+[[motion.segment]]
+kind = "accelerate"
+duration = "20 s"
+acceleration = "0.25 m/s^2"
+[[motion.segment]]
+kind = "turn"
+duration = "30 s"
+turn = "90 deg"
+"""
+
+
+def test_heading_and_accelerometer_biases_converge_only_with_manoeuvres():
+    """Observability of GNSS-aided INS: on a straight line the horizontal specific force is nil, so the horizontal
+    accelerometer biases (which a tilt mimics) keep most of their prior sigma, and heading is reached only through
+    the slow gyrocompass coupling of the Earth rate (minutes); turns and an acceleration make both observable
+    within a manoeuvre. Checked on the filter's sigma and on the fleet's true errors, 60 s after the first turn
+    (160 s) and at the end (400 s)."""
+    base = LINEAR_GAUSSIAN.format(outage="").replace('"2 arcmin"', '"10 arcmin"')
+    straight = cruise(base, ships=60, duration="400 s", output="20 s")
+    turning = parse_scenario(straight.text.replace('[[motion.segment]]\nkind = "straight"\nduration = "400 s"\n',
+                                                   MANOEUVRES), "turning.toml")
+    assert straight.warnings and not turning.warnings
+    out = {}
+    for label, sc in (("straight", straight), ("turning", turning)):
+        buf = run_epochs(sc)
+        aid = aided_buffers(buf)
+        head0 = sc.filter.attitude_sigma[2]
+        acc0 = sc.filter.accel_bias_sigma[0]
+        k = int(round(160.0 / sc.output_interval))
+        out[label] = {"sigma_heading": aid["sigma/att_d"][k].mean() / head0,
+                      "true_heading": np.sqrt((buf[row("error", "att_d")][k] ** 2).mean()) / head0,
+                      "sigma_accel": max(aid["sigma/accel_bias_x"][-1].mean(), aid["sigma/accel_bias_y"][-1].mean())
+                      / acc0}
+    s, t = out["straight"], out["turning"]
+    assert s["sigma_heading"] > 0.85 and s["sigma_accel"] > 0.8, s
+    assert t["sigma_heading"] < 0.5 and t["sigma_accel"] < 0.3, t
+    assert t["true_heading"] < 0.55 < 0.7 < s["true_heading"], (s, t)
