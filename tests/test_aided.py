@@ -447,3 +447,25 @@ def test_heading_and_accelerometer_biases_converge_only_with_manoeuvres():
     assert s["sigma_heading"] > 0.85 and s["sigma_accel"] > 0.8, s
     assert t["sigma_heading"] < 0.5 and t["sigma_accel"] < 0.3, t
     assert t["true_heading"] < 0.55 < 0.7 < s["true_heading"], (s, t)
+
+
+# --- store and report ------------------------------------------------------------------------------------------
+
+
+def test_aided_run_stores_filter_groups_and_draws_its_pages(tmp_path):
+    """`run_fleet` of an aided scenario stores estimate/sigma/consistency next to the errors (the same values as
+    the Fleet's buffer) and the report draws the consistency, NEES and outage pages."""
+    from fleetins.engine import load_run, runner
+    from fleetins.reports.generate import generate_report
+
+    outage = 'outage = [ { start = "20 s", duration = "20 s" } ]'
+    sc = cruise(LINEAR_GAUSSIAN.format(outage=outage), ships=5, duration="60 s", output="2 s")
+    runner.run_fleet(sc, tmp_path / "run", device="cpu", progress=False)
+    run = load_run(tmp_path / "run")
+    buf = aided_buffers(run_epochs(sc))
+    np.testing.assert_array_equal(run.sigma["pos_n"], buf["sigma/pos_n"].T)
+    np.testing.assert_array_equal(run.consistency["nees"], buf["consistency/nees"].T)
+    np.testing.assert_array_equal(run.estimate["accel_bias_y"], buf["estimate/accel_bias_y"].T)
+    result = generate_report(tmp_path / "run", tmp_path / "report", progress=False)
+    names = result["summary"]["page_names"]
+    assert {"consistency_page", "nees_page", "outage_page"} <= set(names), names

@@ -1,0 +1,208 @@
+"""Pages of an aided run (a [filter] in the scenario; kernels/filter.py): is the filter's covariance the truth?
+
+* consistency: per channel, the fleet's RMS of the true estimation error (navigation error after feedback, bias
+  estimate minus the drawn bias) against the RMS of the filter's sigma;
+* NEES: the fleet-mean normalized estimation error squared (computed in the kernel from the full P) against the
+  chi-square 99% band of a consistent filter;
+* outages: horizontal position error through each GNSS outage against time since it began, with the free-inertial
+  prediction of linear_error.propagate started from the sample covariance of the fleet's true filter-state errors
+  at the outage start (independent of the filter's own P) and the IMU's white noise and scale factors.
+
+Pure numpy/scipy/matplotlib over the store, channel by channel (ships x epochs at a time).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleetins.engine.physics.earth import earth_model
+from fleetins.engine.physics.linear_error import propagate, sensors_from_scenario
+
+from .figures import ARCSEC, paragraph, plain
+
+NAV = ("att_n", "att_e", "att_d", "vel_n", "vel_e", "vel_d", "pos_n", "pos_e", "pos_d")
+BIASES = tuple(f"{k}_bias_{a}" for k in ("gyro", "accel") for a in "xyz")
+DISPLAY = {"rad": (1.0 / ARCSEC, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m"), "rad/s": (3600.0 / ARCSEC,
+           "arcsec/h"), "m/s^2": (1e6 / 9.80665, "ug")}
+UNITS = {**{c: "rad" for c in NAV[:3]}, **{c: "m/s" for c in NAV[3:6]}, **{c: "m" for c in NAV[6:]},
+         **{c: "rad/s" for c in BIASES[:3]}, **{c: "m/s^2" for c in BIASES[3:]}}
+
+
+def is_aided(run) -> bool:
+    return bool(run.meta.get("aided")) and run.sigma is not None
+
+
+def free_vertical(run) -> bool:
+    return run.meta.get("vertical_channel") == "free"
+
+
+def filter_dof(run) -> int:
+    """States with a variance: 15, or 13 when the vertical channel is replaced by the truth."""
+    return 15 if free_vertical(run) else 13
+
+
+def estimation_error(run, ch: str) -> np.ndarray:
+    """(ships, epochs) true estimation error of one filter channel."""
+    if ch in BIASES:
+        kind, axis = ch.rsplit("_", 1)
+        true = np.asarray(run.sensors[kind][:, "xyz".index(axis)], float)
+        return np.asarray(run.estimate[ch][...], float) - true[:, None]
+    return np.asarray(run.error[ch][...], float)
+
+
+def channel_statistics(run) -> dict:
+    """{channel: (rms true error per epoch, rms filter sigma per epoch)} over the finite ships."""
+    out = {}
+    channels = [c for c in NAV + BIASES if free_vertical(run) or c not in ("vel_d", "pos_d")]
+    for ch in channels:
+        err = estimation_error(run, ch)
+        sig = np.asarray(run.sigma[ch][...], float)
+        ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(sig), axis=1)
+        out[ch] = (np.sqrt(np.mean(err[ok] ** 2, axis=0)), np.sqrt(np.mean(sig[ok] ** 2, axis=0)))
+    return out
+
+
+def nees_statistics(run, level: float = 0.99) -> dict:
+    from scipy.stats import chi2
+
+    nees = np.asarray(run.consistency["nees"][...], float)
+    ok = np.all(np.isfinite(nees), axis=1)
+    n, dof = int(ok.sum()), filter_dof(run)
+    tail = 0.5 * (1.0 - level)
+    mean = nees[ok].mean(axis=0) if n else np.full(nees.shape[1], np.nan)
+    lo, hi = (chi2.ppf(tail, n * dof) / n, chi2.ppf(1.0 - tail, n * dof) / n) if n else (np.nan, np.nan)
+    inside = (mean >= lo) & (mean <= hi)
+    return {"mean": mean, "lo": lo, "hi": hi, "dof": dof, "ships": n, "inside": float(inside[1:].mean())
+            if mean.size > 1 else float(inside.mean()), "not_pd": int((~ok).sum())}
+
+
+def consistency_page(fig, run, stats=None) -> bool:
+    if not is_aided(run):
+        return False
+    st = channel_statistics(run)
+    plain(fig, 0.05, 0.962, "Aided navigation: true estimation error against the filter's sigma", fontsize=13,
+          weight="bold")
+    paragraph(fig, 0.05, 0.94, "Solid: RMS over the fleet of the true error of each filter state (navigation "
+              "errors after the closed-loop feedback; bias estimate minus the ship's drawn bias). Dashed: RMS of "
+              "the filter's reported 1-sigma (sqrt of diag P). A consistent filter has the two together; a "
+              "mis-tuned one (the scenario's [filter] keys) shows the gap.")
+    t = run.t
+    names = list(st)
+    cols = 3
+    rows = int(np.ceil(len(names) / cols))
+    for k, ch in enumerate(names):
+        ax = fig.add_axes([0.08 + (k % cols) * 0.31, 0.80 - (k // cols + 1) * (0.74 / rows), 0.24,
+                           0.74 / rows - 0.045])
+        scale, label = DISPLAY[UNITS[ch]]
+        rms, sig = st[ch]
+        ax.plot(t, rms * scale, lw=1.0, label="true error RMS")
+        ax.plot(t, sig * scale, "--", lw=1.0, label="filter sigma")
+        ax.set_title(ch, fontsize=8)
+        ax.set_ylabel(label, fontsize=7)
+        ax.tick_params(labelsize=6)
+        if k == 0:
+            ax.legend(fontsize=6)
+    return True
+
+
+def nees_page(fig, run, stats=None) -> bool:
+    if not is_aided(run):
+        return False
+    ns = nees_statistics(run)
+    plain(fig, 0.05, 0.962, "Aided navigation: normalized estimation error squared", fontsize=13, weight="bold")
+    paragraph(fig, 0.05, 0.94, f"NEES = e^T P^-1 e per ship and epoch over the {ns['dof']} states with a variance "
+              f"(e: the true error of the filter's states), averaged over {ns['ships']} ships. A consistent "
+              f"filter's fleet mean lies in the chi-square 99% band [{ns['lo']:.3g}, {ns['hi']:.3g}] (dof "
+              f"{ns['dof']} x ships, divided by the ships); {100 * ns['inside']:.0f}% of the epochs after t = 0 "
+              f"do. Ships whose P lost positive definiteness: {ns['not_pd']}.")
+    ax = fig.add_axes([0.1, 0.45, 0.85, 0.4])
+    ax.plot(run.t, ns["mean"], lw=1.0, label="fleet-mean NEES")
+    ax.axhline(ns["dof"], color="0.4", lw=0.8, label=f"dof = {ns['dof']}")
+    ax.fill_between(run.t, ns["lo"], ns["hi"], color="0.85", label="chi-square 99% band")
+    ax.set_xlabel("t (s)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    return True
+
+
+def outages(run) -> list[tuple[float, float]]:
+    sc = run.meta.get("scenario") or {}
+    out = []
+    for source in sc.get("aiding") or []:
+        for o in source.get("outages") or []:
+            out.append((float(o["start"]), float(o["stop"])))
+    return out
+
+
+def state_errors_at(run, k: int, lat: float, h: float) -> np.ndarray:
+    """(ships, 15) true errors of the filter states at epoch k, in the states of linear_error (dL, dlam, dh)."""
+    e = earth_model(np.asarray([lat]), np.asarray([h]))
+    cols = [np.asarray(run.error[c][:, k], float) for c in NAV[:6]]
+    cols += [np.asarray(run.error["pos_n"][:, k], float) / (e["R_M"][0] + h),
+             np.asarray(run.error["pos_e"][:, k], float) / ((e["R_N"][0] + h) * np.cos(lat)),
+             -np.asarray(run.error["pos_d"][:, k], float)]
+    for ch in BIASES:   # residual bias = drawn bias - estimate
+        kind, axis = ch.rsplit("_", 1)
+        cols.append(np.asarray(run.sensors[kind][:, "xyz".index(axis)], float)
+                    - np.asarray(run.estimate[ch][:, k], float))
+    return np.stack(cols, axis=1)
+
+
+def outage_prediction(run, start: float, stop: float) -> dict | None:
+    """Through one outage: time since it began, fleet RMS and median (CEP) horizontal error, and the free-inertial
+    prediction's RMS horizontal sigma (and CEP ~ 0.589 (sigma_n + sigma_e), the usual approximation)."""
+    prof = {k: np.asarray(run.profile[k]) for k in run.profile}
+    if "t" not in prof or run.ships < 3:
+        return None
+    t = run.t
+    k0 = int(np.searchsorted(t, start - 1e-9))
+    k1 = int(np.searchsorted(t, stop - 1e-9))   # the fix at the outage end is excluded
+    if k1 - k0 < 2:
+        return None
+    dt_prof = float(prof["t"][1] - prof["t"][0])
+    i0 = int(round(t[k0] / dt_prof))
+    sub = {k: v[i0:] for k, v in prof.items()}
+    sub["t"] = sub["t"] - sub["t"][0]
+    E = state_errors_at(run, k0, float(sub["lat"][0]), float(sub["h"][0]))
+    E = E[np.all(np.isfinite(E), axis=1)]
+    P0 = np.cov(E, rowvar=False)
+    sensors = sensors_from_scenario(run.meta["scenario"], bool(run.meta.get("perfect_imu")))
+    for s in ("gyro", "accel"):
+        sensors[f"{s}_bias"] = np.zeros(3)
+        sensors[f"{s}_bias_sigma"] = np.zeros(3)
+    idx = np.rint((t[k0:k1] - t[k0]) / dt_prof).astype(int)
+    pred = propagate(sub, sensors, vertical_channel=run.meta.get("vertical_channel", "truth"), output_index=idx,
+                     initial_cov=P0)
+    n = np.asarray(run.error["pos_n"][:, k0:k1], float)
+    e = np.asarray(run.error["pos_e"][:, k0:k1], float)
+    horiz = np.hypot(n, e)
+    sn, se = pred["sigma"]["pos_n"], pred["sigma"]["pos_e"]
+    return {"t": t[k0:k1] - t[k0], "rms": np.sqrt(np.mean(horiz ** 2, axis=0)), "cep": np.median(horiz, axis=0),
+            "pred_rms": np.hypot(sn, se), "pred_cep": 0.589 * (sn + se)}
+
+
+def outage_page(fig, run, stats=None) -> bool:
+    if not is_aided(run):
+        return False
+    windows = outages(run)
+    results = [(w, outage_prediction(run, *w)) for w in windows]
+    results = [(w, r) for w, r in results if r is not None]
+    if not results:
+        return False
+    plain(fig, 0.05, 0.962, "Aided navigation: position error through the GNSS outages", fontsize=13, weight="bold")
+    paragraph(fig, 0.05, 0.94, "Horizontal position error against time since the outage began: fleet RMS and "
+              "median (CEP), and the free-inertial prediction (linear_error.propagate) started from the sample "
+              "covariance of the fleet's true filter-state errors at the outage start, driven by the IMU's white "
+              "noise and scale-factor errors; predicted CEP ~ 0.589 (sigma_N + sigma_E).")
+    h = 0.78 / len(results)
+    for k, ((start, stop), r) in enumerate(results):
+        ax = fig.add_axes([0.1, 0.84 - (k + 1) * h, 0.85, h - 0.06])
+        ax.plot(r["t"], r["rms"], lw=1.0, label="fleet RMS")
+        ax.plot(r["t"], r["pred_rms"], "--", lw=1.0, label="predicted RMS")
+        ax.plot(r["t"], r["cep"], lw=1.0, label="fleet CEP")
+        ax.plot(r["t"], r["pred_cep"], ":", lw=1.0, label="predicted CEP")
+        ax.set_title(f"outage {start:g} s to {stop:g} s", fontsize=8)
+        ax.set_xlabel("time since the outage began (s)", fontsize=7)
+        ax.set_ylabel("m", fontsize=7)
+        ax.legend(fontsize=6)
+    return True
