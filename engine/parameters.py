@@ -225,7 +225,11 @@ def build_filter(sc: Scenario, device: str):
     from fleetins.kernels.filter import FilterModel
 
     f = sc.filter
-    gnss = next(a for a in sc.aiding if a.kind == "gnss")
+    gnss = next((a for a in sc.aiding if a.kind == "gnss"), None)
+    if gnss is None:   # alignment only: no fix is ever due
+        from .scenario import Aiding
+
+        gnss = Aiding("gnss", sc.dt, 1, (0.0,) * 3, (0.0,) * 3, False, False, sc.duration, 0.0, ())
     v3 = lambda values, power=1: wp.vec3d(*(float(x) ** power for x in values))  # noqa: E731
     m = FilterModel()
     m.n_states = f.states
@@ -247,6 +251,14 @@ def build_filter(sc: Scenario, device: str):
     m.p0_att, m.p0_vel, m.p0_pos = v3(f.attitude_sigma, 2), v3(f.velocity_sigma, 2), v3(f.position_sigma, 2)
     m.p0_gyro_bias, m.p0_accel_bias = v3(f.gyro_bias_sigma, 2), v3(f.accel_bias_sigma, 2)
     m.vertical_free = int(sc.vertical_channel == VerticalChannel.FREE.label)
+    a = sc.alignment
+    m.align_coarse = int(round(a.coarse / sc.dt)) if a else 0
+    m.align_end = int(round(a.duration / sc.dt)) if a else 0
+    zero = (0.0, 0.0, 0.0)
+    m.align_r_pos, m.align_r_vel = v3(a.position_noise if a else zero, 2), v3(a.velocity_noise if a else zero, 2)
+    level, heading = (a.level_sigma, a.heading_sigma) if a else (0.0, 0.0)
+    m.align_p0_att = v3((level, level, heading), 2)
+    m.align_p0_vel, m.align_p0_pos = m.align_r_vel, m.align_r_pos
     return m
 
 

@@ -97,7 +97,9 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "initial_error", "aiding", "filter")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "initial_error", "aiding", "filter",
+              "alignment")
+_ALIGNMENT_KEYS = ("duration", "coarse", "velocity_noise", "position_noise", "level_sigma", "heading_sigma")
 _INITIAL_ERROR_KEYS = ("attitude", "velocity", "position")
 AIDING_KINDS = ("gnss",)
 _AIDING_KEYS = ("kind", "rate", "position_noise", "velocity_noise", "start", "stop", "outage")
@@ -225,6 +227,19 @@ class InitialError:
 
 
 @dataclass(frozen=True)
+class Alignment:
+    """Coarse (analytic, from the first `coarse` seconds of increments) then fine alignment by the filter at the
+    mooring (zero velocity, known position) until `duration`; navigation goes on from its result."""
+
+    duration: float                              # s, end of the fine alignment
+    coarse: float                                # s, end of the coarse alignment
+    velocity_noise: tuple[float, float, float]   # assumed 1-sigma of the zero-velocity measurement, m/s
+    position_noise: tuple[float, float, float]   # assumed 1-sigma of the known-position measurement, m
+    level_sigma: float                           # assumed 1-sigma of the coarse level error, rad
+    heading_sigma: float                         # assumed 1-sigma of the coarse heading error, rad
+
+
+@dataclass(frozen=True)
 class Outage:
     start: float   # s
     stop: float    # s (exclusive)
@@ -306,6 +321,7 @@ class Scenario:
     initial_error: InitialError | None = None
     aiding: tuple[Aiding, ...] = ()
     filter: FilterSpec | None = None
+    alignment: Alignment | None = None
     warnings: tuple[tuple[str, str], ...] = ()   # (key, message): legal but questionable (one stderr line each)
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
@@ -987,18 +1003,56 @@ def _aided(root: _Table, fields: dict) -> dict[str, Any]:
                              f"{fields['vertical_channel']!r} (only 'free' keeps a vertical error)"))
     aiding = tuple(_aiding_source(t, fields, i) for i, t in enumerate(root.tables("aiding", _AIDING_KEYS)))
     filt = root.table("filter", _FILTER_KEYS)
+    align = _alignment(root.table("alignment", _ALIGNMENT_KEYS), fields) if root.has("alignment") else None
+    if align is None:
+        _alignment(root.table("alignment", _ALIGNMENT_KEYS), fields, schema_only=True)
     if aiding and not root.has("filter"):
         raise _Invalid("filter", "missing table: [[aiding]] needs a [filter] to use its fixes")
+    if align is not None and not root.has("filter"):
+        raise _Invalid("filter", "missing table: [alignment] runs the [filter] at the mooring")
+    if align is not None and root.has("initial_error"):
+        raise _Invalid("initial_error", "give [initial_error] or [alignment]: the alignment's result is the "
+                                        "initial error")
+    out["alignment"] = align
     if root.has("filter"):
-        if not aiding:
-            raise _Invalid("aiding", "missing: a [filter] needs at least one [[aiding]] source")
+        if not aiding and align is None:
+            raise _Invalid("aiding", "missing: a [filter] needs an [[aiding]] source or an [alignment]")
         if fields["vertical_channel"] == VerticalChannel.HOLD.label:
             raise _Invalid("run.vertical_channel", "'hold' is not modelled by the filter: use 'truth' or 'free'")
-        out["filter"] = _filter(filt, fields, aiding, out.get("initial_error"), warnings)
+        out["filter"] = _filter(filt, fields, aiding, out.get("initial_error"), warnings, align is not None)
         out["aiding"] = aiding
     else:
         _filter(filt, fields, (), None, [])   # the schema reads every key
     out["warnings"] = tuple(warnings)
+    return out
+
+
+def _alignment(table: _Table, fields: dict, schema_only: bool = False) -> Alignment | None:
+    dt = fields["dt"]
+    duration = table.quantity("duration", "time", "600 s" if schema_only else None, required=not schema_only)
+    coarse = table.quantity("coarse", "time", "60 s")
+    vel = table.triad("velocity_noise", "speed", 0.0)
+    pos = table.triad("position_noise", "length", 0.0)
+    out = Alignment(duration, coarse, vel if table.has("velocity_noise") else (0.01,) * 3,
+                    pos if table.has("position_noise") else (0.1,) * 3,
+                    _at_least(table.quantity("level_sigma", "angle", "0.1 deg"), 0.0, table.child("level_sigma")),
+                    _at_least(table.quantity("heading_sigma", "angle", "2 deg"), 0.0, table.child("heading_sigma")))
+    if schema_only:
+        return None
+    for name, value in (("coarse", coarse), ("duration", duration)):
+        if _multiple(value, dt) is None:
+            raise _Invalid(table.child(name), f"must be a whole multiple of run.dt ({dt:g} s)")
+    if not coarse < duration:
+        raise _Invalid(table.child("coarse"), f"must be shorter than alignment.duration ({duration:g} s)")
+    for name in ("velocity_noise", "position_noise"):
+        if not all(v > 0.0 for v in getattr(out, name)):
+            raise _Invalid(table.child(name), "must be > 0 on every axis")
+    segs = fields["segments"]
+    if not segs or segs[0].kind != "moored" or segs[0].duration < duration * (1.0 - MULTIPLE_RTOL):
+        raise _Invalid(table.child("duration"), "the ship must be moored (a first [[motion.segment]] of kind "
+                                                "'moored' at least this long) while it aligns")
+    if duration > fields["duration"]:
+        raise _Invalid(table.child("duration"), f"longer than the run ({fields['duration']:g} s)")
     return out
 
 
@@ -1052,7 +1106,7 @@ def _check_aiding_window(a: Aiding, duration: float, key: str, duration_key: str
 
 
 def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: InitialError | None,
-            warnings: list) -> FilterSpec | None:
+            warnings: list, aligned: bool = False) -> FilterSpec | None:
     states = table.integer("states", 15)
     if states not in FILTER_STATES:
         raise _Invalid(table.child("states"), f"{states} is not one of {', '.join(map(str, FILTER_STATES))} "
@@ -1081,7 +1135,7 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
         velocity_noise=_triad_or(table, "velocity_noise", "speed", gnss.velocity_noise if gnss else _ZERO3),
     )
     if not aiding:
-        return None
+        return spec if aligned else None
     for name in ("position_noise", "velocity_noise"):
         measured = any(getattr(a, "measure_" + name.split("_")[0]) for a in aiding)
         if measured and table.has(name) and not all(v > 0.0 for v in getattr(spec, name)):

@@ -150,6 +150,18 @@ DESCRIPTIONS = {
     "filter.position_sigma": "initial 1-sigma of the position error N, E, D (default initial_error.position)",
     "filter.position_noise": "assumed GNSS position noise (default the aiding's position_noise)",
     "filter.velocity_noise": "assumed GNSS velocity noise (default the aiding's velocity_noise)",
+    "alignment": "alignment at the mooring before navigation (needs a [filter] and a first moored segment at least "
+                 "as long; replaces [initial_error]): coarse alignment in the inertial frame from the increments "
+                 "of the first `coarse` seconds (the specific force integrated in the body-inertial frame at half "
+                 "and all of it against its analytic value, TRIAD), then fine alignment by the filter with "
+                 "zero-velocity and known-position measurements at its propagation rate until `duration`",
+    "alignment.duration": "end of the fine alignment (the navigation goes on from its result)",
+    "alignment.coarse": "length of the coarse alignment (shorter than duration)",
+    "alignment.velocity_noise": "assumed 1-sigma of the zero-velocity measurement (the sway it leaves out); "
+                                "default 0.01 m/s",
+    "alignment.position_noise": "assumed 1-sigma of the known-position measurement; default 0.1 m",
+    "alignment.level_sigma": "assumed 1-sigma of the coarse level error (the filter's P after the coarse step)",
+    "alignment.heading_sigma": "assumed 1-sigma of the coarse heading error",
 }
 
 EXAMPLES = {
@@ -186,7 +198,9 @@ EXAMPLES = {
     "filter.gyro_bias_sigma": "0.005 deg/h", "filter.accel_bias_sigma": "25 ug",
     "filter.gyro_bias_drift": "0.0001 deg/h/sqrt(h)", "filter.accel_bias_drift": "1 ug/sqrt(h)",
     "filter.attitude_sigma": "1 arcmin", "filter.velocity_sigma": "0.1 m/s", "filter.position_sigma": "10 m",
-    "filter.position_noise": "3 m", "filter.velocity_noise": "0.1 m/s", "imu.accel.misalignment_sigma": "20 urad",
+    "filter.position_noise": "3 m", "filter.velocity_noise": "0.1 m/s", "alignment.duration": "900 s",
+    "alignment.coarse": "60 s", "alignment.velocity_noise": "0.01 m/s", "alignment.position_noise": "0.1 m",
+    "alignment.level_sigma": "0.1 deg", "alignment.heading_sigma": "2 deg", "imu.accel.misalignment_sigma": "20 urad",
     "imu.gyro.resolution": "0.1 urad", "imu.accel.resolution": "0.05 mm/s",
     "imu.gyro.g_sensitivity": "1 deg/h/g", "imu.gyro.g_sensitivity_sigma": "0.5 deg/h/g",
 }

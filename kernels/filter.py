@@ -32,12 +32,12 @@ from fleetins.engine.physics import philox
 
 from fleetins.engine.physics.channels import AIDED_GROUP_CHANNELS, aided_block
 
-from .attitude import quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
+from .attitude import dcm_from_quat, quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
 from .error import attitude_error
 from .earth import (EARTH_RATE, GAMMA_E, GRAVITY_M, SOMIGLIANA_K, WGS84_A, WGS84_E2, WGS84_F, EarthPoint,
                     earth_point)
 from .rng import normal_pair
-from .strapdown import NavState, without_residues
+from .strapdown import TWO_THIRDS, NavState, without_residues
 from .trajectory import TruthState
 
 wp.set_module_options({"enable_backward": False})
@@ -86,6 +86,13 @@ class FilterModel:
     p0_gyro_bias: wp.vec3d
     p0_accel_bias: wp.vec3d
     vertical_free: wp.int32       # 0: dv_D and dh are replaced by the truth (no uncertainty)
+    align_coarse: wp.int64        # [alignment]: update count that ends the coarse alignment (0: none)
+    align_end: wp.int64           # last update count of the fine alignment's zero-velocity / fixed-position updates
+    align_r_pos: wp.vec3d         # their assumed variances
+    align_r_vel: wp.vec3d
+    align_p0_att: wp.vec3d        # variances after the coarse alignment: phi N, E, D; velocity; position (m^2)
+    align_p0_vel: wp.vec3d
+    align_p0_pos: wp.vec3d
 
 
 @wp.struct
@@ -95,6 +102,9 @@ class FilterState:
     gyro_bias: wp.vec3d           # bias estimates removed from every increment (rad/s, m/s^2)
     accel_bias: wp.vec3d
     sum_dv: wp.vec3d              # corrected velocity increments since the last propagation
+    align_q: wp.quatd             # coarse alignment: body attitude in the body-inertial frame b0 of t = 0
+    align_v: wp.vec3d             # integrated specific force in b0 since t = 0
+    align_v1: wp.vec3d            # the same at half the coarse alignment
 
 
 @wp.struct
@@ -317,28 +327,54 @@ def gnss_fix(arr: FilterArrays, i: wp.int32, model: FilterModel, key: wp.vec2ui,
              k: wp.int64, nav: NavState, fs: FilterState, true_lat: wp.float64, true_lon: wp.float64,
              true_h: wp.float64, true_vel: wp.vec3d):
     """A fix (truth plus noise) through the Joseph updates, then the closed-loop correction of INS and biases."""
-    P = arr.cov
-    n = model.n_states
     n1 = normal_pair(key, ship_global, k, AIDING_STREAM)
     n2 = normal_pair(key, ship_global, k, AIDING_STREAM + wp.uint32(1))
     n3 = normal_pair(key, ship_global, k, AIDING_STREAM + wp.uint32(2))
+    pos_noise = wp.cw_mul(wp.vec3d(n1[0], n1[1], n2[0]), model.pos_noise)
+    vel_noise = wp.cw_mul(wp.vec3d(n2[1], n3[0], n3[1]), model.vel_noise)
+    return position_velocity_update(arr, i, model, nav, fs, true_lat, true_lon, true_h, true_vel, pos_noise,
+                                    vel_noise, model.r_pos, model.r_vel, model.measure_pos, model.measure_vel)
+
+
+@wp.func
+def moored_update(arr: FilterArrays, i: wp.int32, model: FilterModel, nav: NavState, fs: FilterState,
+                  lat: wp.float64, lon: wp.float64, h: wp.float64):
+    """Fine alignment at the mooring: zero velocity and the known position as measurements (no simulated noise:
+    the ship's own sway is what they leave out), with the assumed variances of [alignment]."""
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    return position_velocity_update(arr, i, model, nav, fs, lat, lon, h, zero, zero, zero, model.align_r_pos,
+                                    model.align_r_vel, 1, 1)
+
+
+@wp.func
+def position_velocity_update(arr: FilterArrays, i: wp.int32, model: FilterModel, nav: NavState, fs: FilterState,
+                             ref_lat: wp.float64, ref_lon: wp.float64, ref_h: wp.float64, ref_vel: wp.vec3d,
+                             pos_noise: wp.vec3d, vel_noise: wp.vec3d, r_pos: wp.vec3d, r_vel: wp.vec3d,
+                             measure_pos: wp.int32, measure_vel: wp.int32):
+    """Measured position and velocity (reference plus noise N, E, D) through the Joseph updates, then the
+    closed-loop correction of INS and biases."""
+    P = arr.cov
+    n = model.n_states
+    true_lat = ref_lat
+    true_lon = ref_lon
+    true_h = ref_h
+    true_vel = ref_vel
     dx = vec15()
     p = earth_point(wp.sin(nav.lat), wp.cos(nav.lat), nav.h)
     to_east = p.r_normal * p.cos_lat
-    if model.measure_pos != 0:
-        z_n = (nav.lat - true_lat) * p.r_meridian - n1[0] * model.pos_noise[0]
-        z_e = (nav.lon - true_lon) * to_east - n1[1] * model.pos_noise[1]
-        dx = scalar_update(P, i, n, dx, DL, p.r_meridian, z_n, model.r_pos[0])
-        dx = scalar_update(P, i, n, dx, DLAM, to_east, z_e, model.r_pos[1])
+    if measure_pos != 0:
+        z_n = (nav.lat - true_lat) * p.r_meridian - pos_noise[0]
+        z_e = (nav.lon - true_lon) * to_east - pos_noise[1]
+        dx = scalar_update(P, i, n, dx, DL, p.r_meridian, z_n, r_pos[0])
+        dx = scalar_update(P, i, n, dx, DLAM, to_east, z_e, r_pos[1])
         if model.vertical_free != 0:
-            z_u = (nav.h - true_h) + n2[0] * model.pos_noise[2]
-            dx = scalar_update(P, i, n, dx, DH, wp.float64(1.0), z_u, model.r_pos[2])
-    if model.measure_vel != 0:
-        noise = wp.vec3d(n2[1] * model.vel_noise[0], n3[0] * model.vel_noise[1], n3[1] * model.vel_noise[2])
+            z_u = (nav.h - true_h) + pos_noise[2]
+            dx = scalar_update(P, i, n, dx, DH, wp.float64(1.0), z_u, r_pos[2])
+    if measure_vel != 0:
         for a in range(3):
             if a < 2 or model.vertical_free != 0:
-                dx = scalar_update(P, i, n, dx, 3 + a, wp.float64(1.0), nav.v[a] - true_vel[a] - noise[a],
-                                   model.r_vel[a])
+                dx = scalar_update(P, i, n, dx, 3 + a, wp.float64(1.0), nav.v[a] - true_vel[a] - vel_noise[a],
+                                   r_vel[a])
     symmetrize(P, i, n)
     fixed = nav
     fixed.q = quat_normalize(quat_mul(quat_from_rotvec(wp.vec3d(dx[0], dx[1], dx[2])), nav.q))
@@ -355,29 +391,106 @@ def gnss_fix(arr: FilterArrays, i: wp.int32, model: FilterModel, key: wp.vec2ui,
 @wp.func
 def initial_covariance(arr: FilterArrays, i: wp.int32, model: FilterModel, lat: wp.float64, h: wp.float64):
     """Diagonal P0 from the assumed initial sigmas (position N, E, D in metres -> dL, dlam, dh); zero estimates."""
+    reset_covariance(arr, i, model, lat, h, model.p0_att, model.p0_vel, model.p0_pos)
+    fs = FilterState()
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    fs.gyro_bias = zero
+    fs.accel_bias = zero
+    fs.sum_dv = zero
+    fs.align_q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
+    fs.align_v = zero
+    fs.align_v1 = zero
+    arr.state[i] = fs
+
+
+@wp.func
+def reset_covariance(arr: FilterArrays, i: wp.int32, model: FilterModel, lat: wp.float64, h: wp.float64,
+                     p0_att: wp.vec3d, p0_vel: wp.vec3d, p0_pos: wp.vec3d):
+    """Diagonal P from navigation-error variances (position in m^2 N, E, D) and the assumed bias variances."""
     P = arr.cov
     n = model.n_states
     for k in range(n * n):
         P[k, i] = wp.float64(0.0)
     p = earth_point(wp.sin(lat), wp.cos(lat), h)
     to_east = p.r_normal * p.cos_lat
-    pos = wp.vec3d(model.p0_pos[0] / (p.r_meridian * p.r_meridian), model.p0_pos[1] / (to_east * to_east),
-                   model.p0_pos[2])
+    pos = wp.vec3d(p0_pos[0] / (p.r_meridian * p.r_meridian), p0_pos[1] / (to_east * to_east), p0_pos[2])
     for a in range(3):
-        P[ix(a, a), i] = model.p0_att[a]
-        P[ix(3 + a, 3 + a), i] = model.p0_vel[a]
+        P[ix(a, a), i] = p0_att[a]
+        P[ix(3 + a, 3 + a), i] = p0_vel[a]
         P[ix(DL + a, DL + a), i] = pos[a]
         P[ix(EPS + a, EPS + a), i] = model.p0_gyro_bias[a]
         P[ix(NABLA + a, NABLA + a), i] = model.p0_accel_bias[a]
     if model.vertical_free == 0:
         P[ix(VD, VD), i] = wp.float64(0.0)
         P[ix(DH, DH), i] = wp.float64(0.0)
-    fs = FilterState()
+
+
+@wp.func
+def inertial_sums(fs: FilterState, dtheta1: wp.vec3d, dtheta2: wp.vec3d, dv1: wp.vec3d, dv2: wp.vec3d):
+    """One update of the inertial-frame coarse alignment: the body attitude in the body-inertial frame b0 (the
+    two-sample rotation vector) and the specific force integrated in b0 (rotation and sculling compensated), which
+    averages the sway out where a mean body rate would not."""
+    dtheta = dtheta1 + dtheta2
+    dv = dv1 + dv2
+    dv_body = dv + wp.float64(0.5) * wp.cross(dtheta, dv) + TWO_THIRDS * (wp.cross(dtheta1, dv2)
+                                                                          + wp.cross(dv1, dtheta2))
+    out = fs
+    out.align_v = fs.align_v + dcm_from_quat(fs.align_q) * dv_body
+    out.align_q = quat_normalize(quat_mul(fs.align_q, quat_from_rotvec(dtheta + TWO_THIRDS * wp.cross(dtheta1,
+                                                                                                      dtheta2))))
+    return out
+
+
+@wp.func
+def earth_rotation(u: wp.vec3d, angle: wp.float64):
+    """Rotation matrix by `angle` about the unit axis u (Rodrigues)."""
+    c = wp.cos(angle)
+    s = wp.sin(angle)
+    return c * wp.identity(3, dtype=wp.float64) + s * skew_mat(u) + (wp.float64(1.0) - c) * wp.outer(u, u)
+
+
+@wp.func
+def gravity_integral(u: wp.vec3d, r: wp.vec3d, w: wp.float64, t: wp.float64):
+    """int_0^t R(u, w s) r ds: the specific force of a ship at rest integrated in the navigation-inertial frame."""
+    a = w * t
+    return r * (wp.sin(a) / w) + wp.cross(u, r) * ((wp.float64(1.0) - wp.cos(a)) / w) \
+        + u * (wp.dot(u, r) * (t - wp.sin(a) / w))
+
+
+@wp.func
+def triad(a1: wp.vec3d, a2: wp.vec3d):
+    """Orthonormal frame (columns) of two non-parallel vectors."""
+    t1 = wp.normalize(a1)
+    t2 = wp.normalize(wp.cross(a1, a2))
+    t3 = wp.cross(t1, t2)
+    return wp.matrix_from_cols(t1, t2, t3)
+
+
+@wp.func
+def coarse_alignment(nav: NavState, fs: FilterState, t1: wp.float64, t2: wp.float64, lat: wp.float64,
+                     lon: wp.float64, h: wp.float64):
+    """Inertial-frame coarse alignment of a ship at rest (at a known position): the specific-force integrals at t1
+    and t2 in b0 against their analytic values in the navigation-inertial frame n0 give C_b0^n0 (TRIAD); the
+    attitude at t2 is C_n0^n(t2) C_b0^n0 C_b^b0(t2). At rest, at the known position."""
+    s = wp.sin(lat)
+    c = wp.cos(lat)
+    p = earth_point(s, c, h)
+    u = wp.vec3d(c, wp.float64(0.0), -s)                 # Earth axis in NED
+    r = wp.vec3d(wp.float64(0.0), wp.float64(0.0), -p.gravity)
+    b1 = gravity_integral(u, r, EARTH_RATE, t1)
+    b2 = gravity_integral(u, r, EARTH_RATE, t2)
+    c_b0_n0 = triad(b1, b2) * wp.transpose(triad(fs.align_v1, fs.align_v))
+    c_bn = wp.transpose(earth_rotation(u, EARTH_RATE * t2)) * c_b0_n0 * dcm_from_quat(fs.align_q)
+    out = nav
+    out.q = quat_normalize(wp.quat_from_matrix(c_bn))
     zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-    fs.gyro_bias = zero
-    fs.accel_bias = zero
-    fs.sum_dv = zero
-    arr.state[i] = fs
+    out.v = zero
+    out.lat = lat
+    out.lon = lon
+    out.h = h
+    out.h_hold = h
+    out.dv_prev = zero
+    return without_residues(out)
 
 
 @wp.func

@@ -24,8 +24,8 @@ from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
 from .earth import earth_point
 from .error import write_epoch
-from .filter import (FilterArrays, FilterModel, FilterState, fix_due, gnss_fix, initial_covariance,
-                     propagate_covariance, write_filter_epoch)
+from .filter import (FilterArrays, FilterModel, FilterState, coarse_alignment, fix_due, gnss_fix,
+                     inertial_sums, initial_covariance, moored_update, propagate_covariance, reset_covariance, write_filter_epoch)
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
 from .strapdown import UPDATES, NavState, strapdown_update, without_residues
@@ -269,6 +269,13 @@ def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64):
     return out
 
 
+@wp.func
+def half_way(fs: FilterState):
+    out = fs
+    out.align_v1 = fs.align_v
+    return out
+
+
 @wp.kernel
 def filter_init(imu: ImuModel, model: FilterModel, state: FleetState, farr: FilterArrays, out: FleetOutput):
     """After `fleet_init` (and the initial errors): P0 and zero estimates; epoch 0 of the filter's channels."""
@@ -316,9 +323,25 @@ def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TW
             nav = hold_vertical(wp.static(update)(nav, corrected, cfg.dt), cfg.vertical, st.h, st.node.vel[2])
             sum_dv = sum_dv + corrected.dv1 + corrected.dv2
             k = step + wp.int64(1)
+            if k <= model.align_coarse:
+                fs = inertial_sums(fs, meas.dtheta1, meas.dtheta2, meas.dv1, meas.dv2)
+                if k == model.align_coarse / wp.int64(2):
+                    fs = half_way(fs)
+                if k == model.align_coarse:
+                    nav = coarse_alignment(nav, fs, wp.float64(model.align_coarse / wp.int64(2)) * cfg.dt,
+                                           wp.float64(k) * cfg.dt, motion.ship_lat0[i], motion.ship_lon0[i],
+                                           motion.ship_h0[i])
+                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                    reset_covariance(farr, i, model, nav.lat, nav.h, model.align_p0_att, model.align_p0_vel,
+                                     model.align_p0_pos)
+                    sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
             if k % wp.int64(model.prop_every) == wp.int64(0):
                 propagate_covariance(farr, i, model, nav, dcm_from_quat(nav.q), sum_dv / model.prop_dt)
                 sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+                if k > model.align_coarse and k <= model.align_end:
+                    nav, fs = moored_update(farr, i, model, nav, fs, motion.ship_lat0[i], motion.ship_lon0[i],
+                                            motion.ship_h0[i])
+                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
                 if fix_due(model, k):
                     nav, fs = gnss_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.lat, st.lon, st.h,
                                        st.node.vel)

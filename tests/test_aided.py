@@ -362,6 +362,7 @@ def test_unobservable_states_warn_and_the_cli_prints_one_line(tmp_path):
 # --- an outage: free-inertial growth from the filter's P ---------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_outage_growth_matches_free_inertial_covariance_from_filter_P():
     """GNSS lost at 200 s for 200 s: the fleet's sample sigma of the horizontal velocity and position errors
     through the outage follows linear_error.propagate started from the filter's P at the outage (fleet mean of
@@ -469,3 +470,90 @@ def test_aided_run_stores_filter_groups_and_draws_its_pages(tmp_path):
     result = generate_report(tmp_path / "run", tmp_path / "report", progress=False)
     names = result["summary"]["page_names"]
     assert {"consistency_page", "nees_page", "outage_page"} <= set(names), names
+
+
+# --- alignment at the mooring -------------------------------------------------------------------------------
+
+MOORED_ALIGNMENT = """
+[run]
+duration = "{duration}"
+dt = "10 ms"
+output_interval = "10 s"
+vertical_channel = "truth"
+[fleet]
+ships = {ships}
+seed = 77
+[initial]
+latitude = "45 deg"
+longitude = "10 deg"
+course = "60 deg"
+[[motion.segment]]
+kind = "moored"
+duration = "{duration}"
+[oscillation]
+roll = [ {{ amplitude = "2 deg", period = "9 s" }} ]
+pitch = [ {{ amplitude = "1 deg", period = "7 s" }} ]
+yaw = [ {{ amplitude = "0.5 deg", period = "11 s" }} ]
+[imu.gyro]
+bias_sigma = "0.05 deg/h"
+noise = "0.002 deg/sqrt(h)"
+[imu.accel]
+bias_sigma = "100 ug"
+noise = "20 ug/sqrt(Hz)"
+[filter]
+[alignment]
+duration = "{duration}"
+coarse = "60 s"
+"""
+
+
+@pytest.mark.slow
+def test_moored_alignment_reaches_the_gyrocompass_limit():
+    """A swaying moored fleet (roll, pitch, yaw sway; 100 ships) aligned 60 s coarse (inertial frame) + 840 s fine
+    (zero velocity, known position): the steady state of the phi-angle error model at rest (dv' = 0, phi' = 0)
+    gives phi_N = nabla_E / g, phi_E = -nabla_N / g and phi_D = eps_E / (W cos L) - tan L nabla_E / g with the
+    drawn biases in NED (the moored heading, the sway's mean attitude level). Per ship, the true errors follow
+    these limits: regression slope 1 within 3 standard errors (+0.01: the filter keeps a share of each bias, its
+    prior's fraction of the observed combination, 0.3% for the level), correlation > 0.98. The heading's mean
+    residual is within 3 standard errors of zero; the north tilt shows a common offset of 7e-6 rad (1.4 arcsec,
+    7% of the spread of its limit; present without the yaw sway too, growing from 1e-6 at 100 s) that this
+    model does not explain, so the level's mean residual is only held to 10% of the limit's spread."""
+    from fleetins.engine.parameters import draw_sensors, ship_ids
+    from fleetins.engine.physics.constants import EARTH_RATE
+    from fleetins.engine.physics.earth import earth_model
+
+    sc = parse_scenario(MOORED_ALIGNMENT.format(duration="900 s", ships=100), "moored-alignment.toml")
+    buf = run_epochs(sc)
+    s = draw_sensors(sc, ship_ids(0, sc.ships))
+    psi, lat = sc.course, sc.latitude
+    Rz = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+    eps_n, nabla_n = s["gyro_bias"] @ Rz.T, s["accel_bias"] @ Rz.T
+    g = float(earth_model(np.asarray(lat), np.asarray(0.0))["gamma"])
+    limits = {"att_n": nabla_n[:, 1] / g, "att_e": -nabla_n[:, 0] / g,
+              "att_d": eps_n[:, 1] / (EARTH_RATE * np.cos(lat)) - np.tan(lat) * nabla_n[:, 1] / g}
+    for ch, limit in limits.items():
+        e = buf[row("error", ch)][-1]
+        slope, icpt = np.polyfit(limit, e, 1)
+        resid = e - limit
+        stderr = np.std(e - (slope * limit + icpt), ddof=2) / (np.std(limit) * np.sqrt(sc.ships))
+        assert abs(slope - 1.0) < 3 * stderr + 0.01, (ch, slope, stderr)
+        assert np.corrcoef(e, limit)[0, 1] > 0.98, ch
+        if ch == "att_d":
+            assert abs(resid.mean()) < 3 * resid.std(ddof=1) / np.sqrt(sc.ships), (ch, resid.mean())
+        else:
+            assert abs(resid.mean()) < 0.1 * np.std(limit), (ch, resid.mean())
+
+
+def test_alignment_input_is_checked():
+    from fleetins.engine.scenario import ScenarioError
+
+    text = MOORED_ALIGNMENT.format(duration="300 s", ships=2)
+    with pytest.raises(ScenarioError, match="alignment.coarse: must be shorter"):
+        parse_scenario(text.replace('coarse = "60 s"', 'coarse = "300 s"'), "a.toml")
+    with pytest.raises(ScenarioError, match="alignment.duration: the ship must be moored"):
+        parse_scenario(text.replace('duration = "300 s"\n[oscillation]', 'duration = "100 s"\n[oscillation]'),
+                       "a.toml")
+    with pytest.raises(ScenarioError, match="initial_error: give"):
+        parse_scenario(text + '[initial_error]\nattitude = "1 arcmin"\n', "a.toml")
+    with pytest.raises(ScenarioError, match="filter: missing table"):
+        parse_scenario(text.replace("[filter]\n", ""), "a.toml")
