@@ -206,3 +206,52 @@ def outage_page(fig, run, stats=None) -> bool:
         ax.set_ylabel("m", fontsize=7)
         ax.legend(fontsize=6)
     return True
+
+
+def alignment_limits(run) -> dict | None:
+    """Per ship: the true attitude errors at the end of the fine alignment and the steady state of the phi-angle
+    error model at rest with the drawn biases in NED (mean heading course + yaw_mean, level):
+    phi_N = nabla_E / g, phi_E = -nabla_N / g, phi_D = eps_E / (W cos L) - tan L nabla_E / g."""
+    from fleetins.engine.physics.constants import EARTH_RATE
+
+    sc = run.meta.get("scenario") or {}
+    align = sc.get("alignment")
+    if not align:
+        return None
+    k = int(np.searchsorted(run.t, float(align["duration"]) - 1e-9))
+    if k >= run.epochs:
+        return None
+    psi = float(sc["course"]) + float(sc.get("yaw_mean", 0.0))
+    lat = float(sc["latitude"])
+    Rz = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+    eps_n = np.asarray(run.sensors["gyro_bias"], float) @ Rz.T
+    nabla_n = np.asarray(run.sensors["accel_bias"], float) @ Rz.T
+    g = float(earth_model(np.asarray(lat), np.asarray(float(sc.get("height", 0.0))))["gamma"])
+    limits = {"att_n": nabla_n[:, 1] / g, "att_e": -nabla_n[:, 0] / g,
+              "att_d": eps_n[:, 1] / (EARTH_RATE * np.cos(lat)) - np.tan(lat) * nabla_n[:, 1] / g}
+    return {"t": float(run.t[k]), "limits": limits,
+            "errors": {ch: np.asarray(run.error[ch][:, k], float) for ch in limits}}
+
+
+def alignment_page(fig, run, stats=None) -> bool:
+    res = alignment_limits(run) if is_aided(run) else None
+    if res is None:
+        return False
+    plain(fig, 0.05, 0.962, "Alignment at the mooring: attitude error against the gyrocompass limit", fontsize=13,
+          weight="bold")
+    paragraph(fig, 0.05, 0.94, f"Each ship's true attitude error at the end of the fine alignment (t = {res['t']:g} "
+              "s) against the steady state of the error model at rest with its drawn biases in NED: heading "
+              "(phi_D) eps_E / (Omega cos L) - tan L nabla_E / g, the gyrocompass limit; level phi_N = nabla_E / g, "
+              "phi_E = -nabla_N / g. On the diagonal: the alignment reached its limit.")
+    for k, ch in enumerate(("att_d", "att_n", "att_e")):
+        ax = fig.add_axes([0.1 + k * 0.3, 0.55, 0.24, 0.3])
+        x, y = res["limits"][ch] / ARCSEC, res["errors"][ch] / ARCSEC
+        ax.plot(x, y, ".", ms=3)
+        lim = [min(x.min(), y.min()), max(x.max(), y.max())]
+        ax.plot(lim, lim, "-", color="0.5", lw=0.8)
+        r = np.corrcoef(x, y)[0, 1] if x.size > 2 else float("nan")
+        ax.set_title(f"{ch}: r = {r:.3f}, rms residual {np.sqrt(np.mean((y - x) ** 2)):.3g}\"", fontsize=7)
+        ax.set_xlabel("limit (arcsec)", fontsize=7)
+        ax.set_ylabel("true error (arcsec)", fontsize=7)
+        ax.tick_params(labelsize=6)
+    return True

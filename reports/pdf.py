@@ -51,7 +51,7 @@ def report_pages(run, extra_pages=()) -> list:
     pages = [(figures.title_page, False), (motion.trajectory_page, False), (motion.sensor_page, False),
              (figures.position_page, False), (figures.velocity_page, False), (figures.attitude_page, False),
              (budget.budget_page, False), (validation.theory_page, False), (aided.consistency_page, False),
-             (aided.nees_page, False), (aided.outage_page, False), (figures.summary_page, False),
+             (aided.nees_page, False), (aided.outage_page, False), (aided.alignment_page, False), (figures.summary_page, False),
              (figures.histogram_page, False), (figures.worst_ships_page, True), (validation.allan_page, False),
              (seedpaper.seed_paper_page, False)]
     pages += [(page, False) for page in extra_pages]

@@ -557,3 +557,15 @@ def test_alignment_input_is_checked():
         parse_scenario(text + '[initial_error]\nattitude = "1 arcmin"\n', "a.toml")
     with pytest.raises(ScenarioError, match="filter: missing table"):
         parse_scenario(text.replace("[filter]\n", ""), "a.toml")
+
+
+def test_moored_alignment_run_draws_the_alignment_page(tmp_path):
+    """A short aligned run through run_fleet: the report draws the alignment page (and the aided pages)."""
+    from fleetins.engine import runner
+    from fleetins.reports.generate import generate_report
+
+    text = MOORED_ALIGNMENT.format(duration="120 s", ships=4).replace('coarse = "60 s"', 'coarse = "30 s"')
+    sc = parse_scenario(text, "moored-alignment.toml")
+    runner.run_fleet(sc, tmp_path / "run", device="cpu", progress=False)
+    names = generate_report(tmp_path / "run", tmp_path / "report", progress=False)["summary"]["page_names"]
+    assert {"alignment_page", "consistency_page", "nees_page"} <= set(names), names
