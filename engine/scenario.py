@@ -628,7 +628,7 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     h = 0.5 * fields["dt"]
     fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS["gyro"]), "gyro", grade, h)
     fields["accel"] = _sensor(imu.table("accel", _SENSOR_KEYS["accel"]), "accel", grade, h)
-    fields.update(_aided(root, fields))
+    fields.update(_aided(root, fields, "--duration" if overrides.duration is not None else "run.duration"))
     return fields
 
 
@@ -987,7 +987,7 @@ def _check_sigma_matrix(table: _Table, name: str, matrix):
 # --- initial errors, aiding, filter --------------------------------------------------------------------
 
 
-def _aided(root: _Table, fields: dict) -> dict[str, Any]:
+def _aided(root: _Table, fields: dict, duration_key: str = "run.duration") -> dict[str, Any]:
     """[initial_error], [[aiding]] and [filter]: present together or the filter absent (free inertial)."""
     out: dict[str, Any] = {}
     warnings: list[tuple[str, str]] = []
@@ -1001,7 +1001,7 @@ def _aided(root: _Table, fields: dict) -> dict[str, Any]:
             warnings.append((err.child("position" if out["initial_error"].position[2] else "velocity"),
                              f"the down component is overwritten by run.vertical_channel = "
                              f"{fields['vertical_channel']!r} (only 'free' keeps a vertical error)"))
-    aiding = tuple(_aiding_source(t, fields, i) for i, t in enumerate(root.tables("aiding", _AIDING_KEYS)))
+    aiding = tuple(_aiding_source(t, fields, duration_key) for t in root.tables("aiding", _AIDING_KEYS))
     filt = root.table("filter", _FILTER_KEYS)
     align = _alignment(root.table("alignment", _ALIGNMENT_KEYS), fields) if root.has("alignment") else None
     if align is None:
@@ -1067,7 +1067,7 @@ def _rate_interval(table: _Table, name: str, default: str | None, dt: float, req
     return every * dt, every
 
 
-def _aiding_source(table: _Table, fields: dict, i: int) -> Aiding:
+def _aiding_source(table: _Table, fields: dict, duration_key: str) -> Aiding:
     kind = table.string("kind", choices=AIDING_KINDS, required=True)
     interval, every = _rate_interval(table, "rate", None, fields["dt"], required=True)
     pos = table.triad("position_noise", "length", 0.0)
@@ -1090,7 +1090,7 @@ def _aiding_source(table: _Table, fields: dict, i: int) -> Aiding:
         o_len = _positive(o.quantity("duration", "time", required=True), o.child("duration"))
         outages.append(Outage(o_start, o_start + o_len))
     source = Aiding(kind, interval, every, pos, vel, measure_pos, measure_vel, start, stop, tuple(outages))
-    _check_aiding_window(source, fields["duration"], table.key, "run.duration")
+    _check_aiding_window(source, fields["duration"], table.key, duration_key)
     return source
 
 

@@ -13,6 +13,9 @@ carry its state in `FleetState.sensor` (set by `sensor_init`); a scenario withou
 kernels, whose code is the same as before the full model existed. `truth_init` starts the truth alone (shared truth, truth profile);
 `mechanize_replay` runs the same strapdown on user increments. Variants of the advance kernels for benchmarks
 (register caps, constants reloaded every update) come from the cached factory `advance_kernel`.
+A scenario with [initial_error] perturbs each ship's INS after `fleet_init` (`apply_initial_error`); one with a
+[filter] runs the aided kernels of `aided_kernel` instead (per-ship truth, the Kalman filter of kernels/filter.py,
+GNSS fixes, alignment), each in a module of its own, started by `filter_init`.
 """
 
 import functools
