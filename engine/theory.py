@@ -32,6 +32,11 @@ def initial_covariance(sc):
 
 def covariance_command(path, out=None) -> int:
     sc = load_scenario(path)
+    if sc.aided:
+        import sys
+
+        print(f"note: {sc.path}: filter: the scenario is aided or aligned by a Kalman filter; this is the "
+              "free-inertial prediction from an exact start (or [initial_error]), not the filter's", file=sys.stderr)
     pred = predict(sc)
     if out:
         with atomic_file(out, "w") as f:
