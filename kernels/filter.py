@@ -24,6 +24,11 @@ Covariance (float64, per ship in a global slice [15 * 15, ship] so that a GPU wa
 
 GNSS fixes are the truth plus white noise from the counter RNG (DOMAIN_AIDING_NOISE, streams 0..2 at the fix's
 update index), so a ship's fixes do not depend on its shard or launch.
+
+Alignment at the mooring ([alignment]): the coarse step integrates the body attitude and the specific force in
+the body-inertial frame of t = 0 (`inertial_sums`) and solves the attitude analytically (`coarse_alignment`,
+TRIAD of the integrals at T/2 and T against their values in the navigation-inertial frame), so the hull's sway
+averages out; the fine step is this filter with zero-velocity and known-position measurements (`moored_update`).
 """
 
 import warp as wp
@@ -273,7 +278,7 @@ def propagate_covariance(arr: FilterArrays, i: wp.int32, model: FilterModel, nav
                 s += A[ix(r, k), i] * P[ix(k, c), i]
             M[ix(r, c), i] = s
     for r in range(n):
-        for c in range(r, N_STATES):
+        for c in range(r, n):
             s = wp.float64(0.0)
             for k in range(n):
                 s += M[ix(r, k), i] * A[ix(c, k), i]
@@ -306,7 +311,7 @@ def scalar_update(P: wp.array2d(dtype=wp.float64), i: wp.int32, n: wp.int32, dx:
 @wp.func
 def symmetrize(P: wp.array2d(dtype=wp.float64), i: wp.int32, n: wp.int32):
     for r in range(n):
-        for c in range(r + 1, N_STATES):
+        for c in range(r + 1, n):
             m = wp.float64(0.5) * (P[ix(r, c), i] + P[ix(c, r), i])
             P[ix(r, c), i] = m
             P[ix(c, r), i] = m
