@@ -53,10 +53,14 @@ fi
 if run_stage million; then   # a 1,000,000-ship seed-scenario run with its report, on one GPU
   ( while sleep 2; do nvidia-smi --query-gpu=memory.used --format=csv,noheader,nounits; done ) > "$OUT/gpumem.txt" &
   mon=$!
-  timeout 420 python3 - <<'EOF' 2>&1 | tee "$OUT/million.log"
+  # the seed case over its whole 1450 s; output every 10 s (at 1 s the store would be 348 GB before compression,
+  # beyond the machine's 64 GiB disk)
+  sed 's/^output_interval = "1 s"/output_interval = "10 s"/' scenarios/seed-paper.toml > /tmp/seed-paper-10s.toml
+  grep -q '^output_interval = "10 s"' /tmp/seed-paper-10s.toml || { echo "million: could not set the output interval"; exit 1; }
+  timeout ${T_MILLION:-540} python3 - <<'EOF' 2>&1 | tee "$OUT/million.log"
 import resource, subprocess, sys, time
-cmd = [sys.executable, "-m", "fleetins.engine.cli", "run", "scenarios/seed-paper.toml", "--ships", "1000000",
-       "--duration", "100", "--device", "cuda:0", "--out", "/tmp/million", "--quiet"]
+cmd = [sys.executable, "-m", "fleetins.engine.cli", "run", "/tmp/seed-paper-10s.toml", "--ships", "1000000",
+       "--device", "cuda:0", "--out", "/tmp/million", "--quiet"]
 t = time.perf_counter(); subprocess.run(cmd, check=False); run_s = time.perf_counter() - t
 rss_run = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 t = time.perf_counter()

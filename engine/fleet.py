@@ -138,6 +138,21 @@ class Fleet:
             inputs = [self.motion, self.imu, self.config, self.state, step0, n_steps, self.output]
         wp.launch(self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim)
 
+    def copy_epochs(self, dest, col0: int, n_epochs: int):
+        """Copy rows [0, n_epochs) of the epoch buffer into columns [col0, col0 + n_epochs) of `dest` (a host array
+        of the buffer's shape), queued after the last launch: on a GPU asynchronously into pinned memory, returning
+        the event that marks its completion (None on the CPU, where it is done on return)."""
+        wp = warp()
+        src = self.output.epochs
+        per_channel = self.chunk_epochs * self.ships
+        if col0 == 0 and n_epochs == self.chunk_epochs:
+            wp.copy(dest, src)
+        else:
+            for c in range(src.shape[0]):
+                wp.copy(dest, src, dest_offset=c * per_channel + col0 * self.ships, src_offset=c * per_channel,
+                        count=n_epochs * self.ships)
+        return wp.get_stream(self.device).record_event() if self.device != "cpu" else None
+
     def checkpoint(self):
         """Copies of the carried state (benchmarks start every timed launch from the same state)."""
         wp = warp()

@@ -28,6 +28,7 @@ from .physics.channels import (CHANNEL_UNITS, DISPLAY_UNITS, DIVERGED_ATTITUDE_R
                                DIVERGED_VERTICAL_M, ERROR_CHANNELS, N_OUTPUT_CHANNELS, OUTPUT_CHANNELS, row)
 from .parameters import sensor_term_fields
 from .progress import BackgroundWriter, Progress
+from .staging import ChunkStager, wrap_longitude
 from .scenario import POLE_LIMIT_DEG, Scenario, parse_scenario
 from .sizing import human_bytes, store_estimate
 from .store import MAX_SHARDS, RunWriter, StoreError, check_store, load_run, meta_value
@@ -78,26 +79,6 @@ def default_epoch_chunk(shard_ships: int, epochs: int) -> int:
 
 
 # ------------------------------------------------------------------------------------------------- one shard
-def wrap_longitude(lon: np.ndarray) -> np.ndarray:
-    """Longitudes outside [-pi, pi] wrapped into it, in place; values inside are left bit for bit."""
-    out = (lon > math.pi) | (lon < -math.pi)
-    if out.any():
-        lon[out] = np.remainder(lon[out] + math.pi, 2.0 * math.pi) - math.pi
-    return lon
-
-
-def _blocks(buf: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-    """(channels, epochs, ships) kernel buffer -> store blocks of (ships, epochs), in the channel table's order;
-    stored longitudes (truth, nav) are wrapped into [-pi, pi] (the kernels carry them unwrapped)."""
-    out = {}
-    for c, ch in enumerate(OUTPUT_CHANNELS):
-        values = np.array(buf[c].T, order="C", copy=True)   # the buffer is reused
-        if ch.name == "lon" and ch.group in ("truth", "nav"):
-            wrap_longitude(values)
-        out.setdefault(ch.group, {})[ch.name] = values
-    return out
-
-
 _TRUTH_ROWS = [k for k, c in enumerate(OUTPUT_CHANNELS) if c.group == "truth"]
 _LAT_ROW = row("truth", "lat")
 _POLE_LIMIT = math.radians(POLE_LIMIT_DEG)
@@ -128,8 +109,10 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                    stop: threading.Event | None = None) -> dict:
     """Run ships [ship0, ship1) of the fleet over the whole duration and write their store region, one store chunk
     of epochs at a time (on the CPU in launches of at most CPU_LAUNCH_SHIP_STEPS ship-updates; the carried state
-    makes any split bit-identical). With `stop` set (Ctrl-C, another shard failing) the shard ends at its next
-    launch, within one time chunk, without a marker (ShardStopped)."""
+    makes any split bit-identical). Each launch's epochs go to a staging buffer (engine/staging.py); the host
+    checks the previous launch's truth and hands complete store chunks to the writer pool while the device
+    computes the next one. With `stop` set (Ctrl-C, another shard failing) the shard ends at its next launch,
+    within one time chunk, without a marker (ShardStopped)."""
     wp = warp()
     ship0, ship1 = writer.shards[shard]
     n = ship1 - ship0
@@ -139,18 +122,33 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     mode = writer.meta.get("truth_mode", "per-ship")
     epochs, chunk, every = sc.epochs, int(writer.meta["epoch_chunk"]), sc.output_every
     started = time.perf_counter()
-    background = BackgroundWriter()
+    stager = imu_writer = None
     try:
         with wp.ScopedDevice(device):
             fleet = Fleet(sc, ship0, ship1, device, truth=mode, chunk_epochs=chunk, record_ships=record)
-            host = np.empty((N_OUTPUT_CHANNELS, chunk, n))
+            stager = ChunkStager(writer, ship0, (N_OUTPUT_CHANNELS, chunk, n), device)
+            imu_writer = BackgroundWriter() if record else None    # recorded increments: one writer, in order
             fleet.start()
-            host[:, 0, :] = fleet.output.epochs.numpy()[:, 0, :]
+            arr, host = stager.buffer(0)
+            event = fleet.copy_epochs(arr, 0, 1)
+            if event is not None:
+                wp.synchronize_event(event)
             check_domain(host[:, :1], 0, ship0, sc.output_interval)
-            e = 1
             if epochs == 1 or chunk == 1:
-                background.submit(writer.write_epochs, ship0, 0, _blocks(host[:, :1]))
+                stager.submit(0, 0, 1)
+            pending = None    # the last launch: its epochs are being copied, not yet checked
+
+            def settle(p):
+                """Check a finished launch's truth; a launch that completes its store chunk has it written."""
+                event, view, e0, base, e1, complete = p
+                if event is not None:
+                    wp.synchronize_event(event)
+                check_domain(view[:, e0 - base:e1 - base], e0, ship0, sc.output_interval)
+                if complete:
+                    stager.submit(base // chunk, base, e1 - base)
+
             launch = chunk if device != "cpu" else max(1, min(chunk, CPU_LAUNCH_SHIP_STEPS // (n * every)))
+            e = 1
             while e < epochs:
                 if stop is not None and stop.is_set():
                     raise ShardStopped(shard)
@@ -159,22 +157,30 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                 e_end = min(chunk_end, e + launch)     # a store chunk in launches of bounded work (stop latency)
                 n_ep = e_end - e
                 step0 = (e - 1) * every
+                if e == base:     # a new store chunk: the other staging buffer, once its old writes are done
+                    arr, host = stager.buffer(base // chunk)
                 fleet.advance(step0, n_ep * every)
-                host[:, e - base:e_end - base, :] = fleet.output.epochs.numpy()[:, :n_ep, :]
-                check_domain(host[:, e - base:e_end - base], e, ship0, sc.output_interval)
+                event = fleet.copy_epochs(arr, e - base, n_ep)
                 if record:
-                    rec = fleet.output.record.numpy().copy()   # on the CPU numpy() is a view of the reused buffer
+                    rec = fleet.output.record.numpy().copy()   # before the next launch reuses the buffer
                     for k, s in enumerate(record):
-                        background.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
-                if e_end == chunk_end:
-                    background.submit(writer.write_epochs, ship0, base, _blocks(host[:, :e_end - base]))
+                        imu_writer.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
+                if pending is not None:
+                    settle(pending)    # overlaps the launch just queued on a GPU
+                pending = (event, host, e, base, e_end, e_end == chunk_end)
                 if progress is not None:
                     progress(n * n_ep * every)
                 e = e_end
+            if pending is not None:
+                settle(pending)
     except BaseException:
-        background.abandon()
+        for w in (stager, imu_writer):
+            if w is not None:
+                w.abandon()
         raise
-    background.close()
+    stager.close()
+    if imu_writer is not None:
+        imu_writer.close()
     writer.write_sensors(ship0, fleet.sensors)
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}

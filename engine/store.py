@@ -44,6 +44,7 @@ import math
 import os
 import socket
 import tempfile
+import threading
 import time
 import warnings
 import zlib
@@ -312,8 +313,15 @@ def layout(meta: dict) -> list[ArraySpec]:
     return specs
 
 
+_OPEN_LOCK = threading.Lock()
+# Blosc LZ4 with byte shuffle: on the stored float64 channels it compresses 3.5-4.7x faster than Zstd level 0
+# (zarr's default) at the same or a better ratio (BENCHMARKS.md, store codec)
+STORE_CODEC = {"name": "blosc", "configuration": {"cname": "lz4", "clevel": 5, "shuffle": "shuffle"}}
+
+
 def _create_array(root, spec: ArraySpec):
     return root.create_array(spec.path, shape=spec.shape, chunks=spec.chunks, dtype="f8", fill_value=np.nan,
+                             compressors=[STORE_CODEC],
                              dimension_names=spec.dims, attributes=dict(spec.attrs),
                              config={"write_empty_chunks": True})
 
@@ -713,7 +721,10 @@ class RunWriter:
     def array(self, path: str):
         arr = self._arrays.get(path)
         if arr is None:
-            arr = self._arrays[path] = self.root[path].with_config({"write_empty_chunks": True})
+            with _OPEN_LOCK:     # the writer pool's threads open arrays concurrently
+                arr = self._arrays.get(path)
+                if arr is None:
+                    arr = self._arrays[path] = self.root[path].with_config({"write_empty_chunks": True})
         return arr
 
     def write_epochs(self, ship0: int, epoch0: int, blocks: dict[str, dict[str, np.ndarray]]) -> None:
@@ -721,6 +732,10 @@ class RunWriter:
         for group, channels in blocks.items():
             for ch, values in channels.items():
                 self.array(f"{group}/{ch}")[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
+
+    def write_channel(self, name: str, ship0: int, epoch0: int, values: np.ndarray) -> None:
+        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0)."""
+        self.array(name)[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
 
     def write_sensors(self, ship0: int, sensors: dict[str, np.ndarray]) -> None:
         for name, values in sensors.items():
