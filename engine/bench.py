@@ -26,6 +26,8 @@ def bench_command(device="auto", as_json=False, sizes=None, duration=None, scena
     threads = len(devices) if gpu else cpu_threads()
     if not as_json:
         print(f"{'device':<16}{'truth':>9}{'ships':>9}{'threads':>9}{'steps':>9}{'seconds':>10}{'ship-steps/s':>15}")
+    # one small untimed run first: one-off costs (kernel loads, first pinned allocation, thread pools) stay out
+    measure(load_scenario(scenario or SEED_SCENARIO, ships=min(sizes), duration=min(duration, 2.0)), device, threads, truth)
     for ships in sizes:
         sc = load_scenario(scenario or SEED_SCENARIO, ships=ships, duration=duration)
         result = measure(sc, device, threads, truth)
@@ -43,10 +45,15 @@ def measure(sc, device: str, threads: int, truth: str = "auto") -> dict:
         writer = runner.create_run(sc, tmp / "run", runner.RunRequest(truth=truth), device=device)
         load_kernels(resolve_devices(device))
         start = time.perf_counter()
-        runner.run_shards(writer, sc, device, threads=threads)
+        infos = runner.run_shards(writer, sc, device, threads=threads)
         seconds = time.perf_counter() - start
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    phases = {}
+    for info in infos:
+        for k, v in info.get("phases_s", {}).items():
+            phases[k] = round(phases.get(k, 0.0) + v, 4)
     return {"device": writer.meta["device"], "truth": writer.meta["truth_mode"], "ships": sc.ships, "threads": threads, "steps": sc.steps,
             "seconds": round(seconds, 4), "ship_steps_per_s": sc.ships * sc.steps / seconds,
-            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+            "shards": len(infos), "phases_s": phases}

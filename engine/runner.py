@@ -122,12 +122,14 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     mode = writer.meta.get("truth_mode", "per-ship")
     epochs, chunk, every = sc.epochs, int(writer.meta["epoch_chunk"]), sc.output_every
     started = time.perf_counter()
+    clock = PhaseClock()
     stager = imu_writer = None
     try:
         with wp.ScopedDevice(device):
             fleet = Fleet(sc, ship0, ship1, device, truth=mode, chunk_epochs=chunk, record_ships=record)
             stager = ChunkStager(writer, ship0, (N_OUTPUT_CHANNELS, chunk, n), device)
             imu_writer = BackgroundWriter() if record else None    # recorded increments: one writer, in order
+            clock.lap("setup")
             fleet.start()
             arr, host = stager.buffer(0)
             event = fleet.copy_epochs(arr, 0, 1)
@@ -143,9 +145,11 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                 event, view, e0, base, e1, complete = p
                 if event is not None:
                     wp.synchronize_event(event)
+                clock.lap("device wait")
                 check_domain(view[:, e0 - base:e1 - base], e0, ship0, sc.output_interval)
                 if complete:
                     stager.submit(base // chunk, base, e1 - base)
+                clock.lap("domain check")
 
             launch = chunk if device != "cpu" else max(1, min(chunk, CPU_LAUNCH_SHIP_STEPS // (n * every)))
             e = 1
@@ -158,13 +162,16 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                 n_ep = e_end - e
                 step0 = (e - 1) * every
                 if e == base:     # a new store chunk: the other staging buffer, once its old writes are done
+                    clock.lap("launch")
                     arr, host = stager.buffer(base // chunk)
+                    clock.lap("store wait")
                 fleet.advance(step0, n_ep * every)
                 event = fleet.copy_epochs(arr, e - base, n_ep)
                 if record:
                     rec = fleet.output.record.numpy().copy()   # before the next launch reuses the buffer
                     for k, s in enumerate(record):
                         imu_writer.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
+                clock.lap("launch")
                 if pending is not None:
                     settle(pending)    # overlaps the launch just queued on a GPU
                 pending = (event, host, e, base, e_end, e_end == chunk_end)
@@ -181,11 +188,30 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     stager.close()
     if imu_writer is not None:
         imu_writer.close()
+    clock.lap("store wait")
     writer.write_sensors(ship0, fleet.sensors)
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
     writer.mark_done(shard, info)
+    clock.lap("checksums")
+    info["phases_s"] = clock.rounded()
     return info
+
+
+class PhaseClock:
+    """Wall time of a shard by phase (setup, launch: queueing or running kernels and copies, device wait, domain
+    check, store wait: the writer pool behind, checksums): what the host spends where, in the shard's info."""
+
+    def __init__(self):
+        self.t, self.phases = time.perf_counter(), {}
+
+    def lap(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.phases[phase] = self.phases.get(phase, 0.0) + now - self.t
+        self.t = now
+
+    def rounded(self) -> dict:
+        return {k: round(v, 4) for k, v in self.phases.items()}
 
 
 # --------------------------------------------------------------------------------------------- whole runs

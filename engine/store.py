@@ -53,6 +53,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numcodecs
 import numpy as np
 import zarr
 
@@ -317,6 +318,7 @@ _OPEN_LOCK = threading.Lock()
 # Blosc LZ4 with byte shuffle: on the stored float64 channels it compresses 3.5-4.7x faster than Zstd level 0
 # (zarr's default) at the same or a better ratio (BENCHMARKS.md, store codec)
 STORE_CODEC = {"name": "blosc", "configuration": {"cname": "lz4", "clevel": 5, "shuffle": "shuffle"}}
+_CHUNK_CODEC = numcodecs.Blosc(cname="lz4", clevel=5, shuffle=numcodecs.Blosc.SHUFFLE, blocksize=0)
 
 
 def _create_array(root, spec: ArraySpec):
@@ -734,8 +736,39 @@ class RunWriter:
                 self.array(f"{group}/{ch}")[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
 
     def write_channel(self, name: str, ship0: int, epoch0: int, values: np.ndarray) -> None:
-        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0)."""
-        self.array(name)[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
+        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0). A block that is
+        exactly one store chunk (a shard's ships, one epoch chunk; the shards' own writes always are) is encoded
+        here and written as that chunk's file (write_chunk); any other region goes through Zarr."""
+        rows, cols = min(int(self.meta["shard_ships"]), int(self.meta["ships"])), int(self.meta["epoch_chunk"])
+        n, m = values.shape
+        epochs = int(self.meta["epochs"])
+        if (ship0 % rows == 0 and epoch0 % cols == 0 and (n == rows or ship0 + n == int(self.meta["ships"]))
+                and (m == cols or epoch0 + m == epochs)):
+            self.write_chunk(name, (ship0 // rows, epoch0 // cols), values, (rows, cols))
+        else:
+            self.array(name)[ship0:ship0 + n, epoch0:epoch0 + m] = values
+
+    def write_chunk(self, name: str, coords: tuple, values: np.ndarray, chunk_shape: tuple) -> None:
+        """One whole chunk file, encoded as Zarr would (the array's codecs: little-endian bytes, STORE_CODEC; an
+        edge chunk padded with the NaN fill value; tested byte for byte against Zarr's own write) and renamed into
+        place, so that a reader sees the old chunk or the new one. Not fsynced: a torn chunk after a crash fails
+        its shard's CRC-32 (the marker is written after the chunks are read back)."""
+        if values.shape != tuple(chunk_shape):
+            padded = np.full(chunk_shape, np.nan)
+            padded[:values.shape[0], :values.shape[1]] = values
+            values = padded
+        data = _CHUNK_CODEC.encode(np.ascontiguousarray(values, dtype="<f8"))
+        path = self.run_dir / "data.zarr" / name / chunk_key(coords)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{threading.get_ident()}.tmp")
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
 
     def write_sensors(self, ship0: int, sensors: dict[str, np.ndarray]) -> None:
         for name, values in sensors.items():

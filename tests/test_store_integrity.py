@@ -209,3 +209,33 @@ def test_deleted_store_and_markers_are_repaired(run_copy, reference, capsys):
     assert main(["run", "--resume", str(run_copy), "--repair", *RUN]) == 0
     capsys.readouterr()
     assert file_hashes(run_copy) == reference[1]
+
+
+def test_direct_chunk_writes_equal_zarr_writes(reference, tmp_path):
+    """The shards write whole chunks themselves (RunWriter.write_chunk); each file must be byte for byte what Zarr
+    writes for the same values with the array's codecs, full and edge chunks alike, and read back through Zarr."""
+    import zarr
+
+    from fleetins.engine.store import STORE_CODEC, RunWriter
+
+    rng = np.random.default_rng(3)
+    values = rng.standard_normal((7, 5))
+    values[1, 2] = np.nan
+    root = zarr.open_group(tmp_path / "z", mode="w")
+    arr = root.create_array("x", shape=(7, 5), chunks=(4, 3), dtype="f8", fill_value=np.nan,
+                            compressors=[STORE_CODEC])
+    arr[:] = values
+    writer = RunWriter(reference[0])
+    try:
+        for i, j in ((0, 0), (1, 1), (1, 0), (0, 1)):
+            block = values[4 * i:4 * i + 4, 3 * j:3 * j + 3]
+            target = tmp_path / "run"
+            writer.run_dir = target    # write into a scratch tree laid out like data.zarr
+            (target / "data.zarr" / "x").mkdir(parents=True, exist_ok=True)
+            writer.write_chunk("x", (i, j), block, (4, 3))
+            ours = (target / "data.zarr" / "x" / "c" / str(i) / str(j)).read_bytes()
+            assert ours == (tmp_path / "z" / "x" / "c" / str(i) / str(j)).read_bytes(), (i, j)
+    finally:
+        writer.close()
+    shutil.copytree(tmp_path / "run" / "data.zarr" / "x" / "c", tmp_path / "z" / "x" / "c", dirs_exist_ok=True)
+    np.testing.assert_array_equal(zarr.open_array(tmp_path / "z" / "x", mode="r")[:], values)
