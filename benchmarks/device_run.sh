@@ -35,7 +35,7 @@ fi
 if run_stage bench; then   # full pipeline: kernels, transfers, store writes
   for truth in shared per-ship; do
     timeout ${T_BENCH:-80} python3 -m fleetins.engine.cli bench --device cuda:0 --json --truth $truth \
-      --sizes 16384,131072,262144,1048576 --duration 10 2>&1 | tee -a "$OUT/bench.log"
+      --sizes ${BENCH_SIZES:-16384,131072,262144,1048576} --duration ${BENCH_DURATION:-10} 2>&1 | tee -a "$OUT/bench.log"
   done
   stamp bench done
 fi

@@ -15,7 +15,8 @@ import numpy as np
 
 from .devices import load_kernel, warp
 from .errors import RunError
-from .parameters import build_config, build_imu, build_motion, draw_dispersion, draw_sensors, ship_ids
+from .parameters import (build_config, build_imu, build_motion, draw_dispersion, draw_sensors, drawn_in_blocks,
+                         ship_ids)
 from .physics.channels import N_OUTPUT_CHANNELS
 from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
@@ -89,11 +90,11 @@ class Fleet:
         self.chunk_epochs = int(chunk_epochs)
         self.record_ships = tuple(int(s) for s in record_ships)
         ids = ship_ids(self.ship0, self.ship1)
-        self.sensors = draw_sensors(sc, ids)
+        self.sensors = drawn_in_blocks(draw_sensors, sc, ids)
         self.full_sensor_model = uses_full_model(sc.gyro, sc.accel)   # the kernels with kernels/imu.py sense_full
         every = sc.output_every
         with wp.ScopedDevice(device):
-            self.motion = build_motion(sc, draw_dispersion(sc, ids), device)
+            self.motion = build_motion(sc, drawn_in_blocks(draw_dispersion, sc, ids), device)
             self.imu = build_imu(sc, self.sensors, device)
             self.config = build_config(sc, self.ship0, bool(self.record_ships))
             self.state = FleetState()

@@ -8,6 +8,7 @@ thread, worker or launch that computes it.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -36,6 +37,22 @@ _TERM_FIELDS = {"asymmetry": "scale_factor_asymmetry", "misalignment": "misalign
 
 def ship_ids(ship0: int, ship1: int) -> np.ndarray:
     return np.arange(ship0, ship1, dtype=np.int64)
+
+
+DRAW_BLOCK = 16384    # ships per task when a large fleet's per-ship draws are spread over threads
+
+
+def drawn_in_blocks(draw, sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
+    """draw(sc, ships) computed over blocks of ships on a thread pool (numpy releases the GIL in the Philox rounds)
+    and joined: the same values, since every draw is keyed by its ship alone."""
+    if len(ships) <= DRAW_BLOCK:
+        return draw(sc, ships)
+    from concurrent.futures import ThreadPoolExecutor
+
+    blocks = [ships[k:k + DRAW_BLOCK] for k in range(0, len(ships), DRAW_BLOCK)]
+    with ThreadPoolExecutor(max_workers=min(len(blocks), os.cpu_count() or 1)) as pool:
+        parts = list(pool.map(lambda b: draw(sc, b), blocks))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:

@@ -307,3 +307,19 @@ def test_standard_normals_layout():
     assert host.standard_normals(SEED, ships, host.DOMAIN_FLEET_DISPERSION, 0).shape == (4, 0)
     with pytest.raises(ValueError):
         host.standard_normals(SEED, ships, host.DOMAIN_FLEET_DISPERSION, 2 * host.DRAWS_PER_DOMAIN + 1)
+
+
+def test_draws_in_ship_blocks_equal_one_draw():
+    """A large fleet's per-ship draws run over blocks of ships on threads; the values are those of one draw."""
+    from fleetins.engine.parameters import DRAW_BLOCK, draw_dispersion, draw_sensors, drawn_in_blocks
+    from fleetins.engine.scenario import load_scenario
+
+    from pathlib import Path
+
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "cruise-tactical-mems.toml")
+    ships = np.arange(5, 5 + 2 * DRAW_BLOCK + 77, dtype=np.int64)
+    for draw in (draw_sensors, draw_dispersion):
+        whole, blocks = draw(sc, ships), drawn_in_blocks(draw, sc, ships)
+        assert whole.keys() == blocks.keys()
+        for k in whole:
+            np.testing.assert_array_equal(blocks[k], whole[k], err_msg=k)
