@@ -19,6 +19,9 @@ if [ ! -f /tmp/site/warp/bin/warp.so ]; then
     .devwhl/y/wheels/zarr-*.whl .devwhl/y/wheels/numcodecs-*.whl .devwhl/y/wheels/donfig-*.whl \
     .devwhl/y/wheels/google_crc32c-*.whl .devwhl/y/wheels/msgspec-*.whl
 fi
+if [ -d .devwhl/z ] && ! python3 -c "import cvxpy" 2>/dev/null; then   # the report's solvers (a later warm call)
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .devwhl/z/*.whl
+fi
 mkdir -p /tmp/site/fleetins
 for d in engine kernels reports scenarios; do rm -f /tmp/site/fleetins/$d; ln -s "$PWD/$d" /tmp/site/fleetins/$d; done
 stamp setup done
