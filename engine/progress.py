@@ -39,7 +39,8 @@ class Progress:
 
 
 class BackgroundWriter:
-    """Store writes (compression, I/O) on a thread of their own, so that the next chunk computes meanwhile.
+    """Writes on a thread of their own, in the order submitted (a shard's recorded increments, whose launches can share
+    a Zarr chunk), so that the next chunk computes meanwhile.
     The queue holds at most two pending chunks, which keeps memory bounded; errors surface at `close`.
     `abandon` (a shard that stops or fails) skips what is still queued and ends the thread."""
 
