@@ -2,7 +2,7 @@
 # Second (and later) of the device calls: assemble Warp from the carried parts, then run the CUDA checks, the
 # benchmarks and Nsight Compute. On the device machine (repo root), after a first call that left /tmp/so_aa:
 #   STAGE=check,lean,bench bash benchmarks/device_run.sh
-# Stages, in this order: check lean bench ncu test million variants full (STAGE=all runs every one).
+# Stages, in this order: check lean bench ncu test million split variants full (STAGE=all runs every one).
 # A later call on the same warm machine needs no carry: /tmp/site and the kernel cache are still there.
 set -u
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
@@ -76,6 +76,10 @@ EOF
   du -sh /tmp/million /tmp/million/data.zarr 2>/dev/null
   ls -la /tmp/million/report 2>/dev/null; head -c 1500 /tmp/million/report/summary.txt 2>/dev/null
   stamp million done
+fi
+if run_stage split; then   # per-ship truth split from the navigation (two launches per time block) vs the fused kernel
+  timeout ${T_SPLIT:-150} python3 benchmarks/gpu_split.py --ships ${SPLIT_SHIPS:-131072} --blocks 50,100,250 2>&1 \
+    | grep -v "^Module\|^Warp\|^   " | tee "$OUT/split.log"; stamp split done
 fi
 if run_stage variants; then
   timeout 200 python3 benchmarks/gpu_variants.py 2>&1 | tee "$OUT/variants.log"; stamp variants done

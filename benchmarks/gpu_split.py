@@ -1,0 +1,145 @@
+"""Per-ship truth split from the navigation on one GPU, kernel only: is it faster than the fused kernel?
+
+    python benchmarks/gpu_split.py [--ships 131072] [--steps 2000] [--blocks 100,250]
+
+The fused per-ship kernel (`fleet_advance`) holds the truth and the INS of a ship in one thread at 255 registers
+with spills. The variant here splits every time block of B updates into two launches: `truth_block` (one thread
+per ship: the product's truth_subinterval, writing each update's true increments, h and v_D, and the epoch
+truth, to device memory, ship the fastest index) and `nav_block` (the shared-truth kernel's body reading its
+ship's own truth). Both come from the product's @wp.funcs, so the work is the same; only registers and memory
+traffic differ. Prints one JSON line per block size: the rates of each half and of the pair, the fused kernel's
+rate from the same initial state, and the largest difference between their epoch buffers.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from gpu_check import ROOT, median_rate, started_fleet  # noqa: E402
+from fleetins.engine.scenario import load_scenario  # noqa: E402
+from fleetins.kernels.error import write_epoch  # noqa: E402
+from fleetins.kernels.fleet import FleetOutput, FleetState, RunConfig, hold_vertical, measure, recording_slot  # noqa: E402
+from fleetins.kernels.imu import ImuModel, Increments, ship_constants  # noqa: E402
+from fleetins.kernels.strapdown import two_sample_update  # noqa: E402
+from fleetins.kernels.trajectory import Motion, TruthState, truth_subinterval  # noqa: E402
+
+STEP = 14     # dtheta1, dtheta2, dv1, dv2, h, v_D
+EPOCH = 11    # lat, lon, h, sin_lat, cos_lat, vel, rpy
+
+
+@wp.kernel(module="unique")
+def truth_block(motion: Motion, truth_states: wp.array(dtype=TruthState), step0: wp.int64, n_steps: wp.int32,
+                j0: wp.int32, output_every: wp.int32, hs: wp.float64, steps: wp.array3d(dtype=wp.float64),
+                epochs: wp.array3d(dtype=wp.float64)):
+    i = wp.tid()
+    st = truth_states[i]
+    for j in range(n_steps):
+        step = step0 + wp.int64(j)
+        first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
+        second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
+        st = second.state
+        for a in range(3):
+            steps[j, a, i] = first.dtheta[a]
+            steps[j, 3 + a, i] = second.dtheta[a]
+            steps[j, 6 + a, i] = first.dv[a]
+            steps[j, 9 + a, i] = second.dv[a]
+        steps[j, 12, i] = st.h
+        steps[j, 13, i] = st.node.vel[2]
+        if (j0 + j + 1) % output_every == 0:
+            e = (j0 + j + 1) / output_every - 1
+            epochs[e, 0, i] = st.lat
+            epochs[e, 1, i] = st.lon
+            epochs[e, 2, i] = st.h
+            epochs[e, 3, i] = st.node.sin_lat
+            epochs[e, 4, i] = st.node.cos_lat
+            for a in range(3):
+                epochs[e, 5 + a, i] = st.node.vel[a]
+                epochs[e, 8 + a, i] = st.node.rpy[a]
+    truth_states[i] = st
+
+
+@wp.func
+def own_truth_at_epoch(epochs: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.int32):
+    st = TruthState()
+    st.lat = epochs[e, 0, i]
+    st.lon = epochs[e, 1, i]
+    st.h = epochs[e, 2, i]
+    st.node.sin_lat = epochs[e, 3, i]
+    st.node.cos_lat = epochs[e, 4, i]
+    st.node.vel = wp.vec3d(epochs[e, 5, i], epochs[e, 6, i], epochs[e, 7, i])
+    st.node.rpy = wp.vec3d(epochs[e, 8, i], epochs[e, 9, i], epochs[e, 10, i])
+    return st
+
+
+@wp.kernel(module="unique")
+def nav_block(imu: ImuModel, cfg: RunConfig, state: FleetState, step0: wp.int64, n_steps: wp.int32, j0: wp.int32,
+              steps: wp.array3d(dtype=wp.float64), epochs: wp.array3d(dtype=wp.float64), out: FleetOutput):
+    i = wp.tid()
+    nav = state.nav[i]
+    hs = cfg.dt * wp.float64(0.5)
+    ship_global = cfg.ship0 + wp.int64(i)
+    consts = ship_constants(imu, i, hs)
+    slot = recording_slot(cfg, out.record_slot, i)
+    for j in range(n_steps):
+        step = step0 + wp.int64(j)
+        inc = Increments()
+        inc.dtheta1 = wp.vec3d(steps[j, 0, i], steps[j, 1, i], steps[j, 2, i])
+        inc.dtheta2 = wp.vec3d(steps[j, 3, i], steps[j, 4, i], steps[j, 5, i])
+        inc.dv1 = wp.vec3d(steps[j, 6, i], steps[j, 7, i], steps[j, 8, i])
+        inc.dv2 = wp.vec3d(steps[j, 9, i], steps[j, 10, i], steps[j, 11, i])
+        meas = measure(imu, consts, cfg, ship_global, step, inc, slot, out.record, j)
+        nav = hold_vertical(two_sample_update(nav, meas, cfg.dt), cfg.vertical, steps[j, 12, i], steps[j, 13, i])
+        if (j0 + j + 1) % cfg.output_every == 0:
+            e = (j0 + j + 1) / cfg.output_every - 1
+            write_epoch(out.epochs, e, i, own_truth_at_epoch(epochs, e, i), nav)
+    state.nav[i] = nav
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ships", type=int, default=131072)
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--blocks", default="100,250")
+    ap.add_argument("--device", default="cuda:0")
+    a = ap.parse_args()
+    sc = load_scenario(ROOT / "scenarios/seed-paper.toml", ships=a.ships, duration=20)
+    ships, steps, device = a.ships, a.steps, a.device
+    fleet = started_fleet(sc, device, ships, steps, False)
+    saved = fleet.checkpoint()
+    hs = 0.5 * sc.dt
+    fused_rate = median_rate(lambda r: fleet.advance(0, steps), ships, steps, 3, lambda: fleet.restore(saved))
+    fused = fleet.output.epochs.numpy().copy()
+    n_epochs = fleet.chunk_epochs
+    for block in [int(b) for b in a.blocks.split(",")]:
+        step_buf = wp.empty((block, STEP, ships), dtype=wp.float64, device=device)
+        epoch_buf = wp.empty((n_epochs, EPOCH, ships), dtype=wp.float64, device=device)
+
+        def half(which):
+            for j0 in range(0, steps, block):
+                n = min(block, steps - j0)
+                if which in ("truth", "both"):
+                    wp.launch(truth_block, dim=ships, block_dim=128, device=device,
+                              inputs=[fleet.motion, fleet.state.truth, j0, n, j0, sc.output_every, hs, step_buf,
+                                      epoch_buf])
+                if which in ("nav", "both"):
+                    wp.launch(nav_block, dim=ships, block_dim=128, device=device,
+                              inputs=[fleet.imu, fleet.config, fleet.state, j0, n, j0, step_buf, epoch_buf,
+                                      fleet.output])
+
+        rates = {w: median_rate(lambda r, w=w: half(w), ships, steps, 3, lambda: fleet.restore(saved))
+                 for w in ("truth", "nav", "both")}
+        split = fleet.output.epochs.numpy()
+        print(json.dumps({"ships": ships, "steps": steps, "block": block, "fused": fused_rate,
+                          "split_truth": rates["truth"], "split_nav": rates["nav"], "split": rates["both"],
+                          "split_vs_fused_maxabs": float(np.nanmax(np.abs(split - fused))),
+                          "identical": bool(np.array_equal(split, fused))}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
