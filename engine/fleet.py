@@ -26,7 +26,10 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion)."""
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion); for a sweep, when
+    that holds within every value's block (each block then has one truth of its own)."""
+    if sc.sweep is not None:
+        return all(shared_trajectory(block) for block in sc.sweep.scenarios)
     return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
 
 
@@ -84,6 +87,10 @@ class Fleet:
 
         if truth not in ("shared", "per-ship"):
             raise RunError(f"Fleet: truth must be 'shared' or 'per-ship', got {truth!r}")
+        try:
+            sc = sc.for_ships(ship0, ship1)      # a sweep: the one value's scenario these ships run
+        except ValueError as exc:
+            raise RunError(f"Fleet: {exc}; give one Fleet per value") from None
         self.sc, self.ship0, self.ship1, self.device, self.truth = sc, int(ship0), int(ship1), device, truth
         self.ships = n = self.ship1 - self.ship0
         self.chunk_epochs = int(chunk_epochs)

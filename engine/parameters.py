@@ -68,7 +68,13 @@ def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def sensor_term_fields(sc: Scenario) -> dict[str, tuple[tuple[int, ...], str]]:
-    """The full-model per-ship constants a scenario draws (and stores): name -> (shape per ship, units)."""
+    """The full-model per-ship constants a scenario draws (and stores): name -> (shape per ship, units); for a sweep
+    those of any value (a block whose model leaves a term off stores its constant, 0)."""
+    if sc.sweep is not None:
+        union = {}
+        for block in sc.sweep.scenarios:
+            union.update(sensor_term_fields(block))
+        return {name: union[name] for name in SENSOR_TERM_DRAWS if name in union}
     active = {"gyro": active_terms(sc.gyro), "accel": active_terms(sc.accel)}
     return {name: (shape, units) for name, (_, shape, term, units) in SENSOR_TERM_DRAWS.items()
             if active[name.split("_", 1)[0]][term]}

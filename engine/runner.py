@@ -23,7 +23,7 @@ import numpy as np
 
 from .devices import cpu_threads, load_kernels, resolve_devices, warp
 from .errors import RunError
-from .fleet import Fleet, truth_mode, truth_profile
+from .fleet import Fleet, shared_trajectory, truth_mode, truth_profile
 from .physics.channels import (CHANNEL_UNITS, DISPLAY_UNITS, DIVERGED_ATTITUDE_RAD, DIVERGED_HORIZ_M,
                                DIVERGED_VERTICAL_M, ERROR_CHANNELS, N_OUTPUT_CHANNELS, OUTPUT_CHANNELS, row)
 from .parameters import sensor_term_fields
@@ -134,18 +134,21 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
     ship0, ship1 = writer.shards[shard]
     n = ship1 - ship0
     record_all = list(writer.meta.get("record_imu", []))
-    record = [s for s in record_all if ship0 <= s < ship1]
-    record_rows = {s: record_all.index(s) for s in record}
+    record_rows = {s: record_all.index(s) for s in record_all if ship0 <= s < ship1}
     mode = writer.meta.get("truth_mode", "per-ship")
     epochs, chunk, every = sc.epochs, int(writer.meta["epoch_chunk"]), sc.output_every
+    # a sweep's shard may hold ships of several values: one Fleet per value's part, filling its columns of `host`
+    pieces = sc.sweep.pieces(ship0, ship1) if sc.sweep is not None else [(ship0, ship1, sc)]
     started = time.perf_counter()
     background = BackgroundWriter()
     try:
         with wp.ScopedDevice(device):
-            fleet = Fleet(sc, ship0, ship1, device, truth=mode, chunk_epochs=chunk, record_ships=record)
+            fleets = [Fleet(piece_sc, a, b, device, truth=mode, chunk_epochs=chunk,
+                            record_ships=[s for s in record_rows if a <= s < b]) for a, b, piece_sc in pieces]
             host = np.empty((N_OUTPUT_CHANNELS, chunk, n))
-            fleet.start()
-            host[:, 0, :] = fleet.output.epochs.numpy()[:, 0, :]
+            for fleet in fleets:
+                fleet.start()
+                host[:, 0, fleet.ship0 - ship0:fleet.ship1 - ship0] = fleet.output.epochs.numpy()[:, 0, :]
             check_domain(host[:, :1], 0, ship0, sc.output_interval)
             e = 1
             if epochs == 1 or chunk == 1:
@@ -159,13 +162,16 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                 e_end = min(chunk_end, e + launch)     # a store chunk in launches of bounded work (stop latency)
                 n_ep = e_end - e
                 step0 = (e - 1) * every
-                fleet.advance(step0, n_ep * every)
-                host[:, e - base:e_end - base, :] = fleet.output.epochs.numpy()[:, :n_ep, :]
+                for fleet in fleets:
+                    fleet.advance(step0, n_ep * every)
+                    host[:, e - base:e_end - base, fleet.ship0 - ship0:fleet.ship1 - ship0] = \
+                        fleet.output.epochs.numpy()[:, :n_ep, :]
                 check_domain(host[:, e - base:e_end - base], e, ship0, sc.output_interval)
-                if record:
-                    rec = fleet.output.record.numpy().copy()   # on the CPU numpy() is a view of the reused buffer
-                    for k, s in enumerate(record):
-                        background.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
+                for fleet in fleets:
+                    if fleet.record_ships:
+                        rec = fleet.output.record.numpy().copy()   # on the CPU numpy() is a view of the reused buffer
+                        for k, s in enumerate(fleet.record_ships):
+                            background.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
                 if e_end == chunk_end:
                     background.submit(writer.write_epochs, ship0, base, _blocks(host[:, :e_end - base]))
                 if progress is not None:
@@ -175,11 +181,25 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
         background.abandon()
         raise
     background.close()
-    writer.write_sensors(ship0, fleet.sensors)
+    writer.write_sensors(ship0, fleets[0].sensors if len(fleets) == 1 else _joined_sensors(writer, fleets))
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
     writer.mark_done(shard, info)
     return info
+
+
+def _joined_sensors(writer: RunWriter, fleets: list[Fleet]) -> dict[str, np.ndarray]:
+    """The sensor constants of a shard's ships from the Fleets of its values: every array the store holds (a value
+    whose model leaves a full-model term off drew none of it: its constant is 0)."""
+    names = [spec.path[len("sensors/"):] for spec in writer.specs if spec.path.startswith("sensors/")]
+    out = {}
+    for name in names:
+        parts = []
+        for fleet in fleets:
+            shape = next(s.shape[1:] for s in writer.specs if s.path == f"sensors/{name}")
+            parts.append(fleet.sensors.get(name, np.zeros((fleet.ships, *shape))))
+        out[name] = np.concatenate(parts, axis=0)
+    return out
 
 
 # --------------------------------------------------------------------------------------------- whole runs
@@ -294,20 +314,42 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
         "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "host": platform.node(),
     }
+    if sc.sweep is not None:
+        meta["sweep"] = dict(sc.sweep.summary(), scenarios=[block.to_dict() for block in sc.sweep.scenarios])
     t = np.arange(sc.epochs) * sc.output_interval
     profile = stored_profile(sc)
     return RunWriter.create(out_dir, meta, t=t, shard_ships=shard,
                             epoch_chunk=int(epoch_chunk or default_epoch_chunk(shard, sc.epochs)),
                             record_ships=tuple(request.record_imu), imu_samples=2 * sc.steps, profile=profile,
-                            hold_lock=hold_lock, sensor_terms=sensor_term_fields(sc))
+                            hold_lock=hold_lock, sensor_terms=sensor_term_fields(sc),
+                            sweep_profiles=stored_sweep_profiles(sc, profile))
 
 
-def stored_profile(sc: Scenario) -> dict:
-    """Ship 0's truth profile as stored (longitude wrapped), checked to stay in the valid domain."""
-    profile = truth_profile(sc)
+def stored_profile(sc: Scenario, ship: int = 0) -> dict:
+    """A ship's (default ship 0's) truth profile as stored (longitude wrapped), checked to stay in the valid domain."""
+    profile = truth_profile(sc, ship=ship)
     check_profile_domain(profile)
     wrap_longitude(profile["lon"])
     return profile
+
+
+def _trajectory_only(sc: Scenario) -> Scenario:
+    """The scenario without what leaves the truth unchanged (the sensors, the strapdown algorithm and its vertical
+    channel), to compare the motion of two values of a sweep."""
+    return dataclasses.replace(sc.perfect(), algorithm="", vertical_channel="")
+
+
+def stored_sweep_profiles(sc: Scenario, profile: dict) -> dict | None:
+    """A sweep's truth profile of each value's first ship, stacked (value, sample[, component]); a value whose
+    ships all follow ship 0's trajectory (the motion is not swept) takes ship 0's `profile`. None without a sweep."""
+    if sc.sweep is None:
+        return None
+    first = _trajectory_only(sc.sweep.scenarios[0])
+    profiles = []
+    for (ship, _), block in zip(sc.sweep.ranges(), sc.sweep.scenarios):
+        same = shared_trajectory(block) and _trajectory_only(block) == first
+        profiles.append(profile if same or ship == 0 else stored_profile(block, ship))
+    return {name: np.stack([p[name] for p in profiles]) for name in profile}
 
 
 def run_shards(writer: RunWriter, sc: Scenario, device: str, *, shards=None, progress: Progress | None = None,
@@ -402,7 +444,8 @@ def repair_run(writer: RunWriter) -> dict:
         raise StoreError(f"{writer.run_dir}: cannot restore the store layout ({damage.layout[0]})")
     if damage.created:
         sc = scenario_for(writer.meta, writer.run_dir)
-        writer.rewrite_created(np.arange(sc.epochs) * sc.output_interval, stored_profile(sc))
+        profile = stored_profile(sc)
+        writer.rewrite_created(np.arange(sc.epochs) * sc.output_interval, profile, stored_sweep_profiles(sc, profile))
     bad = sorted(damage.shards)
     if bad or damage.created or restored:
         writer.discard(bad)

@@ -38,8 +38,10 @@ command-line overrides.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import json
 import math
 import re
 import threading
@@ -62,6 +64,7 @@ __all__ = [
     "Segment",
     "SensorSpec",
     "Sinusoid",
+    "Sweep",
     "load_scenario",
     "parse_scenario",
 ]
@@ -97,7 +100,13 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "sweep")
+_SWEEP_KEYS = ("key", "values", "ships_per_value")
+MAX_SWEEP_VALUES = 1000
+# what every ship of one run shares: the store's epochs (timing), the fleet's size and seed, the run's name
+SWEEP_FIXED = ("run.dt", "run.duration", "run.output_interval", "run.name", "run.description", "fleet.ships",
+               "fleet.seed")
+_SWEEP_KEY_SYNTAX = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)*")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
@@ -244,6 +253,8 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
+    # a [sweep]: the fields above are then those of its first value, and `sweep.scenarios` holds every value's
+    sweep: Sweep | None = None
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""
@@ -256,17 +267,77 @@ class Scenario:
             if duration is not None:
                 changes["duration"] = _override_duration(duration)
                 changes.update(_timing(self.dt, self.output_interval, changes["duration"], "--duration"))
+            if self.sweep is not None:
+                per_value = (_ships_per_value(changes["ships"], len(self.sweep.labels), "--ships")
+                             if "ships" in changes else self.sweep.ships_per_value)
+                changes["sweep"] = dataclasses.replace(self.sweep, ships_per_value=per_value, scenarios=tuple(
+                    dataclasses.replace(block, **changes) for block in self.sweep.scenarios))
         except _Invalid as err:
             raise ScenarioError(self.path, err.key, err.message) from None
         return dataclasses.replace(self, **changes)
 
     def perfect(self) -> Scenario:
         """Copy with error-free sensors (no bias, scale factor or noise, fixed or random)."""
-        return dataclasses.replace(self, gyro=SensorSpec.zero(), accel=SensorSpec.zero())
+        sweep = self.sweep and dataclasses.replace(self.sweep, scenarios=tuple(
+            block.perfect() for block in self.sweep.scenarios))
+        return dataclasses.replace(self, gyro=SensorSpec.zero(), accel=SensorSpec.zero(), sweep=sweep)
+
+    def for_ships(self, ship0: int, ship1: int) -> Scenario:
+        """The scenario that ships [ship0, ship1) run: this one, or for a sweep the one value's block holding them
+        all (ValueError where the range spans blocks: `Sweep.pieces` splits it)."""
+        if self.sweep is None:
+            return self
+        pieces = self.sweep.pieces(ship0, ship1)
+        if len(pieces) != 1:
+            raise ValueError(f"ships {ship0}..{ship1 - 1} span {len(pieces)} values of the sweep")
+        return pieces[0][2]
 
     def to_dict(self) -> dict:
-        """JSON-serialisable SI summary: every field except the TOML source text."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "text"}
+        """JSON-serialisable SI summary: every field except the TOML source text (a sweep as `Sweep.summary`)."""
+        out = {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ("text",
+                                                                                                          "sweep")}
+        if self.sweep is not None:
+            out["sweep"] = self.sweep.summary()
+        return out
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parameter swept across the fleet: value i is run by the contiguous ship block [i n, (i + 1) n) of
+    n = ships_per_value ships, each block the scenario with ``keys`` set to ``values[i]`` (parsed and validated
+    like the file itself). Per-ship randomness stays keyed by the global ship id, so a ship's results are those of
+    a run of its value alone that holds the same ship id."""
+
+    keys: tuple[str, ...]          # dotted scenario keys, zipped (one value of each per sweep value)
+    values: tuple[tuple, ...]      # per sweep value, the TOML value of each key as written
+    labels: tuple[str, ...]        # per sweep value, as the report shows it ("0.01 deg/h"; "a, b" for zipped keys)
+    numeric: tuple[float, ...] | None   # SI value per sweep value (one quantity key of one dimension), else None
+    dimension: str | None          # the dimension of `numeric`
+    ships_per_value: int
+    scenarios: tuple[Scenario, ...] = dataclasses.field(repr=False, compare=False)
+
+    def ranges(self) -> list[tuple[int, int]]:
+        n = self.ships_per_value
+        return [(i * n, (i + 1) * n) for i in range(len(self.labels))]
+
+    def value_of(self, ship: int) -> int:
+        return int(ship) // self.ships_per_value
+
+    def pieces(self, ship0: int, ship1: int) -> list[tuple[int, int, Scenario]]:
+        """[ship0, ship1) cut at the block boundaries: (first ship, end, that block's scenario)."""
+        out, a = [], int(ship0)
+        while a < ship1:
+            i = self.value_of(a)
+            b = min(int(ship1), (i + 1) * self.ships_per_value)
+            out.append((a, b, self.scenarios[i]))
+            a = b
+        return out
+
+    def summary(self) -> dict:
+        """JSON-serialisable: keys, values (as written), labels, SI values, ships per value and ship ranges."""
+        return {"keys": list(self.keys), "values": [list(v) for v in self.values], "labels": list(self.labels),
+                "numeric": None if self.numeric is None else list(self.numeric), "dimension": self.dimension,
+                "ships_per_value": self.ships_per_value, "ranges": [list(r) for r in self.ranges()]}
 
 
 def load_scenario(path, *, ships=None, seed=None, duration=None) -> Scenario:
@@ -297,6 +368,8 @@ def parse_scenario(text: str, path: str = "<string>", *, ships=None, seed=None, 
     except RecursionError:
         raise ScenarioError(path, "", "invalid TOML: arrays or tables nested too deeply") from None
     try:
+        if "sweep" in data:
+            return _sweep_scenario(data, path, text, _Overrides(ships, seed, duration))
         fields = _parse(_Table(data, "", _ROOT_KEYS), path, _Overrides(ships, seed, duration))
     except _Invalid as err:
         raise ScenarioError(path, err.key, err.message) from None
@@ -543,6 +616,199 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS["gyro"]), "gyro", grade, h)
     fields["accel"] = _sensor(imu.table("accel", _SENSOR_KEYS["accel"]), "accel", grade, h)
     return fields
+
+
+# --- sweeps ---------------------------------------------------------------------------------------------
+
+
+def _sweep_scenario(data: dict, path: str, text: str, overrides: _Overrides) -> Scenario:
+    """A scenario with a [sweep]: every value's block parsed as the file with that value written in (so each value
+    is validated as the file's own would be); the result has the first block's fields and the Sweep."""
+    root = _Table(data, "", _ROOT_KEYS)
+    sweep = root.table("sweep", _SWEEP_KEYS)
+    keys, listed = _sweep_keys(sweep)
+    values = _sweep_values(sweep, keys, listed)
+    ships = _sweep_ships(sweep, root.table("fleet", _FLEET_KEYS), len(values), overrides)
+    base = {name: value for name, value in data.items() if name != "sweep"}
+    blocks = []
+    for i, value in enumerate(values):
+        block = copy.deepcopy(base)
+        for j, (key, v) in enumerate(zip(keys, value)):
+            _set_key(block, key, v, _listed(sweep.child("key"), j, listed))
+        try:
+            fields = _parse(_Table(block, "", _ROOT_KEYS), path, dataclasses.replace(overrides, ships=ships))
+        except _Invalid as err:
+            raise _sweep_error(err, sweep, keys, listed, value, i) from None
+        blocks.append(Scenario(path=path, text=text, **fields))
+    labels = tuple(", ".join(_label(v) for v in value) for value in values)
+    numeric, dimension = _sweep_numeric(keys, values)
+    found = Sweep(keys, values, labels, numeric, dimension, ships // len(values), tuple(blocks))
+    return dataclasses.replace(blocks[0], sweep=found)
+
+
+def _listed(key: str, index: int, listed: bool) -> str:
+    return f"{key}[{index}]" if listed else key
+
+
+def _sweep_keys(sweep: _Table) -> tuple[tuple[str, ...], bool]:
+    _record(sweep, "key", "string or array of strings", required=True)
+    raw = sweep.raw("key", required=True)
+    listed = isinstance(raw, list)
+    names = raw if listed else [raw]
+    if not names:
+        raise _Invalid(sweep.child("key"), "empty array: name at least one scenario key")
+    keys: list[str] = []
+    for j, name in enumerate(names):
+        where = _listed(sweep.child("key"), j, listed)
+        if not isinstance(name, str):
+            raise _Invalid(where, f'a dotted scenario key expected (e.g. "imu.gyro.bias_sigma"), got {_toml_type(name)}')
+        if not _SWEEP_KEY_SYNTAX.fullmatch(name):
+            raise _Invalid(where, f"{name!r} is not a dotted scenario key (e.g. \"oscillation.roll[0].amplitude\")")
+        table = name.split(".")[0].split("[")[0]
+        if table not in _ROOT_KEYS or table == "sweep":
+            raise _Invalid(where, f"{name}: no table {table!r} to sweep; "
+                                  + _unknown_key_message(table, _ROOT_KEYS[:-1]))
+        if re.sub(r"\[\d+\]", "", name) in SWEEP_FIXED:
+            raise _Invalid(where, f"{name} cannot be swept: the ships of one run share its timing (run.dt, "
+                                  "run.duration, run.output_interval), the fleet's size and seed and the run's name; "
+                                  "make separate runs")
+        if name in keys:
+            raise _Invalid(where, f"{name} is named twice")
+        keys.append(name)
+    return tuple(keys), listed
+
+
+def _sweep_values(sweep: _Table, keys: tuple[str, ...], listed: bool) -> tuple[tuple, ...]:
+    _record(sweep, "values", "array", required=True)
+    raw = sweep.raw("values", required=True)
+    where = sweep.child("values")
+    if not isinstance(raw, list):
+        raise _Invalid(where, f"array expected (one value per block of ships), got {_toml_type(raw)}")
+    if not raw:
+        raise _Invalid(where, "empty array: give at least one value")
+    if len(raw) > MAX_SWEEP_VALUES:
+        raise _Invalid(where, f"at most {MAX_SWEEP_VALUES} values, got {len(raw)}")
+    out: list[tuple] = []
+    for i, value in enumerate(raw):
+        if listed:
+            if not isinstance(value, list) or len(value) != len(keys):
+                raise _Invalid(f"{where}[{i}]", f"an array of {len(keys)} value(s) expected, one for each sweep.key "
+                                                f"({', '.join(keys)})")
+            entry = tuple(value)
+        else:
+            entry = (value,)
+        if entry in out:
+            raise _Invalid(f"{where}[{i}]", f"repeats sweep.values[{out.index(entry)}]")
+        out.append(entry)
+    return tuple(out)
+
+
+def _sweep_ships(sweep: _Table, fleet: _Table, count: int, overrides: _Overrides) -> int:
+    """The fleet's ship count: --ships, else ships_per_value x values, else fleet.ships; a whole number per value."""
+    _record(sweep, "ships_per_value", "integer", default=None, default_text="fleet.ships / number of values")
+    given = sweep.raw("ships_per_value")
+    key = sweep.child("ships_per_value")
+    if overrides.ships is not None:
+        ships = _override_ships(overrides.ships)
+        _ships_per_value(ships, count, "--ships")
+        return ships
+    if given is _MISSING:
+        ships = _check_ships(fleet.integer("ships", 1), fleet.child("ships"))
+        _ships_per_value(ships, count, fleet.child("ships"))
+        return ships
+    per_value = _integer(given, key)
+    if per_value < 1:
+        raise _Invalid(key, f"must be >= 1, got {per_value}")
+    ships = _check_ships(per_value * count, key)
+    if fleet.has("ships") and fleet.integer("ships", 1) != ships:
+        raise _Invalid(key, f"{per_value} ships x {count} value{'s' * (count > 1)} is {ships} ships, but fleet.ships = "
+                            f"{fleet.raw('ships')}: give one of the two, or make them agree")
+    return ships
+
+
+def _ships_per_value(ships: int, count: int, key: str) -> int:
+    if ships % count:
+        raise _Invalid(key, f"{ships} ships do not split evenly into the sweep's {count} values: give a multiple of "
+                            f"{count}")
+    return ships // count
+
+
+def _set_key(data: dict, key: str, value, where: str) -> None:
+    """Write `value` at the dotted `key` (tables made where missing; an item of an array must exist) in place of
+    the term under any of its spellings."""
+    node: Any = data
+    done = ""
+    parts = key.split(".")
+    for k, part in enumerate(parts):
+        match = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", part)
+        name, index = match.group(1), match.group(2)
+        last = k == len(parts) - 1
+        parent, done = done, f"{done}.{name}" if done else name
+        if index is None:
+            if last:
+                if parent in ("imu.gyro", "imu.accel"):
+                    for term, aliases in _SENSOR_TERMS.items():
+                        if name in (term, *aliases):
+                            for spelling in (term, *aliases):
+                                node.pop(spelling, None)
+                node[name] = value
+                return
+            node = node.setdefault(name, {})
+        else:
+            items, i = node.get(name), int(index)
+            if not isinstance(items, list) or i >= len(items):
+                given = len(items) if isinstance(items, list) else 0
+                raise _Invalid(where, f"{key}: the scenario has no {done}[{i}] ({given} given)")
+            done = f"{done}[{i}]"
+            if last:
+                items[i] = value
+                return
+            node = items[i]
+        if not isinstance(node, dict):
+            raise _Invalid(where, f"{key}: {done} is not a table in the scenario")
+
+
+def _sweep_error(err: _Invalid, sweep: _Table, keys: tuple[str, ...], listed: bool, value: tuple, i: int) -> _Invalid:
+    """A block's parse error as one line naming the sweep: sweep.key when the key itself is not a scenario value,
+    else sweep.values[i] with the key and value."""
+    for j, key in enumerate(keys):
+        inside = key == err.key or key.startswith(err.key + ".") or key.startswith(err.key + "[")
+        if inside and err.message.startswith("unknown key"):
+            shown = key if key == err.key else f"{key}: {err.key}"
+            return _Invalid(_listed(sweep.child("key"), j, listed), f"{shown}: {err.message}")
+        if key == err.key and err.message.endswith("expected") and "table" in err.message:
+            return _Invalid(_listed(sweep.child("key"), j, listed), f"{key} is a table, not a value: name one of "
+                                                                    "its keys")
+    where = f"{sweep.child('values')}[{i}]"
+    if err.key in keys:
+        j = keys.index(err.key)
+        return _Invalid(_listed(where, j, listed), f"{err.key} = {_shown(value[j])}: {err.message}")
+    written = ", ".join(f"{k} = {_shown(v)}" for k, v in zip(keys, value))
+    return _Invalid(where, f"with {written}: {err.key}: {err.message}")
+
+
+def _shown(value) -> str:
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _label(value) -> str:
+    return value if isinstance(value, str) else _shown(value)
+
+
+def _sweep_numeric(keys: tuple[str, ...], values: tuple[tuple, ...]) -> tuple[tuple[float, ...] | None, str | None]:
+    """The SI value of each sweep value where one key is swept with quantities of one dimension (the report plots
+    against it), else (None, None)."""
+    if len(keys) != 1 or not all(isinstance(v[0], str) for v in values):
+        return None, None
+    for dimension in units.DIMENSIONS:
+        try:
+            return tuple(units.parse_quantity(v[0], dimension) for v in values), dimension
+        except UnitError:
+            continue
+    return None, None
 
 
 def _name_problem(name: str) -> str | None:
@@ -932,6 +1198,14 @@ heave = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency 
 """
 
 
+_EVERY_SWEEP_KEY = """
+[sweep]
+key = "imu.gyro.bias"
+values = ["0 deg/h", "0.01 deg/h"]
+ships_per_value = 1
+"""
+
+
 def schema() -> list[dict]:
     """The keys the parser reads, as it reads them: dotted key ([] for array items), kind, and for values the
     dimension or choices, default and whether required. Made by parsing a scenario that touches every key, so
@@ -941,6 +1215,7 @@ def schema() -> list[dict]:
         _schema_log = []
         try:
             parse_scenario(_EVERY_KEY, "<schema>")
+            parse_scenario(_EVERY_KEY + _EVERY_SWEEP_KEY, "<schema>")   # after the rest: [sweep] comes last
             log = _schema_log
         finally:
             _schema_log = None

@@ -27,7 +27,8 @@ def store_estimate(sc: Scenario, record_imu=()) -> int:
     channels = sc.ships * sc.epochs * N_OUTPUT_CHANNELS
     sensors = sc.ships * (3 * len(SENSOR_FIELDS) + sum(math.prod(shape) for shape, _ in sensor_term_fields(sc).values()))
     imu = len(record_imu) * 2 * sc.steps * 12
-    profile = (int(sc.duration / PROFILE_INTERVAL) + 1) * 16 + sc.epochs
+    profile = (int(sc.duration / PROFILE_INTERVAL) + 1) * 16 * (1 + (len(sc.sweep.labels) if sc.sweep else 0)) \
+        + sc.epochs
     return 8 * (channels + sensors + imu + profile)
 
 

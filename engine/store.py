@@ -16,6 +16,8 @@ Layout::
         imu/dtheta, imu/dv       (recorded_ship, sample, axis) full-rate measured sub-sample increments (rad, m/s)
         imu/dtheta_true, dv_true the same ships' error-free increments
         profile/<name>           (profile_sample[, component]) truth profile of ship 0 at a fine interval
+        sweep_profile/<name>     a sweep only: (sweep_value, profile_sample[, component]) the same of each value's
+                                 first ship (run.json `sweep`: keys, values, ship ranges, each value's scenario)
     RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically, holding the size and CRC-32 of
                                  every chunk file the shard wrote
 
@@ -39,6 +41,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import itertools
 import json
 import math
 import os
@@ -309,6 +312,13 @@ def layout(meta: dict) -> list[ArraySpec]:
         dims = ("profile_sample",) + ((component,) if len(shape) > 1 else ())
         specs.append(ArraySpec(f"profile/{name}", shape, (max(1, min(shape[0], PROFILE_CHUNK)),) + shape[1:], dims,
                                {"units": units, "long_name": long_name}, "created"))
+    for name, shape in (meta.get("sweep_profile_shapes") or {}).items():   # a sweep: each value's first ship
+        units, long_name, component = PROFILE_ATTRS.get(name, ("1", f"truth profile {name}", "component"))
+        shape = tuple(int(n) for n in shape)
+        dims = ("sweep_value", "profile_sample") + ((component,) if len(shape) > 2 else ())
+        long_name = long_name.replace("ship 0", "the first ship of each sweep value")
+        specs.append(ArraySpec(f"sweep_profile/{name}", shape, (1, max(1, min(shape[1], PROFILE_CHUNK))) + shape[2:],
+                               dims, {"units": units, "long_name": long_name}, "created"))
     return specs
 
 
@@ -343,8 +353,7 @@ def created_chunks(specs: list[ArraySpec]) -> dict[str, list[tuple]]:
     out = {}
     for spec in specs:
         if spec.owner == "created":
-            grid = _chunk_grid(spec)
-            out[spec.path] = [(j,) + (0,) * (len(grid) - 1) for j in range(grid[0])]
+            out[spec.path] = list(itertools.product(*(range(n) for n in _chunk_grid(spec))))
     return out
 
 
@@ -575,10 +584,12 @@ class RunWriter:
     @classmethod
     def create(cls, run_dir, meta: dict, *, t: np.ndarray, shard_ships: int, epoch_chunk: int,
                record_ships=(), imu_samples: int = 0, profile: dict | None = None,
-               hold_lock: bool = False, sensor_terms: dict | None = None) -> "RunWriter":
+               hold_lock: bool = False, sensor_terms: dict | None = None,
+               sweep_profiles: dict | None = None) -> "RunWriter":
         """Create a run in `run_dir`, a new or empty directory (or one that an interrupted creation of this engine
         left); anything else is refused, never overwritten. With `hold_lock` the writer keeps the run's lock.
-        `sensor_terms`: the full sensor model's per-ship constants, name -> (shape per ship, units)."""
+        `sensor_terms`: the full sensor model's per-ship constants, name -> (shape per ship, units); `sweep_profiles`
+        (a sweep): the truth profile of each value's first ship, name -> (values, samples[, component])."""
         run_dir = Path(run_dir)
         if run_dir.exists() and not run_dir.is_dir():
             raise StoreError(f"{run_dir}: exists and is not a directory")
@@ -605,6 +616,8 @@ class RunWriter:
                         profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
                         sensor_terms={k: [list(shape), units] for k, (shape, units) in (sensor_terms or {}).items()},
                         complete=False)
+            if sweep_profiles:
+                meta["sweep_profile_shapes"] = {k: list(np.shape(v)) for k, v in sweep_profiles.items()}
             specs = layout(meta)
             root = zarr.open_group(run_dir / "data.zarr", mode="w-")
             root.attrs["coordinates"] = "t"
@@ -614,6 +627,8 @@ class RunWriter:
                     arr[...] = np.asarray(t, dtype=np.float64)
                 elif spec.path.startswith("profile/"):
                     arr[...] = np.asarray(profile[spec.path[len("profile/"):]], dtype=np.float64)
+                elif spec.path.startswith("sweep_profile/"):
+                    arr[...] = np.asarray(sweep_profiles[spec.path[len("sweep_profile/"):]], dtype=np.float64)
             meta["integrity"] = {"checksum": "crc32", "created": checksums(run_dir / "data.zarr",
                                                                            created_chunks(specs))}
             write_meta(run_dir, meta)
@@ -697,11 +712,12 @@ class RunWriter:
         self._arrays = {}
         return restored
 
-    def rewrite_created(self, t: np.ndarray, profile: dict) -> None:
-        """Write t and the truth profile again (recomputed by the caller) and their checksums."""
+    def rewrite_created(self, t: np.ndarray, profile: dict, sweep_profiles: dict | None = None) -> None:
+        """Write t and the truth profile(s) again (recomputed by the caller) and their checksums."""
         for spec in self.specs:
             if spec.owner == "created":
-                values = t if spec.path == "t" else profile[spec.path[len("profile/"):]]
+                group, _, name = spec.path.partition("/")
+                values = t if spec.path == "t" else (sweep_profiles if group == "sweep_profile" else profile)[name]
                 self.array(spec.path)[...] = np.asarray(values, dtype=np.float64)
         meta = read_meta(self.run_dir)
         meta["integrity"] = dict(meta.get("integrity") or {}, checksum="crc32",
@@ -829,6 +845,7 @@ class Run:
     sensors: Mapping
     profile: Mapping
     root: object
+    sweep_profile: Mapping | None = None     # a sweep: (value, sample[, component]) truth of each value's first ship
 
     @property
     def ships(self) -> int:
@@ -900,5 +917,6 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
         setattr(run, g, _LazyGroup(run, g, ch))
     run.sensors = _LazyGroup(run, "sensors", _names(root, "sensors"))
     run.profile = _LazyGroup(run, "profile", _names(root, "profile"))
+    run.sweep_profile = _LazyGroup(run, "sweep_profile", _names(root, "sweep_profile"))
     run.t = run.read("t")
     return run

@@ -448,6 +448,12 @@ def title_page(fig, run, stats) -> bool:
         widths = [0.36, 0.07, 0.12, 0.21, 0.12]
     y = text_table(fig, 0.06, y, header, rows, widths, fontsize=8.5, aligns="lrrrrr"[:len(header)])
     notes = []
+    sweep = meta.get("sweep")
+    if sweep is not None:
+        notes.append(f"A sweep of {' + '.join(sweep['keys'])} over {len(sweep['labels'])} values "
+                     f"({', '.join(sweep['labels'])}), {plural(sweep['ships_per_value'], 'ship')} each: the numbers "
+                     "above and on the fleet pages pool every value; the sweep page and sweep.csv give each value's "
+                     f"own. The IMU and motion below are those of the first value ({sweep['labels'][0]}).")
     if stats.prediction is None:
         notes.append(f"Linear theory: not available ({theory_reason(run)}).")
     else:

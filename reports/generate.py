@@ -1,5 +1,5 @@
 """`fleetins report RUN_DIR [--out DIR] [--memory MIB] [--quiet]`: epochs.csv, ships.csv, bounds.csv and report.pdf of
-a stored run (MIB bounds the memory of the statistics, see stats.py).
+a stored run (MIB bounds the memory of the statistics, see stats.py), and for a sweep sweep.csv (sweep.py).
 
 CSV files have one header row of column names and SI values (rad, m/s, m, s) written with 17 significant digits
 (float64 round trip); the units of every channel are in bounds.csv (`units`) and in the PDF. Missing values are
@@ -234,6 +234,7 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
     from .imu import load_imu
     from .pdf import write_pdf
     from .prediction import build_prediction
+    from .sweep import sweep_groups, write_sweep_csv
     from .validation import prediction_columns
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
@@ -258,9 +259,15 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
         steps.stage("linear theory: " + ("not applicable" if stats.prediction is None else
                     f"{len(stats.prediction.sources)} error sources along the truth profile"), seconds)
     steps.last = time.perf_counter()
+    stats.sweep = sweep_groups(run, stats)
+    if stats.sweep is not None:
+        steps.stage(f"sweep: {len(stats.sweep)} values, each with its own linear theory")
     log_notes(stats, log)
     paths = {"epochs_csv": out / "epochs.csv", "ships_csv": out / "ships.csv", "bounds_csv": out / "bounds.csv",
              "pdf": out / "report.pdf"}
+    if stats.sweep is not None:
+        paths["sweep_csv"] = out / "sweep.csv"
+        write_sweep_csv(paths["sweep_csv"], run, stats.sweep)
     columns = epoch_columns(stats)
     columns = add_extra_columns(columns, prediction_columns(stats.prediction), stats.t.size)
     if extra_columns is not None:
@@ -303,8 +310,9 @@ def main(argv=None) -> int:
     except (StoreError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    for key in ("epochs_csv", "ships_csv", "bounds_csv", "pdf"):
-        print(result[key])
+    for key in ("epochs_csv", "ships_csv", "bounds_csv", "sweep_csv", "pdf"):
+        if key in result:
+            print(result[key])
     return 0
 
 

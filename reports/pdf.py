@@ -13,7 +13,7 @@ import matplotlib
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
-from . import budget, figures, motion, seedpaper, validation
+from . import budget, figures, motion, seedpaper, sweep, validation
 
 RC = {
     "pdf.fonttype": 42,
@@ -50,7 +50,8 @@ def report_pages(run, extra_pages=()) -> list:
     scenario listing."""
     pages = [(figures.title_page, False), (motion.trajectory_page, False), (motion.sensor_page, False),
              (figures.position_page, False), (figures.velocity_page, False), (figures.attitude_page, False),
-             (budget.budget_page, False), (validation.theory_page, False), (figures.summary_page, False),
+             (budget.budget_page, False), (validation.theory_page, False), (sweep.sweep_page, False),
+             (figures.summary_page, False),
              (figures.histogram_page, False), (figures.worst_ships_page, True), (validation.allan_page, False),
              (seedpaper.seed_paper_page, False)]
     pages += [(page, False) for page in extra_pages]

@@ -112,6 +112,7 @@ class FleetStats:
     prediction: object = None                    # prediction.Prediction (linear theory), filled by the generator
     held: tuple = ()                             # channels held at the truth reference (identically zero)
     imu: object = None                           # imu.ImuRecord of the first recorded ship, filled by the generator
+    sweep: list | None = None                    # sweep.Group per swept value (a sweep), filled by the generator
 
     def __getitem__(self, ch: str) -> ChannelStats:
         return self.channels[ch]

@@ -14,6 +14,10 @@ from fleetins.engine.physics.linear_error import CHANNELS, propagate, sensors_fr
 def applicable(run) -> str | None:
     """None when the prediction applies to this run, else why not (shown in the report)."""
     sc = run.meta.get("scenario", {})
+    sweep = run.meta.get("sweep")
+    if sweep is not None:
+        return (f"the fleet is a sweep of {' + '.join(sweep['keys'])} over {len(sweep['labels'])} values, so its ships "
+                "do not share one model; each value's own linear theory is on the sweep page and in sweep.csv")
     if "t" not in run.profile:
         return "the run store holds no truth profile"
     if sc.get("course_sigma", 0) or sc.get("position_sigma", 0):
