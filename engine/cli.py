@@ -179,6 +179,9 @@ def cmd_check(args) -> int:
     ships = f"{sc.ships} ship{'s' if sc.ships != 1 else ''}"
     print(f"{sc.path}: ok: {sc.name}, {ships}, {sc.duration:g} s at {sc.dt * 1e3:g} ms "
           f"({sc.steps} updates, {sc.epochs} epochs), {sc.algorithm}, vertical {sc.vertical_channel}")
+    if sc.sweep is not None:
+        print(f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x {sc.sweep.ships_per_value} "
+              f"ships ({'; '.join(sc.sweep.labels)}); the estimate below runs the first value")
     if not args.no_estimate:
         from .sizing import estimate_seconds, human_bytes, human_seconds, store_estimate
 

@@ -181,7 +181,7 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
         background.abandon()
         raise
     background.close()
-    writer.write_sensors(ship0, fleets[0].sensors if len(fleets) == 1 else _joined_sensors(writer, fleets))
+    writer.write_sensors(ship0, fleets[0].sensors if sc.sweep is None else _joined_sensors(writer, fleets))
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
     writer.mark_done(shard, info)
@@ -189,8 +189,8 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
 
 
 def _joined_sensors(writer: RunWriter, fleets: list[Fleet]) -> dict[str, np.ndarray]:
-    """The sensor constants of a shard's ships from the Fleets of its values: every array the store holds (a value
-    whose model leaves a full-model term off drew none of it: its constant is 0)."""
+    """The sensor constants of a sweep shard's ships from the Fleets of its values: every array the store holds (a
+    value whose model leaves a full-model term off drew none of it: its constant is 0)."""
     names = [spec.path[len("sensors/"):] for spec in writer.specs if spec.path.startswith("sensors/")]
     out = {}
     for name in names:

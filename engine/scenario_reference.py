@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from . import units
 from .grades import GRADES
-from .scenario import MAX_MISALIGNMENT, MAX_SEGMENTS, MAX_TERMS, schema
+from .scenario import MAX_MISALIGNMENT, MAX_SEGMENTS, MAX_TERMS, SWEEP_FIXED, schema
 
 _TERM = ("amplitude of the sinusoid (A in mean + sum A cos(omega t + phase))", "its period (give period or frequency)",
          "its phase at t = 0", "its frequency (give period or frequency)")
@@ -109,6 +109,19 @@ DESCRIPTIONS = {
     **{f"imu.{s}.scale_factor": "scale-factor error, fixed part" for s in ("gyro", "accel")},
     **{f"imu.{s}.scale_factor_sigma": "1-sigma of each ship's random-constant scale-factor error"
        for s in ("gyro", "accel")},
+    "sweep": "a parameter swept across the fleet: the ships split into contiguous blocks, one per value (ships "
+             "[i n, (i + 1) n) run values[i], n = ships_per_value), each block the scenario with the key(s) set to "
+             "that value and validated as if written in the file; every ship keeps the randomness of its own ship "
+             "id, so its results are those of a run of that value alone that holds the same ship id. The report "
+             "adds a sweep page and sweep.csv (each value's final CEP, R95 and other headline errors, and its own "
+             "linear theory)",
+    "sweep.key": "the dotted scenario key swept (`imu.gyro.bias_instability`, `imu.grade`, `initial.speed`, "
+                 "`oscillation.roll[0].amplitude`, any value key of the tables above), or an array of keys swept "
+                 "together (zipped); not " + ", ".join(SWEEP_FIXED) + " (every ship of a run shares them)",
+    "sweep.values": "the values, each written as the key itself takes it (a quantity string, a string choice, "
+                    "an array of three...); with an array of keys each value is an array of one value per key",
+    "sweep.ships_per_value": "ships of each value's block; fleet.ships (or `--ships`, which replaces it) must "
+                             "then be this times the number of values, or is set to it where not written",
     "imu.gyro.noise": "white-noise density (angle random walk); per sub-sample sigma = noise sqrt(T/2)",
     "imu.accel.noise": "white-noise density (velocity random walk); per sub-sample sigma = noise sqrt(T/2)",
 }
@@ -140,6 +153,8 @@ EXAMPLES = {
     "imu.gyro.misalignment_sigma": "5 arcsec", "imu.accel.misalignment_sigma": "20 urad",
     "imu.gyro.resolution": "0.1 urad", "imu.accel.resolution": "0.05 mm/s",
     "imu.gyro.g_sensitivity": "1 deg/h/g", "imu.gyro.g_sensitivity_sigma": "0.5 deg/h/g",
+    "sweep.key": '"imu.gyro.bias_instability"', "sweep.values": '["0.001 deg/h", "0.003 deg/h", "0.01 deg/h"]',
+    "sweep.ships_per_value": 100,
 }
 
 _DIMENSION_NAMES = {"time": "time", "angle": "angle", "rate": "angular rate", "arw": "angle random walk",

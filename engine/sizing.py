@@ -35,9 +35,10 @@ def store_estimate(sc: Scenario, record_imu=()) -> int:
 def estimate_seconds(sc: Scenario, truth: str = "auto") -> dict:
     """Calibrated CPU kernel time of the whole fleet: {'seconds', 'rate_per_thread', 'threads', 'truth'}."""
     mode = truth_mode(sc, truth)
+    calibrated = sc.sweep.scenarios[0] if sc.sweep is not None else sc    # a sweep: its first value's kernel
     ships, steps = min(sc.ships, CALIBRATION_SHIPS), max(1, min(sc.steps, CALIBRATION_STEPS))
     load_kernels(["cpu"])
-    fleet = Fleet(sc, 0, ships, "cpu", truth=mode, chunk_epochs=max(1, steps // sc.output_every))
+    fleet = Fleet(calibrated, 0, ships, "cpu", truth=mode, chunk_epochs=max(1, steps // sc.output_every))
     fleet.start()
     fleet.advance(0, min(steps, 50))         # first touch of the buffers out of the timing
     start = time.perf_counter()

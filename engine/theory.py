@@ -14,8 +14,8 @@ from .scenario import load_scenario
 from .store import atomic_file
 
 
-def predict(sc) -> dict:
-    prof = truth_profile(sc, PROFILE_INTERVAL)
+def predict(sc, ship: int = 0) -> dict:
+    prof = truth_profile(sc, PROFILE_INTERVAL, ship=ship)
     t_out = np.arange(sc.epochs) * sc.output_interval
     idx = np.rint(t_out / (prof["t"][1] - prof["t"][0])).astype(int)
     return propagate(prof, sensors_from_scenario(sc.to_dict()), vertical_channel=sc.vertical_channel,
@@ -24,19 +24,29 @@ def predict(sc) -> dict:
 
 def covariance_command(path, out=None) -> int:
     sc = load_scenario(path)
-    pred = predict(sc)
+    # a sweep: each value's scenario along the truth of its own first ship
+    values = ([(label, block, ship0) for label, block, (ship0, _) in
+               zip(sc.sweep.labels, sc.sweep.scenarios, sc.sweep.ranges())] if sc.sweep is not None else
+              [(None, sc, 0)])
+    preds = [(label, block, predict(block, ship0)) for label, block, ship0 in values]
     if out:
         with atomic_file(out, "w") as f:
             w = csv.writer(f)
-            chans = list(pred["sigma"])
-            w.writerow(["t"] + [f"{c}_sigma_pred" for c in chans] + [f"{c}_mean_pred" for c in chans])
-            for k, t in enumerate(pred["t"]):
-                w.writerow([repr(float(t))] + [repr(float(pred["sigma"][c][k])) for c in chans]
-                           + [repr(float(pred["mean"][c][k])) for c in chans])
+            chans = list(preds[0][2]["sigma"])
+            lead = ["value", "label"] if sc.sweep is not None else []
+            w.writerow(lead + ["t"] + [f"{c}_sigma_pred" for c in chans] + [f"{c}_mean_pred" for c in chans])
+            for i, (label, _, pred) in enumerate(preds):
+                first = [i, label] if sc.sweep is not None else []
+                for k, t in enumerate(pred["t"]):
+                    w.writerow(first + [repr(float(t))] + [repr(float(pred["sigma"][c][k])) for c in chans]
+                               + [repr(float(pred["mean"][c][k])) for c in chans])
         print(out)
-    print(f"predicted error at t = {pred['t'][-1]:g} s ({sc.name}, vertical channel {sc.vertical_channel})")
-    print(f"  {'channel':<9}{'unit':>8}{'1-sigma':>14}{'mean':>14}")
-    for ch, sig in pred["sigma"].items():
-        k, label = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
-        print(f"  {ch:<9}{label:>8}{sig[-1] * k:>14.5g}{pred['mean'][ch][-1] * k:>14.5g}")
+    for label, block, pred in preds:
+        value = "" if label is None else f", sweep {' + '.join(sc.sweep.keys)} = {label}"
+        print(f"predicted error at t = {pred['t'][-1]:g} s ({sc.name}{value}, vertical channel "
+              f"{block.vertical_channel})")
+        print(f"  {'channel':<9}{'unit':>8}{'1-sigma':>14}{'mean':>14}")
+        for ch, sig in pred["sigma"].items():
+            k, unit = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
+            print(f"  {ch:<9}{unit:>8}{sig[-1] * k:>14.5g}{pred['mean'][ch][-1] * k:>14.5g}")
     return 0

@@ -38,6 +38,7 @@ HEADLINES = (
     ("heading_p95", "heading p95", "heading", 0.95),
     ("pos_d_p95", "vertical position p95", "pos_d", 0.95),
 )
+LOG_Y_RATIO = 30.0         # a panel whose values span more than this ratio gets a log y axis
 MAX_TABLE_ROWS = 24       # values listed on the page (every value is in sweep.csv and the figure)
 SI_UNITS = {"pos": "m", "vel": "m/s", "heading": "rad", "pos_d": "m"}
 UNIT_SUFFIX = {"m": "m", "m/s": "m_s", "rad": "rad"}
@@ -265,6 +266,11 @@ def sweep_page(fig, run, stats) -> bool:
                 ax.plot(x, theory, "--", color=color, lw=0.9, label=f"{label}, linear theory")
         if log:
             ax.set_xscale("log")
+        shown = np.array([g.values[c] for g in groups for c, _, _ in series] +
+                         [g.theory.get(c, np.nan) for g in groups for c, _, _ in series]) / scale
+        shown = shown[np.isfinite(shown)]
+        if shown.size and shown.min() > 0 and shown.max() / shown.min() >= LOG_Y_RATIO:
+            ax.set_yscale("log")
         ax.set_xticks(x)
         ax.set_xticklabels([g.label for g in groups], fontsize=6.5, rotation=20 if len(groups) > 5 else 0)
         ax.minorticks_off()
