@@ -294,6 +294,9 @@ def _new_run(args) -> Path:
                   f"{sc.seed}, {len(writer.shards)} shard{'s' if len(writer.shards) != 1 else ''} on "
                   f"{writer.meta['device']}, truth "
                   f"{writer.meta['truth_mode']}", flush=True)
+            if sc.sweep is not None:
+                print(f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x "
+                      f"{sc.sweep.ships_per_value} ships", flush=True)
             _complete(writer, args, client, device=args.device)
     finally:
         _disconnect(client, cluster)
@@ -392,6 +395,10 @@ def _print_summary(run_dir: Path) -> None:
     print(f"  {'channel':<9}{'unit':>8}{'median':>14}{'p95':>14}")
     for ch, unit, med, p95 in summary["rows"]:
         print(f"  {ch:<9}{unit:>8}{med:>14.5g}{p95:>14.5g}")
+    if summary["sweep"]:
+        print("  horiz by sweep value (m; the rows above pool every value):")
+        for label, a, b, med, p95 in summary["sweep"]:
+            print(f"    {label:<24} ships {a}-{b - 1}: median {med:.5g}, p95 {p95:.5g}")
     for key, what in (("nonfinite", "with a non-finite error, left out of the median and p95"),
                       ("diverged", f"diverged ({criteria})")):
         ships = summary[key]
@@ -413,7 +420,7 @@ def _report(run_dir, out, memory, progress: bool = True) -> dict:
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         raise CliError(f"--out {out}: exists and is not a directory")
     result = full_report(run_dir, out, memory_budget=memory, progress=progress)
-    for key in ("epochs_csv", "ships_csv", "bounds_csv", "pdf"):
+    for key in ("epochs_csv", "ships_csv", "bounds_csv", "sweep_csv", "pdf"):
         if key in result:
             print(result[key])
     return result

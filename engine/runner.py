@@ -456,7 +456,8 @@ def repair_run(writer: RunWriter) -> dict:
 def final_error_summary(run_dir) -> dict:
     """The last epoch's absolute errors in display units over the finite ships: {"rows": [(channel, unit, median,
     p95)], "ships", "nonfinite": ship ids with a non-finite error, "diverged": ship ids beyond the DIVERGED_*
-    criteria (horizontal, vertical or attitude)}."""
+    criteria (horizontal, vertical or attitude), "sweep": [(value label, first ship, end, horiz median, p95)] of
+    each swept value's finite ships (empty without a sweep)}."""
     run = load_run(run_dir)
     last = {ch: run.read(f"error/{ch}", (slice(None), -1)) for ch in ERROR_CHANNELS}
     horiz = np.hypot(last["pos_n"], last["pos_e"])
@@ -476,5 +477,11 @@ def final_error_summary(run_dir) -> dict:
         k, label = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
         rows.append((ch, label, *stats(np.abs(last[ch]) * k)))
     rows.append(("horiz", "m", *stats(horiz)))
+    by_value = []
+    for label, (a, b) in zip(*((run.meta["sweep"]["labels"], run.meta["sweep"]["ranges"]) if "sweep" in run.meta
+                               else ((), ()))):
+        kept = horiz[a:b][finite[a:b]]
+        by_value.append((label, a, b, *((float(np.median(kept)), float(np.percentile(kept, 95))) if kept.size
+                                        else (math.nan, math.nan))))
     return {"rows": rows, "ships": int(finite.size), "nonfinite": np.flatnonzero(~finite).tolist(),
-            "diverged": np.flatnonzero(diverged).tolist()}
+            "diverged": np.flatnonzero(diverged).tolist(), "sweep": by_value}

@@ -799,9 +799,14 @@ def _label(value) -> str:
 
 
 def _sweep_numeric(keys: tuple[str, ...], values: tuple[tuple, ...]) -> tuple[tuple[float, ...] | None, str | None]:
-    """The SI value of each sweep value where one key is swept with quantities of one dimension (the report plots
-    against it), else (None, None)."""
-    if len(keys) != 1 or not all(isinstance(v[0], str) for v in values):
+    """The SI value of each sweep value where one key is swept with quantities of one dimension, or with plain
+    numbers (an integer code such as a sea state: dimension "number"); the report plots against it. Else (None,
+    None)."""
+    if len(keys) != 1:
+        return None, None
+    if all(isinstance(v[0], (int, float)) and not isinstance(v[0], bool) for v in values):
+        return tuple(float(v[0]) for v in values), "number"
+    if not all(isinstance(v[0], str) for v in values):
         return None, None
     for dimension in units.DIMENSIONS:
         try:

@@ -81,10 +81,17 @@ def swept_text(case: str, ships: int = 3 * PER_VALUE) -> str:
     return text(ships, **fields) + "[sweep]\n" + table + "\n"
 
 
+RECORDED = 3     # a ship of the second value, in the first shard (which holds ships of two values)
+
+
 def arrays(run_dir, ships=slice(None)) -> dict[str, np.ndarray]:
     run = load_run(run_dir)
     out = {f"{g}/{ch}": np.asarray(getattr(run, g)[ch])[ships] for g, chans in GROUP_CHANNELS.items() for ch in chans}
     out.update({f"sensors/{name}": np.asarray(run.sensors[name])[ships] for name in run.sensors})
+    for ship in run.recorded_ships:
+        for true in (False, True):
+            dtheta, dv = run.imu(ship, true=true)
+            out[f"imu/{ship}/{true}/dtheta"], out[f"imu/{ship}/{true}/dv"] = dtheta, dv
     return out
 
 
@@ -95,7 +102,7 @@ def swept_runs(tmp_path_factory):
     for case in CASES:
         sc = parse_scenario(swept_text(case), f"{case}.toml")
         out[case] = run_fleet(sc, tmp_path_factory.mktemp(case) / "run", device="cpu", shard_ships=4,
-                              epoch_chunk=4, progress=False)
+                              epoch_chunk=4, progress=False, record_imu=(RECORDED,))
     return out
 
 
@@ -108,10 +115,14 @@ def test_each_ship_is_that_ship_of_a_separate_run_of_its_value(case, swept_runs,
         a, b = i * PER_VALUE, (i + 1) * PER_VALUE
         alone = parse_scenario(text(b, **{**fields, **value}), f"{case}.toml")    # ship ids 0 .. b-1
         assert alone.sweep is None
-        ref = arrays(run_fleet(alone, tmp_path / f"value{i}", device="cpu", progress=False), slice(a, b))
+        record = (RECORDED,) if a <= RECORDED < b else ()
+        ref = arrays(run_fleet(alone, tmp_path / f"value{i}", device="cpu", progress=False, record_imu=record),
+                     slice(a, b))
         for name, values_ref in ref.items():
-            np.testing.assert_array_equal(swept[name][a:b], values_ref, err_msg=f"{case} value {i}: {name}")
-        for name in set(swept) - set(ref):      # a full-model term another value uses: this value's constant is 0
+            got = swept[name] if name.startswith("imu/") else swept[name][a:b]
+            np.testing.assert_array_equal(got, values_ref, err_msg=f"{case} value {i}: {name}")
+        for name in set(swept) - set(ref) - {n for n in swept if n.startswith("imu/")}:
+            # a full-model term another value uses: this value's constant is 0
             assert name.startswith("sensors/") and not swept[name][a:b].any(), name
             not_drawn.add(name)
     if case == "grade":      # the tactical block draws a full-model term (g-sensitivity) the others do not
@@ -140,6 +151,28 @@ def test_the_store_records_the_sweep_and_rebuilds_it(swept_runs):
     rebuilt = scenario_for(run.meta, run.path)        # what --resume and the Dask workers run
     assert rebuilt.sweep.labels == tuple(sweep["labels"]) and rebuilt.sweep.ships_per_value == PER_VALUE
     assert json.loads(json.dumps(rebuilt.to_dict())) == run.meta["scenario"]
+
+
+def test_repair_rewrites_the_values_truth_profiles(swept_runs, tmp_path, capsys):
+    import shutil
+
+    from fleetins.engine.store import StoreDamage, check_store
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(swept_runs["speed"], run_dir)
+    before = arrays(run_dir)
+    profile = {name: np.asarray(a) for name, a in load_run(run_dir).sweep_profile.items()}
+    (run_dir / "data.zarr" / "sweep_profile" / "lat" / "c" / "2" / "0").unlink()      # the third value's
+    with pytest.raises(StoreDamage, match="sweep_profile/lat"):
+        load_run(run_dir)
+    assert main(["run", "--resume", str(run_dir), "--repair", "--device", "cpu", "--quiet"]) == 0
+    assert not check_store(run_dir, full=True)
+    repaired = load_run(run_dir)
+    for name, values in profile.items():
+        np.testing.assert_array_equal(np.asarray(repaired.sweep_profile[name]), values, err_msg=name)
+    after = arrays(run_dir)
+    for name in before:
+        np.testing.assert_array_equal(after[name], before[name], err_msg=name)
 
 
 def _final(run_dir):
@@ -194,6 +227,28 @@ def test_a_numeric_sweep_plots_against_its_si_values():
     assert sc.sweep.numeric == pytest.approx((2.0, 6.0, 10 * 1852 / 3600))
     assert [b.speed for b in sc.sweep.scenarios] == pytest.approx(sc.sweep.numeric)
     assert parse_scenario(swept_text("grade"), "grade.toml").sweep.numeric is None
+    assert parse_scenario(swept_text("zipped"), "zipped.toml").sweep.numeric is None     # two keys: by position
+
+
+def test_any_value_key_of_the_scenario_can_be_swept():
+    """The mechanism is generic over the parser's keys: a key of any table, an integer, a segment's value."""
+    base = text(4) + '[[motion.segment]]\nkind = "accelerate"\nduration = "2 s"\nacceleration = "0.1 m/s^2"\n'
+    cases = {
+        "fleet.sway_phase": (["fixed", "random"], lambda b: b.sway_phase),
+        "motion.segment[0].acceleration": (["0.1 m/s^2", "0.5 m/s^2"], lambda b: b.segments[0].acceleration),
+        "run.algorithm": (["two-sample", "high-order"], lambda b: b.algorithm),
+        "imu.accel.NoiseDensity": (["20 ug/sqrt(Hz)", "40 ug/sqrt(Hz)"], lambda b: b.accel.noise_density[0]),
+    }
+    for key, (values, read) in cases.items():
+        table = f"[sweep]\nkey = {json.dumps(key)}\nvalues = {json.dumps(values)}\n"
+        sc = parse_scenario(base + table, "any.toml")
+        got = [read(b) for b in sc.sweep.scenarios]
+        assert got[0] != got[1], key
+        assert sc.sweep.keys == (key,) and sc.sweep.ranges() == [(0, 2), (2, 4)]
+    # the spelling the file uses is replaced by the swept one (one spelling per term)
+    sc = parse_scenario(base + '[sweep]\nkey = "imu.accel.NoiseDensity"\nvalues = ["1 ug/sqrt(Hz)"]\nships_per_value = 4\n',
+                        "any.toml")
+    assert sc.accel.noise_density[0] == pytest.approx(1e-6 * 9.80665)
 
 
 def _sweep(table: str, ships: int = 6) -> str:
