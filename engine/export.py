@@ -161,6 +161,12 @@ def export_imu(run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "
 def describe(run, ship, layout, truth_every, n, n_truth, init, files) -> dict:
     dt = float(run.meta["dt"])
     pyins = layout == "pyins"
+    own = run.meta                   # a sweep: the algorithm and vertical channel of the ship's own value
+    sweep = run.meta.get("sweep")
+    if sweep is not None:
+        own = sweep["scenarios"][int(ship) // int(sweep["ships_per_value"])]
+    extra = {} if sweep is None else {"sweep_value": sweep["labels"][int(ship) // int(sweep["ships_per_value"])],
+                                      "sweep_keys": sweep["keys"]}
     return {
         "ship": ship, "dt": dt, "sub_interval": 0.5 * dt, "sub_samples": n, "truth_every": truth_every,
         "truth_samples": n_truth, "layout": layout, "files": files,
@@ -172,8 +178,8 @@ def describe(run, ship, layout, truth_every, n, n_truth, init, files) -> dict:
                    "*_m_s": "m/s", "h_m": "m above the WGS-84 ellipsoid"}),
         "increments": "measured = with this ship's sensor errors; true = error-free integrals of the truth's body "
                       "rate and specific force over each sub-interval",
-        "initial_state": init, "algorithm": run.meta.get("algorithm"),
-        "vertical_channel": run.meta.get("vertical_channel"), "seed": run.meta.get("seed"),
+        "initial_state": init, "algorithm": own.get("algorithm"),
+        "vertical_channel": own.get("vertical_channel"), "seed": run.meta.get("seed"), **extra,
         "scenario": run.meta.get("scenario", {}).get("name"),
         "replay": "fleetins.engine.mechanize(dtheta, dv, dt, *initial lat lon h, vel, rpy, algorithm=..., "
                   "vertical=..., decimate=output_every); for vertical 'truth' pass h_ref and vd_ref, the truth "

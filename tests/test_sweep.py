@@ -134,7 +134,8 @@ def test_same_bits_whatever_the_shards_and_time_chunks(swept_runs, tmp_path, dev
     sc = parse_scenario(swept_text("grade"), "grade.toml")
     for k, (shard, chunk) in enumerate(((1, 1), (3, 7), (6, 2))):
         got = arrays(run_fleet(sc, tmp_path / f"r{k}", device=device, shard_ships=shard, epoch_chunk=chunk,
-                               progress=False))
+                               progress=False, record_imu=(RECORDED,)))
+        assert set(got) == set(ref)
         for name in ref:
             np.testing.assert_array_equal(got[name], ref[name], err_msg=f"shards of {shard}, chunks of {chunk}: "
                                                                         f"{name}")
@@ -321,3 +322,19 @@ def test_shipped_sweep_scenario_parses():
     assert sc.sweep.keys == ("imu.gyro.grade",) and sc.ships == 300
     assert [b.gyro.grade for b in sc.sweep.scenarios] == ["strategic", "navigation", "tactical"]
     assert {b.accel.grade for b in sc.sweep.scenarios} == {"navigation"}
+
+
+def test_dask_workers_compute_the_same_sweep(swept_runs, tmp_path):
+    """The workers rebuild the sweep from run.json (`scenario_for`) and split their shards alike."""
+    pytest.importorskip("dask.distributed")
+    from fleetins.engine.distributed import complete_run_dask
+    from fleetins.engine.runner import RunRequest, create_run
+
+    sc = parse_scenario(swept_text("grade"), "grade.toml")
+    writer = create_run(sc, tmp_path / "dask", RunRequest(record_imu=(RECORDED,), overrides={
+        "ships": sc.ships, "seed": sc.seed, "duration": sc.duration}), device="cpu", shard_ships=4, epoch_chunk=4)
+    complete_run_dask(writer.run_dir, workers=2, progress=False)
+    ref, got = arrays(swept_runs["grade"]), arrays(tmp_path / "dask")
+    assert set(got) == set(ref)
+    for name in ref:
+        np.testing.assert_array_equal(got[name], ref[name], err_msg=name)
