@@ -30,6 +30,15 @@ Sensors: each triad takes the datasheet terms of kernels/imu.py under canonical 
 or the names of MATLAB's gyroparams/accelparams (``NoiseDensity``, ``BiasInstability``...; one
 spelling per term), and a ``grade`` preset (engine/grades.py) fills the terms a table leaves out.
 
+Sweeps: a ``[sweep]`` table (``key`` a dotted scenario key such as ``imu.gyro.bias_instability`` or
+``oscillation.roll[0].amplitude``, or an array of keys swept together; ``values``; optional ``ships_per_value``)
+splits the fleet into contiguous ship blocks, one per value. Each block is the file with that value written in at
+the key (in place of any other spelling of the same sensor term), parsed and validated as the file itself is, so
+a bad value is reported as ``sweep.values[i]`` and a key the parser does not know as ``sweep.key``. The
+``Scenario`` then has the first value's fields and ``sweep`` (a ``Sweep``) with every value's ``Scenario``;
+``Scenario.for_ships`` gives the one a range of ships runs. What all ships of a run share (``SWEEP_FIXED``: the
+timing, the fleet's size and seed, the run's name) cannot be swept.
+
 Every problem raises ``ScenarioError(path, key, message)`` where ``key`` is the
 dotted name of the offending key (``oscillation.roll[0].period``,
 ``imu.gyro.bias[2]``), or ``--ships`` / ``--seed`` / ``--duration`` for
