@@ -54,6 +54,8 @@ def report_pages(run, extra_pages=()) -> list:
              (figures.summary_page, False),
              (figures.histogram_page, False), (figures.worst_ships_page, True), (validation.allan_page, False),
              (seedpaper.seed_paper_page, False)]
+    after = pages.index((sweep.sweep_page, False)) + 1      # a sweep: each value's theory page after its table
+    pages[after:after] = [(page, False) for page in sweep.theory_pages(run)]
     pages += [(page, False) for page in extra_pages]
     pages += [(page, False) for page in figures.scenario_pages(run)]
     return pages

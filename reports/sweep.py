@@ -12,7 +12,9 @@ ships (the report's finite mask: finite at every epoch) at the last epoch:
   pos_d p95       of |pos_d| (identically zero with the vertical channel held at the truth)
 and the linear theory's values of the same (prediction.py: the propagated mean and covariance taken as normal)
 along the value's own stored truth profile (sweep_profile/, its first ship) with its own sensor statistics
-(linear_error.sensors_from_scenario of its scenario summary).
+(linear_error.sensors_from_scenario of its scenario summary). The fleet-wide theory pages do not apply to a sweep
+(its ships do not share one model: validation.applicable); each value gets its own page of sample sigma against
+its own theory instead (`theory_pages`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ HEADLINES = (
 )
 LOG_Y_RATIO = 30.0         # a panel whose values span more than this ratio gets a log y axis
 MAX_TABLE_ROWS = 24       # values listed on the page (every value is in sweep.csv and the figure)
+MAX_THEORY_PAGES = 8      # values with a sample-sigma-vs-theory page of their own (the first ones)
+SIGMA_READ_BYTES = 64 << 20   # one block of a value's error channel read for its sample sigma
 SI_UNITS = {"pos": "m", "vel": "m/s", "heading": "rad", "pos_d": "m"}
 UNIT_SUFFIX = {"m": "m", "m/s": "m_s", "rad": "rad"}
 
@@ -59,6 +63,8 @@ class Group:
     ci: dict                       # column -> (lo, hi) order-statistic CI (percentile columns)
     theory: dict = field(default_factory=dict)   # column -> linear-theory value (empty where it does not apply)
     theory_note: str = ""          # why there is no theory for this value ("" where there is)
+    prediction: Prediction | None = None         # the value's own linear theory at every epoch
+    sample_sigma: dict | None = None             # channel -> (epochs,) std (ddof=1) over the value's finite ships
 
     @property
     def ships(self) -> int:
@@ -141,11 +147,66 @@ def sweep_groups(run, stats, theory: bool = True) -> list[Group] | None:
                       finite_ships=int(finite.sum()), diverged_ships=int(stats.diverged[a:b].sum()),
                       values=values, ci=ci)
         if theory:
-            pred, group.theory_note = group_prediction(run, i)
-            if pred is not None:
-                group.theory = theory_values(pred)
+            group.prediction, group.theory_note = group_prediction(run, i)
+            if group.prediction is not None:
+                group.theory = theory_values(group.prediction)
+                if group.finite_ships >= 2 and i < MAX_THEORY_PAGES:
+                    group.sample_sigma = group_sample_sigma(run, a, b, finite)
         groups.append(group)
     return groups
+
+
+def group_sample_sigma(run, ship0: int, ship1: int, finite: np.ndarray, budget: int = SIGMA_READ_BYTES) -> dict:
+    """Monte Carlo sample sigma (ddof=1) per error channel and epoch over the finite ships of [ship0, ship1), read
+    in blocks of ships within `budget` bytes: the mean in a first pass, the squared deviations in a second."""
+    from fleetins.engine.physics.linear_error import CHANNELS as THEORY_CHANNELS
+
+    rows = max(1, budget // (8 * max(1, run.epochs)))
+    starts = range(ship0, ship1, rows)
+    n = int(finite.sum())
+
+    def blocks(ch):
+        for s0 in starts:
+            s1 = min(ship1, s0 + rows)
+            keep = finite[s0 - ship0:s1 - ship0]
+            if keep.any():
+                yield run.read(f"error/{ch}", (slice(s0, s1), slice(None)))[keep]
+
+    out = {}
+    for ch in THEORY_CHANNELS:
+        mean = sum(block.sum(axis=0) for block in blocks(ch)) / n
+        squares = sum(((block - mean) ** 2).sum(axis=0) for block in blocks(ch))
+        out[ch] = np.sqrt(squares / (n - 1))
+    return out
+
+
+def theory_pages(run) -> list:
+    """One page per swept value (the first MAX_THEORY_PAGES): its ships' sample sigma against its own linear
+    theory, with the chi-square band (validation.theory_page's drawing)."""
+    sweep = sweep_meta(run)
+    if sweep is None:
+        return []
+
+    def page(index):
+        def draw(fig, run, stats) -> bool:
+            from .theory import draw_theory_page
+
+            groups = getattr(stats, "sweep", None) or []
+            group = groups[index] if index < len(groups) else None
+            if group is None or group.prediction is None or group.sample_sigma is None:
+                return False
+            channels = [ch for ch in group.sample_sigma if ch not in stats.held]
+            draw_theory_page(fig, run.t, group.sample_sigma, group.prediction.sigma_dict(), group.finite_ships,
+                             channels=channels)
+            fig.suptitle(f"Sweep value {sweep_keys_text(sweep)} = {group.label} (ships {group.ship0}-"
+                         f"{group.ship1 - 1})\nsample sigma of its {group.finite_ships} finite ships vs its own "
+                         "linear covariance, 99% chi-square band", fontsize=10, y=0.995, va="top")
+            return True
+
+        draw.__name__ = f"sweep_theory_page_{index}"
+        return draw
+
+    return [page(i) for i in range(min(len(sweep["labels"]), MAX_THEORY_PAGES))]
 
 
 # -- sweep.csv -------------------------------------------------------------------------------------------------
@@ -241,7 +302,9 @@ def sweep_page(fig, run, stats) -> bool:
     more = len(groups) - MAX_TABLE_ROWS
     plain(fig, 0.05, y, (f"{more} more values in sweep.csv. " if more > 0 else "")
           + f"Position in {pu}, heading in {hu}; ships: finite of all (diverged ships are kept). "
-          + "; ".join(f"value {g.label}: no theory ({g.theory_note})" for g in groups if g.theory_note),
+          + "; ".join(f"value {g.label}: no theory ({g.theory_note})" for g in groups if g.theory_note)
+          + (f" Sample sigma against each value's theory: the next pages (the first {MAX_THEORY_PAGES} values)."
+             if any(g.sample_sigma is not None for g in groups) else ""),
           fontsize=7, va="top", color="0.3")
     x, numeric, log = x_positions(sweep, groups)
     bottom = max(0.36, y - 0.04)
@@ -284,5 +347,5 @@ def sweep_page(fig, run, stats) -> bool:
     return True
 
 
-__all__ = ["Group", "HEADLINES", "headline_values", "group_prediction", "sweep_groups", "sweep_page",
-           "write_sweep_csv", "csv_header"]
+__all__ = ["Group", "HEADLINES", "headline_values", "group_prediction", "group_sample_sigma", "sweep_groups",
+           "sweep_page", "theory_pages", "write_sweep_csv", "csv_header"]

@@ -27,6 +27,8 @@ from fleetins.engine.runner import run_fleet, scenario_for
 from fleetins.engine.scenario import ScenarioError, parse_scenario
 from fleetins.reports.generate import generate_report
 from fleetins.reports.prediction import build_prediction
+from fleetins.reports.stats import fleet_statistics
+from fleetins.reports.sweep import group_sample_sigma, sweep_groups
 from test_cli import assert_one_error_line
 
 # {speed}, {phase}, {grade}, {roll}, {bias_sigma} are written in by hand for the separate runs
@@ -186,12 +188,16 @@ def _final(run_dir):
 @pytest.mark.parametrize("case", ["speed", "zipped"])
 def test_report_groups_by_value_with_each_values_own_theory(case, swept_runs, tmp_path):
     out = generate_report(swept_runs[case], tmp_path / "report", progress=False, log=lambda _: None)
-    assert "sweep_page" in out["summary"]["page_names"]
-    assert "theory_page" not in out["summary"]["page_names"]      # no fleet-wide theory over mixed models
+    pages = out["summary"]["page_names"]
+    assert "sweep_page" in pages and "budget_page" not in pages   # no fleet-wide theory over mixed models
+    assert "theory_page" not in pages
+    assert pages[pages.index("sweep_page") + 1:][:3] == [f"sweep_theory_page_{i}" for i in range(3)]
     with open(out["sweep_csv"]) as f:
         rows = list(csv.DictReader(f))
     run, last, finite = _final(swept_runs[case])
-    assert len(rows) == 3
+    stats = fleet_statistics(run)
+    groups = sweep_groups(run, stats)
+    assert len(rows) == len(groups) == 3
     _, values, fields = CASES[case]
     for i, row in enumerate(rows):
         a, b = i * PER_VALUE, (i + 1) * PER_VALUE
@@ -207,10 +213,18 @@ def test_report_groups_by_value_with_each_values_own_theory(case, swept_runs, tm
                     "heading_p95_rad": np.percentile(heading, 95)}
         for column, value in expected.items():
             assert float(row[column]) == pytest.approx(value, rel=1e-14, abs=0), (i, column)
+        group = groups[i]          # what the value's theory page draws; read one ship at a time, the same
+        one_by_one = group_sample_sigma(run, a, b, keep, budget=8 * run.epochs)
+        for ch, sigma in group.sample_sigma.items():
+            direct = np.std(np.asarray(run.error[ch])[a:b][keep], axis=0, ddof=1)
+            np.testing.assert_allclose(sigma, direct, rtol=1e-12, atol=0, err_msg=ch)
+            np.testing.assert_allclose(one_by_one[ch], direct, rtol=1e-12, atol=0, err_msg=ch)
         if case == "speed":     # one trajectory per value (fixed phases): the value's theory is its separate run's
             alone = parse_scenario(text(PER_VALUE, **{**fields, **values[i]}), f"{case}.toml")
             pred = build_prediction(load_run(run_fleet(alone, tmp_path / f"alone{i}", device="cpu",
                                                        progress=False)))
+            for ch, sigma in pred.sigma_dict().items():
+                np.testing.assert_allclose(group.prediction.sigma(ch), sigma, rtol=1e-12, atol=0, err_msg=ch)
             assert float(row["cep_pred_m"]) == pytest.approx(float(pred.radial_percentile("pos", 0.5, [-1])[0]),
                                                              rel=1e-12)
             assert float(row["r95_pred_m"]) == pytest.approx(float(pred.radial_percentile("pos", 0.95, [-1])[0]),
