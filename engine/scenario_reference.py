@@ -116,8 +116,9 @@ DESCRIPTIONS = {
              "adds a sweep page and sweep.csv (each value's final CEP, R95 and other headline errors, and its own "
              "linear theory)",
     "sweep.key": "the dotted scenario key swept (`imu.gyro.bias_instability`, `imu.grade`, `initial.speed`, "
-                 "`oscillation.roll[0].amplitude`, any value key of the tables above), or an array of keys swept "
-                 "together (zipped); not " + ", ".join(SWEEP_FIXED) + " (every ship of a run shares them)",
+                 "`oscillation.roll[0].amplitude`, any value key of the tables above, or a whole array of tables such "
+                 "as `motion.segment`: each value is then the array), or an array of keys swept together (zipped); "
+                 "not " + ", ".join(SWEEP_FIXED) + " (every ship of a run shares them)",
     "sweep.values": "the values, each written as the key itself takes it (a quantity string, a string choice, "
                     "an array of three...); with an array of keys each value is an array of one value per key",
     "sweep.ships_per_value": "ships of each value's block; fleet.ships (or `--ships`, which replaces it) must "

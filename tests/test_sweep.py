@@ -260,6 +260,12 @@ def test_any_value_key_of_the_scenario_can_be_swept():
         got = [read(b) for b in sc.sweep.scenarios]
         assert got[0] != got[1], key
         assert sc.sweep.keys == (key,) and sc.sweep.ranges() == [(0, 2), (2, 4)]
+    # a whole array of tables: each block flies its own manoeuvre
+    table = ('[sweep]\nkey = "motion.segment"\nvalues = [ [ { kind = "straight", duration = "6 s" } ], '
+             '[ { kind = "turn", duration = "6 s", turn = "30 deg" } ] ]\n')
+    sc = parse_scenario(base + table, "any.toml")
+    assert [b.segments[0].kind for b in sc.sweep.scenarios] == ["straight", "turn"]
+    assert sc.sweep.scenarios[1].segments[0].turn_rate == pytest.approx(np.radians(30) / 6)
     # the spelling the file uses is replaced by the swept one (one spelling per term)
     sc = parse_scenario(base + '[sweep]\nkey = "imu.accel.NoiseDensity"\nvalues = ["1 ug/sqrt(Hz)"]\nships_per_value = 4\n',
                         "any.toml")
