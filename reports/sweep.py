@@ -13,8 +13,8 @@ ships (the report's finite mask: finite at every epoch) at the last epoch:
 and the linear theory's values of the same (prediction.py: the propagated mean and covariance taken as normal)
 along the value's own stored truth profile (sweep_profile/, its first ship) with its own sensor statistics
 (linear_error.sensors_from_scenario of its scenario summary). The fleet-wide theory pages do not apply to a sweep
-(its ships do not share one model: validation.applicable); each value gets its own page of sample sigma against
-its own theory instead (`theory_pages`).
+(its ships do not share one model: validation.applicable); each value gets its own error budget page and its own
+page of sample sigma against its own theory instead (`theory_pages`).
 """
 
 from __future__ import annotations
@@ -180,12 +180,65 @@ def group_sample_sigma(run, ship0: int, ship1: int, finite: np.ndarray, budget: 
     return out
 
 
+class ValueView:
+    """One swept value's ships as the report's pages read a FleetStats: its finite mask, final errors, sample ships
+    and its own linear theory (so budget.budget_page draws the value's error budget)."""
+
+    def __init__(self, stats, group: Group):
+        a, b = group.ship0, group.ship1
+        self.t, self.held, self.prediction = stats.t, stats.held, group.prediction
+        self.finite = stats.finite[a:b]
+        self.diverged = stats.diverged[a:b]
+        self.sample_ships = np.flatnonzero(self.finite)[:5] + a
+        self._final = {ch: stats[ch].final[a:b] for ch in stats.channels}
+
+    def __getitem__(self, ch: str):
+        return _Final(self._final[ch])
+
+    @property
+    def ships(self) -> int:
+        return int(self.finite.size)
+
+    @property
+    def finite_ships(self) -> int:
+        return int(self.finite.sum())
+
+
+@dataclass
+class _Final:
+    final: np.ndarray
+
+
+def value_title(fig, sweep: dict, group: Group) -> None:
+    from .figures import plain
+
+    plain(fig, 0.05, 0.985, f"Sweep value {sweep_keys_text(sweep)} = {group.label} (ships {group.ship0}-"
+          f"{group.ship1 - 1}, its own sensors and truth)", fontsize=9, color="0.25", va="top")
+
+
 def theory_pages(run) -> list:
-    """One page per swept value (the first MAX_THEORY_PAGES): its ships' sample sigma against its own linear
-    theory, with the chi-square band (validation.theory_page's drawing)."""
+    """Two pages per swept value (the first MAX_THEORY_PAGES): its error budget by its own linear theory
+    (budget.budget_page over its ships) and its ships' sample sigma against that theory, with the chi-square band
+    (validation.theory_page's drawing)."""
     sweep = sweep_meta(run)
     if sweep is None:
         return []
+
+    def budget(index):
+        def draw(fig, run, stats) -> bool:
+            from .budget import budget_page
+
+            groups = getattr(stats, "sweep", None) or []
+            group = groups[index] if index < len(groups) else None
+            if group is None or group.prediction is None or group.finite_ships < 1:
+                return False
+            if not budget_page(fig, run, ValueView(stats, group)):
+                return False
+            value_title(fig, sweep, group)
+            return True
+
+        draw.__name__ = f"sweep_budget_page_{index}"
+        return draw
 
     def page(index):
         def draw(fig, run, stats) -> bool:
@@ -206,7 +259,7 @@ def theory_pages(run) -> list:
         draw.__name__ = f"sweep_theory_page_{index}"
         return draw
 
-    return [page(i) for i in range(min(len(sweep["labels"]), MAX_THEORY_PAGES))]
+    return [draw for i in range(min(len(sweep["labels"]), MAX_THEORY_PAGES)) for draw in (budget(i), page(i))]
 
 
 # -- sweep.csv -------------------------------------------------------------------------------------------------
@@ -303,7 +356,8 @@ def sweep_page(fig, run, stats) -> bool:
     plain(fig, 0.05, y, (f"{more} more values in sweep.csv. " if more > 0 else "")
           + f"Position in {pu}, heading in {hu}; ships: finite of all (diverged ships are kept). "
           + "; ".join(f"value {g.label}: no theory ({g.theory_note})" for g in groups if g.theory_note)
-          + (f" Sample sigma against each value's theory: the next pages (the first {MAX_THEORY_PAGES} values)."
+          + (f" Each value's error budget and sample sigma against its theory: the next pages (the first "
+             f"{MAX_THEORY_PAGES} values)."
              if any(g.sample_sigma is not None for g in groups) else ""),
           fontsize=7, va="top", color="0.3")
     x, numeric, log = x_positions(sweep, groups)
@@ -347,5 +401,5 @@ def sweep_page(fig, run, stats) -> bool:
     return True
 
 
-__all__ = ["Group", "HEADLINES", "headline_values", "group_prediction", "group_sample_sigma", "sweep_groups",
+__all__ = ["Group", "HEADLINES", "ValueView", "headline_values", "group_prediction", "group_sample_sigma", "sweep_groups",
            "sweep_page", "theory_pages", "write_sweep_csv", "csv_header"]

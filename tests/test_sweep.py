@@ -191,7 +191,8 @@ def test_report_groups_by_value_with_each_values_own_theory(case, swept_runs, tm
     pages = out["summary"]["page_names"]
     assert "sweep_page" in pages and "budget_page" not in pages   # no fleet-wide theory over mixed models
     assert "theory_page" not in pages
-    assert pages[pages.index("sweep_page") + 1:][:3] == [f"sweep_theory_page_{i}" for i in range(3)]
+    assert pages[pages.index("sweep_page") + 1:][:6] == [f"sweep_{kind}_page_{i}" for i in range(3)
+                                                         for kind in ("budget", "theory")]
     with open(out["sweep_csv"]) as f:
         rows = list(csv.DictReader(f))
     run, last, finite = _final(swept_runs[case])
