@@ -27,7 +27,10 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion)."""
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion); for a sweep, when
+    that holds within every value's block (each block then has one truth of its own)."""
+    if sc.sweep is not None:
+        return all(shared_trajectory(block) for block in sc.sweep.scenarios)
     return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
 
 
@@ -85,6 +88,10 @@ class Fleet:
 
         if truth not in ("shared", "per-ship"):
             raise RunError(f"Fleet: truth must be 'shared' or 'per-ship', got {truth!r}")
+        try:
+            sc = sc.for_ships(ship0, ship1)      # a sweep: the one value's scenario these ships run
+        except ValueError as exc:
+            raise RunError(f"Fleet: {exc}; give one Fleet per value") from None
         self.sc, self.ship0, self.ship1, self.device, self.truth = sc, int(ship0), int(ship1), device, truth
         self.ships = n = self.ship1 - self.ship0
         self.chunk_epochs = int(chunk_epochs)
@@ -139,19 +146,27 @@ class Fleet:
             inputs = [self.motion, self.imu, self.config, self.state, step0, n_steps, self.output]
         wp.launch(self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim)
 
-    def copy_epochs(self, dest, col0: int, n_epochs: int):
-        """Copy rows [0, n_epochs) of the epoch buffer into columns [col0, col0 + n_epochs) of `dest` (a host array
-        of the buffer's shape), queued after the last launch: on a GPU asynchronously into pinned memory, returning
-        the event that marks its completion (None on the CPU, where it is done on return)."""
+    def copy_epochs(self, dest, col0: int, n_epochs: int, ship_offset: int = 0, width: int | None = None):
+        """Copy rows [0, n_epochs) of the epoch buffer into epochs [col0, col0 + n_epochs) and ships [ship_offset,
+        ship_offset + ships) of `dest`, a host array (channels, chunk_epochs, width), queued after the last launch:
+        on a GPU asynchronously into pinned memory, returning the event that marks its completion (None on the CPU,
+        where it is done on return)."""
         wp = warp()
         src = self.output.epochs
-        per_channel = self.chunk_epochs * self.ships
-        if col0 == 0 and n_epochs == self.chunk_epochs:
-            wp.copy(dest, src)
-        else:
+        width = self.ships if width is None else int(width)
+        rows = self.chunk_epochs
+        if ship_offset == 0 and width == self.ships:
+            if col0 == 0 and n_epochs == rows:
+                wp.copy(dest, src)
+            else:
+                for c in range(src.shape[0]):
+                    wp.copy(dest, src, dest_offset=(c * rows + col0) * width, src_offset=c * rows * self.ships,
+                            count=n_epochs * self.ships)
+        else:   # a part of the shard's ships (a sweep value): one copy per channel and epoch
             for c in range(src.shape[0]):
-                wp.copy(dest, src, dest_offset=c * per_channel + col0 * self.ships, src_offset=c * per_channel,
-                        count=n_epochs * self.ships)
+                for k in range(n_epochs):
+                    wp.copy(dest, src, dest_offset=(c * rows + col0 + k) * width + ship_offset,
+                            src_offset=(c * rows + k) * self.ships, count=self.ships)
         return wp.get_stream(self.device).record_event() if self.device != "cpu" else None
 
     def checkpoint(self):
