@@ -13,7 +13,8 @@ import numpy as np
 
 from .devices import warp
 from .physics import philox
-from .physics.choices import VelocityModel, VerticalChannel
+from .physics import mean_motion, track as tracks
+from .physics.choices import MeanMotion, VelocityModel, VerticalChannel
 from .physics.earth import earth_model
 from .physics.sensor_model import active_terms, gauss_markov_coefficients, random_walk_coefficients, uses_full_model
 from .scenario import Scenario
@@ -122,6 +123,36 @@ def segment_table(sc: Scenario) -> dict[str, np.ndarray]:
             (("t0", t0), ("speed0", speed0), ("course0", course0), ("accel", accel), ("rate", rate))}
 
 
+def mean_model(sc: Scenario) -> MeanMotion:
+    if sc.track is not None:
+        return MeanMotion.TRACK
+    return MeanMotion.SMOOTH if sc.transition > 0.0 else MeanMotion.STEP
+
+
+def piece_table(sc: Scenario) -> dict[str, np.ndarray]:
+    """The mean motion's pieces for the kernel: the segment table's columns (t0, speed0, course0, accel, rate)
+    and the piece polynomials `poly` (pieces, 3, 7): SMOOTH speed and course change; TRACK latitude and
+    longitude offsets and heading; zeros (unused) for STEP."""
+    model = mean_model(sc)
+    if model == MeanMotion.STEP:
+        seg = segment_table(sc)
+        seg["poly"] = np.zeros((len(seg["t0"]), 3, mean_motion.POLY_COEFFS))
+        return seg
+    if model == MeanMotion.SMOOTH:
+        p = mean_motion.smooth_pieces(sc.segments, sc.speed, sc.transition, sc.duration)
+        poly = np.zeros((len(p["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0], poly[:, 1] = p["speed"], p["course"]
+        return {"t0": p["t0"], "speed0": p["speed"][:, 0], "course0": p["course"][:, 0], "accel": p["accel"],
+                "rate": p["rate"], "poly": poly}
+    tr = sc.track
+    t, lat, lon = (np.asarray(v) for v in (tr.t, tr.lat, tr.lon))
+    s_lat, s_lon, s_heading = tracks.splines(t, lat, lon, np.asarray(tr.heading) if tr.heading else None)
+    poly = np.stack([tracks.piece_coefficients(s) for s in (s_lat, s_lon, s_heading)], axis=1)
+    n = len(t) - 1
+    zeros = np.zeros(n)
+    return {"t0": t[:-1].copy(), "speed0": zeros, "course0": zeros, "accel": zeros, "rate": zeros, "poly": poly}
+
+
 def build_motion(sc: Scenario, dispersion: dict, device: str):
     """The trajectory model of the given ships (launch-local order) on a device."""
     wp = warp()
@@ -129,7 +160,7 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
 
     real_terms = oscillation_terms(sc)
     terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
-    seg = segment_table(sc)
+    seg = piece_table(sc)
     f64 = lambda values, dtype=wp.float64: wp.array(values, dtype=dtype, device=device)  # noqa: E731
     m = Motion()
     m.velocity_model = int(VelocityModel.from_label(sc.velocity_model))
@@ -148,6 +179,13 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     m.n_segments = len(seg["t0"])
     for key in ("t0", "speed0", "course0", "accel", "rate"):
         setattr(m, f"seg_{key}", f64(seg[key]))
+    m.mean_model = int(mean_model(sc))
+    m.seg_poly = f64(seg["poly"])
+    m.track_lat0 = sc.track.lat[0] if sc.track is not None else 0.0
+    m.track_lon0 = sc.track.lon[0] if sc.track is not None else 0.0
+    m.track_h = sc.height
+    m.lever_on = int(any(sc.lever_arm))
+    m.lever_arm = wp.vec3d(*sc.lever_arm)
     for key in ("lat0", "lon0", "h0", "course0", "phase"):
         setattr(m, f"ship_{key}", f64(dispersion[key]))
     return m

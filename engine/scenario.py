@@ -11,7 +11,12 @@ every key.
 Motion: the ship starts at ``initial.speed`` on ``initial.course`` and flies
 the ``[[motion.segment]]`` entries in order. If the segments end before the
 run does, the ship continues straight at its final speed; segments that run
-past the end of the run are truncated.
+past the end of the run are truncated. ``motion.transition`` > 0 joins the
+segments smoothly (engine/physics/mean_motion.py); 0, the default, keeps the
+step changes of acceleration and turn rate, so files without the key keep
+their meaning and numbers. Or the ship follows a track: ``motion.track`` (a CSV
+file of time, latitude, longitude, optionally speed and heading) or
+``[[motion.waypoint]]`` entries (engine/physics/track.py).
 
 Oscillation: each angular channel is ``mean + sum A cos(omega t + phase)``
 (at most ``MAX_TERMS`` terms); the linear channels (surge, sway, heave) are
@@ -48,9 +53,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import units
 from .grades import GRADES, PRESETS
 from .physics.choices import Algorithm, VelocityModel, VerticalChannel
+from .physics import mean_motion, track as tracks
 from .physics.earth import earth_model
 from .units import UnitError
 
@@ -70,7 +78,11 @@ MAX_TERMS = 4
 MAX_SEGMENTS = 32
 
 SWAY_PHASES = ("fixed", "random")
-SEGMENT_KINDS = ("straight", "accelerate", "turn", "moored")
+SEGMENT_KINDS = ("straight", "accelerate", "turn", "moored", "speed", "zigzag")
+TURN_DIRECTIONS = ("shortest", "starboard", "port")
+SIDES = ("starboard", "port")
+MAX_LEVER_ARM = 500.0  # m, beyond any hull
+MAX_PIECES = 4096      # pieces of a segment chain (zig-zag legs and transitions included)
 
 MAX_SHIPS = 2**31 - 1
 SEED_LIMIT = 2**64  # exclusive
@@ -101,7 +113,8 @@ _ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
-_MOTION_KEYS = ("velocity_model", "segment")
+_MOTION_KEYS = ("velocity_model", "segment", "transition", "track", "waypoint")
+_WAYPOINT_KEYS = ("latitude", "longitude", "speed")
 _OSCILLATION_KEYS = ("roll_mean", "pitch_mean", "yaw_mean", "roll", "pitch", "yaw", "surge", "sway", "heave")
 # canonical sensor key -> accepted aliases (MATLAB gyroparams/accelparams names and snake_case variants)
 _SENSOR_TERMS = {
@@ -134,12 +147,15 @@ _SENSOR_DIMENSIONS = {
               "resolution": ("velocity_increment", "accel")},
 }
 _TERM_KEYS = ("amplitude", "period", "frequency", "phase")
-_SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn")
+_SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn", "to_course", "direction", "speed",
+                 "angle", "legs", "first")
 _SEGMENT_EXTRAS = {  # optional keys allowed beside kind and duration
     "straight": (),
     "accelerate": ("acceleration",),
-    "turn": ("acceleration", "turn_rate", "turn"),
+    "turn": ("acceleration", "turn_rate", "turn", "to_course", "direction"),
     "moored": (),
+    "speed": ("speed", "acceleration"),
+    "zigzag": ("angle", "turn_rate", "legs", "first"),
 }
 
 
@@ -170,6 +186,18 @@ class Segment:
     duration: float  # s
     acceleration: float  # m/s^2, along the track
     turn_rate: float  # rad/s, course change rate
+
+
+@dataclass(frozen=True)
+class Track:
+    """A track's points: time from the first point (s, whole multiples of dt), latitude and longitude (rad,
+    longitude unwrapped), heading (rad, unwrapped; empty for the course over ground), and where they came from."""
+
+    source: str
+    t: tuple[float, ...]
+    lat: tuple[float, ...]
+    lon: tuple[float, ...]
+    heading: tuple[float, ...] = ()
 
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -244,6 +272,9 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
+    transition: float = 0.0  # s, smooth joins of the segments (0: steps)
+    track: Track | None = None
+    lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, IMU from the centre of rotation, body axes
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""
@@ -531,13 +562,17 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields = _run(root.table("run", _RUN_KEYS), path, overrides.duration)
     fields.update(_fleet(root.table("fleet", _FLEET_KEYS), overrides))
     initial = root.table("initial", _INITIAL_KEYS)
-    fields.update(_initial(initial))
-    _check_dispersion(fields, root.table("fleet", _FLEET_KEYS))
     motion = root.table("motion", _MOTION_KEYS)
+    on_track = motion.has("track") or motion.has("waypoint")
+    fields.update(_initial(initial, on_track))
+    _check_dispersion(fields, root.table("fleet", _FLEET_KEYS))
     fields["velocity_model"] = motion.string("velocity_model", VelocityModel.COURSE.label, VelocityModel.labels())
-    fields["segments"] = _segments(motion, fields["dt"], fields["speed"])
+    fields["segments"], segment_keys = _segments(motion, fields["dt"], fields["speed"], fields["course"])
+    fields["transition"] = _transition(motion, fields, segment_keys)
+    fields["track"] = _track(motion, path, fields, initial, root.table("fleet", _FLEET_KEYS))
     fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS), fields["dt"], fields["height"]))
-    imu = root.table("imu", ("grade", "gyro", "accel"))
+    imu = root.table("imu", ("grade", "lever_arm", "gyro", "accel"))
+    fields["lever_arm"] = _lever_arm(imu, fields)
     grade = imu.string("grade", None, GRADES)
     h = 0.5 * fields["dt"]
     fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS["gyro"]), "gyro", grade, h)
@@ -669,7 +704,13 @@ def _override_duration(duration) -> float:
     return _quantity(duration, "--duration", "time")
 
 
-def _initial(initial: _Table) -> dict[str, float]:
+def _initial(initial: _Table, on_track: bool = False) -> dict[str, float]:
+    if on_track:   # the track gives the start, its course and speed
+        for name in ("latitude", "longitude", "course", "speed"):
+            if initial.has(name):
+                raise _Invalid(initial.child(name), "not allowed with motion.track or motion.waypoint (the track "
+                                                    "gives the start position, course and speed)")
+        initial = _Table({**initial.data, "latitude": "0 deg", "longitude": "0 deg"}, initial.key, _INITIAL_KEYS)
     latitude = initial.quantity("latitude", "angle", required=True)
     if abs(math.degrees(latitude)) > 90.0 + 1e-9:
         raise _Invalid(initial.child("latitude"), "out of range (|latitude| <= 90 deg)")
@@ -692,32 +733,260 @@ def _initial(initial: _Table) -> dict[str, float]:
     }
 
 
-def _segments(motion: _Table, dt: float, speed: float) -> tuple[Segment, ...]:
+def _segments(motion: _Table, dt: float, speed: float, course: float = 0.0):
+    """The segments, and the duration key of the table each came from (a zig-zag makes several)."""
     tables = motion.tables("segment", _SEGMENT_KEYS)
     if len(tables) > MAX_SEGMENTS:
         raise _Invalid(motion.child("segment"), f"at most {MAX_SEGMENTS} segments, got {len(tables)}")
-    segments = []
+    segments, keys = [], []
     for table in tables:
-        segment = _segment(table, dt)
-        speed = _speed_after(segment, speed, table)
-        segments.append(segment)
-    return tuple(segments)
+        for segment in _segment(table, dt, speed, course):
+            speed = _speed_after(segment, speed, table)
+            course += segment.turn_rate * segment.duration
+            segments.append(segment)
+            keys.append(table.child("duration"))
+    return tuple(segments), keys
 
 
-def _segment(table: _Table, dt: float) -> Segment:
+def _whole_updates(value: float, dt: float) -> float:
+    """A duration rounded to whole updates (at least one)."""
+    return max(1, round(value / dt)) * dt
+
+
+def _segment(table: _Table, dt: float, speed: float, course: float) -> list[Segment]:
     kind = table.string("kind", choices=SEGMENT_KINDS, required=True)
     for name in _SEGMENT_KEYS[2:]:
         if table.has(name) and name not in _SEGMENT_EXTRAS[kind]:
             raise _Invalid(table.child(name), f"not allowed in a {kind!r} segment")
-    duration = _positive(table.quantity("duration", "time", required=True), table.child("duration"))
-    if _multiple(duration, dt) is None:
+    if kind == "zigzag":
+        return _zigzag(table, dt)
+    derived = kind == "speed" and table.has("acceleration") or kind == "turn" and table.has("turn_rate") and (
+        table.has("turn") or table.has("to_course"))
+    if derived and table.has("duration"):
+        raise _Invalid(table.child("duration"), "give two of duration, the change and its rate, not all three")
+    duration = None if derived else _positive(table.quantity("duration", "time", required=True),
+                                             table.child("duration"))
+    if duration is not None and _multiple(duration, dt) is None:
         raise _Invalid(table.child("duration"), f"must be a whole multiple of run.dt ({dt:g} s)")
+    if kind == "speed":
+        return [_speed_change(table, dt, speed, duration)]
     acceleration = table.quantity("acceleration", "accel", "0 m/s^2", required=kind == "accelerate")
     _at_most(acceleration, MAX_ACCELERATION, table.child("acceleration"), "m/s^2", "beyond any vessel")
-    turn_rate = _turn_rate(table, duration) if kind == "turn" else 0.0
+    turn_rate = 0.0
+    if kind == "turn":
+        duration, turn_rate = _turn(table, duration, dt, course)
     _at_most(turn_rate, MAX_RATE, table.child("turn" if table.has("turn") else "turn_rate"), "rad/s",
              "a turn rate beyond any vessel")
-    return Segment(kind, duration, acceleration, turn_rate)
+    return [Segment(kind, duration, acceleration, turn_rate)]
+
+
+def _speed_change(table: _Table, dt: float, speed: float, duration: float | None) -> Segment:
+    """Change speed to a value: at a given acceleration (the duration is rounded to whole updates and the
+    acceleration adjusted so the speed is exact) or over a given duration."""
+    target = _at_least(table.quantity("speed", "speed", required=True), 0.0, table.child("speed"))
+    _at_most(target, MAX_SPEED, table.child("speed"), "m/s", "beyond any vessel")
+    change = target - speed
+    if duration is None:
+        rate = _positive(abs(table.quantity("acceleration", "accel")), table.child("acceleration"))
+        _at_most(rate, MAX_ACCELERATION, table.child("acceleration"), "m/s^2", "beyond any vessel")
+        if change == 0.0:
+            raise _Invalid(table.child("speed"), f"the ship is already at {target:g} m/s: give a duration to hold it")
+        duration = _whole_updates(abs(change) / rate, dt)
+    return Segment("speed", duration, change / duration, 0.0)
+
+
+def _turn(table: _Table, duration: float | None, dt: float, course: float) -> tuple[float, float]:
+    """(duration, turn rate) of a turn: two of duration, turn (or to_course) and turn_rate."""
+    if table.has("to_course"):
+        if table.has("turn"):
+            raise _Invalid(table.child("to_course"), "give turn or to_course, not both")
+        turn = _course_change(course, table.quantity("to_course", "angle"),
+                              table.string("direction", "shortest", TURN_DIRECTIONS), table.child("to_course"))
+        if duration is not None and table.has("turn_rate"):
+            raise _Invalid(table.child("turn_rate"), "give two of duration, to_course and turn_rate, not all three")
+    elif table.has("direction"):
+        raise _Invalid(table.child("direction"), "only with to_course")
+    elif table.has("turn") and duration is not None:
+        return duration, _turn_rate(table, duration)
+    elif duration is not None:
+        return duration, _turn_rate(table, duration)
+    else:
+        turn = table.quantity("turn", "angle")
+    if duration is None:
+        rate = _positive(abs(table.quantity("turn_rate", "rate")), table.child("turn_rate"))
+        _at_most(rate, MAX_RATE, table.child("turn_rate"), "rad/s", "a turn rate beyond any vessel")
+        if turn == 0.0:
+            raise _Invalid(table.child("to_course" if table.has("to_course") else "turn"),
+                           "no course change: give a duration to hold the course")
+        duration = _whole_updates(abs(turn) / rate, dt)
+    return duration, turn / duration
+
+
+def _course_change(course: float, target: float, direction: str, key: str) -> float:
+    """Course change from the (nominal) course to a target course, the shortest way or to a side."""
+    change = math.remainder(target - course, 2.0 * math.pi)
+    if direction == "starboard" and change < 0.0:
+        change += 2.0 * math.pi
+    elif direction == "port" and change > 0.0:
+        change -= 2.0 * math.pi
+    return change
+
+
+def _zigzag(table: _Table, dt: float) -> list[Segment]:
+    """The heading pattern of a zig-zag manoeuvre (IMO Resolution MSC.137(76), Standards for ship
+    manoeuvrability, 2002, and MSC/Circ.1053: the heading is swung to +-angle about the base course and reversed
+    there): a turn to the first side by angle, then legs - 1 turns of 2 angle alternating, then a turn back to
+    the base course, all at turn_rate (rounded so that every leg is whole updates and the angle exact). Kinematic:
+    no rudder or hull dynamics, so no overshoot."""
+    angle = _positive(table.quantity("angle", "angle", required=True), table.child("angle"))
+    if angle >= math.pi / 2:
+        raise _Invalid(table.child("angle"), "must be < 90 deg")
+    rate = _positive(abs(table.quantity("turn_rate", "rate", required=True)), table.child("turn_rate"))
+    _at_most(rate, MAX_RATE, table.child("turn_rate"), "rad/s", "a turn rate beyond any vessel")
+    legs = table.integer("legs", 4)
+    if not 1 <= legs <= MAX_PIECES // 4:
+        raise _Invalid(table.child("legs"), f"must be between 1 and {MAX_PIECES // 4}")
+    sign = 1.0 if table.string("first", "starboard", SIDES) == "starboard" else -1.0
+    half = _whole_updates(angle / rate, dt)
+    rate = sign * angle / half
+    out = [Segment("zigzag", half, 0.0, rate)]
+    for leg in range(1, legs):
+        out.append(Segment("zigzag", 2.0 * half, 0.0, -rate if leg % 2 else rate))
+    out.append(Segment("zigzag", half, 0.0, rate if legs % 2 == 0 else -rate))
+    return out
+
+
+def _transition(motion: _Table, fields: dict, keys: list[str]) -> float:
+    """Smooth joins of the segments (engine/physics/mean_motion.py); 0 keeps the steps."""
+    T = _at_least(motion.quantity("transition", "time", "0 s"), 0.0, motion.child("transition"))
+    if T == 0.0:
+        return 0.0
+    dt = fields["dt"]
+    if _multiple(T, dt) is None:
+        raise _Invalid(motion.child("transition"), f"must be a whole multiple of run.dt ({dt:g} s)")
+    T = _multiple(T, dt) * dt
+    segments, duration = fields["segments"], fields["duration"]
+    keys = keys + [motion.child("transition")]     # the straight continuation after the last segment
+    profile = mean_motion.step_profile(segments, duration)
+    if len(profile) * 2 > MAX_PIECES:
+        raise _Invalid(motion.child("segment"), f"more than {MAX_PIECES} pieces with the transitions")
+    # each change needs T/2 on either side of its boundary (T after t = 0) inside its two segments
+    prev, reach = (0.0, 0.0), 0.0
+    for i, (t0, length, a, r) in enumerate(profile):
+        if (a, r) == prev:
+            continue
+        start = 0.0 if t0 == 0.0 else t0 - 0.5 * T
+        if start < reach - 1e-9 * T:
+            raise _Invalid(keys[i - 1], f"too short for the transitions at its ends (motion.transition = {T:g} s)")
+        if start + T > t0 + length + 1e-9 * T and t0 + length < duration:
+            raise _Invalid(keys[i], f"too short for its transition (motion.transition = {T:g} s)")
+        reach, prev = start + T, (a, r)
+    pieces = mean_motion.smooth_pieces(segments, fields["speed"], T, duration)
+    tau = np.linspace(0.0, T, 65)
+    for t0, speed in zip(pieces["t0"], pieces["speed"]):
+        v = mean_motion.evaluate(speed, tau)
+        i = max(j for j, p in enumerate(profile) if p[0] <= t0 + 1e-9)
+        if v.min() < -1e-9 * max(1.0, abs(v).max()):
+            raise _Invalid(keys[i], f"the speed would go negative in the transition from {t0:g} s "
+                                    f"({v.min():.3g} m/s); lengthen the segment or shorten motion.transition")
+        if v.max() > MAX_SPEED:
+            raise _Invalid(keys[i], f"the speed would reach {v.max():.6g} m/s in the transition from {t0:g} s, "
+                                    f"beyond any vessel (<= {MAX_SPEED:g} m/s)")
+    return T
+
+
+def _track(motion: _Table, path: str, fields: dict, initial: _Table, fleet: _Table) -> Track | None:
+    """The track of motion.track (a CSV file) or of [[motion.waypoint]]; sets the start fields from it."""
+    waypoints = motion.tables("waypoint", _WAYPOINT_KEYS)
+    file = motion.string("track", None)
+    if file is None and not waypoints:
+        return None
+    if file is not None and waypoints:
+        raise _Invalid(motion.child("waypoint"), "give motion.track or motion.waypoint, not both")
+    for name, why in (("segment", "the track is the motion"), ("transition", "a track is smooth already")):
+        if motion.has(name):
+            raise _Invalid(motion.child(name), f"not allowed with a track ({why})")
+    if fields["velocity_model"] != VelocityModel.COURSE.label:
+        raise _Invalid(motion.child("velocity_model"), "a track moves along the course over ground: \"course\"")
+    for name in ("course_sigma", "position_sigma"):
+        if fields[name] != 0.0:
+            raise _Invalid(fleet.child(name), "not allowed with a track (the track fixes the start and the course)")
+    dt = fields["dt"]
+    if file is not None:
+        source = Path(path).parent / file
+        try:
+            with open(source, "rb") as f:
+                data = f.read(tracks.MAX_TRACK_BYTES + 1)
+            if len(data) > tracks.MAX_TRACK_BYTES:
+                raise ScenarioError(str(source), "", f"larger than {tracks.MAX_TRACK_BYTES >> 20} MiB")
+            points = tracks.read_track_csv(data.decode("utf-8"), MAX_SPEED)
+        except OSError as err:
+            raise _Invalid(motion.child("track"), f"cannot read {str(source)!r}: {err.strerror or err}") from None
+        except UnicodeDecodeError as err:
+            raise ScenarioError(str(source), "", f"not UTF-8 text ({err.reason} at byte {err.start})") from None
+        except tracks.TrackError as err:
+            raise ScenarioError(str(source), err.where, err.message) from None
+        where = lambda i: (str(source), f"line {points['line'][i]}")  # noqa: E731
+    else:
+        source = motion.child("waypoint")
+        if len(waypoints) < 2:
+            raise _Invalid(source, "at least 2 waypoints")
+        lat, lon, speed = [], [], []
+        for i, w in enumerate(waypoints):
+            lat.append(w.quantity("latitude", "angle", required=True))
+            lon.append(w.quantity("longitude", "angle", required=True))
+            if abs(math.degrees(lat[-1])) > POLE_LIMIT_DEG:
+                raise _Invalid(w.child("latitude"), f"beyond +-{POLE_LIMIT_DEG:g} deg")
+            if i == 0:
+                if w.has("speed"):
+                    raise _Invalid(w.child("speed"), "not allowed on the first waypoint (speed[i] is the speed of "
+                                                     "the leg arriving at waypoint i)")
+                speed.append(0.0)
+                continue
+            v = _positive(w.quantity("speed", "speed", required=True), w.child("speed"))
+            speed.append(_at_most(v, MAX_SPEED, w.child("speed"), "m/s", "beyond any vessel"))
+            if tracks.rhumb_distance(lat[-2], lon[-2], lat[-1], lon[-1]) == 0.0:
+                raise _Invalid(w.child("latitude"), "the same point as the previous waypoint")
+        points = tracks.waypoint_points(np.asarray(lat), np.unwrap(np.asarray(lon)), np.asarray(speed))
+        where = lambda i: (path, f"{source}")  # noqa: E731
+    t = tracks.snap_times(points["t"], dt)
+    close = np.flatnonzero(np.diff(t) <= 0.0)
+    if close.size:
+        raise ScenarioError(*where(close[0] + 1), f"less than run.dt ({dt:g} s) after the previous point")
+    if np.abs(np.degrees(points["lat"])).max() > POLE_LIMIT_DEG:
+        raise ScenarioError(*where(int(np.argmax(np.abs(points["lat"])))), f"beyond +-{POLE_LIMIT_DEG:g} deg latitude")
+    if fields["duration"] > t[-1] + 1e-9 * dt:
+        raise _Invalid("run.duration", f"{fields['duration']:g} s is longer than the track ({t[-1]:g} s)")
+    heading = points.get("heading")
+    s_lat, s_lon, s_heading = tracks.splines(t, points["lat"], points["lon"], heading)
+    if isinstance(s_heading, int):
+        raise ScenarioError(*where(s_heading), f"the track's speed is below {tracks.MIN_COURSE_SPEED:g} m/s here, "
+                                               "so its course over ground is undefined: give a heading_deg column")
+    # peak speed and acceleration of the spline (its ringing included) on a fine grid
+    grid = np.linspace(0.0, t[-1], min(200_000, 20 * len(t)))
+    vn, ve = tracks.ned_velocity(s_lat, s_lon, points["lat"][0], grid, fields["height"])
+    worst = int(np.argmax(np.hypot(vn, ve)))
+    if np.hypot(vn, ve)[worst] > MAX_SPEED:
+        i = int(np.searchsorted(t, grid[worst]))
+        raise ScenarioError(*where(min(i, len(t) - 1)), f"the spline through the points reaches "
+                                                        f"{np.hypot(vn, ve)[worst]:.4g} m/s, beyond any vessel")
+    fields.update(latitude=float(points["lat"][0]), longitude=float(points["lon"][0]),
+                  course=float(s_heading(0.0)), speed=float(np.hypot(vn[0], ve[0])))
+    return Track(str(source), tuple(float(v) for v in t), tuple(float(v) for v in points["lat"]),
+                 tuple(float(v) for v in points["lon"]), tuple(float(v) for v in heading) if heading is not None
+                 else ())
+
+
+def _lever_arm(imu: _Table, fields: dict) -> tuple[float, float, float]:
+    lever = imu.triad("lever_arm", "length")
+    key = imu.child("lever_arm")
+    if math.sqrt(sum(v * v for v in lever)) > MAX_LEVER_ARM:
+        raise _Invalid(key, f"longer than {MAX_LEVER_ARM:g} m, beyond any hull")
+    if any(lever) and fields["track"] is None and fields["transition"] == 0.0 and any(
+            s.turn_rate != 0.0 and s.kind != "moored" for s in fields["segments"]):
+        raise _Invalid(key, "a lever arm on a turn needs a continuous turn rate (the lever-arm velocity jumps with "
+                            "it): set motion.transition")
+    return lever
 
 
 def _turn_rate(table: _Table, duration: float) -> float:

@@ -3,7 +3,11 @@
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
 oscillation (surge, sway, heave) adds to the mean motion. Two velocity models: "body" (seed eq. 4,
 V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
-level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
+level track frame). The mean motion (`mean_at`) is one of: a chain of segments of constant acceleration and turn
+rate (STEP, the seed's); the same segments joined by C2 transitions, speed and course polynomials in time per piece
+(SMOOTH); or a C2 cubic spline of latitude, longitude and heading in time (TRACK, imported or waypoint tracks). With
+a lever arm the truth is that of the IMU point (`lever_arm_point`): the centre of rotation's velocity plus the
+lever-arm velocity, and their exact derivative.
 
 Position truth integrates d(lat, lon, h)/dt with 4-point Lobatto IIIA collocation per IMU sub-interval (order 6)
 and compensated summation, so it is accurate to rounding. The IMU increments are the same quadrature of the
@@ -16,10 +20,10 @@ import math
 import numpy as np
 import warp as wp
 
-from fleetins.engine.physics.choices import VelocityModel
+from fleetins.engine.physics.choices import MeanMotion, VelocityModel
 
 from .compensated import compensated_add
-from .earth import earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
+from .earth import ONE_MINUS_E2, WGS84_A, WGS84_E2, earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
 
 wp.set_module_options({"enable_backward": False})
 
@@ -81,6 +85,14 @@ class Motion:
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
     term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
     term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
+    mean_model: wp.int32                      # MeanMotion
+    seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: SMOOTH rows speed, course;
+                                              # TRACK rows latitude, longitude (offsets from track_lat0/lon0), heading
+    track_lat0: wp.float64
+    track_lon0: wp.float64
+    track_h: wp.float64                       # the height the track's velocities are taken at
+    lever_on: wp.int32
+    lever_arm: wp.vec3d                       # IMU position from the centre of rotation, body axes (m)
 
 
 @wp.struct
@@ -135,6 +147,7 @@ class Oscillation:
 
     angle: wp.vec3d
     rate: wp.vec3d
+    angle_acc: wp.vec3d    # second derivative of the angles (the lever arm's angular acceleration)
     lin_vel: wp.vec3d
     lin_acc: wp.vec3d
 
@@ -145,6 +158,7 @@ def oscillation_zero(m: Motion):
     o = Oscillation()
     o.angle = wp.vec3d(m.roll_mean, m.pitch_mean, m.yaw_mean)
     o.rate = zero
+    o.angle_acc = zero
     o.lin_vel = zero
     o.lin_acc = zero
     return o
@@ -157,6 +171,7 @@ def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.
     r = o
     r.angle = o.angle + (amp * c) * w_angle
     r.rate = o.rate - (amp * om * s) * w_angle
+    r.angle_acc = o.angle_acc - (amp * om * om * c) * w_angle
     r.lin_vel = o.lin_vel - (amp * om * s) * w_lin
     r.lin_acc = o.lin_acc - (amp * om * om * c) * w_lin
     return r
@@ -216,18 +231,129 @@ def sin_cos_near(base: wp.vec2d, delta: wp.float64, a: wp.float64):
     return sin_cos(a)
 
 
+@wp.struct
+class Mean:
+    """The mean motion at one instant: course (the heading the oscillation's yaw adds to) and its first two
+    derivatives; speed along it and its rate (STEP, SMOOTH); or the NED velocity and its rate (TRACK)."""
+
+    course: wp.float64
+    rate: wp.float64
+    rate_dot: wp.float64
+    speed: wp.float64
+    accel: wp.float64
+    vel: wp.vec3d
+    acc: wp.vec3d
+
+
+@wp.func
+def poly_at(m: Motion, seg: wp.int32, row: wp.int32, tau: wp.float64):
+    """Value, first and second derivative of a piece's polynomial (Horner)."""
+    p = m.seg_poly[seg, row, 6]
+    p1 = wp.float64(0.0)
+    p2 = wp.float64(0.0)
+    for j in range(5, -1, -1):
+        p2 = p2 * tau + p1
+        p1 = p1 * tau + p
+        p = p * tau + m.seg_poly[seg, row, j]
+    return wp.vec3d(p, p1, wp.float64(2.0) * p2)
+
+
+@wp.func
+def track_velocity(m: Motion, lat: wp.vec3d, lon: wp.vec3d):
+    """NED velocity and its rate of a point following latitude and longitude in time at height track_h:
+    v_N = (R_M + h) L', v_E = (R_N + h) cos L l', with the radii's derivatives along L (WGS-84)."""
+    sl = wp.sin(lat[0])
+    cl = wp.cos(lat[0])
+    one = wp.float64(1.0)
+    w = one - WGS84_E2 * sl * sl
+    rn = WGS84_A / wp.sqrt(w)
+    rm = rn * ONE_MINUS_E2 / w
+    k = WGS84_E2 * sl * cl / w
+    drn = rn * k                      # dR_N/dL
+    drm = wp.float64(3.0) * rm * k    # dR_M/dL
+    h = m.track_h
+    vel = wp.vec3d((rm + h) * lat[1], (rn + h) * cl * lon[1], wp.float64(0.0))
+    acc = wp.vec3d(drm * lat[1] * lat[1] + (rm + h) * lat[2],
+                   (drn * cl - (rn + h) * sl) * lat[1] * lon[1] + (rn + h) * cl * lon[2], wp.float64(0.0))
+    return vel, acc
+
+
+@wp.func
+def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    zero = wp.float64(0.0)
+    mean = Mean()
+    mean.rate_dot = zero
+    mean.vel = wp.vec3d(zero, zero, zero)
+    mean.acc = wp.vec3d(zero, zero, zero)
+    if m.mean_model == MeanMotion.STEP:
+        mean.course = m.ship_course0[ship] + m.seg_course0[seg] + m.seg_rate[seg] * (t - m.seg_t0[seg])
+        mean.rate = m.seg_rate[seg]
+        mean.speed = m.seg_speed0[seg] + m.seg_accel[seg] * (t - m.seg_t0[seg])
+        mean.accel = m.seg_accel[seg]
+    elif m.mean_model == MeanMotion.SMOOTH:
+        tau = t - m.seg_t0[seg]
+        v = poly_at(m, seg, 0, tau)
+        c = poly_at(m, seg, 1, tau)
+        mean.course = m.ship_course0[ship] + c[0]
+        mean.rate = c[1]
+        mean.rate_dot = c[2]
+        mean.speed = v[0]
+        mean.accel = v[1]
+    else:
+        tau = t - m.seg_t0[seg]
+        lat = poly_at(m, seg, 0, tau) + wp.vec3d(m.track_lat0, zero, zero)
+        lon = poly_at(m, seg, 1, tau)
+        c = poly_at(m, seg, 2, tau)
+        vel, acc = track_velocity(m, lat, lon)
+        mean.course = c[0]
+        mean.rate = c[1]
+        mean.rate_dot = c[2]
+        mean.speed = zero
+        mean.accel = zero
+        mean.vel = vel
+        mean.acc = acc
+    return mean
+
+
 @wp.func
 def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
-    return m.ship_course0[ship] + m.seg_course0[seg] + m.seg_rate[seg] * (t - m.seg_t0[seg])
+    return mean_at(m, ship, seg, t).course
 
 
 @wp.func
-def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, tr: Trig,
-                    course: wp.float64):
+def body_rate_derivative(o: Oscillation, tr: Trig, heading_rate: wp.float64, heading_acc: wp.float64):
+    """d/dt of seed eq. 6's w_nb^b from the Euler angles' first and second derivatives."""
+    sr = tr.roll[0]
+    cr = tr.roll[1]
+    sp = tr.pitch[0]
+    cp = tr.pitch[1]
+    dr = o.rate[0]
+    dp = o.rate[1]
+    return wp.vec3d(
+        o.angle_acc[0] - heading_acc * sp - heading_rate * dp * cp,
+        o.angle_acc[1] * cr - dp * dr * sr + heading_acc * sr * cp + heading_rate * (dr * cr * cp - dp * sr * sp),
+        -o.angle_acc[1] * sr - dp * dr * cr + heading_acc * cr * cp - heading_rate * (dr * sr * cp + dp * cr * sp),
+    )
+
+
+@wp.func
+def lever_arm_point(k: Kinematics, w_dot: wp.vec3d, lever: wp.vec3d):
+    """Kinematics of the IMU point at `lever` (body axes) from those of the centre of rotation: velocity plus
+    d/dt (C_b^n l) = C_b^n (w x l), its rate plus C_b^n (w' x l + w x (w x l)), w = w_nb^b (NED components)."""
+    r = k
+    wl = wp.cross(k.w_nb_b, lever)
+    r.vel = k.vel + k.cbn * wl
+    r.acc = k.acc + k.cbn * (wp.cross(w_dot, lever) + wp.cross(k.w_nb_b, wl))
+    return r
+
+
+@wp.func
+def kinematics_from(m: Motion, mean: Mean, o: Oscillation, tr: Trig):
     zero = wp.float64(0.0)
-    accel = m.seg_accel[seg]
-    turn_rate = m.seg_rate[seg]
-    speed = m.seg_speed0[seg] + accel * (t - m.seg_t0[seg])
+    accel = mean.accel
+    turn_rate = mean.rate
+    speed = mean.speed
+    course = mean.course
     sr = tr.roll[0]
     cr = tr.roll[1]
     sp = tr.pitch[0]
@@ -246,26 +372,36 @@ def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: 
         o.rate[1] * cr + heading_rate * sr * cp,
         -o.rate[1] * sr + heading_rate * cr * cp,
     )
-    v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
-    a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
     vel = wp.vec3d()
     acc = wp.vec3d()
-    if m.velocity_model == VelocityModel.BODY:
-        # seed eq. 4: V^n = C_b^n V^b, so dV^n/dt = C_b^n (w_nb^b x V^b + dV^b/dt)
-        vel = cbn * v_local
-        acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
-    else:
+    if m.mean_model == MeanMotion.TRACK:
+        # the track's velocity plus the linear oscillation in the level frame of the heading
         sc = tr.course[0]
         cc = tr.course[1]
         rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
-        vel = rz * v_local
-        acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
+        vel = mean.vel + rz * o.lin_vel
+        acc = mean.acc + rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), o.lin_vel) + o.lin_acc)
+    else:
+        v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
+        a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
+        if m.velocity_model == VelocityModel.BODY:
+            # seed eq. 4: V^n = C_b^n V^b, so dV^n/dt = C_b^n (w_nb^b x V^b + dV^b/dt)
+            vel = cbn * v_local
+            acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
+        else:
+            sc = tr.course[0]
+            cc = tr.course[1]
+            rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
+            vel = rz * v_local
+            acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
     k = Kinematics()
     k.rpy = wp.vec3d(o.angle[0], o.angle[1], course + o.angle[2])
     k.cbn = cbn
     k.w_nb_b = w_nb_b
     k.vel = vel
     k.acc = acc
+    if m.lever_on != 0:
+        k = lever_arm_point(k, body_rate_derivative(o, tr, heading_rate, mean.rate_dot + o.angle_acc[2]), m.lever_arm)
     return k
 
 
@@ -303,8 +439,8 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         om = m.term_omega[i]
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
         o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
-    course = course_at(m, ship, seg, t)
-    return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
+    mean = mean_at(m, ship, seg, t)
+    return kinematics_from(m, mean, o, direct_trig(m, o, mean.course))
 
 
 @wp.struct
@@ -322,14 +458,15 @@ def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.floa
     t1 = t0 + C2 * hs
     t2 = t0 + C3 * hs
     osc = oscillation_nodes(m, ship, t_end)
-    course_end = course_at(m, ship, seg, t_end)
-    course1 = course_at(m, ship, seg, t1)
-    course2 = course_at(m, ship, seg, t2)
+    mean_end = mean_at(m, ship, seg, t_end)
+    mean1 = mean_at(m, ship, seg, t1)
+    mean2 = mean_at(m, ship, seg, t2)
+    course_end = mean_end.course
     trig_end = direct_trig(m, osc.end, course_end)
     k = KinematicsNodes()
-    k.end = kinematics_from(m, ship, seg, t_end, osc.end, trig_end, course_end)
-    k.mid1 = kinematics_from(m, ship, seg, t1, osc.mid1, nearby_trig(m, trig_end, osc.end, course_end, osc.mid1, course1), course1)
-    k.mid2 = kinematics_from(m, ship, seg, t2, osc.mid2, nearby_trig(m, trig_end, osc.end, course_end, osc.mid2, course2), course2)
+    k.end = kinematics_from(m, mean_end, osc.end, trig_end)
+    k.mid1 = kinematics_from(m, mean1, osc.mid1, nearby_trig(m, trig_end, osc.end, course_end, osc.mid1, mean1.course))
+    k.mid2 = kinematics_from(m, mean2, osc.mid2, nearby_trig(m, trig_end, osc.end, course_end, osc.mid2, mean2.course))
     return k
 
 

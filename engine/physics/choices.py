@@ -60,3 +60,11 @@ class VelocityModel(Choice):
 
     BODY = 0     # seed eq. 4: V^n = C_b^n V^b, the track swings with the attitude
     COURSE = 1   # along the course over ground in the level track frame
+
+
+class MeanMotion(Choice):
+    """How the mean motion (speed and course, or the track) is evaluated (kernels/trajectory.py `mean_at`)."""
+
+    STEP = 0      # segments of constant acceleration and turn rate (jumps at the boundaries)
+    SMOOTH = 1    # segments joined by C2 transitions: speed and course polynomials in time per piece
+    TRACK = 2     # a C2 cubic spline of latitude, longitude and heading in time (imported or waypoint track)
