@@ -153,6 +153,25 @@ def piece_table(sc: Scenario) -> dict[str, np.ndarray]:
     return {"t0": t[:-1].copy(), "speed0": zeros, "course0": zeros, "accel": zeros, "rate": zeros, "poly": poly}
 
 
+def lever_arm_start(sc: Scenario, dispersion: dict, pieces: dict) -> dict:
+    """The start of each ship's IMU point: the centre of rotation's start (initial.latitude/longitude, or the
+    track's first point) moved by the lever arm C_b^n(0) l in the attitude at t = 0."""
+    from .physics.attitude import dcm_from_quat, quat_from_euler
+
+    terms = oscillation_terms(sc)
+    n = len(dispersion["lat0"])
+    rpy = np.tile([sc.roll_mean, sc.pitch_mean, sc.yaw_mean], (n, 1))
+    for k, (channel, amplitude, _, phase) in enumerate(terms):
+        if channel < 3:
+            rpy[:, channel] += amplitude * np.cos(phase + dispersion["phase"][:, k])
+    rpy[:, 2] += pieces["poly"][0, 2, 0] if mean_model(sc) == MeanMotion.TRACK else dispersion["course0"]
+    d = dcm_from_quat(quat_from_euler(rpy)) @ np.asarray(sc.lever_arm)
+    lat, h = dispersion["lat0"], dispersion["h0"]
+    earth = earth_model(lat, h)
+    return {**dispersion, "lat0": lat + d[:, 0] / (earth["R_M"] + h),
+            "lon0": dispersion["lon0"] + d[:, 1] / ((earth["R_N"] + h) * np.cos(lat)), "h0": h - d[:, 2]}
+
+
 def build_motion(sc: Scenario, dispersion: dict, device: str):
     """The trajectory model of the given ships (launch-local order) on a device."""
     wp = warp()
@@ -161,6 +180,8 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     real_terms = oscillation_terms(sc)
     terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
     seg = piece_table(sc)
+    if any(sc.lever_arm):
+        dispersion = lever_arm_start(sc, dispersion, seg)
     f64 = lambda values, dtype=wp.float64: wp.array(values, dtype=dtype, device=device)  # noqa: E731
     m = Motion()
     m.velocity_model = int(VelocityModel.from_label(sc.velocity_model))

@@ -882,9 +882,9 @@ def _transition(motion: _Table, fields: dict, keys: list[str]) -> float:
             raise _Invalid(keys[i], f"too short for its transition (motion.transition = {T:g} s)")
         reach, prev = start + T, (a, r)
     pieces = mean_motion.smooth_pieces(segments, fields["speed"], T, duration)
-    tau = np.linspace(0.0, T, 65)
-    for t0, speed in zip(pieces["t0"], pieces["speed"]):
-        v = mean_motion.evaluate(speed, tau)
+    ends = np.append(pieces["t0"][1:], duration)
+    for t0, t1, speed in zip(pieces["t0"], ends, pieces["speed"]):
+        v = mean_motion.evaluate(speed, np.linspace(0.0, max(t1 - t0, 0.0), 65))
         i = max(j for j, p in enumerate(profile) if p[0] <= t0 + 1e-9)
         if v.min() < -1e-9 * max(1.0, abs(v).max()):
             raise _Invalid(keys[i], f"the speed would go negative in the transition from {t0:g} s "
