@@ -567,6 +567,8 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields.update(_initial(initial, on_track))
     _check_dispersion(fields, root.table("fleet", _FLEET_KEYS))
     fields["velocity_model"] = motion.string("velocity_model", VelocityModel.COURSE.label, VelocityModel.labels())
+    motion.quantity("transition", "time", "0 s")   # read before the segment tables: the reference lists the
+    motion.string("track", None)                    # keys of [motion] before its arrays of tables
     fields["segments"], segment_keys = _segments(motion, fields["dt"], fields["speed"], fields["course"])
     fields["transition"] = _transition(motion, fields, segment_keys)
     fields["track"] = _track(motion, path, fields, initial, root.table("fleet", _FLEET_KEYS))
@@ -763,7 +765,8 @@ def _segment(table: _Table, dt: float, speed: float, course: float) -> list[Segm
     derived = kind == "speed" and table.has("acceleration") or kind == "turn" and table.has("turn_rate") and (
         table.has("turn") or table.has("to_course"))
     if derived and table.has("duration"):
-        raise _Invalid(table.child("duration"), "give two of duration, the change and its rate, not all three")
+        change = "speed" if kind == "speed" else "to_course" if table.has("to_course") else "turn"
+        raise _Invalid(table.child(change), f"give two of duration, {change} and its rate, not all three")
     duration = None if derived else _positive(table.quantity("duration", "time", required=True),
                                              table.child("duration"))
     if duration is not None and _multiple(duration, dt) is None:
@@ -1191,6 +1194,29 @@ turn_rate = "1 deg/s"
 kind = "accelerate"
 duration = "1 s"
 acceleration = "0.1 m/s^2"
+[[motion.segment]]
+kind = "speed"
+speed = "0.2 m/s"
+duration = "1 s"
+[[motion.segment]]
+kind = "speed"
+speed = "0.1 m/s"
+acceleration = "0.1 m/s^2"
+[[motion.segment]]
+kind = "turn"
+turn = "1 deg"
+turn_rate = "1 deg/s"
+[[motion.segment]]
+kind = "turn"
+to_course = "0 deg"
+direction = "port"
+turn_rate = "1 deg/s"
+[[motion.segment]]
+kind = "zigzag"
+angle = "1 deg"
+turn_rate = "1 deg/s"
+legs = 2
+first = "port"
 [oscillation]
 roll = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequency = "0.1 Hz" } ]
 pitch = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequency = "0.1 Hz" } ]
@@ -1198,6 +1224,20 @@ yaw = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequenc
 surge = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 sway = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 heave = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
+"""
+
+
+# The keys of a waypoint track (a scenario cannot have segments and a track at once).
+_EVERY_TRACK_KEY = """
+[run]
+duration = "4 s"
+[[motion.waypoint]]
+latitude = "36 deg"
+longitude = "120 deg"
+[[motion.waypoint]]
+latitude = "36.001 deg"
+longitude = "120 deg"
+speed = "10 m/s"
 """
 
 
@@ -1210,12 +1250,17 @@ def schema() -> list[dict]:
         _schema_log = []
         try:
             parse_scenario(_EVERY_KEY, "<schema>")
+            parse_scenario(_EVERY_TRACK_KEY, "<schema>")
             log = _schema_log
         finally:
             _schema_log = None
     seen, out = set(), []
     for entry in log:
-        if entry["key"] not in seen:
-            seen.add(entry["key"])
-            out.append(entry)
+        if entry["key"] in seen:
+            continue
+        seen.add(entry["key"])
+        # a key read only by the later parse goes after the last key of its table read so far
+        parent = entry["key"].rsplit(".", 1)[0].removesuffix("[]")
+        after = [i for i, e in enumerate(out) if e["key"] == parent or e["key"].startswith((parent + ".", parent + "[]."))]
+        out.insert(after[-1] + 1 if after else len(out), entry)
     return out

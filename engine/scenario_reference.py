@@ -40,15 +40,45 @@ DESCRIPTIONS = {
     "initial.height": "initial height above the WGS-84 ellipsoid (|h| <= 10 km)",
     "initial.course": "initial course over ground (0 = north, 90 deg = east)",
     "initial.speed": "initial speed over ground",
-    "motion": "the mean motion: a chain of segments",
+    "motion": "the mean motion: a chain of segments, or a track (motion.track or [[motion.waypoint]])",
+    "motion.transition": "smooth joins of the segments: each change of acceleration and turn rate blended by a "
+                         "quintic smoothstep over this time centred on the segment boundary (over [0, T] at t = 0), "
+                         "so specific force and body rate stay continuous, the speed and course after it those of "
+                         "the steps; 0 keeps the steps (a whole multiple of dt, at most each segment's length)",
+    "motion.track": "CSV file of a voyage (path relative to the scenario file): a header naming the columns "
+                    "time_s, latitude_deg, longitude_deg, optionally speed_m_s (read, not used) and heading_deg "
+                    "(the hull heading; else the course over ground), '#' comment lines; the ship follows a C2 "
+                    "cubic spline through the points in time (engine/physics/track.py), starting at the first "
+                    "point; times rounded to whole multiples of dt; no segments, initial position, course or "
+                    "speed with it",
+    "motion.waypoint": "waypoints of a track, in order (the first is the start): the ship follows a C2 cubic "
+                       "spline through them at the times their rhumb-line legs take at the legs' speeds (knots "
+                       "every 30 s along each leg, so it rounds each corner)",
+    "motion.waypoint[].latitude": "waypoint latitude",
+    "motion.waypoint[].longitude": "waypoint longitude",
+    "motion.waypoint[].speed": "speed of the leg arriving at this waypoint (not on the first)",
     "motion.velocity_model": "ground velocity: along the course over ground, or the seed's eq. 4 V^n = C_b^n V^b "
                              "(the track swings with the attitude)",
     "motion.segment": f"segments flown in order (at most {MAX_SEGMENTS}); after the last one the ship goes straight on",
-    "motion.segment[].kind": "moored (speed 0), straight, accelerate (along the track) or turn",
-    "motion.segment[].duration": "segment length (a whole multiple of dt)",
-    "motion.segment[].acceleration": "along-track acceleration (accelerate and turn segments)",
-    "motion.segment[].turn": "total course change of a turn segment (or give turn_rate)",
-    "motion.segment[].turn_rate": "course rate of a turn segment (or give turn)",
+    "motion.segment[].kind": "moored (speed 0), straight (hold course and speed), accelerate (along the track), "
+                             "speed (change speed to a value), turn (by an angle or to a course), or zigzag",
+    "motion.segment[].duration": "segment length (a whole multiple of dt); a speed or turn segment may give the "
+                                 "change and its rate instead (its duration is then rounded to whole updates and "
+                                 "the rate adjusted so the change is exact)",
+    "motion.segment[].acceleration": "along-track acceleration (accelerate and turn segments); for a speed segment "
+                                     "the rate of the speed change (or give duration)",
+    "motion.segment[].speed": "speed a speed segment changes to",
+    "motion.segment[].turn": "total course change of a turn segment (with duration or turn_rate; its sign is "
+                             "the side, + to starboard)",
+    "motion.segment[].turn_rate": "course rate of a turn segment (with duration: signed; with turn or to_course: "
+                                  "its magnitude); for a zigzag the rate of every leg",
+    "motion.segment[].to_course": "course a turn segment turns to (from the nominal course: initial.course and "
+                                  "the turns before it)",
+    "motion.segment[].direction": "which way a to_course turn goes",
+    "motion.segment[].angle": "zigzag: heading switch angle about the base course (IMO MSC.137(76) zig-zag "
+                              "pattern, kinematic: no overshoot)",
+    "motion.segment[].legs": "zigzag: number of heading switches at +-angle; a last leg returns to the base course",
+    "motion.segment[].first": "zigzag: side of the first swing",
     "oscillation": f"angular and linear sway on top of the mean motion (seed eq. 2), at most {MAX_TERMS} terms "
                    "per channel",
     "oscillation.roll_mean": "mean roll",
@@ -57,6 +87,9 @@ DESCRIPTIONS = {
     **{f"oscillation.{ch}": f"sinusoids of the {what}" for ch, what in _CHANNEL.items()},
     **{f"oscillation.{ch}[].{key}": text for ch in _CHANNEL
        for key, text in zip(("amplitude", "period", "phase", "frequency"), _TERM)},
+    "imu.lever_arm": "IMU position from the centre of rotation in body axes (forward, starboard, down); the "
+                     "stored truth is then the IMU point's (what the INS navigates): it starts at C_b^n l from "
+                     "initial.latitude/longitude (or the track), which are the centre of rotation's",
     "imu": "the sensors: [imu.gyro] and [imu.accel], each a triad on the body axes (FRD). Every term has one "
            "canonical snake_case key; the aliases beside it (MATLAB gyroparams/accelparams names) mean the same "
            "term, and a table may give a term under one spelling only",
@@ -121,6 +154,10 @@ EXAMPLES = {
     "motion.segment[].kind": "turn", "motion.segment[].duration": "180 s",
     "motion.segment[].acceleration": "1.5 m/s^2", "motion.segment[].turn": "90 deg",
     "motion.segment[].turn_rate": "0.5 deg/s", "oscillation.roll_mean": "0 deg",
+    "motion.segment[].speed": "10 kn", "motion.segment[].to_course": "180 deg", "motion.segment[].angle": "10 deg",
+    "motion.segment[].legs": 4, "motion.transition": "10 s", "motion.track": "logged-voyage.csv",
+    "motion.waypoint[].latitude": "54.4 deg", "motion.waypoint[].longitude": "10.2 deg",
+    "motion.waypoint[].speed": "12 kn", "imu.lever_arm": "10 m",
     "oscillation.pitch_mean": "0 deg", "oscillation.yaw_mean": "0 deg",
     **{f"oscillation.{ch}[].amplitude": "5 deg" if ch in ("roll", "pitch", "yaw") else "1 m" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].period": "8 s" for ch in _CHANNEL},

@@ -290,7 +290,7 @@ BAD = {
     "zigzag-angle": ('transition = "10 s"', ZIGZAG.replace('"10 deg"', '"95 deg"'), NO_LEVER,
                      "motion.segment[1].angle"),
     "turn-all-three": ("", TURN.replace('turn_rate = "3 deg/s"', 'turn_rate = "3 deg/s"\nduration = "30 s"'),
-                       NO_LEVER, "motion.segment[1].duration"),
+                       NO_LEVER, "motion.segment[1].turn"),
     "speed-no-rate": ("", '[[motion.segment]]\nkind = "speed"\nspeed = "4 m/s"\n', NO_LEVER,
                       "motion.segment[0].duration"),
 }
