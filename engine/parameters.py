@@ -202,6 +202,7 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         setattr(m, f"seg_{key}", f64(seg[key]))
     m.mean_model = int(mean_model(sc))
     m.seg_poly = f64(seg["poly"])
+    m.poly_degree = 3 if sc.track is not None else mean_motion.POLY_COEFFS - 1
     m.track_lat0 = sc.track.lat[0] if sc.track is not None else 0.0
     m.track_lon0 = sc.track.lon[0] if sc.track is not None else 0.0
     m.track_h = sc.height

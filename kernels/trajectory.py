@@ -86,6 +86,7 @@ class Motion:
     term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
     term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
     mean_model: wp.int32                      # MeanMotion
+    poly_degree: wp.int32                     # highest power in seg_poly (6 SMOOTH, 3 TRACK)
     seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: SMOOTH rows speed, course;
                                               # TRACK rows latitude, longitude (offsets from track_lat0/lon0), heading
     track_lat0: wp.float64
@@ -248,10 +249,11 @@ class Mean:
 @wp.func
 def poly_at(m: Motion, seg: wp.int32, row: wp.int32, tau: wp.float64):
     """Value, first and second derivative of a piece's polynomial (Horner)."""
-    p = m.seg_poly[seg, row, 6]
+    top = m.poly_degree
+    p = m.seg_poly[seg, row, top]
     p1 = wp.float64(0.0)
     p2 = wp.float64(0.0)
-    for j in range(5, -1, -1):
+    for j in range(top - 1, -1, -1):
         p2 = p2 * tau + p1
         p1 = p1 * tau + p
         p = p * tau + m.seg_poly[seg, row, j]
