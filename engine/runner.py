@@ -218,6 +218,10 @@ def scenario_for(meta: dict, run_dir="") -> Scenario:
         sc = parse_scenario(text, meta.get("scenario_path", "<run.json>"), **overrides)
     except TypeError:
         raise StoreError(f"{Path(run_dir) / 'run.json'}: damaged run metadata: overrides {overrides!r}") from None
+    stored = meta.get("scenario", {}).get("track")
+    if sc.track is not None and stored is not None and sc.to_dict()["track"] != stored:
+        raise StoreError(f"{sc.track.source}: the track file changed since the run {Path(run_dir)} was made "
+                         "(its points differ from the stored ones)")
     return sc.perfect() if meta.get("perfect_imu") else sc
 
 

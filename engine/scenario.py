@@ -287,6 +287,9 @@ class Scenario:
             if duration is not None:
                 changes["duration"] = _override_duration(duration)
                 changes.update(_timing(self.dt, self.output_interval, changes["duration"], "--duration"))
+                if self.track is not None and changes["duration"] > self.track.t[-1] + 1e-9 * self.dt:
+                    raise _Invalid("--duration", f"{changes['duration']:g} s is longer than the track "
+                                                 f"({self.track.t[-1]:g} s)")
         except _Invalid as err:
             raise ScenarioError(self.path, err.key, err.message) from None
         return dataclasses.replace(self, **changes)

@@ -187,3 +187,28 @@ def test_bad_track_scenario_names_the_key(case, text, key, tmp_path):
     code, out, msg = check(path)
     assert code == 2 and out == "" and len(msg.splitlines()) == 1, msg
     assert f"{path}: {key}:" in msg, msg
+
+
+def test_duration_override_beyond_the_track_is_refused():
+    with pytest.raises(ScenarioError) as err:
+        voyage(duration=60.0).with_overrides(duration=3600.0)
+    assert err.value.key == "--duration" and "longer than the track" in err.value.message
+
+
+def test_a_stored_run_refuses_a_changed_track_file(tmp_path):
+    """--resume and --repair rebuild the scenario from its text, which reads the track file again: a file that
+    changed since is refused (the stored run keeps the track's points)."""
+    import json
+
+    from fleetins.engine.runner import run_fleet, scenario_for
+    from fleetins.engine.store import StoreError
+
+    (tmp_path / "track.csv").write_text("\n".join(GOOD_ROWS) + "\n")
+    path = tmp_path / "s.toml"
+    path.write_text(TRACK_SCENARIO.format(duration=4, file="track.csv"))
+    run = run_fleet(load_scenario(path), tmp_path / "run", device="cpu", progress=False)
+    meta = json.loads((Path(run) / "run.json").read_text())
+    assert scenario_for(meta, run).track == load_scenario(path).track
+    (tmp_path / "track.csv").write_text("\n".join(GOOD_ROWS).replace("55.0028", "55.0029") + "\n")
+    with pytest.raises(StoreError, match="the track file changed"):
+        scenario_for(meta, run)
