@@ -574,7 +574,7 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     motion.string("track", None)                    # keys of [motion] before its arrays of tables
     fields["segments"], segment_keys = _segments(motion, fields["dt"], fields["speed"], fields["course"])
     fields["transition"] = _transition(motion, fields, segment_keys)
-    fields["track"] = _track(motion, path, fields, initial, root.table("fleet", _FLEET_KEYS))
+    fields["track"] = _track(motion, path, fields, root.table("fleet", _FLEET_KEYS))
     fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS), fields["dt"], fields["height"]))
     imu = root.table("imu", ("grade", "lever_arm", "gyro", "accel"))
     fields["lever_arm"] = _lever_arm(imu, fields)
@@ -807,13 +807,11 @@ def _turn(table: _Table, duration: float | None, dt: float, course: float) -> tu
         if table.has("turn"):
             raise _Invalid(table.child("to_course"), "give turn or to_course, not both")
         turn = _course_change(course, table.quantity("to_course", "angle"),
-                              table.string("direction", "shortest", TURN_DIRECTIONS), table.child("to_course"))
+                              table.string("direction", "shortest", TURN_DIRECTIONS))
         if duration is not None and table.has("turn_rate"):
             raise _Invalid(table.child("turn_rate"), "give two of duration, to_course and turn_rate, not all three")
     elif table.has("direction"):
         raise _Invalid(table.child("direction"), "only with to_course")
-    elif table.has("turn") and duration is not None:
-        return duration, _turn_rate(table, duration)
     elif duration is not None:
         return duration, _turn_rate(table, duration)
     else:
@@ -828,7 +826,7 @@ def _turn(table: _Table, duration: float | None, dt: float, course: float) -> tu
     return duration, turn / duration
 
 
-def _course_change(course: float, target: float, direction: str, key: str) -> float:
+def _course_change(course: float, target: float, direction: str) -> float:
     """Course change from the (nominal) course to a target course, the shortest way or to a side."""
     change = math.remainder(target - course, 2.0 * math.pi)
     if direction == "starboard" and change < 0.0:
@@ -901,7 +899,7 @@ def _transition(motion: _Table, fields: dict, keys: list[str]) -> float:
     return T
 
 
-def _track(motion: _Table, path: str, fields: dict, initial: _Table, fleet: _Table) -> Track | None:
+def _track(motion: _Table, path: str, fields: dict, fleet: _Table) -> Track | None:
     """The track of motion.track (a CSV file) or of [[motion.waypoint]]; sets the start fields from it."""
     waypoints = motion.tables("waypoint", _WAYPOINT_KEYS)
     file = motion.string("track", None)
@@ -971,11 +969,13 @@ def _track(motion: _Table, path: str, fields: dict, initial: _Table, fleet: _Tab
     # peak speed and acceleration of the spline (its ringing included) on a fine grid
     grid = np.linspace(0.0, t[-1], min(200_000, 20 * len(t)))
     vn, ve = tracks.ned_velocity(s_lat, s_lon, points["lat"][0], grid, fields["height"])
-    worst = int(np.argmax(np.hypot(vn, ve)))
-    if np.hypot(vn, ve)[worst] > MAX_SPEED:
-        i = int(np.searchsorted(t, grid[worst]))
-        raise ScenarioError(*where(min(i, len(t) - 1)), f"the spline through the points reaches "
-                                                        f"{np.hypot(vn, ve)[worst]:.4g} m/s, beyond any vessel")
+    for value, limit, unit in ((np.hypot(vn, ve), MAX_SPEED, "m/s"),
+                               (np.hypot(np.gradient(vn, grid), np.gradient(ve, grid)), MAX_ACCELERATION, "m/s^2")):
+        worst = int(np.argmax(value))
+        if value[worst] > limit:
+            i = min(int(np.searchsorted(t, grid[worst])), len(t) - 1)
+            raise ScenarioError(*where(i), f"the spline through the points reaches {value[worst]:.4g} {unit} near "
+                                           f"here, beyond any vessel (<= {limit:g} {unit})")
     fields.update(latitude=float(points["lat"][0]), longitude=float(points["lon"][0]),
                   course=float(s_heading(0.0)), speed=float(np.hypot(vn[0], ve[0])))
     return Track(str(source), tuple(float(v) for v in t), tuple(float(v) for v in points["lat"]),

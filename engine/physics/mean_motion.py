@@ -19,8 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 POLY_COEFFS = 7        # degree 6: the speed (course) integral of a quintic-blended acceleration (turn rate)
-# smoothstep S(x) = 10 x^3 - 15 x^4 + 6 x^5 and its integral I(x) = 5/2 x^4 - 3 x^5 + x^6 (ascending powers)
-SMOOTHSTEP = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+# the integral I(x) = 5/2 x^4 - 3 x^5 + x^6 of the smoothstep S(x) = 10 x^3 - 15 x^4 + 6 x^5 (ascending powers)
 SMOOTHSTEP_INTEGRAL = np.array([0.0, 0.0, 0.0, 0.0, 2.5, -3.0, 1.0])
 
 
