@@ -113,7 +113,7 @@ _ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
-_MOTION_KEYS = ("velocity_model", "segment", "transition", "track", "waypoint")
+_MOTION_KEYS = ("velocity_model", "segment", "transition", "track", "waypoint", "waypoint_turn_rate")
 _WAYPOINT_KEYS = ("latitude", "longitude", "speed")
 _OSCILLATION_KEYS = ("roll_mean", "pitch_mean", "yaw_mean", "roll", "pitch", "yaw", "surge", "sway", "heave")
 # canonical sensor key -> accepted aliases (MATLAB gyroparams/accelparams names and snake_case variants)
@@ -572,6 +572,7 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields["velocity_model"] = motion.string("velocity_model", VelocityModel.COURSE.label, VelocityModel.labels())
     motion.quantity("transition", "time", "0 s")   # read before the segment tables: the reference lists the
     motion.string("track", None)                    # keys of [motion] before its arrays of tables
+    motion.quantity("waypoint_turn_rate", "rate", "1 deg/s")
     fields["segments"], segment_keys = _segments(motion, fields["dt"], fields["speed"], fields["course"])
     fields["transition"] = _transition(motion, fields, segment_keys)
     fields["track"] = _track(motion, path, fields, root.table("fleet", _FLEET_KEYS))
@@ -951,7 +952,12 @@ def _track(motion: _Table, path: str, fields: dict, fleet: _Table) -> Track | No
             speed.append(_at_most(v, MAX_SPEED, w.child("speed"), "m/s", "beyond any vessel"))
             if tracks.rhumb_distance(lat[-2], lon[-2], lat[-1], lon[-1]) == 0.0:
                 raise _Invalid(w.child("latitude"), "the same point as the previous waypoint")
-        points = tracks.waypoint_points(np.asarray(lat), np.unwrap(np.asarray(lon)), np.asarray(speed))
+        rate = _positive(motion.quantity("waypoint_turn_rate", "rate", "1 deg/s"), motion.child("waypoint_turn_rate"))
+        _at_most(rate, MAX_RATE, motion.child("waypoint_turn_rate"), "rad/s", "a turn rate beyond any vessel")
+        try:
+            points = tracks.waypoint_points(np.asarray(lat), np.unwrap(np.asarray(lon)), np.asarray(speed), rate)
+        except tracks.TrackError as err:
+            raise _Invalid(f"{source}[{err.where}]", err.message) from None
         where = lambda i: (path, f"{source}")  # noqa: E731
     t = tracks.snap_times(points["t"], dt)
     close = np.flatnonzero(np.diff(t) <= 0.0)

@@ -51,9 +51,12 @@ DESCRIPTIONS = {
                     "cubic spline through the points in time (engine/physics/track.py), starting at the first "
                     "point; times rounded to whole multiples of dt; no segments, initial position, course or "
                     "speed with it",
-    "motion.waypoint": "waypoints of a track, in order (the first is the start): the ship follows a C2 cubic "
-                       "spline through them at the times their rhumb-line legs take at the legs' speeds (knots "
-                       "every 30 s along each leg, so it rounds each corner)",
+    "motion.waypoint": "waypoints of a track, in order (the first is the start): straight rhumb-line legs at the "
+                       "legs' speeds, each corner rounded by a circular arc at waypoint_turn_rate, made a C2 cubic "
+                       "spline in time like motion.track (knots every 30 s along the legs, at most 5 s on the "
+                       "arcs)",
+    "motion.waypoint_turn_rate": "turn rate of the arcs that round a waypoint track's corners (radius = the mean "
+                                 "speed of the two legs / this rate)",
     "motion.waypoint[].latitude": "waypoint latitude",
     "motion.waypoint[].longitude": "waypoint longitude",
     "motion.waypoint[].speed": "speed of the leg arriving at this waypoint (not on the first)",
@@ -157,7 +160,7 @@ EXAMPLES = {
     "motion.segment[].speed": "10 kn", "motion.segment[].to_course": "180 deg", "motion.segment[].angle": "10 deg",
     "motion.segment[].legs": 4, "motion.transition": "10 s", "motion.track": "logged-voyage.csv",
     "motion.waypoint[].latitude": "54.4 deg", "motion.waypoint[].longitude": "10.2 deg",
-    "motion.waypoint[].speed": "12 kn", "imu.lever_arm": "10 m",
+    "motion.waypoint[].speed": "12 kn", "imu.lever_arm": "10 m", "motion.waypoint_turn_rate": "1 deg/s",
     "oscillation.pitch_mean": "0 deg", "oscillation.yaw_mean": "0 deg",
     **{f"oscillation.{ch}[].amplitude": "5 deg" if ch in ("roll", "pitch", "yaw") else "1 m" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].period": "8 s" for ch in _CHANNEL},

@@ -115,23 +115,32 @@ speed = "6 m/s"
 """
 
 
-def test_waypoint_track_passes_its_waypoints():
-    """Waypoints at the times their legs take (rhumb distance / leg speed, rounded to whole updates). The spline
-    through the legs' knots (every 30 s at most) rounds the corner and rings about it: measured, the speed along
-    the first leg within 1 % of its 8 m/s half-way, 4.9 to 9.5 m/s within 30 s of the 90 deg corner."""
-    sc = parse_scenario(WAYPOINTS.format(duration=350), "waypoints.toml")
+def test_waypoint_track_flies_its_legs_and_rounds_the_corner():
+    """Straight legs at the legs' speeds, the 90 deg corner an arc of radius (8 + 6) / 2 m/s / (1 deg/s) = 401 m:
+    measured (1 s truth samples, no sea): the speed half-way along the first leg within 1e-3 of its 8 m/s, the
+    heading rate at the arc's middle (speed 7 m/s) within 1 % of 7 m/s / 401 m, the corner passed at
+    r (sqrt(2) - 1) = 166 m inside the waypoint, the last waypoint reached at the track's end."""
+    sc = parse_scenario(WAYPOINTS.format(duration=325), "waypoints.toml")
     assert mean_model(sc) == MeanMotion.TRACK
-    t = np.asarray(sc.track.t)
-    leg1 = math.radians(0.01) * 6378137.0 / 8.0
-    corner = int(np.argmin(np.abs(t - leg1)))
-    assert t[corner] == pytest.approx(leg1, abs=1e-3)
-    p = next(truth_blocks(sc, every=1, block=10**7))
-    k = int(round(t[corner] / (0.5 * sc.dt)))
-    assert math.degrees(p["lat"][k]) == pytest.approx(55.01, abs=1e-12)
-    assert math.degrees(p["lon"][k]) == pytest.approx(5.0, abs=1e-12)
-    assert math.degrees(p["lat"][0]) == pytest.approx(55.0, abs=1e-15)
+    r = 7.0 / math.radians(1.0)
+    p = next(truth_blocks(sc, every=1000, block=10**7))        # every 1 s
+    rm, rn = radii(p["lat"], 0.0)
+    north = (p["lat"] - math.radians(55.0)) * rm
+    east = (p["lon"] - math.radians(5.0)) * rn * math.cos(math.radians(55.0))
     speed = np.hypot(p["vel_ned"][:, 0], p["vel_ned"][:, 1])
-    assert speed[k // 2] == pytest.approx(8.0, rel=1e-2)       # along the first leg, at its speed
+    leg1 = math.radians(0.01) * radii(math.radians(55.005), 0.0)[0]
+    half = int((leg1 - r) / 2 / 8.0)
+    assert speed[half] == pytest.approx(8.0, rel=1e-3)
+    corner = np.array([leg1, 0.0])
+    dist = np.hypot(north - corner[0], east - corner[1])
+    assert dist.min() == pytest.approx(r * (math.sqrt(2.0) - 1.0), rel=2e-3), dist.min()
+    mid = int(np.argmin(dist))
+    rate = np.gradient(np.unwrap(p["rpy"][:, 2]))[mid]
+    assert rate == pytest.approx(speed[mid] / r, rel=1e-2) and speed[mid] == pytest.approx(7.0, rel=1e-2)
+    assert math.degrees(p["lat"][0]) == pytest.approx(55.0, abs=1e-15)
+    last = sc.track.t[-1]
+    end = next(truth_blocks(sc.with_overrides(duration=last - last % sc.output_interval), every=1, block=10**7))
+    assert math.degrees(end["lat"][-1]) == pytest.approx(55.01, abs=1e-6)
 
 
 # ------------------------------------------------------------------------------------------------ bad input
@@ -179,6 +188,9 @@ def test_bad_track_file_names_file_and_line(case, tmp_path):
     ("first waypoint with a speed", WAYPOINTS.format(duration=30).replace('longitude = "5 deg"\n[[',
                                                                           'longitude = "5 deg"\nspeed = "1 m/s"\n[[', 1),
      "motion.waypoint[0].speed"),
+    ("corner too tight for the turn rate", WAYPOINTS.format(duration=30).replace(
+        '[[motion.waypoint]]', '[motion]\nwaypoint_turn_rate = "0.1 deg/s"\n[[motion.waypoint]]', 1),
+     "motion.waypoint[1]"),
 ])
 def test_bad_track_scenario_names_the_key(case, text, key, tmp_path):
     (tmp_path / "track.csv").write_text("\n".join(GOOD_ROWS) + "\n")

@@ -106,19 +106,70 @@ def rhumb_distance(lat0, lon0, lat1, lon1) -> float:
     return WGS84_A * math.hypot(dlat, mean_cos * (lon1 - lon0))
 
 
-def waypoint_points(lat, lon, speed) -> dict[str, np.ndarray]:
-    """Points of a waypoint track: the waypoints at the times their rhumb legs take at the legs' speeds (speed[i]
-    is the speed of the leg arriving at waypoint i), with knots every WAYPOINT_KNOT_INTERVAL along each leg."""
+def waypoint_points(lat, lon, speed, turn_rate: float) -> dict[str, np.ndarray]:
+    """Points of a waypoint track: straight (rhumb) legs at the legs' speeds (speed[i] is the speed of the leg
+    arriving at waypoint i), each corner rounded by a circular arc tangent to both legs, of radius
+    (mean speed of the two legs) / turn_rate, flown with the speed changing linearly from one leg's to the next's;
+    knots every WAYPOINT_KNOT_INTERVAL along the legs and at least 8 per arc (at most 5 s apart). The track passes
+    the first and the last waypoint, and each corner at r (1 / cos(theta / 2) - 1) inside it (theta the course
+    change). Raises TrackError(waypoint index, ...) where a corner's arc needs more than half of a leg."""
+    n = len(lat)
+    corners = {}
+    for i in range(1, n - 1):
+        rm, rn = _radii(lat[i])
+        local = lambda j: np.array([(lat[j] - lat[i]) * rm, (lon[j] - lon[i]) * rn * math.cos(lat[i])])  # noqa: E731
+        back, ahead = -local(i - 1), local(i + 1)
+        d_in, d_out = back / np.linalg.norm(back), ahead / np.linalg.norm(ahead)
+        theta = math.atan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], float(d_in @ d_out))
+        if abs(theta) < 1e-9:
+            continue
+        r = 0.5 * (speed[i] + speed[i + 1]) / turn_rate
+        tangent = r * math.tan(0.5 * abs(theta))
+        if tangent > 0.5 * min(np.linalg.norm(back), np.linalg.norm(ahead)):
+            raise TrackError(str(i), f"the {math.degrees(abs(theta)):.3g} deg corner needs {tangent:.4g} m of each "
+                                     f"leg at this speed and turn rate (radius {r:.4g} m), more than half a leg")
+        corners[i] = (d_in, d_out, theta, r, tangent, rm, rn)
+
+    def geo(i, x):
+        rm, rn = corners[i][5], corners[i][6]
+        return lat[i] + x[0] / rm, lon[i] + x[1] / (rn * math.cos(lat[i]))
+
     t, la, lo = [0.0], [lat[0]], [lon[0]]
-    for i in range(1, len(lat)):
-        leg = rhumb_distance(lat[i - 1], lon[i - 1], lat[i], lon[i]) / speed[i]
-        n = max(1, int(math.ceil(leg / WAYPOINT_KNOT_INTERVAL)))
-        for k in range(1, n + 1):
-            f = k / n
-            t.append(t[-1] + leg / n)
-            la.append(lat[i - 1] + f * (lat[i] - lat[i - 1]))
-            lo.append(lon[i - 1] + f * (lon[i] - lon[i - 1]))
+    for i in range(1, n):
+        start = (la[-1], lo[-1])
+        stop = geo(i, -corners[i][0] * corners[i][4]) if i in corners else (lat[i], lon[i])
+        leg = rhumb_distance(*start, *stop) / speed[i]
+        steps = max(1, int(math.ceil(leg / WAYPOINT_KNOT_INTERVAL)))
+        t0 = t[-1]
+        for k in range(1, steps + 1):
+            f = k / steps
+            t.append(t0 + f * leg)
+            la.append(start[0] + f * (stop[0] - start[0]))
+            lo.append(start[1] + f * (stop[1] - start[1]))
+        if i not in corners:
+            continue
+        d_in, _, theta, r, tangent, _, _ = corners[i]
+        side = 1.0 if theta > 0.0 else -1.0
+        psi0 = math.atan2(d_in[1], d_in[0])
+        centre = -d_in * tangent - side * r * np.array([math.sin(psi0), -math.cos(psi0)])
+        v0, v1 = speed[i], speed[i + 1]
+        duration = 2.0 * r * abs(theta) / (v0 + v1)
+        steps = max(8, int(math.ceil(duration / 5.0)))
+        t0 = t[-1]
+        for k in range(1, steps + 1):
+            tau = duration * k / steps
+            psi = psi0 + side * (v0 * tau + 0.5 * (v1 - v0) * tau * tau / duration) / r
+            p = geo(i, centre + side * r * np.array([math.sin(psi), -math.cos(psi)]))
+            t.append(t0 + tau)
+            la.append(p[0])
+            lo.append(p[1])
     return {"t": np.asarray(t), "lat": np.asarray(la), "lon": np.asarray(lo)}
+
+
+def _radii(lat: float) -> tuple[float, float]:
+    w = 1.0 - WGS84_E2 * math.sin(lat) ** 2
+    rn = WGS84_A / math.sqrt(w)
+    return rn * (1.0 - WGS84_E2) / w, rn
 
 
 def snap_times(t: np.ndarray, dt: float) -> np.ndarray:
