@@ -27,7 +27,7 @@ TIME, LAT, LON, SPEED, HEADING = "time_s", "latitude_deg", "longitude_deg", "spe
 REQUIRED_COLUMNS = (TIME, LAT, LON)
 OPTIONAL_COLUMNS = (SPEED, HEADING)
 MAX_TRACK_BYTES = 64 << 20
-MAX_TRACK_POINTS = 1_000_000
+MAX_TRACK_POINTS = 200_000         # the points are kept in the run's metadata (run.json): 2 days of 1 s fixes
 MIN_COURSE_SPEED = 0.05           # m/s: below it the course over ground is undefined (give a heading column)
 WAYPOINT_KNOT_INTERVAL = 30.0     # s: knots along a waypoint leg, so the track is straight between the corners
 
