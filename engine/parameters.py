@@ -130,27 +130,26 @@ def mean_model(sc: Scenario) -> MeanMotion:
 
 
 def piece_table(sc: Scenario) -> dict[str, np.ndarray]:
-    """The mean motion's pieces for the kernel: the segment table's columns (t0, speed0, course0, accel, rate)
-    and the piece polynomials `poly` (pieces, 3, 7): SMOOTH speed and course change; TRACK latitude and
-    longitude offsets and heading; zeros (unused) for STEP."""
+    """The mean motion's pieces for the kernel: start times t0 and the piece polynomials `poly` (pieces, 3, 7) in
+    t - t0: STEP (the segment table) and SMOOTH speed and course change; TRACK latitude and longitude offsets and
+    heading."""
     model = mean_model(sc)
     if model == MeanMotion.STEP:
         seg = segment_table(sc)
-        seg["poly"] = np.zeros((len(seg["t0"]), 3, mean_motion.POLY_COEFFS))
-        return seg
+        poly = np.zeros((len(seg["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0, 0], poly[:, 0, 1] = seg["speed0"], seg["accel"]
+        poly[:, 1, 0], poly[:, 1, 1] = seg["course0"], seg["rate"]
+        return {"t0": seg["t0"], "poly": poly}
     if model == MeanMotion.SMOOTH:
         p = mean_motion.smooth_pieces(sc.segments, sc.speed, sc.transition, sc.duration)
         poly = np.zeros((len(p["t0"]), 3, mean_motion.POLY_COEFFS))
         poly[:, 0], poly[:, 1] = p["speed"], p["course"]
-        return {"t0": p["t0"], "speed0": p["speed"][:, 0], "course0": p["course"][:, 0], "accel": p["accel"],
-                "rate": p["rate"], "poly": poly}
+        return {"t0": p["t0"], "poly": poly}
     tr = sc.track
     t, lat, lon = (np.asarray(v) for v in (tr.t, tr.lat, tr.lon))
     s_lat, s_lon, s_heading = tracks.splines(t, lat, lon, np.asarray(tr.heading) if tr.heading else None)
     poly = np.stack([tracks.piece_coefficients(s) for s in (s_lat, s_lon, s_heading)], axis=1)
-    n = len(t) - 1
-    zeros = np.zeros(n)
-    return {"t0": t[:-1].copy(), "speed0": zeros, "course0": zeros, "accel": zeros, "rate": zeros, "poly": poly}
+    return {"t0": t[:-1].copy(), "poly": poly}
 
 
 def lever_arm_start(sc: Scenario, dispersion: dict, pieces: dict) -> dict:
@@ -198,11 +197,11 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         back = np.array([[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms])
         setattr(m, name, f64(back, wp.vec2d))
     m.n_segments = len(seg["t0"])
-    for key in ("t0", "speed0", "course0", "accel", "rate"):
-        setattr(m, f"seg_{key}", f64(seg[key]))
+    m.seg_t0 = f64(seg["t0"])
     m.mean_model = int(mean_model(sc))
     m.seg_poly = f64(seg["poly"])
-    m.poly_degree = 3 if sc.track is not None else mean_motion.POLY_COEFFS - 1
+    m.poly_degree = {MeanMotion.STEP: 1, MeanMotion.SMOOTH: mean_motion.POLY_COEFFS - 1,
+                     MeanMotion.TRACK: 3}[mean_model(sc)]
     m.track_lat0 = sc.track.lat[0] if sc.track is not None else 0.0
     m.track_lon0 = sc.track.lon[0] if sc.track is not None else 0.0
     m.track_h = sc.height

@@ -74,10 +74,6 @@ class Motion:
     term_phase: wp.array(dtype=wp.float64)
     n_segments: wp.int32
     seg_t0: wp.array(dtype=wp.float64)
-    seg_speed0: wp.array(dtype=wp.float64)
-    seg_course0: wp.array(dtype=wp.float64)   # course change accumulated before the segment
-    seg_accel: wp.array(dtype=wp.float64)
-    seg_rate: wp.array(dtype=wp.float64)
     ship_lat0: wp.array(dtype=wp.float64)     # indexed by the launch-local ship
     ship_lon0: wp.array(dtype=wp.float64)
     ship_h0: wp.array(dtype=wp.float64)
@@ -86,9 +82,11 @@ class Motion:
     term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
     term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
     mean_model: wp.int32                      # MeanMotion
-    poly_degree: wp.int32                     # highest power in seg_poly (6 SMOOTH, 3 TRACK)
-    seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: SMOOTH rows speed, course;
-                                              # TRACK rows latitude, longitude (offsets from track_lat0/lon0), heading
+    poly_degree: wp.int32                     # highest power in seg_poly (1 STEP, 6 SMOOTH, 3 TRACK)
+    seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
+                                              # course change accumulated before the piece (STEP: start value and
+                                              # constant rate); TRACK rows latitude, longitude (offsets from
+                                              # track_lat0/lon0), heading
     track_lat0: wp.float64
     track_lon0: wp.float64
     track_h: wp.float64                       # the height the track's velocities are taken at
@@ -148,7 +146,6 @@ class Oscillation:
 
     angle: wp.vec3d
     rate: wp.vec3d
-    angle_acc: wp.vec3d    # second derivative of the angles (the lever arm's angular acceleration)
     lin_vel: wp.vec3d
     lin_acc: wp.vec3d
 
@@ -159,7 +156,6 @@ def oscillation_zero(m: Motion):
     o = Oscillation()
     o.angle = wp.vec3d(m.roll_mean, m.pitch_mean, m.yaw_mean)
     o.rate = zero
-    o.angle_acc = zero
     o.lin_vel = zero
     o.lin_acc = zero
     return o
@@ -172,7 +168,6 @@ def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.
     r = o
     r.angle = o.angle + (amp * c) * w_angle
     r.rate = o.rate - (amp * om * s) * w_angle
-    r.angle_acc = o.angle_acc - (amp * om * om * c) * w_angle
     r.lin_vel = o.lin_vel - (amp * om * s) * w_lin
     r.lin_acc = o.lin_acc - (amp * om * om * c) * w_lin
     return r
@@ -282,17 +277,13 @@ def track_velocity(m: Motion, lat: wp.vec3d, lon: wp.vec3d):
 
 @wp.func
 def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    """The SMOOTH or TRACK mean motion (STEP is evaluated inline by course_at and kinematics_from, as before)."""
     zero = wp.float64(0.0)
     mean = Mean()
     mean.rate_dot = zero
     mean.vel = wp.vec3d(zero, zero, zero)
     mean.acc = wp.vec3d(zero, zero, zero)
-    if m.mean_model == MeanMotion.STEP:
-        mean.course = m.ship_course0[ship] + m.seg_course0[seg] + m.seg_rate[seg] * (t - m.seg_t0[seg])
-        mean.rate = m.seg_rate[seg]
-        mean.speed = m.seg_speed0[seg] + m.seg_accel[seg] * (t - m.seg_t0[seg])
-        mean.accel = m.seg_accel[seg]
-    elif m.mean_model == MeanMotion.SMOOTH:
+    if m.mean_model == MeanMotion.SMOOTH:
         tau = t - m.seg_t0[seg]
         v = poly_at(m, seg, 0, tau)
         c = poly_at(m, seg, 1, tau)
@@ -319,11 +310,26 @@ def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
 
 @wp.func
 def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    if m.mean_model == MeanMotion.STEP:
+        return m.ship_course0[ship] + m.seg_poly[seg, 1, 0] + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
     return mean_at(m, ship, seg, t).course
 
 
 @wp.func
-def body_rate_derivative(o: Oscillation, tr: Trig, heading_rate: wp.float64, heading_acc: wp.float64):
+def oscillation_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
+    """Second derivative of the oscillation's roll, pitch and yaw at t (the lever arm's angular acceleration);
+    its own loop, so that runs without a lever arm carry no extra term in the oscillation sums."""
+    acc = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    for i in range(m.n_terms):
+        om = m.term_omega[i]
+        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
+        acc = acc - (m.term_amplitude[i] * om * om * wp.cos(arg)) * m.term_w_angle[i]
+    return acc
+
+
+@wp.func
+def body_rate_derivative(o: Oscillation, angle_acc: wp.vec3d, tr: Trig, heading_rate: wp.float64,
+                         heading_acc: wp.float64):
     """d/dt of seed eq. 6's w_nb^b from the Euler angles' first and second derivatives."""
     sr = tr.roll[0]
     cr = tr.roll[1]
@@ -332,9 +338,9 @@ def body_rate_derivative(o: Oscillation, tr: Trig, heading_rate: wp.float64, hea
     dr = o.rate[0]
     dp = o.rate[1]
     return wp.vec3d(
-        o.angle_acc[0] - heading_acc * sp - heading_rate * dp * cp,
-        o.angle_acc[1] * cr - dp * dr * sr + heading_acc * sr * cp + heading_rate * (dr * cr * cp - dp * sr * sp),
-        -o.angle_acc[1] * sr - dp * dr * cr + heading_acc * cr * cp - heading_rate * (dr * sr * cp + dp * cr * sp),
+        angle_acc[0] - heading_acc * sp - heading_rate * dp * cp,
+        angle_acc[1] * cr - dp * dr * sr + heading_acc * sr * cp + heading_rate * (dr * cr * cp - dp * sr * sp),
+        -angle_acc[1] * sr - dp * dr * cr + heading_acc * cr * cp - heading_rate * (dr * sr * cp + dp * cr * sp),
     )
 
 
@@ -350,12 +356,23 @@ def lever_arm_point(k: Kinematics, w_dot: wp.vec3d, lever: wp.vec3d):
 
 
 @wp.func
-def kinematics_from(m: Motion, mean: Mean, o: Oscillation, tr: Trig):
+def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, tr: Trig,
+                    course: wp.float64):
     zero = wp.float64(0.0)
-    accel = mean.accel
-    turn_rate = mean.rate
-    speed = mean.speed
-    course = mean.course
+    accel = m.seg_poly[seg, 0, 1]
+    turn_rate = m.seg_poly[seg, 1, 1]
+    speed = m.seg_poly[seg, 0, 0] + accel * (t - m.seg_t0[seg])
+    rate_dot = zero
+    mean_vel = wp.vec3d(zero, zero, zero)
+    mean_acc = wp.vec3d(zero, zero, zero)
+    if m.mean_model != MeanMotion.STEP:
+        mean = mean_at(m, ship, seg, t)
+        accel = mean.accel
+        turn_rate = mean.rate
+        speed = mean.speed
+        rate_dot = mean.rate_dot
+        mean_vel = mean.vel
+        mean_acc = mean.acc
     sr = tr.roll[0]
     cr = tr.roll[1]
     sp = tr.pitch[0]
@@ -381,8 +398,8 @@ def kinematics_from(m: Motion, mean: Mean, o: Oscillation, tr: Trig):
         sc = tr.course[0]
         cc = tr.course[1]
         rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
-        vel = mean.vel + rz * o.lin_vel
-        acc = mean.acc + rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), o.lin_vel) + o.lin_acc)
+        vel = mean_vel + rz * o.lin_vel
+        acc = mean_acc + rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), o.lin_vel) + o.lin_acc)
     else:
         v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
         a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
@@ -403,7 +420,9 @@ def kinematics_from(m: Motion, mean: Mean, o: Oscillation, tr: Trig):
     k.vel = vel
     k.acc = acc
     if m.lever_on != 0:
-        k = lever_arm_point(k, body_rate_derivative(o, tr, heading_rate, mean.rate_dot + o.angle_acc[2]), m.lever_arm)
+        angle_acc = oscillation_angle_acc(m, ship, t)
+        k = lever_arm_point(k, body_rate_derivative(o, angle_acc, tr, heading_rate, rate_dot + angle_acc[2]),
+                            m.lever_arm)
     return k
 
 
@@ -441,8 +460,8 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         om = m.term_omega[i]
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
         o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
-    mean = mean_at(m, ship, seg, t)
-    return kinematics_from(m, mean, o, direct_trig(m, o, mean.course))
+    course = course_at(m, ship, seg, t)
+    return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
 
 @wp.struct
@@ -460,15 +479,14 @@ def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.floa
     t1 = t0 + C2 * hs
     t2 = t0 + C3 * hs
     osc = oscillation_nodes(m, ship, t_end)
-    mean_end = mean_at(m, ship, seg, t_end)
-    mean1 = mean_at(m, ship, seg, t1)
-    mean2 = mean_at(m, ship, seg, t2)
-    course_end = mean_end.course
+    course_end = course_at(m, ship, seg, t_end)
+    course1 = course_at(m, ship, seg, t1)
+    course2 = course_at(m, ship, seg, t2)
     trig_end = direct_trig(m, osc.end, course_end)
     k = KinematicsNodes()
-    k.end = kinematics_from(m, mean_end, osc.end, trig_end)
-    k.mid1 = kinematics_from(m, mean1, osc.mid1, nearby_trig(m, trig_end, osc.end, course_end, osc.mid1, mean1.course))
-    k.mid2 = kinematics_from(m, mean2, osc.mid2, nearby_trig(m, trig_end, osc.end, course_end, osc.mid2, mean2.course))
+    k.end = kinematics_from(m, ship, seg, t_end, osc.end, trig_end, course_end)
+    k.mid1 = kinematics_from(m, ship, seg, t1, osc.mid1, nearby_trig(m, trig_end, osc.end, course_end, osc.mid1, course1), course1)
+    k.mid2 = kinematics_from(m, ship, seg, t2, osc.mid2, nearby_trig(m, trig_end, osc.end, course_end, osc.mid2, course2), course2)
     return k
 
 

@@ -321,4 +321,5 @@ def test_scenarios_without_the_new_keys_keep_the_step_profile():
         sc = load_scenario(path)
         if sc.transition == 0.0 and sc.track is None:
             assert mean_model(sc) == MeanMotion.STEP
-            assert not np.any(piece_table(sc)["poly"])
+            poly = piece_table(sc)["poly"]
+            assert not np.any(poly[:, :, 2:]) and not np.any(poly[:, 2])     # start value and constant rate
