@@ -14,7 +14,8 @@ import numpy as np
 
 from .devices import warp
 from .physics import philox
-from .physics.choices import VelocityModel, VerticalChannel
+from .physics import mean_motion, track as tracks
+from .physics.choices import MeanMotion, VelocityModel, VerticalChannel
 from .physics.earth import earth_model
 from .physics.sensor_model import active_terms, gauss_markov_coefficients, random_walk_coefficients, uses_full_model
 from .scenario import Scenario
@@ -145,6 +146,54 @@ def segment_table(sc: Scenario) -> dict[str, np.ndarray]:
             (("t0", t0), ("speed0", speed0), ("course0", course0), ("accel", accel), ("rate", rate))}
 
 
+def mean_model(sc: Scenario) -> MeanMotion:
+    if sc.track is not None:
+        return MeanMotion.TRACK
+    return MeanMotion.SMOOTH if sc.transition > 0.0 else MeanMotion.STEP
+
+
+def piece_table(sc: Scenario) -> dict[str, np.ndarray]:
+    """The mean motion's pieces for the kernel: start times t0 and the piece polynomials `poly` (pieces, 3, 7) in
+    t - t0: STEP (the segment table) and SMOOTH speed and course change; TRACK latitude and longitude offsets and
+    heading."""
+    model = mean_model(sc)
+    if model == MeanMotion.STEP:
+        seg = segment_table(sc)
+        poly = np.zeros((len(seg["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0, 0], poly[:, 0, 1] = seg["speed0"], seg["accel"]
+        poly[:, 1, 0], poly[:, 1, 1] = seg["course0"], seg["rate"]
+        return {"t0": seg["t0"], "poly": poly}
+    if model == MeanMotion.SMOOTH:
+        p = mean_motion.smooth_pieces(sc.segments, sc.speed, sc.transition, sc.duration)
+        poly = np.zeros((len(p["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0], poly[:, 1] = p["speed"], p["course"]
+        return {"t0": p["t0"], "poly": poly}
+    tr = sc.track
+    t, lat, lon = (np.asarray(v) for v in (tr.t, tr.lat, tr.lon))
+    s_lat, s_lon, s_heading = tracks.splines(t, lat, lon, np.asarray(tr.heading) if tr.heading else None)
+    poly = np.stack([tracks.piece_coefficients(s) for s in (s_lat, s_lon, s_heading)], axis=1)
+    return {"t0": t[:-1].copy(), "poly": poly}
+
+
+def lever_arm_start(sc: Scenario, dispersion: dict, pieces: dict) -> dict:
+    """The start of each ship's IMU point: the centre of rotation's start (initial.latitude/longitude, or the
+    track's first point) moved by the lever arm C_b^n(0) l in the attitude at t = 0."""
+    from .physics.attitude import dcm_from_quat, quat_from_euler
+
+    terms = oscillation_terms(sc)
+    n = len(dispersion["lat0"])
+    rpy = np.tile([sc.roll_mean, sc.pitch_mean, sc.yaw_mean], (n, 1))
+    for k, (channel, amplitude, _, phase) in enumerate(terms):
+        if channel < 3:
+            rpy[:, channel] += amplitude * np.cos(phase + dispersion["phase"][:, k])
+    rpy[:, 2] += pieces["poly"][0, 2, 0] if mean_model(sc) == MeanMotion.TRACK else dispersion["course0"]
+    d = dcm_from_quat(quat_from_euler(rpy)) @ np.asarray(sc.lever_arm)
+    lat, h = dispersion["lat0"], dispersion["h0"]
+    earth = earth_model(lat, h)
+    return {**dispersion, "lat0": lat + d[:, 0] / (earth["R_M"] + h),
+            "lon0": dispersion["lon0"] + d[:, 1] / ((earth["R_N"] + h) * np.cos(lat)), "h0": h - d[:, 2]}
+
+
 def build_motion(sc: Scenario, dispersion: dict, device: str):
     """The trajectory model of the given ships (launch-local order) on a device."""
     wp = warp()
@@ -152,7 +201,9 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
 
     real_terms = oscillation_terms(sc)
     terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
-    seg = segment_table(sc)
+    seg = piece_table(sc)
+    if any(sc.lever_arm):
+        dispersion = lever_arm_start(sc, dispersion, seg)
     f64 = lambda values, dtype=wp.float64: wp.array(values, dtype=dtype, device=device)  # noqa: E731
     m = Motion()
     m.velocity_model = int(VelocityModel.from_label(sc.velocity_model))
@@ -169,8 +220,16 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         back = np.array([[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms])
         setattr(m, name, f64(back, wp.vec2d))
     m.n_segments = len(seg["t0"])
-    for key in ("t0", "speed0", "course0", "accel", "rate"):
-        setattr(m, f"seg_{key}", f64(seg[key]))
+    m.seg_t0 = f64(seg["t0"])
+    m.mean_model = int(mean_model(sc))
+    m.seg_poly = f64(seg["poly"])
+    m.poly_degree = {MeanMotion.STEP: 1, MeanMotion.SMOOTH: mean_motion.POLY_COEFFS - 1,
+                     MeanMotion.TRACK: 3}[mean_model(sc)]
+    m.track_lat0 = sc.track.lat[0] if sc.track is not None else 0.0
+    m.track_lon0 = sc.track.lon[0] if sc.track is not None else 0.0
+    m.track_h = sc.height
+    m.lever_on = int(any(sc.lever_arm))
+    m.lever_arm = wp.vec3d(*sc.lever_arm)
     for key in ("lat0", "lon0", "h0", "course0", "phase"):
         setattr(m, f"ship_{key}", f64(dispersion[key]))
     return m
