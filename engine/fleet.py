@@ -26,8 +26,10 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion)."""
-    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion, a sea with the
+    same phases for the fleet)."""
+    same_sea = sc.sea is None or sc.sea.phases == "fleet"
+    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and same_sea
 
 
 def truth_mode(sc: Scenario, requested: str = "auto") -> str:

@@ -13,6 +13,7 @@ import numpy as np
 
 from .devices import warp
 from .physics import philox
+from .physics import sea as sea_physics
 from .physics.choices import VelocityModel, VerticalChannel
 from .physics.earth import earth_model
 from .physics.sensor_model import active_terms, gauss_markov_coefficients, random_walk_coefficients, uses_full_model
@@ -90,7 +91,12 @@ def draw_dispersion(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
                                   philox.stream_id(philox.DOMAIN_OSCILLATION_PHASE, draw)[None, :])
         w = philox.philox4x32_10(ctr, philox.seed_key(sc.seed))
         phase[:, :len(terms)] = 2.0 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
-    return {"lat0": lat0, "lon0": lon0, "h0": np.full(n, sc.height), "course0": course0, "phase": phase}
+    out = {"lat0": lat0, "lon0": lon0, "h0": np.full(n, sc.height), "course0": course0, "phase": phase}
+    if sc.sea is not None:
+        # "fleet": every ship the phases of ship 0 (one trajectory, so the truth can be shared)
+        keyed = ships if sc.sea.phases == "per-ship" else np.zeros_like(ships)
+        out["sea_phase"] = sea_physics.phases(sc.seed, keyed, sc.sea.components)
+    return out
 
 
 def oscillation_terms(sc: Scenario) -> list[tuple[int, float, float, float]]:
@@ -150,7 +156,40 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         setattr(m, f"seg_{key}", f64(seg[key]))
     for key in ("lat0", "lon0", "h0", "course0", "phase"):
         setattr(m, f"ship_{key}", f64(dispersion[key]))
+    _set_sea(m, sc, dispersion, f64)
     return m
+
+
+def sea_knot_subs(sc: Scenario) -> int:
+    """Sub-intervals (T/2) per knot interval of the sea's spline truth."""
+    return 2 * round(sc.sea.knot_interval / sc.dt)
+
+
+def _set_sea(m, sc: Scenario, dispersion: dict, f64) -> None:
+    """The sea's components and per-ship phases (one dummy component when there is no [sea])."""
+    wp = warp()
+    from fleetins.kernels.trajectory import vec6d
+
+    m.sea_on = int(sc.sea is not None)
+    if sc.sea is None:
+        m.sea_n, m.sea_knot_subs, m.sea_hs, m.sea_knot_dt, m.sea_inv_knot_dt = 0, 1, 0.0, 0.0, 0.0
+        m.sea_omega = f64([0.0])
+        m.sea_cos = f64(np.zeros((1, 6)), vec6d)
+        m.sea_sin = f64(np.zeros((1, 6)), vec6d)
+        m.sea_phase = f64(np.zeros((1, 1)))
+        return
+    comp = sea_physics.components(sc.sea)
+    subs = sea_knot_subs(sc)
+    hs = 0.5 * sc.dt
+    m.sea_n = sc.sea.components
+    m.sea_knot_subs = subs
+    m.sea_hs = hs
+    m.sea_knot_dt = float(subs) * hs
+    m.sea_inv_knot_dt = 1.0 / m.sea_knot_dt
+    m.sea_omega = f64(comp.encounter)
+    m.sea_cos = f64(np.ascontiguousarray(comp.cos_coef.T), vec6d)
+    m.sea_sin = f64(np.ascontiguousarray(comp.sin_coef.T), vec6d)
+    m.sea_phase = f64(np.ascontiguousarray(dispersion["sea_phase"]), wp.float64)
 
 
 def build_imu(sc: Scenario, sensors: dict, device: str):

@@ -2,7 +2,7 @@
 
 A scenario file has the tables ``[run]``, ``[fleet]``, ``[initial]``, ``[motion]``
 (with ``[[motion.segment]]`` entries), ``[oscillation]`` and ``[imu]`` with
-``[imu.gyro]`` / ``[imu.accel]``. Every physical value is a quantity string with a unit
+``[imu.gyro]`` / ``[imu.accel]``, and optionally ``[sea]``. Every physical value is a quantity string with a unit
 ("2 ms", "0.01 deg/h", see ``engine/units.py``); a bare number is an error.
 Unknown keys anywhere are errors. Only ``run.duration``, ``initial.latitude``
 and ``initial.longitude`` are required; ``scenarios/seed-paper.toml`` shows
@@ -25,6 +25,10 @@ directory name; values that no vessel reaches are refused (speeds beyond
 ``MAX_RATE``, oscillations shorter than ``MIN_UPDATES_PER_PERIOD`` updates,
 sensor errors beyond ``SENSOR_LIMITS``), and so are dispersed starts that could
 reach past ``POLE_LIMIT_DEG`` (``DISPERSION_SIGMAS`` sigma).
+
+Sea: ``[sea]`` realises an irregular sea (engine/physics/sea.py: spectrum, sea-state code, response
+operators) as a sum of sinusoids with per-ship random phases; its motion adds to ``[oscillation]``'s
+(means and explicit sinusoids, which may be given too).
 
 Sensors: each triad takes the datasheet terms of kernels/imu.py under canonical snake_case keys
 or the names of MATLAB's gyroparams/accelparams (``NoiseDensity``, ``BiasInstability``...; one
@@ -97,7 +101,7 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "sea", "imu")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
@@ -133,6 +137,12 @@ _SENSOR_DIMENSIONS = {
     "accel": {"bias": "accel", "noise": "vrw", "random_walk": "accel_rw",
               "resolution": ("velocity_increment", "accel")},
 }
+_SEA_KEYS = ("spectrum", "sea_state", "significant_wave_height", "peak_period", "gamma", "relative_heading",
+             "spreading", "spreading_exponent", "components", "phases", "knot_interval", "ship", "length", "beam",
+             "draft", "metacentric_height", "roll_period", "roll_damping")
+MAX_SEA_COMPONENTS = 1024
+SEA_PHASES = ("per-ship", "fleet")
+MAX_KNOT_INTERVAL = 0.1  # s: the default knot interval of the sea's spline truth (the largest multiple of dt <= it)
 _TERM_KEYS = ("amplitude", "period", "frequency", "phase")
 _SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn")
 _SEGMENT_EXTRAS = {  # optional keys allowed beside kind and duration
@@ -244,6 +254,7 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
+    sea: Any = None   # engine.physics.sea.SeaSpec of the [sea] table, or None
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""
@@ -376,6 +387,8 @@ class _Table:
     def quantity(self, name: str, dimension: str, default: str | None = None, required: bool = False) -> float:
         _record(self, name, "quantity", dimension=dimension, default=default, required=required)
         value = self.raw(name, required)
+        if value is _MISSING and default is None:
+            return None   # an optional key without a default (the caller decides)
         return _quantity(default if value is _MISSING else value, self.child(name), dimension)
 
     def string(self, name: str, default: str | None = None, choices=None, required: bool = False,
@@ -390,6 +403,16 @@ class _Table:
         if choices is not None and value not in choices:
             raise _Invalid(self.child(name), f"{value!r} is not one of {', '.join(map(repr, choices))}")
         return value
+
+    def number(self, name: str, default: float) -> float:
+        """A plain dimensionless TOML number (integer or float)."""
+        _record(self, name, "number", default=default)
+        value = self.raw(name)
+        if value is _MISSING:
+            return default
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise _Invalid(self.child(name), f"finite number expected, got {_toml_type(value)}")
+        return float(value)
 
     def integer(self, name: str, default: int) -> int:
         _record(self, name, "integer", default=default)
@@ -537,6 +560,8 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields["velocity_model"] = motion.string("velocity_model", VelocityModel.COURSE.label, VelocityModel.labels())
     fields["segments"] = _segments(motion, fields["dt"], fields["speed"])
     fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS), fields["dt"], fields["height"]))
+    if root.has("sea"):
+        fields["sea"] = _sea(root.table("sea", _SEA_KEYS), fields)
     imu = root.table("imu", ("grade", "gyro", "accel"))
     grade = imu.string("grade", None, GRADES)
     h = 0.5 * fields["dt"]
@@ -808,6 +833,125 @@ def _term(table: _Table, dimension: str, dt: float) -> Sinusoid:
     return Sinusoid(amplitude, omega, table.quantity("phase", "angle", "0 rad"))
 
 
+def _sea(table: _Table, fields: dict) -> "SeaSpec":
+    """The [sea] table: spectrum and sea state, heading, spreading, realisation and the ship's response."""
+    from .physics import sea as sea_physics
+
+    spectrum = table.string("spectrum", "jonswap", sea_physics.SPECTRA)
+    code = table.integer("sea_state", None)
+    hs = table.quantity("significant_wave_height", "length", None)
+    tp = table.quantity("peak_period", "time", None)
+    gamma = table.number("gamma", sea_physics.DEFAULT_GAMMA)
+    heading = table.quantity("relative_heading", "angle", "180 deg")
+    spreading = table.string("spreading", "none", sea_physics.SPREADINGS)
+    exponent = table.number("spreading_exponent", 1.0)
+    count = table.integer("components", sea_physics.DEFAULT_COMPONENTS)
+    phases = table.string("phases", "per-ship", SEA_PHASES)
+    dt = fields["dt"]
+    knot_default = max(1, math.floor(MAX_KNOT_INTERVAL / dt * (1.0 + MULTIPLE_RTOL))) * dt
+    knot = table.quantity("knot_interval", "time", None)
+    ship_name = table.string("ship", "frigate", sea_physics.SHIPS)
+    hull = {name: table.quantity(key, "length", None) for name, key in
+            (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height"))}
+    roll_period = table.quantity("roll_period", "time", None)
+    roll_damping = table.number("roll_damping", None)
+
+    if code is not None:
+        if table.has("significant_wave_height"):
+            raise _Invalid(table.child("significant_wave_height"), "give sea_state or significant_wave_height, "
+                                                                   "not both")
+        if not 0 <= code <= 8:
+            raise _Invalid(table.child("sea_state"), f"WMO sea-state code 0 to 8 expected, got {code}")
+        hs, tp_code = sea_physics.sea_state(code)
+        tp = tp_code if tp is None else tp
+    elif hs is None:
+        raise _Invalid(table.child("significant_wave_height"), "missing required key (or give sea_state)")
+    elif tp is None:
+        raise _Invalid(table.child("peak_period"), "missing required key (with significant_wave_height)")
+    if hs < 0.0:
+        raise _Invalid(table.child("significant_wave_height"), "must be >= 0")
+    if hs > 20.0:
+        raise _Invalid(table.child("significant_wave_height"), f"{hs:g} m is beyond any measured sea (<= 20 m)")
+    _positive(tp, table.child("peak_period"))
+    if table.has("gamma"):
+        if spectrum != "jonswap":
+            raise _Invalid(table.child("gamma"), "the peak enhancement factor applies to spectrum = \"jonswap\" only")
+        if not 1.0 <= gamma <= 10.0:
+            raise _Invalid(table.child("gamma"), f"must be between 1 and 10 (1 is Pierson-Moskowitz), got {gamma:g}")
+    if table.has("spreading_exponent"):
+        if spreading != "cos-2s":
+            raise _Invalid(table.child("spreading_exponent"), "applies to spreading = \"cos-2s\" only")
+        if not 0.0 < exponent <= 100.0:
+            raise _Invalid(table.child("spreading_exponent"), f"must be > 0 and <= 100, got {exponent:g}")
+    if not 1 <= count <= MAX_SEA_COMPONENTS:
+        raise _Invalid(table.child("components"), f"must be between 1 and {MAX_SEA_COMPONENTS}, got {count}")
+    if knot is None:
+        knot = knot_default
+    else:
+        _positive(knot, table.child("knot_interval"))
+        if _multiple(knot, dt) is None:
+            raise _Invalid(table.child("knot_interval"), f"must be a whole multiple of run.dt ({dt:g} s)")
+        if knot > 1.0:
+            raise _Invalid(table.child("knot_interval"), "must be <= 1 s")
+        knot = _multiple(knot, dt) * dt
+    for name, key in (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height")):
+        if hull[name] is not None:
+            _positive(hull[name], table.child(key))
+    if roll_period is not None:
+        _positive(roll_period, table.child("roll_period"))
+    if roll_damping is not None and not 0.0 < roll_damping <= 1.0:
+        raise _Invalid(table.child("roll_damping"), f"damping ratio must be > 0 and <= 1, got {roll_damping:g}")
+    ship = sea_physics.ship_preset(ship_name, roll_period=roll_period, roll_damping=roll_damping, **hull)
+    if not ship.roll_period > 0.0:
+        raise _Invalid(table.child("metacentric_height" if table.has("metacentric_height") else "beam"),
+                       f"the IMO roll-period formula gives {ship.roll_period:.3g} s for these dimensions: give "
+                       "roll_period")
+    spec = sea_physics.SeaSpec(spectrum=spectrum, hs=hs, tp=tp, gamma=gamma, relative_heading=heading,
+                               spreading=spreading, spreading_s=exponent, components=count,
+                               speed=fields["speed"], ship=ship, phases=phases, knot_interval=knot)
+    _check_sea_motion(table, spec, fields, code is not None)
+    return spec
+
+
+def _check_sea_motion(table: _Table, spec, fields: dict, from_code: bool) -> None:
+    """The sea's motion, added to [oscillation]'s, within the limits the explicit sinusoids obey (bounded by the
+    sums of the component amplitudes)."""
+    from .physics import sea as sea_physics
+
+    key = table.child("sea_state" if from_code else "significant_wave_height")
+    comp = sea_physics.components(spec)
+    amp, om = comp.amplitude, comp.encounter
+    moving = (amp > 0.0).any(axis=0)
+    if moving.any():
+        shortest = 2.0 * math.pi / max(om[moving].max(), 1e-300)
+        if shortest < MIN_UPDATES_PER_PERIOD * fields["dt"]:
+            raise _Invalid(key, f"the sea's shortest encounter period {shortest:.4g} s is shorter than "
+                                f"{MIN_UPDATES_PER_PERIOD} updates of run.dt: shorten run.dt")
+        if shortest < 8.0 * spec.knot_interval:
+            raise _Invalid(table.child("knot_interval"), f"{spec.knot_interval:g} s is longer than 1/8 of the sea's "
+                                                         f"shortest encounter period ({shortest:.4g} s)")
+    for i, channel in enumerate(sea_physics.CHANNELS):
+        explicit = fields[channel]
+        if i < 3:
+            rate = (amp[i] * om).sum() + sum(t.amplitude * t.omega for t in explicit)
+            if rate > MAX_RATE:
+                raise _Invalid(key, f"peak {channel} rate {rate:.6g} rad/s (sum over the sea's components and "
+                                    f"[oscillation]) is beyond any vessel (<= {MAX_RATE:g} rad/s)")
+        else:
+            accel = (amp[i] * om**2).sum() + sum(t.amplitude * t.omega**2 for t in explicit)
+            if accel > MAX_ACCELERATION:
+                raise _Invalid(key, f"peak {channel} acceleration {accel:.6g} m/s^2 is beyond any vessel "
+                                    f"(<= {MAX_ACCELERATION:g} m/s^2)")
+    pitch = abs(fields["pitch_mean"]) + amp[1].sum() + sum(t.amplitude for t in fields["pitch"])
+    if pitch >= math.pi / 2:
+        raise _Invalid(key, "pitch_mean plus the pitch amplitudes of the sea and [oscillation] reach 90 deg "
+                            "(Euler-angle singularity)")
+    heave = abs(fields["height"]) + amp[5].sum() + sum(t.amplitude for t in fields["heave"])
+    if heave > MAX_HEIGHT:
+        raise _Invalid(key, f"initial.height plus the heave amplitudes reaches {heave:g} m, beyond the validated "
+                            f"|height| <= {MAX_HEIGHT:g} m")
+
+
 def _with_preset(table: _Table, kind: str, grade: str | None) -> _Table:
     """The sensor table with the preset's value of every term the table does not write (under any spelling)."""
     if not grade:
@@ -929,6 +1073,12 @@ yaw = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequenc
 surge = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 sway = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 heave = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
+[sea]
+sea_state = 3
+spectrum = "jonswap"
+gamma = 3.3
+spreading = "cos-2s"
+spreading_exponent = 2
 """
 
 

@@ -1,7 +1,11 @@
 """Ship trajectory generator: analytic motion truth in t, integrated position truth, exact IMU increments.
 
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
-oscillation (surge, sway, heave) adds to the mean motion. Two velocity models: "body" (seed eq. 4,
+oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea (engine/physics/sea.py): its
+six channels are a C2 piecewise quintic Hermite in time through the exact sum of its wave components at knots
+every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is the truth; the
+current knot interval's coefficients are a pure function of (ship, knot) carried in the TruthState. Two velocity
+models: "body" (seed eq. 4,
 V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
 level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
 
@@ -24,6 +28,7 @@ from .earth import earth_point, earth_rate_ned, gravity_ned, position_rate, shif
 wp.set_module_options({"enable_backward": False})
 
 CHANNEL_INDEX = {"roll": 0, "pitch": 1, "yaw": 2, "surge": 3, "sway": 4, "heave": 5}
+vec6d = wp.types.vector(length=6, dtype=wp.float64)   # the six channels, in CHANNEL_INDEX order
 
 
 def _lobatto4():
@@ -81,6 +86,16 @@ class Motion:
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
     term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
     term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
+    sea_on: wp.int32
+    sea_n: wp.int32                          # wave components
+    sea_knot_subs: wp.int64                  # sub-intervals per knot interval
+    sea_hs: wp.float64                       # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
+    sea_knot_dt: wp.float64                  # knot interval, s
+    sea_inv_knot_dt: wp.float64
+    sea_omega: wp.array(dtype=wp.float64)    # encounter frequency of each component
+    sea_cos: wp.array(dtype=vec6d)           # channel = sum cos_coef cos(arg) - sin_coef sin(arg)
+    sea_sin: wp.array(dtype=vec6d)
+    sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
 
 
 @wp.struct
@@ -108,6 +123,20 @@ class TruthNode:
 
 
 @wp.struct
+class SeaSpline:
+    """The sea's six channels on one knot interval: sum_k c_k tau^k, tau = (t - t0) / knot interval."""
+
+    knot: wp.int64         # -1: none yet
+    t0: wp.float64
+    c0: vec6d
+    c1: vec6d
+    c2: vec6d
+    c3: vec6d
+    c4: vec6d
+    c5: vec6d
+
+
+@wp.struct
 class TruthState:
     lat: wp.float64
     lon: wp.float64
@@ -117,6 +146,7 @@ class TruthState:
     h_c: wp.float64
     segment: wp.int32
     node: TruthNode        # truth at the current time, start node of the next sub-interval
+    sea: SeaSpline         # the current knot interval of a [sea]
 
 
 @wp.func
@@ -162,6 +192,107 @@ def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.
     return r
 
 
+@wp.func
+def sea_unset():
+    sp = SeaSpline()
+    sp.knot = wp.int64(-1)
+    return sp
+
+
+@wp.func
+def sea_knot_time(m: Motion, knot: wp.int64):
+    return wp.float64(knot * m.sea_knot_subs) * m.sea_hs
+
+
+@wp.struct
+class SeaExact:
+    value: vec6d
+    rate: vec6d
+    accel: vec6d
+
+
+@wp.func
+def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
+    """The exact sum of the sea's components at t: channel values and their first and second derivatives."""
+    e = SeaExact()
+    for j in range(m.sea_n):
+        om = m.sea_omega[j]
+        arg = om * t + m.sea_phase[ship, j]
+        c = wp.cos(arg)
+        s = wp.sin(arg)
+        v = c * m.sea_cos[j] - s * m.sea_sin[j]
+        e.value = e.value + v
+        e.rate = e.rate - om * (s * m.sea_cos[j] + c * m.sea_sin[j])
+        e.accel = e.accel - (om * om) * v
+    return e
+
+
+@wp.func
+def sea_spline(m: Motion, ship: wp.int32, knot: wp.int64):
+    """The quintic Hermite of knot interval `knot` through the exact values and derivatives at its two ends."""
+    t0 = sea_knot_time(m, knot)
+    a = sea_exact(m, ship, t0)
+    b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
+    h = m.sea_knot_dt
+    dq = b.value - a.value
+    d0 = h * a.rate
+    d1 = h * b.rate
+    s0 = (h * h) * a.accel
+    s1 = (h * h) * b.accel
+    sp = SeaSpline()
+    sp.knot = knot
+    sp.t0 = t0
+    sp.c0 = a.value
+    sp.c1 = d0
+    sp.c2 = wp.float64(0.5) * s0
+    sp.c3 = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 - wp.float64(1.5) * s0 \
+        + wp.float64(0.5) * s1
+    sp.c4 = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 + wp.float64(1.5) * s0 - s1
+    sp.c5 = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 - wp.float64(0.5) * s0 \
+        + wp.float64(0.5) * s1
+    return sp
+
+
+@wp.func
+def sea_interval(m: Motion, ship: wp.int32, sp: SeaSpline, index: wp.int64):
+    """The knot interval holding sub-interval `index`: the carried one, or recomputed when it changes."""
+    knot = index / m.sea_knot_subs
+    if knot == sp.knot:
+        return sp
+    return sea_spline(m, ship, knot)
+
+
+@wp.func
+def sea_knot_at(m: Motion, t: wp.float64):
+    """Index of the knot interval that starts at or before t and ends after it (t = float64(index) * hs gives
+    the knot of sub-interval `index`, by the same float products)."""
+    j = wp.int64(t * m.sea_inv_knot_dt)
+    while sea_knot_time(m, j + wp.int64(1)) <= t:
+        j = j + wp.int64(1)
+    while j > wp.int64(0) and sea_knot_time(m, j) > t:
+        j = j - wp.int64(1)
+    return j
+
+
+@wp.func
+def sea_add(o: Oscillation, sp: SeaSpline, m: Motion, t: wp.float64):
+    """Add the spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
+    tau = (t - sp.t0) * m.sea_inv_knot_dt
+    v = ((((sp.c5 * tau + sp.c4) * tau + sp.c3) * tau + sp.c2) * tau + sp.c1) * tau + sp.c0
+    d = (((wp.float64(5.0) * tau * sp.c5 + wp.float64(4.0) * sp.c4) * tau + wp.float64(3.0) * sp.c3) * tau
+         + wp.float64(2.0) * sp.c2) * tau + sp.c1
+    dd = ((wp.float64(20.0) * tau * sp.c5 + wp.float64(12.0) * sp.c4) * tau + wp.float64(6.0) * sp.c3) * tau \
+        + wp.float64(2.0) * sp.c2
+    k1 = m.sea_inv_knot_dt
+    k2 = k1 * k1
+    r = o
+    r.angle = o.angle + wp.vec3d(v[0], v[1], v[2])
+    r.rate = o.rate + k1 * wp.vec3d(d[0], d[1], d[2])
+    r.lin_vel = o.lin_vel + k1 * wp.vec3d(d[3], d[4], d[5])
+    r.lin_acc = o.lin_acc + k2 * wp.vec3d(dd[3], dd[4], dd[5])
+    return r
+
+
 @wp.struct
 class OscillationNodes:
     mid1: Oscillation
@@ -170,9 +301,11 @@ class OscillationNodes:
 
 
 @wp.func
-def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
+def oscillation_nodes(m: Motion, ship: wp.int32, sea: SeaSpline, t0: wp.float64, t_end: wp.float64,
+                      hs: wp.float64):
     """Oscillation at the two interior Lobatto nodes and the end of a sub-interval: one sin/cos per term at the
-    end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h)."""
+    end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h); the sea
+    from its spline on the current knot interval."""
     n = OscillationNodes()
     n.mid1 = oscillation_zero(m)
     n.mid2 = oscillation_zero(m)
@@ -190,6 +323,10 @@ def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
         k2 = m.term_back2[i]
         n.mid1 = oscillation_add(n.mid1, wa, wl, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
         n.mid2 = oscillation_add(n.mid2, wa, wl, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
+    if m.sea_on != 0:
+        n.mid1 = sea_add(n.mid1, sea, m, t0 + C2 * hs)
+        n.mid2 = sea_add(n.mid2, sea, m, t0 + C3 * hs)
+        n.end = sea_add(n.end, sea, m, t_end)
     return n
 
 
@@ -303,6 +440,8 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         om = m.term_omega[i]
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
         o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
+    if m.sea_on != 0:
+        o = sea_add(o, sea_spline(m, ship, sea_knot_at(m, t)), m, t)
     course = course_at(m, ship, seg, t)
     return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
@@ -316,12 +455,12 @@ class KinematicsNodes:
 
 @wp.func
 def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.float64, t_end: wp.float64,
-                           hs: wp.float64):
+                           hs: wp.float64, sea: SeaSpline):
     """Kinematics at the interior Lobatto nodes and the end of [t0, t0 + hs]: transcendental functions only at
     the end node, the interior nodes by exact angle shifts from it."""
     t1 = t0 + C2 * hs
     t2 = t0 + C3 * hs
-    osc = oscillation_nodes(m, ship, t_end)
+    osc = oscillation_nodes(m, ship, sea, t0, t_end, hs)
     course_end = course_at(m, ship, seg, t_end)
     course1 = course_at(m, ship, seg, t1)
     course2 = course_at(m, ship, seg, t2)
@@ -379,7 +518,10 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
         # the start node belongs to the new segment (its acceleration or turn rate jumps here)
         n0 = truth_start(m, ship, t0, st.lat, st.h, s)
 
-    nodes = subinterval_kinematics(m, ship, s, t0, t1, hs)
+    sea = st.sea
+    if m.sea_on != 0:
+        sea = sea_interval(m, ship, st.sea, index)
+    nodes = subinterval_kinematics(m, ship, s, t0, t1, hs, sea)
     k1 = nodes.mid1
     k2 = nodes.mid2
     k3 = nodes.end
@@ -418,6 +560,7 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
     new.h = h
     new.h_c = h_c
     new.segment = s
+    new.sea = sea
     new.node = truth_node(k3, wp.sin(new.lat), wp.cos(new.lat), new.h)
     out.dv = out.dv + hs * B0 * new.node.f_b
     out.dtheta = out.dtheta + hs * B0 * new.node.w_ib_b

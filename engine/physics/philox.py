@@ -24,6 +24,8 @@ DOMAIN_OSCILLATION_PHASE = 3
 DOMAIN_SENSOR_TERMS = 4      # per-ship constants of the datasheet terms (asymmetry, misalignment, g-sensitivity,
 #                              Gauss-Markov start), step 0 (layout: engine/parameters.py SENSOR_TERM_DRAWS)
 DOMAIN_SENSOR_PROCESS = 5    # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
+DOMAIN_SEA_PHASE = 6         # phases of the [sea] wave components, per (ship, component), step 0
+#                              (engine/physics/sea.py `phases`)
 DRAWS_PER_DOMAIN = 1 << 16
 
 

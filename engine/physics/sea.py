@@ -1,0 +1,386 @@
+"""Irregular seas and a ship's response to them, host side (numpy): spectra, sea-state codes, response amplitude
+operators (RAOs), and the sum of sinusoids a ship's motion is realised as.
+
+Conventions
+-----------
+- Wave frequency omega (rad/s) in deep water, wave number k = omega^2 / g (g = standard gravity).
+- Relative heading beta: the angle from the ship's bow to the direction the waves travel *towards*, positive to
+  starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the port beam), 180 deg
+  head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2011, ch. 8).
+- Encounter frequency (Fossen 2011, eq. 8.60; Lloyd, Seakeeping, 1989, ch. 4):
+  omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a following
+  sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored, which the formulas below
+  carry by the sign sigma = sign(omega_e).
+- Wave elevation at the ship's reference point, component j of ship s: zeta_j(t) = a_j cos(Omega_j t + phi_sj),
+  Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE). One phase per
+  (ship, wave component): the six degrees of freedom respond coherently to the same waves.
+- The motion channels are those of the scenario's [oscillation]: roll, pitch, yaw (rad; FRD body axes, roll
+  positive starboard down, pitch bow up, yaw bow to starboard) and surge, sway, heave (m; forward, starboard,
+  down).
+
+Spectra (single-sided, in omega)
+--------------------------------
+- "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010) eq. 3.5.4:
+  S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is Hs^2 / 16 exactly.
+- "jonswap": DNV-RP-C205 (2010) eq. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2)), sigma
+  0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP value). A is
+  computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is within 1 % of it).
+Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond, 1.25 (1/50)^4
+= 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each component at its bin's
+energy centroid (the first spectral moment of the bin over its m0), amplitude a = sqrt(2 m0 / N).
+
+Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC, as in DNV-RP-C205
+eq. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s
+given. Component j travels in beta + theta_j, theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first
+integer >= 0.618 N coprime with N: every direction stratum once, decorrelated from the frequency order.
+
+Sea-state codes
+---------------
+WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs ranges: 0 calm glassy 0 m,
+1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate 1.25-2.5, 5 rough 2.5-4, 6 very rough 4-6,
+7 high 6-9, 8 very high 9-14. A code is read as Hs = the middle of its range (codes 1-8), and for codes 2-8 the
+"most probable" modal period Tp of the open-ocean North Atlantic sea-state table of Lee & Bales (1984), which
+NATO STANAG 4194 uses (Hs 0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s; its Hs
+are the same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
+Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (DNV-RP-C205 3.5.5.4), i.e. Tp = 2 pi / 0.877 sqrt(Hs /
+(0.21 g)) = 1.12 s at 0.05 m; code 0 is a calm sea (no motion).
+
+Ship response (RAOs)
+--------------------
+A wall-sided box-shaped hull of length L, beam B and draft T in a long-crested wave, the quasi-static (Froude-
+Krylov) limit of Jensen, Mansour & Olsen (2004), "Estimation of ship motions using closed-form expressions",
+Ocean Engineering 31, 61-85: the hull follows the wave surface averaged over its waterplane, the pressure taken
+at the draft (Smith factor kappa = exp(-k T)). With k_x = k cos(beta), k_y = k sin(beta), q = k_x L / 2,
+H(q) = sin(q) / q (mean of the wave over the length) and P(q) = 3 (sin q - q cos q) / q^3 (the least-squares
+slope of the wave over the length, over its long-wave value; H(0) = P(0) = 1):
+- heave (down):  -kappa H(q) a cos(Omega t + phi)
+- pitch:          sigma kappa k_x P(q) a sin(Omega t + phi)
+- surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...) (the water-particle
+                  displacement of the wave, a sin along its travel, averaged over the length; a body small against
+                  the wavelength follows the particles)
+- yaw:           -kappa k_x P(q) sin(beta) a cos(Omega t + phi) (the same length fit applied to the sway
+                  displacement along the hull)
+- roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989, ch. 10;
+  Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma kappa k_y P(k_y B/2)
+  a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope coefficient 1), so
+  H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega), w_n = 2 pi / roll_period.
+Heave and pitch carry no resonance here: their natural periods (about 5-6 s for a 120 m hull) lie below the
+wave periods of the sea states that move a ship, where heave and pitch follow the quasi-static operators.
+
+Ship presets (generic hulls of the stated size; not a particular ship):
+- "frigate": L 120 m, B 14 m, T 4.5 m, GM 1.2 m (L/B 8.6 and B/T 3.1, the proportions of frigates of this length);
+- "small":   L 30 m,  B 7 m,  T 2.2 m, GM 0.9 m (a patrol-boat/work-boat hull).
+Natural roll period by the IMO 2008 Intact Stability Code, Part A 2.3.4 (weather criterion):
+T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/T - 0.043 L/100 (frigate 10.5 s, small ship 6.4 s).
+Roll damping ratio zeta = 0.1 for both: a chosen typical value for a hull with bilge keels and no active
+stabilisation (equivalent linear damping ratios of 0.05 to 0.15 are the usual range; Himeno 1981, "Prediction of
+ship roll damping - state of the art", Univ. of Michigan report 239).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import philox
+from .constants import G0
+
+CHANNELS = ("roll", "pitch", "yaw", "surge", "sway", "heave")
+SPECTRA = ("jonswap", "pierson-moskowitz")
+SPREADINGS = ("none", "cos2", "cos-2s")
+DEFAULT_COMPONENTS = 32
+DEFAULT_GAMMA = 3.3
+SPECTRUM_EXTENT = 50.0      # the spectrum is integrated to this multiple of the peak frequency
+GRID_POINTS = 200_001
+
+# WMO code 3700 Hs ranges (m)
+WMO_HS_RANGE = {0: (0.0, 0.0), 1: (0.0, 0.1), 2: (0.1, 0.5), 3: (0.5, 1.25), 4: (1.25, 2.5), 5: (2.5, 4.0),
+                6: (4.0, 6.0), 7: (6.0, 9.0), 8: (9.0, 14.0)}
+# Lee & Bales (1984) / STANAG 4194 open-ocean North Atlantic most probable modal periods (s), codes 2-8
+MODAL_PERIOD = {2: 7.5, 3: 7.5, 4: 8.8, 5: 9.7, 6: 12.4, 7: 15.0, 8: 16.4}
+
+
+@dataclass(frozen=True)
+class Ship:
+    length: float        # m
+    beam: float          # m
+    draft: float         # m
+    gm: float            # m, metacentric height
+    roll_damping: float  # damping ratio zeta
+    roll_period: float   # s, natural roll period
+
+
+def imo_roll_period(length: float, beam: float, draft: float, gm: float) -> float:
+    """IMO 2008 IS Code Part A 2.3.4: T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/d - 0.043 L/100."""
+    c = 0.373 + 0.023 * beam / draft - 0.043 * length / 100.0
+    return 2.0 * c * beam / math.sqrt(gm)
+
+
+SHIP_DIMENSIONS = {  # L, B, T, GM (m), roll damping ratio (see the module docstring)
+    "frigate": (120.0, 14.0, 4.5, 1.2, 0.1),
+    "small": (30.0, 7.0, 2.2, 0.9, 0.1),
+}
+SHIPS = tuple(SHIP_DIMENSIONS)
+
+
+def ship_preset(name: str, **overrides) -> Ship:
+    """The preset hull with any of length, beam, draft, gm, roll_damping, roll_period replaced; the roll period
+    follows the IMO formula from the (overridden) dimensions unless given."""
+    length, beam, draft, gm, zeta = SHIP_DIMENSIONS[name]
+    d = {"length": length, "beam": beam, "draft": draft, "gm": gm, "roll_damping": zeta}
+    d.update({k: v for k, v in overrides.items() if v is not None and k != "roll_period"})
+    period = overrides.get("roll_period")
+    if period is None:
+        period = imo_roll_period(d["length"], d["beam"], d["draft"], d["gm"])
+    return Ship(roll_period=period, **d)
+
+
+def sea_state(code: int) -> tuple[float, float]:
+    """(Hs, Tp) of a WMO sea-state code 0-8 (read as the module docstring says)."""
+    lo, hi = WMO_HS_RANGE[code]
+    hs = 0.5 * (lo + hi)
+    if code == 0:
+        return 0.0, MODAL_PERIOD[2]       # no waves; the period is irrelevant
+    if code == 1:
+        u = math.sqrt(hs * G0 / 0.21)
+        return hs, 2.0 * math.pi * u / (0.877 * G0)
+    return hs, MODAL_PERIOD[code]
+
+
+def pierson_moskowitz(omega, hs: float, tp: float):
+    w = np.asarray(omega, dtype=np.float64)
+    wp = 2.0 * math.pi / tp
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        s = 5.0 / 16.0 * hs**2 * wp**4 * w**-5.0 * np.exp(-1.25 * (wp / w) ** 4)
+    return np.where(w > 0.0, s, 0.0)
+
+
+def _jonswap_shape(omega, tp: float, gamma: float):
+    w = np.asarray(omega, dtype=np.float64)
+    wp = 2.0 * math.pi / tp
+    sigma = np.where(w <= wp, 0.07, 0.09)
+    return gamma ** np.exp(-((w - wp) ** 2) / (2.0 * sigma**2 * wp**2))
+
+
+def jonswap_normalisation(tp: float, gamma: float) -> float:
+    """A such that the JONSWAP m0 is Hs^2 / 16 (on the grid the bins use)."""
+    w = _grid(tp)
+    base = pierson_moskowitz(w, 1.0, tp)
+    return _trapezoid(base, w) / _trapezoid(base * _jonswap_shape(w, tp, gamma), w)
+
+
+def jonswap(omega, hs: float, tp: float, gamma: float = DEFAULT_GAMMA):
+    return jonswap_normalisation(tp, gamma) * pierson_moskowitz(omega, hs, tp) * _jonswap_shape(omega, tp, gamma)
+
+
+def spectrum(name: str, omega, hs: float, tp: float, gamma: float = DEFAULT_GAMMA):
+    if name == "jonswap":
+        return jonswap(omega, hs, tp, gamma)
+    if name == "pierson-moskowitz":
+        return pierson_moskowitz(omega, hs, tp)
+    raise ValueError(f"unknown spectrum {name!r}")
+
+
+def _grid(tp: float) -> np.ndarray:
+    wp = 2.0 * math.pi / tp
+    return np.linspace(0.0, SPECTRUM_EXTENT * wp, GRID_POINTS)
+
+
+def _trapezoid(y, x) -> float:
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
+
+
+def equal_energy_bins(name: str, hs: float, tp: float, n: int, gamma: float = DEFAULT_GAMMA):
+    """(omega_j energy centroids, amplitude a = sqrt(2 m0 / n), edges) of n equal-energy bins."""
+    w = _grid(tp)
+    s = spectrum(name, w, 1.0, tp, gamma)
+    seg = 0.5 * (s[1:] + s[:-1]) * np.diff(w)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    first = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] * w[1:] + s[:-1] * w[:-1]) * np.diff(w))])
+    total = cum[-1]
+    levels = total * np.arange(n + 1) / n
+    edges = np.interp(levels, cum, w)
+    m1 = np.interp(edges, w, first)
+    omega = np.diff(m1) / (total / n)
+    m0 = hs**2 / 16.0
+    return omega, math.sqrt(2.0 * m0 / n), edges
+
+
+def _coprime_step(n: int) -> int:
+    p = max(1, math.ceil(0.618 * n))
+    while math.gcd(p, n) != 1:
+        p += 1
+    return p
+
+
+def spreading_angles(kind: str, n: int, s: float = 1.0) -> np.ndarray:
+    """Direction offsets theta_j (rad) of the components about the mean direction."""
+    if kind == "none":
+        return np.zeros(n)
+    u = ((np.arange(n) * _coprime_step(n)) % n + 0.5) / n
+    theta = np.linspace(-math.pi, math.pi, 20001)
+    if kind == "cos2":
+        d = np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
+    elif kind == "cos-2s":
+        d = np.cos(0.5 * theta) ** (2.0 * s)
+    else:
+        raise ValueError(f"unknown spreading {kind!r}")
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(theta))])
+    return np.interp(u * cdf[-1], cdf, theta)
+
+
+@dataclass(frozen=True)
+class SeaSpec:
+    spectrum: str = "jonswap"
+    hs: float = 0.0
+    tp: float = 9.7
+    gamma: float = DEFAULT_GAMMA
+    relative_heading: float = math.pi          # rad
+    spreading: str = "none"
+    spreading_s: float = 1.0
+    components: int = DEFAULT_COMPONENTS
+    speed: float = 0.0                         # m/s, the ship's speed through the waves
+    ship: Ship = ship_preset("frigate")
+    phases: str = "per-ship"                   # "fleet": every ship takes ship 0's phases
+    knot_interval: float = 0.1                 # s, knot spacing of the kernels' spline truth
+
+
+@dataclass(frozen=True)
+class SeaComponents:
+    """The realised sea of every ship: channel c = sum_j C[c, j] cos(Omega_j t + phi_j) - S[c, j] sin(...)."""
+
+    omega: np.ndarray     # (n,) wave frequency
+    encounter: np.ndarray  # (n,) Omega = |omega_e|
+    direction: np.ndarray  # (n,) beta + theta_j
+    wave_amplitude: float
+    cos_coef: np.ndarray  # (6, n) amplitude x cos(response phase)
+    sin_coef: np.ndarray  # (6, n) amplitude x sin(response phase)
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        return np.hypot(self.cos_coef, self.sin_coef)
+
+
+def roll_response(omega_e, period: float, damping: float):
+    """H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega)."""
+    wn = 2.0 * math.pi / period
+    om = np.asarray(omega_e, dtype=np.float64)
+    return wn**2 / (wn**2 - om**2 + 2j * damping * wn * om)
+
+
+def _h(q):
+    q = np.asarray(q, dtype=np.float64)
+    small = np.abs(q) < 1e-3
+    qs = np.where(small, 1.0, q)
+    return np.where(small, 1.0 - q**2 / 6.0, np.sin(qs) / qs)
+
+
+def _p(q):
+    q = np.asarray(q, dtype=np.float64)
+    small = np.abs(q) < 1e-2
+    qs = np.where(small, 1.0, q)
+    return np.where(small, 1.0 - q**2 / 10.0, 3.0 * (np.sin(qs) - qs * np.cos(qs)) / qs**3)
+
+
+def response_coefficients(omega, direction, speed: float, ship: Ship):
+    """Per component: Omega = |omega_e| and the complex response c_d of each channel to a unit wave, such that the
+    channel is Re(c_d exp(i (Omega t + phi)))."""
+    w = np.asarray(omega, dtype=np.float64)
+    beta = np.asarray(direction, dtype=np.float64)
+    k = w**2 / G0
+    omega_e = w - k * speed * np.cos(beta)
+    sigma = np.where(omega_e >= 0.0, 1.0, -1.0)
+    big_omega = np.abs(omega_e)
+    kappa = np.exp(-k * ship.draft)
+    kx, ky = k * np.cos(beta), k * np.sin(beta)
+    hq, pq = _h(0.5 * kx * ship.length), _p(0.5 * kx * ship.length)
+    sin_ = -1j     # Re(-i e^{i x}) = sin x
+    heave = -kappa * hq + 0j
+    pitch = sigma * kappa * kx * pq * sin_
+    surge = sigma * kappa * hq * np.cos(beta) * sin_
+    sway = sigma * kappa * hq * np.sin(beta) * sin_
+    yaw = -kappa * kx * pq * np.sin(beta) + 0j
+    heel = -sigma * kappa * ky * _p(0.5 * ky * ship.beam) * sin_
+    roll = roll_response(big_omega, ship.roll_period, ship.roll_damping) * heel
+    return big_omega, np.stack([roll, pitch, yaw, surge, sway, heave])
+
+
+def components(spec: SeaSpec) -> SeaComponents:
+    omega, a, _ = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
+    direction = spec.relative_heading + spreading_angles(spec.spreading, spec.components, spec.spreading_s)
+    big_omega, c = response_coefficients(omega, direction, spec.speed, spec.ship)
+    c = a * c
+    return SeaComponents(omega, big_omega, direction, a, np.ascontiguousarray(c.real),
+                         np.ascontiguousarray(c.imag))
+
+
+def phases(seed: int, ships, n: int) -> np.ndarray:
+    """Uniform phases in (0, 2 pi) per (ship, component), keyed by global ship id: shape (len(ships), n)."""
+    ships = np.asarray(ships, dtype=np.int64).reshape(-1)
+    draw = np.arange(n, dtype=np.int64)
+    ctr = philox.draw_counter(ships[:, None], np.zeros((1, 1), dtype=np.int64),
+                              philox.stream_id(philox.DOMAIN_SEA_PHASE, draw)[None, :])
+    w = philox.philox4x32_10(ctr, philox.seed_key(seed))
+    return 2.0 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
+
+
+def realise(comp: SeaComponents, phase, t):
+    """Channel values, first and second time derivatives of one ship: three arrays (6, len(t))."""
+    t = np.asarray(t, dtype=np.float64)
+    arg = comp.encounter[:, None] * t[None, :] + np.asarray(phase)[:, None]
+    c, s = np.cos(arg), np.sin(arg)
+    value = comp.cos_coef @ c - comp.sin_coef @ s
+    rate = -(comp.cos_coef * comp.encounter) @ s - (comp.sin_coef * comp.encounter) @ c
+    accel = -(comp.cos_coef * comp.encounter**2) @ c + (comp.sin_coef * comp.encounter**2) @ s
+    return value, rate, accel
+
+
+def channel_variance(spec: SeaSpec, points: int = 400_001) -> np.ndarray:
+    """Variance of each channel, integral of S(omega) |RAO|^2 (spread over the directions of the spreading
+    function) over omega: the continuous-spectrum value a realisation's sampling is tested against."""
+    w = _grid(spec.tp)[1:points] if points < GRID_POINTS else _grid(spec.tp)[1:]
+    s = spectrum(spec.spectrum, w, spec.hs, spec.tp, spec.gamma)
+    if spec.spreading == "none":
+        dirs, weights = np.array([spec.relative_heading]), np.array([1.0])
+    else:
+        theta = np.linspace(-math.pi, math.pi, 721)
+        if spec.spreading == "cos2":
+            d = np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
+        else:
+            d = np.cos(0.5 * theta) ** (2.0 * spec.spreading_s)
+        weights = d / d.sum()
+        dirs = spec.relative_heading + theta
+    out = np.zeros(6)
+    for beta, wt in zip(dirs, weights):
+        if wt == 0.0:
+            continue
+        _, c = response_coefficients(w, np.full_like(w, beta), spec.speed, spec.ship)
+        out += wt * np.array([_trapezoid(s * np.abs(c[d]) ** 2, w) for d in range(6)])
+    return out
+
+
+def hermite_error_bound(comp: SeaComponents, knot_interval: float) -> np.ndarray:
+    """Bound of |quintic Hermite - exact sum| per channel, for the value, first and second derivative: (3, 6).
+
+    The quintic through value, slope and curvature at both ends of [0, h] leaves e = f - p with zeros of order 3
+    at both ends, so |e| <= M6 |t (t - h)|^3 / 6! <= M6 (h/2)^6 / 720; by Rolle e' vanishes at 5 points of
+    [0, h] (counted with multiplicity) and e'' at 4, and p^(6) = 0, so |e'| <= M6 h^5 / 5! and |e''| <= M6 h^4 / 4!
+    (the interpolation-error bound for that many nodes). M6 = max |f^(6)| <= sum_j A_j Omega_j^6."""
+    a = comp.amplitude
+    m6 = (a * comp.encounter[None, :] ** 6).sum(axis=1)
+    h = knot_interval
+    return np.stack([m6 * (0.5 * h) ** 6 / 720.0, m6 * h**5 / 120.0, m6 * h**4 / 24.0])
+
+
+def hermite_coefficients(q0, d0, s0, q1, d1, s1, h: float):
+    """Coefficients c0..c5 (in tau = (t - t0) / h) of the quintic with value q, first derivative d and second
+    derivative s (per unit time) at tau = 0 and 1: the kernels' spline, written once more for the tests."""
+    dq = q1 - q0
+    a0, a1 = d0 * h, d1 * h
+    b0, b1 = s0 * h * h, s1 * h * h
+    return np.stack([q0, a0, 0.5 * b0,
+                     10.0 * dq - 6.0 * a0 - 4.0 * a1 - 1.5 * b0 + 0.5 * b1,
+                     -15.0 * dq + 8.0 * a0 + 7.0 * a1 + 1.5 * b0 - b1,
+                     6.0 * dq - 3.0 * a0 - 3.0 * a1 - 0.5 * b0 + 0.5 * b1])
