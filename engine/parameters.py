@@ -156,7 +156,7 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         setattr(m, f"seg_{key}", f64(seg[key]))
     for key in ("lat0", "lon0", "h0", "course0", "phase"):
         setattr(m, f"ship_{key}", f64(dispersion[key]))
-    _set_sea(m, sc, dispersion, f64)
+    _set_sea(m, sc, dispersion, f64, device)
     return m
 
 
@@ -165,7 +165,7 @@ def sea_knot_subs(sc: Scenario) -> int:
     return 2 * round(sc.sea.knot_interval / sc.dt)
 
 
-def _set_sea(m, sc: Scenario, dispersion: dict, f64) -> None:
+def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
     """The sea's components and per-ship phases (one dummy component when there is no [sea])."""
     wp = warp()
     from fleetins.kernels.trajectory import vec6d
@@ -177,6 +177,7 @@ def _set_sea(m, sc: Scenario, dispersion: dict, f64) -> None:
         m.sea_cos = f64(np.zeros((1, 6)), vec6d)
         m.sea_sin = f64(np.zeros((1, 6)), vec6d)
         m.sea_phase = f64(np.zeros((1, 1)))
+        _set_sea_cache(m, 1, device)
         return
     comp = sea_physics.components(sc.sea)
     subs = sea_knot_subs(sc)
@@ -190,6 +191,17 @@ def _set_sea(m, sc: Scenario, dispersion: dict, f64) -> None:
     m.sea_cos = f64(np.ascontiguousarray(comp.cos_coef.T), vec6d)
     m.sea_sin = f64(np.ascontiguousarray(comp.sin_coef.T), vec6d)
     m.sea_phase = f64(np.ascontiguousarray(dispersion["sea_phase"]), wp.float64)
+    _set_sea_cache(m, len(dispersion["sea_phase"]), device)
+
+
+def _set_sea_cache(m, ships: int, device: str) -> None:
+    """Each ship's cache of its current knot interval, empty (knot -1)."""
+    wp = warp()
+    from fleetins.kernels.trajectory import vec6d
+
+    m.sea_cache_knot = wp.full(ships, -1, dtype=wp.int64, device=device)
+    m.sea_cache_t0 = wp.zeros(ships, dtype=wp.float64, device=device)
+    m.sea_cache_coef = wp.zeros((ships, 6), dtype=vec6d, device=device)
 
 
 def build_imu(sc: Scenario, sensors: dict, device: str):

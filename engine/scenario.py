@@ -848,7 +848,6 @@ def _sea(table: _Table, fields: dict) -> "SeaSpec":
     count = table.integer("components", sea_physics.DEFAULT_COMPONENTS)
     phases = table.string("phases", "per-ship", SEA_PHASES)
     dt = fields["dt"]
-    knot_default = max(1, math.floor(MAX_KNOT_INTERVAL / dt * (1.0 + MULTIPLE_RTOL))) * dt
     knot = table.quantity("knot_interval", "time", None)
     ship_name = table.string("ship", "frigate", sea_physics.SHIPS)
     hull = {name: table.quantity(key, "length", None) for name, key in
@@ -885,9 +884,7 @@ def _sea(table: _Table, fields: dict) -> "SeaSpec":
             raise _Invalid(table.child("spreading_exponent"), f"must be > 0 and <= 100, got {exponent:g}")
     if not 1 <= count <= MAX_SEA_COMPONENTS:
         raise _Invalid(table.child("components"), f"must be between 1 and {MAX_SEA_COMPONENTS}, got {count}")
-    if knot is None:
-        knot = knot_default
-    else:
+    if knot is not None:
         _positive(knot, table.child("knot_interval"))
         if _multiple(knot, dt) is None:
             raise _Invalid(table.child("knot_interval"), f"must be a whole multiple of run.dt ({dt:g} s)")
@@ -908,22 +905,30 @@ def _sea(table: _Table, fields: dict) -> "SeaSpec":
                        "roll_period")
     spec = sea_physics.SeaSpec(spectrum=spectrum, hs=hs, tp=tp, gamma=gamma, relative_heading=heading,
                                spreading=spreading, spreading_s=exponent, components=count,
-                               speed=fields["speed"], ship=ship, phases=phases, knot_interval=knot)
-    _check_sea_motion(table, spec, fields, code is not None)
+                               speed=fields["speed"], ship=ship, phases=phases, knot_interval=knot or dt)
+    comp = sea_physics.components(spec)
+    if knot is None:   # the largest multiple of dt within MAX_KNOT_INTERVAL and 1/8 of the shortest period
+        limit = min(MAX_KNOT_INTERVAL, _shortest_period(comp) / 8.0)
+        spec = dataclasses.replace(spec, knot_interval=max(1, math.floor(limit / dt * (1.0 + MULTIPLE_RTOL))) * dt)
+    _check_sea_motion(table, spec, comp, fields, code is not None)
     return spec
 
 
-def _check_sea_motion(table: _Table, spec, fields: dict, from_code: bool) -> None:
+def _shortest_period(comp) -> float:
+    """Shortest encounter period of the components that move the ship (inf for none)."""
+    moving = (comp.amplitude > 0.0).any(axis=0) & (comp.encounter > 0.0)
+    return 2.0 * math.pi / comp.encounter[moving].max() if moving.any() else math.inf
+
+
+def _check_sea_motion(table: _Table, spec, comp, fields: dict, from_code: bool) -> None:
     """The sea's motion, added to [oscillation]'s, within the limits the explicit sinusoids obey (bounded by the
     sums of the component amplitudes)."""
     from .physics import sea as sea_physics
 
     key = table.child("sea_state" if from_code else "significant_wave_height")
-    comp = sea_physics.components(spec)
     amp, om = comp.amplitude, comp.encounter
-    moving = (amp > 0.0).any(axis=0)
-    if moving.any():
-        shortest = 2.0 * math.pi / max(om[moving].max(), 1e-300)
+    shortest = _shortest_period(comp)
+    if math.isfinite(shortest):
         if shortest < MIN_UPDATES_PER_PERIOD * fields["dt"]:
             raise _Invalid(key, f"the sea's shortest encounter period {shortest:.4g} s is shorter than "
                                 f"{MIN_UPDATES_PER_PERIOD} updates of run.dt: shorten run.dt")

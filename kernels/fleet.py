@@ -26,7 +26,7 @@ from .error import write_epoch
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
 from .strapdown import UPDATES, NavState, strapdown_update, without_residues
-from .trajectory import Motion, TruthState, sea_unset, segment_at, truth_start, truth_subinterval
+from .trajectory import Motion, TruthState, segment_at, truth_start, truth_subinterval
 
 wp.set_module_options({"enable_backward": False})
 
@@ -127,7 +127,6 @@ def initial_truth(motion: Motion, i: wp.int32):
     st.lon_c = zero
     st.h_c = zero
     st.segment = segment_at(motion, 0, zero)
-    st.sea = sea_unset()
     st.node = truth_start(motion, i, zero, st.lat, st.h, st.segment)
     return st
 

@@ -3,9 +3,11 @@
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
 oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea (engine/physics/sea.py): its
 six channels are a C2 piecewise quintic Hermite in time through the exact sum of its wave components at knots
-every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is the truth; the
-current knot interval's coefficients are a pure function of (ship, knot) carried in the TruthState. Two velocity
-models: "body" (seed eq. 4,
+every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is the truth. A knot
+interval's coefficients are a pure function of (ship, knot): each ship keeps those of its current interval in a
+cache (`sea_cache_*`, tagged with the knot) and recomputes them when the interval changes, so any chunking or
+restart gives the same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on
+the CPU: Warp copies the whole struct on every field assignment.) Two velocity models: "body" (seed eq. 4,
 V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
 level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
 
@@ -96,6 +98,9 @@ class Motion:
     sea_cos: wp.array(dtype=vec6d)           # channel = sum cos_coef cos(arg) - sin_coef sin(arg)
     sea_sin: wp.array(dtype=vec6d)
     sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
+    sea_cache_knot: wp.array(dtype=wp.int64)    # [ship] knot interval held in the cache (-1: none)
+    sea_cache_t0: wp.array(dtype=wp.float64)    # [ship] its start time
+    sea_cache_coef: wp.array2d(dtype=vec6d)     # [ship, k] its coefficients c_k of tau^k
 
 
 @wp.struct
@@ -123,20 +128,6 @@ class TruthNode:
 
 
 @wp.struct
-class SeaSpline:
-    """The sea's six channels on one knot interval: sum_k c_k tau^k, tau = (t - t0) / knot interval."""
-
-    knot: wp.int64         # -1: none yet
-    t0: wp.float64
-    c0: vec6d
-    c1: vec6d
-    c2: vec6d
-    c3: vec6d
-    c4: vec6d
-    c5: vec6d
-
-
-@wp.struct
 class TruthState:
     lat: wp.float64
     lon: wp.float64
@@ -146,7 +137,6 @@ class TruthState:
     h_c: wp.float64
     segment: wp.int32
     node: TruthNode        # truth at the current time, start node of the next sub-interval
-    sea: SeaSpline         # the current knot interval of a [sea]
 
 
 @wp.func
@@ -193,13 +183,6 @@ def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.
 
 
 @wp.func
-def sea_unset():
-    sp = SeaSpline()
-    sp.knot = wp.int64(-1)
-    return sp
-
-
-@wp.func
 def sea_knot_time(m: Motion, knot: wp.int64):
     return wp.float64(knot * m.sea_knot_subs) * m.sea_hs
 
@@ -228,38 +211,30 @@ def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
 
 
 @wp.func
-def sea_spline(m: Motion, ship: wp.int32, knot: wp.int64):
-    """The quintic Hermite of knot interval `knot` through the exact values and derivatives at its two ends."""
-    t0 = sea_knot_time(m, knot)
-    a = sea_exact(m, ship, t0)
-    b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
-    h = m.sea_knot_dt
-    dq = b.value - a.value
-    d0 = h * a.rate
-    d1 = h * b.rate
-    s0 = (h * h) * a.accel
-    s1 = (h * h) * b.accel
-    sp = SeaSpline()
-    sp.knot = knot
-    sp.t0 = t0
-    sp.c0 = a.value
-    sp.c1 = d0
-    sp.c2 = wp.float64(0.5) * s0
-    sp.c3 = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 - wp.float64(1.5) * s0 \
-        + wp.float64(0.5) * s1
-    sp.c4 = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 + wp.float64(1.5) * s0 - s1
-    sp.c5 = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 - wp.float64(0.5) * s0 \
-        + wp.float64(0.5) * s1
-    return sp
-
-
-@wp.func
-def sea_interval(m: Motion, ship: wp.int32, sp: SeaSpline, index: wp.int64):
-    """The knot interval holding sub-interval `index`: the carried one, or recomputed when it changes."""
-    knot = index / m.sea_knot_subs
-    if knot == sp.knot:
-        return sp
-    return sea_spline(m, ship, knot)
+def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
+    """The ship's cache holds knot interval `knot`: the quintic Hermite through the exact values and first and
+    second derivatives at its two ends (computed when the cache holds another interval)."""
+    if m.sea_cache_knot[ship] != knot:
+        t0 = sea_knot_time(m, knot)
+        a = sea_exact(m, ship, t0)
+        b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
+        h = m.sea_knot_dt
+        dq = b.value - a.value
+        d0 = h * a.rate
+        d1 = h * b.rate
+        s0 = (h * h) * a.accel
+        s1 = (h * h) * b.accel
+        m.sea_cache_coef[ship, 0] = a.value
+        m.sea_cache_coef[ship, 1] = d0
+        m.sea_cache_coef[ship, 2] = wp.float64(0.5) * s0
+        m.sea_cache_coef[ship, 3] = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 \
+            - wp.float64(1.5) * s0 + wp.float64(0.5) * s1
+        m.sea_cache_coef[ship, 4] = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 \
+            + wp.float64(1.5) * s0 - s1
+        m.sea_cache_coef[ship, 5] = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 \
+            - wp.float64(0.5) * s0 + wp.float64(0.5) * s1
+        m.sea_cache_t0[ship] = t0
+        m.sea_cache_knot[ship] = knot
 
 
 @wp.func
@@ -275,14 +250,19 @@ def sea_knot_at(m: Motion, t: wp.float64):
 
 
 @wp.func
-def sea_add(o: Oscillation, sp: SeaSpline, m: Motion, t: wp.float64):
-    """Add the spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
-    tau = (t - sp.t0) * m.sea_inv_knot_dt
-    v = ((((sp.c5 * tau + sp.c4) * tau + sp.c3) * tau + sp.c2) * tau + sp.c1) * tau + sp.c0
-    d = (((wp.float64(5.0) * tau * sp.c5 + wp.float64(4.0) * sp.c4) * tau + wp.float64(3.0) * sp.c3) * tau
-         + wp.float64(2.0) * sp.c2) * tau + sp.c1
-    dd = ((wp.float64(20.0) * tau * sp.c5 + wp.float64(12.0) * sp.c4) * tau + wp.float64(6.0) * sp.c3) * tau \
-        + wp.float64(2.0) * sp.c2
+def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
+    """Add the cached spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
+    tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
+    c1 = m.sea_cache_coef[ship, 1]
+    c2 = m.sea_cache_coef[ship, 2]
+    c3 = m.sea_cache_coef[ship, 3]
+    c4 = m.sea_cache_coef[ship, 4]
+    c5 = m.sea_cache_coef[ship, 5]
+    v = ((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + m.sea_cache_coef[ship, 0]
+    d = (((wp.float64(5.0) * tau * c5 + wp.float64(4.0) * c4) * tau + wp.float64(3.0) * c3) * tau
+         + wp.float64(2.0) * c2) * tau + c1
+    dd = ((wp.float64(20.0) * tau * c5 + wp.float64(12.0) * c4) * tau + wp.float64(6.0) * c3) * tau \
+        + wp.float64(2.0) * c2
     k1 = m.sea_inv_knot_dt
     k2 = k1 * k1
     r = o
@@ -301,11 +281,10 @@ class OscillationNodes:
 
 
 @wp.func
-def oscillation_nodes(m: Motion, ship: wp.int32, sea: SeaSpline, t0: wp.float64, t_end: wp.float64,
-                      hs: wp.float64):
+def oscillation_nodes(m: Motion, ship: wp.int32, t0: wp.float64, t_end: wp.float64, hs: wp.float64):
     """Oscillation at the two interior Lobatto nodes and the end of a sub-interval: one sin/cos per term at the
     end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h); the sea
-    from its spline on the current knot interval."""
+    from its spline on the current knot interval (sea_ensure'd by the caller)."""
     n = OscillationNodes()
     n.mid1 = oscillation_zero(m)
     n.mid2 = oscillation_zero(m)
@@ -324,9 +303,9 @@ def oscillation_nodes(m: Motion, ship: wp.int32, sea: SeaSpline, t0: wp.float64,
         n.mid1 = oscillation_add(n.mid1, wa, wl, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
         n.mid2 = oscillation_add(n.mid2, wa, wl, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
     if m.sea_on != 0:
-        n.mid1 = sea_add(n.mid1, sea, m, t0 + C2 * hs)
-        n.mid2 = sea_add(n.mid2, sea, m, t0 + C3 * hs)
-        n.end = sea_add(n.end, sea, m, t_end)
+        n.mid1 = sea_add(n.mid1, m, ship, t0 + C2 * hs)
+        n.mid2 = sea_add(n.mid2, m, ship, t0 + C3 * hs)
+        n.end = sea_add(n.end, m, ship, t_end)
     return n
 
 
@@ -441,7 +420,8 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
         o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
     if m.sea_on != 0:
-        o = sea_add(o, sea_spline(m, ship, sea_knot_at(m, t)), m, t)
+        sea_ensure(m, ship, sea_knot_at(m, t))
+        o = sea_add(o, m, ship, t)
     course = course_at(m, ship, seg, t)
     return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
@@ -455,12 +435,12 @@ class KinematicsNodes:
 
 @wp.func
 def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.float64, t_end: wp.float64,
-                           hs: wp.float64, sea: SeaSpline):
+                           hs: wp.float64):
     """Kinematics at the interior Lobatto nodes and the end of [t0, t0 + hs]: transcendental functions only at
     the end node, the interior nodes by exact angle shifts from it."""
     t1 = t0 + C2 * hs
     t2 = t0 + C3 * hs
-    osc = oscillation_nodes(m, ship, sea, t0, t_end, hs)
+    osc = oscillation_nodes(m, ship, t0, t_end, hs)
     course_end = course_at(m, ship, seg, t_end)
     course1 = course_at(m, ship, seg, t1)
     course2 = course_at(m, ship, seg, t2)
@@ -518,10 +498,9 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
         # the start node belongs to the new segment (its acceleration or turn rate jumps here)
         n0 = truth_start(m, ship, t0, st.lat, st.h, s)
 
-    sea = st.sea
     if m.sea_on != 0:
-        sea = sea_interval(m, ship, st.sea, index)
-    nodes = subinterval_kinematics(m, ship, s, t0, t1, hs, sea)
+        sea_ensure(m, ship, index / m.sea_knot_subs)
+    nodes = subinterval_kinematics(m, ship, s, t0, t1, hs)
     k1 = nodes.mid1
     k2 = nodes.mid2
     k3 = nodes.end
@@ -560,7 +539,6 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
     new.h = h
     new.h_c = h_c
     new.segment = s
-    new.sea = sea
     new.node = truth_node(k3, wp.sin(new.lat), wp.cos(new.lat), new.h)
     out.dv = out.dv + hs * B0 * new.node.f_b
     out.dtheta = out.dtheta + hs * B0 * new.node.w_ib_b
