@@ -872,6 +872,11 @@ def _sea(table: _Table, fields: dict) -> "SeaSpec":
     if hs > 20.0:
         raise _Invalid(table.child("significant_wave_height"), f"{hs:g} m is beyond any measured sea (<= 20 m)")
     _positive(tp, table.child("peak_period"))
+    if sea_physics.steepness(hs, tp) > sea_physics.steepness_limit(tp):
+        raise _Invalid(table.child("sea_state" if code is not None else "significant_wave_height"),
+                       f"Hs {hs:g} m at Tp {tp:g} s is a steepness 2 pi Hs / (g Tp^2) of "
+                       f"{sea_physics.steepness(hs, tp):.3g}, beyond the limit {sea_physics.steepness_limit(tp):.3g} "
+                       "of DNV-RP-C205 (the sea would break): lengthen peak_period")
     if table.has("gamma"):
         if spectrum != "jonswap":
             raise _Invalid(table.child("gamma"), "the peak enhancement factor applies to spectrum = \"jonswap\" only")

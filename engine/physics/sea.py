@@ -29,10 +29,16 @@ Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; t
 = 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each component at its bin's
 energy centroid (the first spectral moment of the bin over its m0), amplitude a = sqrt(2 m0 / N).
 
+A sea steeper than DNV-RP-C205's limiting average steepness (`steepness_limit`) is refused: it would break.
+
 Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC, as in DNV-RP-C205
 eq. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s
 given. Component j travels in beta + theta_j, theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first
-integer >= 0.618 N coprime with N: every direction stratum once, decorrelated from the frequency order.
+integer >= 0.618 N coprime with N: every direction stratum once, decorrelated from the frequency order (a rank-1
+lattice over frequency and direction). One direction per frequency is a coarse quadrature of the directional
+integral: a long-crested sea's channel variances are within 6 % of the spectrum-times-RAO integral at 32
+components, a spread sea's need more (a near-head cos2 sea: roll at 0.37 of it with 32, 0.95 with 128, within
+3.5 % for every channel with 512; tests/test_sea.py).
 
 Sea-state codes
 ---------------
@@ -147,6 +153,20 @@ def sea_state(code: int) -> tuple[float, float]:
         u = math.sqrt(hs * G0 / 0.21)
         return hs, 2.0 * math.pi * u / (0.877 * G0)
     return hs, MODAL_PERIOD[code]
+
+
+def steepness_limit(tp: float) -> float:
+    """Largest average steepness S_p = 2 pi Hs / (g Tp^2) of a sea, DNV-RP-C205 (2010) 3.5.5 (limiting
+    steepness): 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear in between."""
+    if tp <= 8.0:
+        return 1.0 / 15.0
+    if tp >= 15.0:
+        return 1.0 / 25.0
+    return 1.0 / 15.0 + (tp - 8.0) / 7.0 * (1.0 / 25.0 - 1.0 / 15.0)
+
+
+def steepness(hs: float, tp: float) -> float:
+    return 2.0 * math.pi * hs / (G0 * tp * tp)
 
 
 def pierson_moskowitz(omega, hs: float, tp: float):
@@ -337,26 +357,24 @@ def realise(comp: SeaComponents, phase, t):
     return value, rate, accel
 
 
-def channel_variance(spec: SeaSpec, points: int = 400_001) -> np.ndarray:
-    """Variance of each channel, integral of S(omega) |RAO|^2 (spread over the directions of the spreading
-    function) over omega: the continuous-spectrum value a realisation's sampling is tested against."""
-    w = _grid(spec.tp)[1:points] if points < GRID_POINTS else _grid(spec.tp)[1:]
+def channel_variance(spec: SeaSpec, points: int = 20_001, directions: int = 181) -> np.ndarray:
+    """Variance of each channel, the integral of S(omega) |RAO|^2 over omega (and over the spreading function's
+    directions): the continuous-spectrum value a realisation is compared with. Trapezoidal on `points` to
+    SPECTRUM_EXTENT wp (the roll resonance, half-width zeta w_n, spans >= 8 points at the presets)."""
+    w = np.linspace(0.0, SPECTRUM_EXTENT * 2.0 * math.pi / spec.tp, points)[1:]
     s = spectrum(spec.spectrum, w, spec.hs, spec.tp, spec.gamma)
     if spec.spreading == "none":
-        dirs, weights = np.array([spec.relative_heading]), np.array([1.0])
+        dirs, weights = np.array([0.0]), np.array([1.0])
     else:
-        theta = np.linspace(-math.pi, math.pi, 721)
+        theta = np.linspace(-math.pi, math.pi, directions)
         if spec.spreading == "cos2":
             d = np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
         else:
             d = np.cos(0.5 * theta) ** (2.0 * spec.spreading_s)
-        weights = d / d.sum()
-        dirs = spec.relative_heading + theta
+        dirs, weights = theta[d > 0], (d / d.sum())[d > 0]
     out = np.zeros(6)
-    for beta, wt in zip(dirs, weights):
-        if wt == 0.0:
-            continue
-        _, c = response_coefficients(w, np.full_like(w, beta), spec.speed, spec.ship)
+    for theta_j, wt in zip(dirs, weights):
+        _, c = response_coefficients(w, np.full_like(w, spec.relative_heading + theta_j), spec.speed, spec.ship)
         out += wt * np.array([_trapezoid(s * np.abs(c[d]) ** 2, w) for d in range(6)])
     return out
 
