@@ -57,6 +57,35 @@ DESCRIPTIONS = {
     **{f"oscillation.{ch}": f"sinusoids of the {what}" for ch, what in _CHANNEL.items()},
     **{f"oscillation.{ch}[].{key}": text for ch in _CHANNEL
        for key, text in zip(("amplitude", "period", "phase", "frequency"), _TERM)},
+    "sea": "an irregular sea (engine/physics/sea.py: spectra, sea-state codes and response operators with their "
+           "sources): a sum of wave components with random phases per ship, realised in the kernels as a C2 quintic "
+           "spline through the exact sum at knots; its motion adds to [oscillation]'s (which may be given too)",
+    "sea.spectrum": "wave spectrum: JONSWAP (DNV-RP-C205 3.5.5) or Pierson-Moskowitz / ITTC two-parameter "
+                    "(DNV-RP-C205 3.5.4), in significant wave height and peak period",
+    "sea.sea_state": "WMO sea-state code 0-8 (code table 3700): Hs the middle of its range, Tp the most probable "
+                     "modal period of the North Atlantic table of Lee & Bales 1984 (STANAG 4194); give this or "
+                     "significant_wave_height",
+    "sea.significant_wave_height": "significant wave height Hs = 4 sqrt(m0) (or give sea_state)",
+    "sea.peak_period": "peak period Tp (required with significant_wave_height; overrides the sea_state's)",
+    "sea.gamma": "JONSWAP peak enhancement factor (1 to 10; 1 is Pierson-Moskowitz)",
+    "sea.relative_heading": "direction the waves travel towards, from the bow, positive to starboard: 180 deg "
+                            "head seas, 90 deg beam seas from port, 0 following seas (held for the whole run)",
+    "sea.spreading": "directional spreading about relative_heading: none (long-crested), cos2 (ITTC 2/pi cos^2) or "
+                     "cos-2s (Longuet-Higgins cos^2s of half the angle); a spread sea needs more components",
+    "sea.spreading_exponent": "s of the cos-2s spreading",
+    "sea.components": "wave components (equal-energy frequency bins; 1 .. 1024); each drives all six channels",
+    "sea.phases": "component phases: drawn per ship (Philox domain 6), or the fleet takes ship 0's (one "
+                  "trajectory: the truth can be shared)",
+    "sea.knot_interval": "knot spacing of the spline truth (a whole multiple of dt, <= 1/8 of the shortest "
+                         "encounter period); default the largest multiple of dt within 0.1 s and that limit",
+    "sea.ship": "hull preset: frigate (120 m x 14 m x 4.5 m, GM 1.2 m) or small (30 m x 7 m x 2.2 m, GM 0.9 m), "
+                "roll damping ratio 0.1",
+    "sea.length": "hull length (replaces the preset's): heave, pitch and yaw average the wave over it",
+    "sea.beam": "beam (replaces the preset's): roll's wave-slope average and the IMO roll period",
+    "sea.draft": "draft (replaces the preset's): the Smith factor exp(-k T) and the IMO roll period",
+    "sea.metacentric_height": "metacentric height GM (replaces the preset's): the IMO roll period",
+    "sea.roll_period": "natural roll period (default: IMO 2008 IS Code T = 2 C B / sqrt(GM) of the hull)",
+    "sea.roll_damping": "roll damping ratio zeta of the one-degree-of-freedom roll oscillator (0 < zeta <= 1)",
     "imu": "the sensors: [imu.gyro] and [imu.accel], each a triad on the body axes (FRD). Every term has one "
            "canonical snake_case key; the aliases beside it (MATLAB gyroparams/accelparams names) mean the same "
            "term, and a table may give a term under one spelling only",
@@ -126,6 +155,10 @@ EXAMPLES = {
     **{f"oscillation.{ch}[].period": "8 s" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].phase": "pi/3 rad" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].frequency": "0.125 Hz" for ch in _CHANNEL},
+    "sea.sea_state": 5, "sea.significant_wave_height": "3.25 m", "sea.peak_period": "9.7 s", "sea.gamma": 3.3,
+    "sea.relative_heading": "135 deg", "sea.spreading_exponent": 2.0, "sea.components": 32,
+    "sea.knot_interval": "0.1 s", "sea.length": "120 m", "sea.beam": "14 m", "sea.draft": "4.5 m",
+    "sea.metacentric_height": "1.2 m", "sea.roll_period": "10 s", "sea.roll_damping": 0.1,
     "imu.gyro.bias": "0.01 deg/h", "imu.gyro.bias_sigma": "0.005 deg/h", "imu.gyro.noise": "0.001 deg/sqrt(h)",
     "imu.accel.bias": "25 ug", "imu.accel.bias_sigma": "25 ug", "imu.accel.noise": "10 ug/sqrt(Hz)",
     "imu.gyro.scale_factor": "5 ppm", "imu.accel.scale_factor": "50 ppm",
