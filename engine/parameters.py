@@ -202,6 +202,7 @@ def _set_sea_cache(m, ships: int, device: str) -> None:
     m.sea_cache_knot = wp.full(ships, -1, dtype=wp.int64, device=device)
     m.sea_cache_t0 = wp.zeros(ships, dtype=wp.float64, device=device)
     m.sea_cache_coef = wp.zeros((ships, 6), dtype=vec6d, device=device)
+    m.sea_cache_end = wp.zeros((ships, 3), dtype=vec6d, device=device)
 
 
 def build_imu(sc: Scenario, sensors: dict, device: str):

@@ -101,6 +101,7 @@ class Motion:
     sea_cache_knot: wp.array(dtype=wp.int64)    # [ship] knot interval held in the cache (-1: none)
     sea_cache_t0: wp.array(dtype=wp.float64)    # [ship] its start time
     sea_cache_coef: wp.array2d(dtype=vec6d)     # [ship, k] its coefficients c_k of tau^k
+    sea_cache_end: wp.array2d(dtype=vec6d)      # [ship, 0..2] the exact value, rate, accel at its end knot
 
 
 @wp.struct
@@ -214,10 +215,20 @@ def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
 def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
     """The ship's cache holds knot interval `knot`: the quintic Hermite through the exact values and first and
     second derivatives at its two ends (computed when the cache holds another interval)."""
-    if m.sea_cache_knot[ship] != knot:
+    held = m.sea_cache_knot[ship]
+    if held != knot:
         t0 = sea_knot_time(m, knot)
-        a = sea_exact(m, ship, t0)
+        a = SeaExact()
+        if held == knot - wp.int64(1) and held >= wp.int64(0):   # the same bits as sea_exact(m, ship, t0)
+            a.value = m.sea_cache_end[ship, 0]
+            a.rate = m.sea_cache_end[ship, 1]
+            a.accel = m.sea_cache_end[ship, 2]
+        else:
+            a = sea_exact(m, ship, t0)
         b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
+        m.sea_cache_end[ship, 0] = b.value
+        m.sea_cache_end[ship, 1] = b.rate
+        m.sea_cache_end[ship, 2] = b.accel
         h = m.sea_knot_dt
         dq = b.value - a.value
         d0 = h * a.rate

@@ -85,6 +85,7 @@ ship roll damping - state of the art", Univ. of Michigan report 239).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -327,7 +328,9 @@ def response_coefficients(omega, direction, speed: float, ship: Ship):
     return big_omega, np.stack([roll, pitch, yaw, surge, sway, heave])
 
 
+@functools.lru_cache(maxsize=64)
 def components(spec: SeaSpec) -> SeaComponents:
+    """The sea's components (computed once per spec: every shard's Fleet asks for them)."""
     omega, a, _ = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
     direction = spec.relative_heading + spreading_angles(spec.spreading, spec.components, spec.spreading_s)
     big_omega, c = response_coefficients(omega, direction, spec.speed, spec.ship)
