@@ -31,7 +31,8 @@ DESCRIPTIONS = {
     "fleet": "the ships and their randomness",
     "fleet.ships": "number of ships (1 .. 2**31 - 1); `--ships` overrides it",
     "fleet.seed": "64-bit run seed of every random number (noise, constants, dispersion); `--seed` overrides it",
-    "fleet.sway_phase": "oscillation phases: as written for every ship, or drawn uniformly per ship",
+    "fleet.sway_phase": "[oscillation] phases: as written for every ship, or drawn uniformly per ship (a [sea]'s "
+                        "phases: sea.phases)",
     "fleet.course_sigma": "1-sigma of each ship's initial course about initial.course",
     "fleet.position_sigma": "1-sigma of each ship's initial north and east position about initial.latitude/longitude",
     "initial": "where and how the fleet starts",
