@@ -137,6 +137,16 @@ def test_heave_pitch_surge_yaw_are_the_hull_averages_of_the_wave(beta_deg, wave_
     assert channel[4] == pytest.approx(math.sin(beta) * mean(along), abs=1e-12)
     assert channel[2] == pytest.approx(math.sin(beta) * slope(along), abs=1e-12)
     assert big_omega[0] == pytest.approx(omega)
+    # roll: the damped oscillator driven by the static heel on the transverse slope fitted over the beam (the
+    # deck lies on the surface: the surface rising to starboard heels the ship to port, negative roll)
+    half_b = 0.5 * ship.beam
+    theta_y = lambda y: -phase + k * math.sin(beta) * y  # noqa: E731
+    slope_y = quad(lambda y: y * math.cos(theta_y(y)), -half_b, half_b)[0] / quad(lambda y: y * y, -half_b, half_b)[0]
+    heel = -kappa * slope_y      # at t = 0; as a phasor its time dependence is that of sin(omega t + phase)
+    h = sea.roll_response(omega, ship.roll_period, ship.roll_damping)
+    # heel(t) = H0 sin(omega t + phase) with H0 = heel / sin(phase); the response is Re(h H0 (-i) e^{i(...)})
+    h0 = heel / math.sin(phase)
+    assert channel[0] == pytest.approx(np.real(h * h0 * -1j * np.exp(1j * phase)), abs=1e-12)
 
 
 def test_encounter_frequency_of_a_ship_under_way():
