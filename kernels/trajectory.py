@@ -7,7 +7,8 @@ every `sea_knot_subs` sub-intervals (value, first and second derivative), and th
 interval's coefficients are a pure function of (ship, knot): each ship keeps those of its current interval in a
 cache (`sea_cache_*`, tagged with the knot) and recomputes them when the interval changes, so any chunking or
 restart gives the same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on
-the CPU: Warp copies the whole struct on every field assignment.) Two velocity models: "body" (seed eq. 4,
+the CPU for every scenario: Warp passes and returns structs by value, and TruthState goes into and out of every
+sub-interval.) Two velocity models: "body" (seed eq. 4,
 V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
 level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
 
