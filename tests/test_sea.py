@@ -344,3 +344,23 @@ def test_bad_sea_on_the_command_line_is_one_line_exit_2(tmp_path):
     assert out.returncode == 2
     lines = (out.stdout + out.stderr).strip().splitlines()
     assert len(lines) == 1 and "sea.sea_state" in lines[0] and str(path) in lines[0], lines
+
+
+def test_sea_adds_to_the_explicit_oscillation():
+    """[oscillation] (a mean and a sinusoid) and [sea] coexist: the truth roll is their sum."""
+    text = BASE.replace("[sea]", '[oscillation]\nroll_mean = "2 deg"\n'
+                                 'roll = [ { amplitude = "3 deg", period = "9 s", phase = "0.5 rad" } ]\n[sea]')
+    sc = parse_scenario(text, "both.toml", duration=4.0)
+    comp = sea.components(sc.sea)
+    b = next(truth_blocks(sc, ship=2, every=10))
+    value, _, _ = sea.realise(comp, sea.phases(sc.seed, [2], sc.sea.components)[0], b["t"])
+    explicit = math.radians(2) + math.radians(3) * np.cos(2 * math.pi / 9 * b["t"] + 0.5)
+    bound = sea.hermite_error_bound(comp, sc.sea.knot_interval)[0, 0]
+    assert np.max(np.abs(b["rpy"][:, 0] - explicit - value[0])) <= bound + 1e-13
+
+
+def test_calm_sea_state_zero_is_no_motion():
+    sc = sea_scenario(text=BASE.replace("sea_state = 5", "sea_state = 0"), duration=2.0)
+    assert sc.sea.hs == 0.0
+    b = next(truth_blocks(sc, ship=0, every=100))
+    assert np.all(b["rpy"][:, :2] == 0.0) and np.all(b["vel_ned"][:, 2] == 0.0)
