@@ -61,10 +61,10 @@ DESCRIPTIONS = {
     "sea": "an irregular sea (engine/physics/sea.py: spectra, sea-state codes and response operators with their "
            "sources): a sum of wave components with random phases per ship, realised in the kernels as a C2 quintic "
            "spline through the exact sum at knots; its motion adds to [oscillation]'s (which may be given too)",
-    "sea.spectrum": "wave spectrum: JONSWAP (DNV-RP-C205 3.5.5) or Pierson-Moskowitz / ITTC two-parameter "
-                    "(DNV-RP-C205 3.5.4), in significant wave height and peak period",
+    "sea.spectrum": "wave spectrum: JONSWAP or Pierson-Moskowitz / ITTC two-parameter (DNV-RP-C205 sec. 3.5.5), "
+                    "in significant wave height and peak period",
     "sea.sea_state": "WMO sea-state code 0-8 (code table 3700): Hs the middle of its range, Tp the most probable "
-                     "modal period of the North Atlantic table of Lee & Bales 1984 (STANAG 4194); give this or "
+                     "modal period of the NATO North Atlantic table (Bales, Lee & Voelker 1981; STANAG 4194); give this or "
                      "significant_wave_height",
     "sea.significant_wave_height": "significant wave height Hs = 4 sqrt(m0) (or give sea_state)",
     "sea.peak_period": "peak period Tp (required with significant_wave_height; overrides the sea_state's)",

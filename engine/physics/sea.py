@@ -7,7 +7,7 @@ Conventions
 - Relative heading beta: the angle from the ship's bow to the direction the waves travel *towards*, positive to
   starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the port beam), 180 deg
   head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2011, ch. 8).
-- Encounter frequency (Fossen 2011, eq. 8.60; Lloyd, Seakeeping, 1989, ch. 4):
+- Encounter frequency (Fossen 2011, ch. 8; Lloyd, Seakeeping: Ship Behaviour in Rough Weather, 1989):
   omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a following
   sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored, which the formulas below
   carry by the sign sigma = sign(omega_e).
@@ -20,9 +20,9 @@ Conventions
 
 Spectra (single-sided, in omega)
 --------------------------------
-- "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010) eq. 3.5.4:
+- "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010) sec. 3.5.5:
   S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is Hs^2 / 16 exactly.
-- "jonswap": DNV-RP-C205 (2010) eq. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2)), sigma
+- "jonswap": DNV-RP-C205 (2010) sec. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2)), sigma
   0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP value). A is
   computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is within 1 % of it).
 Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond, 1.25 (1/50)^4
@@ -31,8 +31,8 @@ energy centroid (the first spectral moment of the bin over its m0), amplitude a 
 
 A sea steeper than DNV-RP-C205's limiting average steepness (`steepness_limit`) is refused: it would break.
 
-Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC, as in DNV-RP-C205
-eq. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s
+Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC; the cos^n spreading
+of DNV-RP-C205 sec. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s
 given. Component j travels in beta + theta_j, theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first
 integer >= 0.618 N coprime with N: every direction stratum once, decorrelated from the frequency order (a rank-1
 lattice over frequency and direction). One direction per frequency is a coarse quadrature of the directional
@@ -45,10 +45,11 @@ Sea-state codes
 WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs ranges: 0 calm glassy 0 m,
 1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate 1.25-2.5, 5 rough 2.5-4, 6 very rough 4-6,
 7 high 6-9, 8 very high 9-14. A code is read as Hs = the middle of its range (codes 1-8), and for codes 2-8 the
-"most probable" modal period Tp of the open-ocean North Atlantic sea-state table of Lee & Bales (1984), which
-NATO STANAG 4194 uses (Hs 0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s; its Hs
-are the same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
-Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (DNV-RP-C205 3.5.5.4), i.e. Tp = 2 pi / 0.877 sqrt(Hs /
+"most probable" modal period Tp of the open-ocean North Atlantic sea-state table (Bales, Lee & Voelker 1981,
+"Standardized wave and wind environments for NATO operational areas", DTNSRDC/SPD-0919-01, the table NATO
+STANAG 4194 uses; Hs 0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s for codes
+2-8, its Hs the same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
+Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (U the wind speed at 19.5 m; Pierson & Moskowitz 1964), i.e. Tp = 2 pi / 0.877 sqrt(Hs /
 (0.21 g)) = 1.12 s at 0.05 m; code 0 is a calm sea (no motion).
 
 Ship response (RAOs)
@@ -105,7 +106,7 @@ GRID_POINTS = 200_001
 # WMO code 3700 Hs ranges (m)
 WMO_HS_RANGE = {0: (0.0, 0.0), 1: (0.0, 0.1), 2: (0.1, 0.5), 3: (0.5, 1.25), 4: (1.25, 2.5), 5: (2.5, 4.0),
                 6: (4.0, 6.0), 7: (6.0, 9.0), 8: (9.0, 14.0)}
-# Lee & Bales (1984) / STANAG 4194 open-ocean North Atlantic most probable modal periods (s), codes 2-8
+# most probable modal periods (s) of the NATO open-ocean North Atlantic table (Bales, Lee & Voelker 1981), codes 2-8
 MODAL_PERIOD = {2: 7.5, 3: 7.5, 4: 8.8, 5: 9.7, 6: 12.4, 7: 15.0, 8: 16.4}
 
 
@@ -157,8 +158,8 @@ def sea_state(code: int) -> tuple[float, float]:
 
 
 def steepness_limit(tp: float) -> float:
-    """Largest average steepness S_p = 2 pi Hs / (g Tp^2) of a sea, DNV-RP-C205 (2010) 3.5.5 (limiting
-    steepness): 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear in between."""
+    """Largest average steepness S_p = 2 pi Hs / (g Tp^2) of a sea, DNV-RP-C205 (2010) sec. 3.5.5 (limiting
+    steepness of a wind sea): 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear in between."""
     if tp <= 8.0:
         return 1.0 / 15.0
     if tp >= 15.0:
