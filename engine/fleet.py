@@ -27,11 +27,13 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion); for a sweep, when
-    that holds within every value's block (each block then has one truth of its own)."""
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion, a sea with the
+    same phases for the fleet); for a sweep, when that holds within every value's block (each block then has one
+    truth of its own)."""
     if sc.sweep is not None:
         return all(shared_trajectory(block) for block in sc.sweep.scenarios)
-    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0
+    same_sea = sc.sea is None or sc.sea.phases == "fleet"
+    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and same_sea
 
 
 def truth_mode(sc: Scenario, requested: str = "auto") -> str:

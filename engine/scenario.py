@@ -2,7 +2,7 @@
 
 A scenario file has the tables ``[run]``, ``[fleet]``, ``[initial]``, ``[motion]``
 (with ``[[motion.segment]]`` entries), ``[oscillation]`` and ``[imu]`` with
-``[imu.gyro]`` / ``[imu.accel]``. Every physical value is a quantity string with a unit
+``[imu.gyro]`` / ``[imu.accel]``, and optionally ``[sea]``. Every physical value is a quantity string with a unit
 ("2 ms", "0.01 deg/h", see ``engine/units.py``); a bare number is an error.
 Unknown keys anywhere are errors. Only ``run.duration``, ``initial.latitude``
 and ``initial.longitude`` are required; ``scenarios/seed-paper.toml`` shows
@@ -30,6 +30,10 @@ directory name; values that no vessel reaches are refused (speeds beyond
 ``MAX_RATE``, oscillations shorter than ``MIN_UPDATES_PER_PERIOD`` updates,
 sensor errors beyond ``SENSOR_LIMITS``), and so are dispersed starts that could
 reach past ``POLE_LIMIT_DEG`` (``DISPERSION_SIGMAS`` sigma).
+
+Sea: ``[sea]`` realises an irregular sea (engine/physics/sea.py: spectrum, sea-state code, response
+operators) as a sum of sinusoids with per-ship random phases; its motion adds to ``[oscillation]``'s
+(means and explicit sinusoids, which may be given too).
 
 Sensors: each triad takes the datasheet terms of kernels/imu.py under canonical snake_case keys
 or the names of MATLAB's gyroparams/accelparams (``NoiseDensity``, ``BiasInstability``...; one
@@ -121,7 +125,7 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "sweep")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "sea", "imu", "sweep")
 _SWEEP_KEYS = ("key", "values", "ships_per_value")
 MAX_SWEEP_VALUES = 1000
 # what every ship of one run shares: the store's epochs (timing), the fleet's size and seed, the run's name
@@ -164,6 +168,12 @@ _SENSOR_DIMENSIONS = {
     "accel": {"bias": "accel", "noise": "vrw", "random_walk": "accel_rw",
               "resolution": ("velocity_increment", "accel")},
 }
+_SEA_KEYS = ("spectrum", "sea_state", "significant_wave_height", "peak_period", "gamma", "relative_heading",
+             "spreading", "spreading_exponent", "components", "phases", "knot_interval", "ship", "length", "beam",
+             "draft", "metacentric_height", "roll_period", "roll_damping")
+MAX_SEA_COMPONENTS = 1024
+SEA_PHASES = ("per-ship", "fleet")
+MAX_KNOT_INTERVAL = 0.1  # s: the default knot interval of the sea's spline truth (the largest multiple of dt <= it)
 _TERM_KEYS = ("amplitude", "period", "frequency", "phase")
 _SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn", "to_course", "direction", "speed",
                  "angle", "legs", "first")
@@ -295,6 +305,7 @@ class Scenario:
     transition: float = 0.0  # s, smooth joins of the segments (0: steps)
     track: Track | None = None
     lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, IMU from the centre of rotation, body axes
+    sea: Any = None   # engine.physics.sea.SeaSpec of the [sea] table, or None
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""
@@ -492,6 +503,8 @@ class _Table:
     def quantity(self, name: str, dimension: str, default: str | None = None, required: bool = False) -> float:
         _record(self, name, "quantity", dimension=dimension, default=default, required=required)
         value = self.raw(name, required)
+        if value is _MISSING and default is None:
+            return None   # an optional key without a default (the caller decides)
         return _quantity(default if value is _MISSING else value, self.child(name), dimension)
 
     def string(self, name: str, default: str | None = None, choices=None, required: bool = False,
@@ -506,6 +519,16 @@ class _Table:
         if choices is not None and value not in choices:
             raise _Invalid(self.child(name), f"{value!r} is not one of {', '.join(map(repr, choices))}")
         return value
+
+    def number(self, name: str, default: float) -> float:
+        """A plain dimensionless TOML number (integer or float)."""
+        _record(self, name, "number", default=default)
+        value = self.raw(name)
+        if value is _MISSING:
+            return default
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise _Invalid(self.child(name), f"finite number expected, got {_toml_type(value)}")
+        return float(value)
 
     def integer(self, name: str, default: int) -> int:
         _record(self, name, "integer", default=default)
@@ -659,6 +682,8 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields["transition"] = _transition(motion, fields, segment_keys)
     fields["track"] = _track(motion, path, fields, root.table("fleet", _FLEET_KEYS))
     fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS), fields["dt"], fields["height"]))
+    if root.has("sea"):
+        fields["sea"] = _sea(root.table("sea", _SEA_KEYS), fields)
     imu = root.table("imu", ("grade", "lever_arm", "gyro", "accel"))
     fields["lever_arm"] = _lever_arm(imu, fields)
     grade = imu.string("grade", None, GRADES)
@@ -1369,6 +1394,135 @@ def _term(table: _Table, dimension: str, dt: float) -> Sinusoid:
     return Sinusoid(amplitude, omega, table.quantity("phase", "angle", "0 rad"))
 
 
+def _sea(table: _Table, fields: dict) -> "SeaSpec":
+    """The [sea] table: spectrum and sea state, heading, spreading, realisation and the ship's response."""
+    from .physics import sea as sea_physics
+
+    spectrum = table.string("spectrum", "jonswap", sea_physics.SPECTRA)
+    code = table.integer("sea_state", None)
+    hs = table.quantity("significant_wave_height", "length", None)
+    tp = table.quantity("peak_period", "time", None)
+    gamma = table.number("gamma", sea_physics.DEFAULT_GAMMA)
+    heading = table.quantity("relative_heading", "angle", "180 deg")
+    spreading = table.string("spreading", "none", sea_physics.SPREADINGS)
+    exponent = table.number("spreading_exponent", 1.0)
+    count = table.integer("components", sea_physics.DEFAULT_COMPONENTS)
+    phases = table.string("phases", "per-ship", SEA_PHASES)
+    dt = fields["dt"]
+    knot = table.quantity("knot_interval", "time", None)
+    ship_name = table.string("ship", "frigate", sea_physics.SHIPS)
+    hull = {name: table.quantity(key, "length", None) for name, key in
+            (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height"))}
+    roll_period = table.quantity("roll_period", "time", None)
+    roll_damping = table.number("roll_damping", None)
+
+    if code is not None:
+        if table.has("significant_wave_height"):
+            raise _Invalid(table.child("significant_wave_height"), "give sea_state or significant_wave_height, "
+                                                                   "not both")
+        if not 0 <= code <= 8:
+            raise _Invalid(table.child("sea_state"), f"WMO sea-state code 0 to 8 expected, got {code}")
+        hs, tp_code = sea_physics.sea_state(code)
+        tp = tp_code if tp is None else tp
+    elif hs is None:
+        raise _Invalid(table.child("significant_wave_height"), "missing required key (or give sea_state)")
+    elif tp is None:
+        raise _Invalid(table.child("peak_period"), "missing required key (with significant_wave_height)")
+    if hs < 0.0:
+        raise _Invalid(table.child("significant_wave_height"), "must be >= 0")
+    if hs > 20.0:
+        raise _Invalid(table.child("significant_wave_height"), f"{hs:g} m is beyond any measured sea (<= 20 m)")
+    _positive(tp, table.child("peak_period"))
+    if sea_physics.steepness(hs, tp) > sea_physics.steepness_limit(tp):
+        raise _Invalid(table.child("sea_state" if code is not None else "significant_wave_height"),
+                       f"Hs {hs:g} m at Tp {tp:g} s is a steepness 2 pi Hs / (g Tp^2) of "
+                       f"{sea_physics.steepness(hs, tp):.3g}, beyond the limit {sea_physics.steepness_limit(tp):.3g} "
+                       "of DNV-RP-C205 (the sea would break): lengthen peak_period")
+    if table.has("gamma"):
+        if spectrum != "jonswap":
+            raise _Invalid(table.child("gamma"), "the peak enhancement factor applies to spectrum = \"jonswap\" only")
+        if not 1.0 <= gamma <= 10.0:
+            raise _Invalid(table.child("gamma"), f"must be between 1 and 10 (1 is Pierson-Moskowitz), got {gamma:g}")
+    if table.has("spreading_exponent"):
+        if spreading != "cos-2s":
+            raise _Invalid(table.child("spreading_exponent"), "applies to spreading = \"cos-2s\" only")
+        if not 0.0 < exponent <= 100.0:
+            raise _Invalid(table.child("spreading_exponent"), f"must be > 0 and <= 100, got {exponent:g}")
+    if not 1 <= count <= MAX_SEA_COMPONENTS:
+        raise _Invalid(table.child("components"), f"must be between 1 and {MAX_SEA_COMPONENTS}, got {count}")
+    if knot is not None:
+        _positive(knot, table.child("knot_interval"))
+        if _multiple(knot, dt) is None:
+            raise _Invalid(table.child("knot_interval"), f"must be a whole multiple of run.dt ({dt:g} s)")
+        if knot > 1.0:
+            raise _Invalid(table.child("knot_interval"), "must be <= 1 s")
+        knot = _multiple(knot, dt) * dt
+    for name, key in (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height")):
+        if hull[name] is not None:
+            _positive(hull[name], table.child(key))
+    if roll_period is not None:
+        _positive(roll_period, table.child("roll_period"))
+    if roll_damping is not None and not 0.0 < roll_damping <= 1.0:
+        raise _Invalid(table.child("roll_damping"), f"damping ratio must be > 0 and <= 1, got {roll_damping:g}")
+    ship = sea_physics.ship_preset(ship_name, roll_period=roll_period, roll_damping=roll_damping, **hull)
+    if not ship.roll_period > 0.0:
+        raise _Invalid(table.child("metacentric_height" if table.has("metacentric_height") else "beam"),
+                       f"the IMO roll-period formula gives {ship.roll_period:.3g} s for these dimensions: give "
+                       "roll_period")
+    spec = sea_physics.SeaSpec(spectrum=spectrum, hs=hs, tp=tp, gamma=gamma, relative_heading=heading,
+                               spreading=spreading, spreading_s=exponent, components=count,
+                               speed=fields["speed"], ship=ship, phases=phases, knot_interval=knot or dt)
+    comp = sea_physics.components(spec)
+    if knot is None:   # the largest multiple of dt within MAX_KNOT_INTERVAL and 1/8 of the shortest period
+        limit = min(MAX_KNOT_INTERVAL, _shortest_period(comp) / 8.0)
+        spec = dataclasses.replace(spec, knot_interval=max(1, math.floor(limit / dt * (1.0 + MULTIPLE_RTOL))) * dt)
+    _check_sea_motion(table, spec, comp, fields, code is not None)
+    return spec
+
+
+def _shortest_period(comp) -> float:
+    """Shortest encounter period of the components that move the ship (inf for none)."""
+    moving = (comp.amplitude > 0.0).any(axis=0) & (comp.encounter > 0.0)
+    return 2.0 * math.pi / comp.encounter[moving].max() if moving.any() else math.inf
+
+
+def _check_sea_motion(table: _Table, spec, comp, fields: dict, from_code: bool) -> None:
+    """The sea's motion, added to [oscillation]'s, within the limits the explicit sinusoids obey (bounded by the
+    sums of the component amplitudes)."""
+    from .physics import sea as sea_physics
+
+    key = table.child("sea_state" if from_code else "significant_wave_height")
+    amp, om = comp.amplitude, comp.encounter
+    shortest = _shortest_period(comp)
+    if math.isfinite(shortest):
+        if shortest < MIN_UPDATES_PER_PERIOD * fields["dt"]:
+            raise _Invalid(key, f"the sea's shortest encounter period {shortest:.4g} s is shorter than "
+                                f"{MIN_UPDATES_PER_PERIOD} updates of run.dt: shorten run.dt")
+        if shortest < 8.0 * spec.knot_interval:
+            raise _Invalid(table.child("knot_interval"), f"{spec.knot_interval:g} s is longer than 1/8 of the sea's "
+                                                         f"shortest encounter period ({shortest:.4g} s)")
+    for i, channel in enumerate(sea_physics.CHANNELS):
+        explicit = fields[channel]
+        if i < 3:
+            rate = (amp[i] * om).sum() + sum(t.amplitude * t.omega for t in explicit)
+            if rate > MAX_RATE:
+                raise _Invalid(key, f"peak {channel} rate {rate:.6g} rad/s (sum over the sea's components and "
+                                    f"[oscillation]) is beyond any vessel (<= {MAX_RATE:g} rad/s)")
+        else:
+            accel = (amp[i] * om**2).sum() + sum(t.amplitude * t.omega**2 for t in explicit)
+            if accel > MAX_ACCELERATION:
+                raise _Invalid(key, f"peak {channel} acceleration {accel:.6g} m/s^2 is beyond any vessel "
+                                    f"(<= {MAX_ACCELERATION:g} m/s^2)")
+    pitch = abs(fields["pitch_mean"]) + amp[1].sum() + sum(t.amplitude for t in fields["pitch"])
+    if pitch >= math.pi / 2:
+        raise _Invalid(key, "pitch_mean plus the pitch amplitudes of the sea and [oscillation] reach 90 deg "
+                            "(Euler-angle singularity)")
+    heave = abs(fields["height"]) + amp[5].sum() + sum(t.amplitude for t in fields["heave"])
+    if heave > MAX_HEIGHT:
+        raise _Invalid(key, f"initial.height plus the heave amplitudes reaches {heave:g} m, beyond the validated "
+                            f"|height| <= {MAX_HEIGHT:g} m")
+
+
 def _with_preset(table: _Table, kind: str, grade: str | None) -> _Table:
     """The sensor table with the preset's value of every term the table does not write (under any spelling)."""
     if not grade:
@@ -1513,6 +1667,12 @@ yaw = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequenc
 surge = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 sway = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
 heave = [ { amplitude = "1 m", period = "8 s" }, { amplitude = "1 m", frequency = "0.1 Hz" } ]
+[sea]
+sea_state = 3
+spectrum = "jonswap"
+gamma = 3.3
+spreading = "cos-2s"
+spreading_exponent = 2
 """
 
 

@@ -217,7 +217,16 @@ def stencil(x, coeffs, stride):
     return sum(c * x[(j * stride):(j * stride) + n] for j, c in enumerate(coeffs))
 
 
-def test_lever_arm_velocity_and_specific_force_match_finite_differences_of_the_imu_point():
+SEA_STATE = SEA + """
+[sea]
+sea_state = 4
+ship = "frigate"
+relative_heading = "135 deg"
+components = 16"""
+
+
+@pytest.mark.parametrize("waves", ["sinusoids", "sea state 4"])
+def test_lever_arm_velocity_and_specific_force_match_finite_differences_of_the_imu_point(waves):
     """The IMU point's stored truth position, as Earth-fixed (ECEF) and inertial coordinates, differentiated
     numerically (order-8 central differences, 0.05 s for the velocity, 0.25 s for the acceleration, stencils
     that straddle a transition's end left out: the profile is C2 there, not smooth): its velocity against the
@@ -225,7 +234,8 @@ def test_lever_arm_velocity_and_specific_force_match_finite_differences_of_the_i
     the truth's own gravity model) against the stored specific force. Nothing here uses the lever-arm formula.
     Measured (turn with transitions, cruise sea, lever arm (10, -3, -8) m): velocity 5.2e-8 m/s, specific force
     1.1e-7 m/s^2 (the differences' rounding and truncation), where the lever arm's own share reaches 0.44 m/s^2."""
-    sc = scenario(TURN, duration=60.0, lever=LEVER)
+    oscillation = SEA if waves == "sinusoids" else SEA_STATE   # the sea's spline: its angle accelerations too
+    sc = scenario(TURN, duration=60.0, lever=LEVER, oscillation=oscillation)
     h_step = 0.05
     p = truth(sc, every=int(round(h_step / (0.5 * sc.dt))))
     t, lat, lon, h = p["t"], p["lat"], p["lon"], p["h"]
@@ -260,9 +270,11 @@ def test_lever_arm_velocity_and_specific_force_match_finite_differences_of_the_i
     f_b = qrot(p["quat"][big] * np.array([-1, -1, -1, 1]), f_n)
     ok = clear(stride)
     err_f = np.abs(f_b - p["f_b"][big])[ok].max()
-    assert err_f < 1e-6, err_f
+    # the sea's content up to ~2 rad/s leaves the 0.25 s stencil a truncation floor of 4.8e-6 m/s^2 without any
+    # lever arm (measured); a lever arm missing the sea's angular acceleration would be off by ~0.1 m/s^2
+    assert err_f < (1e-6 if waves == "sinusoids" else 2e-5), err_f
     # and the lever arm's share is large: the centre of rotation's specific force differs by far more
-    p0 = truth(scenario(TURN, duration=60.0), every=int(round(h_step / (0.5 * sc.dt))))
+    p0 = truth(scenario(TURN, duration=60.0, oscillation=oscillation), every=int(round(h_step / (0.5 * sc.dt))))
     assert np.abs(p0["f_b"] - p["f_b"]).max() > 0.1
     print(f"velocity {err_v:.2g} m/s, specific force {err_f:.2g} m/s^2, lever share "
           f"{np.abs(p0['f_b'] - p['f_b']).max():.2g} m/s^2")
