@@ -2,7 +2,7 @@
 # Second (and later) of the device calls: assemble Warp from the carried parts, then run the CUDA checks, the
 # benchmarks and Nsight Compute. On the device machine (repo root), after a first call that left /tmp/so_aa:
 #   STAGE=check,lean,bench bash benchmarks/device_run.sh
-# Stages, in this order: check lean bench ncu test million variants full (STAGE=all runs every one).
+# Stages, in this order: check lean bench ncu test million split variants full (STAGE=all runs every one).
 # A later call on the same warm machine needs no carry: /tmp/site and the kernel cache are still there.
 set -u
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
@@ -18,6 +18,9 @@ if [ ! -f /tmp/site/warp/bin/warp.so ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site \
     .devwhl/y/wheels/zarr-*.whl .devwhl/y/wheels/numcodecs-*.whl .devwhl/y/wheels/donfig-*.whl \
     .devwhl/y/wheels/google_crc32c-*.whl .devwhl/y/wheels/msgspec-*.whl
+fi
+if [ -d .devwhl/z ] && ! python3 -c "import cvxpy" 2>/dev/null; then   # the report's solvers (a later warm call)
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .devwhl/z/*.whl
 fi
 mkdir -p /tmp/site/fleetins
 for d in engine kernels reports scenarios; do rm -f /tmp/site/fleetins/$d; ln -s "$PWD/$d" /tmp/site/fleetins/$d; done
@@ -35,7 +38,7 @@ fi
 if run_stage bench; then   # full pipeline: kernels, transfers, store writes
   for truth in shared per-ship; do
     timeout ${T_BENCH:-80} python3 -m fleetins.engine.cli bench --device cuda:0 --json --truth $truth \
-      --sizes 16384,131072,262144,1048576 --duration 10 2>&1 | tee -a "$OUT/bench.log"
+      --sizes ${BENCH_SIZES:-16384,131072,262144,1048576} --duration ${BENCH_DURATION:-10} 2>&1 | tee -a "$OUT/bench.log"
   done
   stamp bench done
 fi
@@ -53,10 +56,14 @@ fi
 if run_stage million; then   # a 1,000,000-ship seed-scenario run with its report, on one GPU
   ( while sleep 2; do nvidia-smi --query-gpu=memory.used --format=csv,noheader,nounits; done ) > "$OUT/gpumem.txt" &
   mon=$!
-  timeout 420 python3 - <<'EOF' 2>&1 | tee "$OUT/million.log"
+  # the seed case over its whole 1450 s; output every 10 s (at 1 s the store would be 348 GB before compression,
+  # beyond the machine's 64 GiB disk)
+  sed 's/^output_interval = "1 s"/output_interval = "10 s"/' scenarios/seed-paper.toml > /tmp/seed-paper-10s.toml
+  grep -q '^output_interval = "10 s"' /tmp/seed-paper-10s.toml || { echo "million: could not set the output interval"; exit 1; }
+  timeout ${T_MILLION:-540} python3 - <<'EOF' 2>&1 | tee "$OUT/million.log"
 import resource, subprocess, sys, time
-cmd = [sys.executable, "-m", "fleetins.engine.cli", "run", "scenarios/seed-paper.toml", "--ships", "1000000",
-       "--duration", "100", "--device", "cuda:0", "--out", "/tmp/million", "--quiet"]
+cmd = [sys.executable, "-m", "fleetins.engine.cli", "run", "/tmp/seed-paper-10s.toml", "--ships", "1000000",
+       "--device", "cuda:0", "--out", "/tmp/million", "--quiet"]
 t = time.perf_counter(); subprocess.run(cmd, check=False); run_s = time.perf_counter() - t
 rss_run = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 t = time.perf_counter()
@@ -69,6 +76,10 @@ EOF
   du -sh /tmp/million /tmp/million/data.zarr 2>/dev/null
   ls -la /tmp/million/report 2>/dev/null; head -c 1500 /tmp/million/report/summary.txt 2>/dev/null
   stamp million done
+fi
+if run_stage split; then   # per-ship truth split from the navigation (two launches per time block) vs the fused kernel
+  timeout ${T_SPLIT:-150} python3 benchmarks/gpu_split.py --ships ${SPLIT_SHIPS:-131072} --blocks 50,100,250 2>&1 \
+    | grep -v "^Module\|^Warp\|^   " | tee "$OUT/split.log"; stamp split done
 fi
 if run_stage variants; then
   timeout 200 python3 benchmarks/gpu_variants.py 2>&1 | tee "$OUT/variants.log"; stamp variants done

@@ -16,7 +16,7 @@ import numpy as np
 from .devices import load_kernel, warp
 from .errors import RunError
 from .parameters import (build_config, build_imu, build_motion, draw_dispersion, draw_initial_errors, draw_sensors,
-                         ship_ids)
+                         drawn_in_blocks, ship_ids)
 from .physics.channels import N_AIDED_CHANNELS, N_OUTPUT_CHANNELS
 from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
@@ -27,9 +27,14 @@ TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion) and no filter
-    runs (the aided kernels read each ship's own truth at its fixes)."""
-    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and not sc.aided
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion, a sea with the
+    same phases for the fleet) and no filter runs (the aided kernels read each ship's own truth at its fixes); for
+    a sweep, when that holds within every value's block (each block then has one truth of its own)."""
+    if sc.sweep is not None:
+        return all(shared_trajectory(block) for block in sc.sweep.scenarios)
+    same_sea = sc.sea is None or sc.sea.phases == "fleet"
+    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and same_sea \
+        and not sc.aided
 
 
 def truth_mode(sc: Scenario, requested: str = "auto") -> str:
@@ -88,6 +93,10 @@ class Fleet:
 
         if truth not in ("shared", "per-ship"):
             raise RunError(f"Fleet: truth must be 'shared' or 'per-ship', got {truth!r}")
+        try:
+            sc = sc.for_ships(ship0, ship1)      # a sweep: the one value's scenario these ships run
+        except ValueError as exc:
+            raise RunError(f"Fleet: {exc}; give one Fleet per value") from None
         if truth == "shared" and sc.aided:
             raise RunError("Fleet: the aided kernels need per-ship truth")
         self.sc, self.ship0, self.ship1, self.device, self.truth = sc, int(ship0), int(ship1), device, truth
@@ -95,11 +104,11 @@ class Fleet:
         self.chunk_epochs = int(chunk_epochs)
         self.record_ships = tuple(int(s) for s in record_ships)
         ids = ship_ids(self.ship0, self.ship1)
-        self.sensors = draw_sensors(sc, ids)
+        self.sensors = drawn_in_blocks(draw_sensors, sc, ids)
         self.full_sensor_model = uses_full_model(sc.gyro, sc.accel)   # the kernels with kernels/imu.py sense_full
         every = sc.output_every
         with wp.ScopedDevice(device):
-            self.motion = build_motion(sc, draw_dispersion(sc, ids), device)
+            self.motion = build_motion(sc, drawn_in_blocks(draw_dispersion, sc, ids), device)
             self.imu = build_imu(sc, self.sensors, device)
             self.config = build_config(sc, self.ship0, bool(self.record_ships))
             self.state = FleetState()
@@ -175,6 +184,29 @@ class Fleet:
         if self.filter is not None:
             inputs += [self.filter_model, self.filter]
         wp.launch(self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim)
+
+    def copy_epochs(self, dest, col0: int, n_epochs: int, ship_offset: int = 0, width: int | None = None):
+        """Copy rows [0, n_epochs) of the epoch buffer into epochs [col0, col0 + n_epochs) and ships [ship_offset,
+        ship_offset + ships) of `dest`, a host array (channels, chunk_epochs, width), queued after the last launch:
+        on a GPU asynchronously into pinned memory, returning the event that marks its completion (None on the CPU,
+        where it is done on return)."""
+        wp = warp()
+        src = self.output.epochs
+        width = self.ships if width is None else int(width)
+        rows = self.chunk_epochs
+        if ship_offset == 0 and width == self.ships:
+            if col0 == 0 and n_epochs == rows:
+                wp.copy(dest, src)
+            else:
+                for c in range(src.shape[0]):
+                    wp.copy(dest, src, dest_offset=(c * rows + col0) * width, src_offset=c * rows * self.ships,
+                            count=n_epochs * self.ships)
+        else:   # a part of the shard's ships (a sweep value): one copy per channel and epoch
+            for c in range(src.shape[0]):
+                for k in range(n_epochs):
+                    wp.copy(dest, src, dest_offset=(c * rows + col0 + k) * width + ship_offset,
+                            src_offset=(c * rows + k) * self.ships, count=self.ships)
+        return wp.get_stream(self.device).record_event() if self.device != "cpu" else None
 
     def checkpoint(self):
         """Copies of the carried state (benchmarks start every timed launch from the same state)."""

@@ -8,12 +8,15 @@ thread, worker or launch that computes it.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
 from .devices import warp
 from .physics import philox
-from .physics.choices import VelocityModel, VerticalChannel
+from .physics import mean_motion, track as tracks
+from .physics import sea as sea_physics
+from .physics.choices import MeanMotion, VelocityModel, VerticalChannel
 from .physics.earth import earth_model
 from .physics.sensor_model import active_terms, gauss_markov_coefficients, random_walk_coefficients, uses_full_model
 from .scenario import Scenario
@@ -36,6 +39,22 @@ _TERM_FIELDS = {"asymmetry": "scale_factor_asymmetry", "misalignment": "misalign
 
 def ship_ids(ship0: int, ship1: int) -> np.ndarray:
     return np.arange(ship0, ship1, dtype=np.int64)
+
+
+DRAW_BLOCK = 16384    # ships per task when a large fleet's per-ship draws are spread over threads
+
+
+def drawn_in_blocks(draw, sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
+    """draw(sc, ships) computed over blocks of ships on a thread pool (numpy releases the GIL in the Philox rounds)
+    and joined: the same values, since every draw is keyed by its ship alone."""
+    if len(ships) <= DRAW_BLOCK:
+        return draw(sc, ships)
+    from concurrent.futures import ThreadPoolExecutor
+
+    blocks = [ships[k:k + DRAW_BLOCK] for k in range(0, len(ships), DRAW_BLOCK)]
+    with ThreadPoolExecutor(max_workers=min(len(blocks), os.cpu_count() or 1)) as pool:
+        parts = list(pool.map(lambda b: draw(sc, b), blocks))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
@@ -68,7 +87,13 @@ def draw_sensors(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def sensor_term_fields(sc: Scenario) -> dict[str, tuple[tuple[int, ...], str]]:
-    """The full-model per-ship constants a scenario draws (and stores): name -> (shape per ship, units)."""
+    """The full-model per-ship constants a scenario draws (and stores): name -> (shape per ship, units); for a sweep
+    those of any value (a block whose model leaves a term off stores its constant, 0)."""
+    if sc.sweep is not None:
+        union = {}
+        for block in sc.sweep.scenarios:
+            union.update(sensor_term_fields(block))
+        return {name: union[name] for name in SENSOR_TERM_DRAWS if name in union}
     active = {"gyro": active_terms(sc.gyro), "accel": active_terms(sc.accel)}
     return {name: (shape, units) for name, (_, shape, term, units) in SENSOR_TERM_DRAWS.items()
             if active[name.split("_", 1)[0]][term]}
@@ -90,7 +115,12 @@ def draw_dispersion(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
                                   philox.stream_id(philox.DOMAIN_OSCILLATION_PHASE, draw)[None, :])
         w = philox.philox4x32_10(ctr, philox.seed_key(sc.seed))
         phase[:, :len(terms)] = 2.0 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
-    return {"lat0": lat0, "lon0": lon0, "h0": np.full(n, sc.height), "course0": course0, "phase": phase}
+    out = {"lat0": lat0, "lon0": lon0, "h0": np.full(n, sc.height), "course0": course0, "phase": phase}
+    if sc.sea is not None:
+        # "fleet": every ship the phases of ship 0 (one trajectory, so the truth can be shared)
+        keyed = ships if sc.sea.phases == "per-ship" else np.zeros_like(ships)
+        out["sea_phase"] = sea_physics.phases(sc.seed, keyed, sc.sea.components)
+    return out
 
 
 def oscillation_terms(sc: Scenario) -> list[tuple[int, float, float, float]]:
@@ -122,6 +152,54 @@ def segment_table(sc: Scenario) -> dict[str, np.ndarray]:
             (("t0", t0), ("speed0", speed0), ("course0", course0), ("accel", accel), ("rate", rate))}
 
 
+def mean_model(sc: Scenario) -> MeanMotion:
+    if sc.track is not None:
+        return MeanMotion.TRACK
+    return MeanMotion.SMOOTH if sc.transition > 0.0 else MeanMotion.STEP
+
+
+def piece_table(sc: Scenario) -> dict[str, np.ndarray]:
+    """The mean motion's pieces for the kernel: start times t0 and the piece polynomials `poly` (pieces, 3, 7) in
+    t - t0: STEP (the segment table) and SMOOTH speed and course change; TRACK latitude and longitude offsets and
+    heading."""
+    model = mean_model(sc)
+    if model == MeanMotion.STEP:
+        seg = segment_table(sc)
+        poly = np.zeros((len(seg["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0, 0], poly[:, 0, 1] = seg["speed0"], seg["accel"]
+        poly[:, 1, 0], poly[:, 1, 1] = seg["course0"], seg["rate"]
+        return {"t0": seg["t0"], "poly": poly}
+    if model == MeanMotion.SMOOTH:
+        p = mean_motion.smooth_pieces(sc.segments, sc.speed, sc.transition, sc.duration)
+        poly = np.zeros((len(p["t0"]), 3, mean_motion.POLY_COEFFS))
+        poly[:, 0], poly[:, 1] = p["speed"], p["course"]
+        return {"t0": p["t0"], "poly": poly}
+    tr = sc.track
+    t, lat, lon = (np.asarray(v) for v in (tr.t, tr.lat, tr.lon))
+    s_lat, s_lon, s_heading = tracks.splines(t, lat, lon, np.asarray(tr.heading) if tr.heading else None)
+    poly = np.stack([tracks.piece_coefficients(s) for s in (s_lat, s_lon, s_heading)], axis=1)
+    return {"t0": t[:-1].copy(), "poly": poly}
+
+
+def lever_arm_start(sc: Scenario, dispersion: dict, pieces: dict) -> dict:
+    """The start of each ship's IMU point: the centre of rotation's start (initial.latitude/longitude, or the
+    track's first point) moved by the lever arm C_b^n(0) l in the attitude at t = 0."""
+    from .physics.attitude import dcm_from_quat, quat_from_euler
+
+    terms = oscillation_terms(sc)
+    n = len(dispersion["lat0"])
+    rpy = np.tile([sc.roll_mean, sc.pitch_mean, sc.yaw_mean], (n, 1))
+    for k, (channel, amplitude, _, phase) in enumerate(terms):
+        if channel < 3:
+            rpy[:, channel] += amplitude * np.cos(phase + dispersion["phase"][:, k])
+    rpy[:, 2] += pieces["poly"][0, 2, 0] if mean_model(sc) == MeanMotion.TRACK else dispersion["course0"]
+    d = dcm_from_quat(quat_from_euler(rpy)) @ np.asarray(sc.lever_arm)
+    lat, h = dispersion["lat0"], dispersion["h0"]
+    earth = earth_model(lat, h)
+    return {**dispersion, "lat0": lat + d[:, 0] / (earth["R_M"] + h),
+            "lon0": dispersion["lon0"] + d[:, 1] / ((earth["R_N"] + h) * np.cos(lat)), "h0": h - d[:, 2]}
+
+
 def build_motion(sc: Scenario, dispersion: dict, device: str):
     """The trajectory model of the given ships (launch-local order) on a device."""
     wp = warp()
@@ -129,7 +207,9 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
 
     real_terms = oscillation_terms(sc)
     terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
-    seg = segment_table(sc)
+    seg = piece_table(sc)
+    if any(sc.lever_arm):
+        dispersion = lever_arm_start(sc, dispersion, seg)
     f64 = lambda values, dtype=wp.float64: wp.array(values, dtype=dtype, device=device)  # noqa: E731
     m = Motion()
     m.velocity_model = int(VelocityModel.from_label(sc.velocity_model))
@@ -146,11 +226,65 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
         back = np.array([[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms])
         setattr(m, name, f64(back, wp.vec2d))
     m.n_segments = len(seg["t0"])
-    for key in ("t0", "speed0", "course0", "accel", "rate"):
-        setattr(m, f"seg_{key}", f64(seg[key]))
+    m.seg_t0 = f64(seg["t0"])
+    m.mean_model = int(mean_model(sc))
+    m.seg_poly = f64(seg["poly"])
+    m.poly_degree = {MeanMotion.STEP: 1, MeanMotion.SMOOTH: mean_motion.POLY_COEFFS - 1,
+                     MeanMotion.TRACK: 3}[mean_model(sc)]
+    m.track_lat0 = sc.track.lat[0] if sc.track is not None else 0.0
+    m.track_lon0 = sc.track.lon[0] if sc.track is not None else 0.0
+    m.track_h = sc.height
+    m.lever_on = int(any(sc.lever_arm))
+    m.lever_arm = wp.vec3d(*sc.lever_arm)
     for key in ("lat0", "lon0", "h0", "course0", "phase"):
         setattr(m, f"ship_{key}", f64(dispersion[key]))
+    _set_sea(m, sc, dispersion, f64, device)
     return m
+
+
+def sea_knot_subs(sc: Scenario) -> int:
+    """Sub-intervals (T/2) per knot interval of the sea's spline truth."""
+    return 2 * round(sc.sea.knot_interval / sc.dt)
+
+
+def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
+    """The sea's components and per-ship phases (one dummy component when there is no [sea])."""
+    wp = warp()
+    from fleetins.kernels.trajectory import vec6d
+
+    m.sea_on = int(sc.sea is not None)
+    if sc.sea is None:
+        m.sea_n, m.sea_knot_subs, m.sea_hs, m.sea_knot_dt, m.sea_inv_knot_dt = 0, 1, 0.0, 0.0, 0.0
+        m.sea_omega = f64([0.0])
+        m.sea_cos = f64(np.zeros((1, 6)), vec6d)
+        m.sea_sin = f64(np.zeros((1, 6)), vec6d)
+        m.sea_phase = f64(np.zeros((1, 1)))
+        _set_sea_cache(m, 1, device)
+        return
+    comp = sea_physics.components(sc.sea)
+    subs = sea_knot_subs(sc)
+    hs = 0.5 * sc.dt
+    m.sea_n = sc.sea.components
+    m.sea_knot_subs = subs
+    m.sea_hs = hs
+    m.sea_knot_dt = float(subs) * hs
+    m.sea_inv_knot_dt = 1.0 / m.sea_knot_dt
+    m.sea_omega = f64(comp.encounter)
+    m.sea_cos = f64(np.ascontiguousarray(comp.cos_coef.T), vec6d)
+    m.sea_sin = f64(np.ascontiguousarray(comp.sin_coef.T), vec6d)
+    m.sea_phase = f64(np.ascontiguousarray(dispersion["sea_phase"]), wp.float64)
+    _set_sea_cache(m, len(dispersion["sea_phase"]), device)
+
+
+def _set_sea_cache(m, ships: int, device: str) -> None:
+    """Each ship's cache of its current knot interval, empty (knot -1)."""
+    wp = warp()
+    from fleetins.kernels.trajectory import vec6d
+
+    m.sea_cache_knot = wp.full(ships, -1, dtype=wp.int64, device=device)
+    m.sea_cache_t0 = wp.zeros(ships, dtype=wp.float64, device=device)
+    m.sea_cache_coef = wp.zeros((ships, 6), dtype=vec6d, device=device)
+    m.sea_cache_end = wp.zeros((ships, 3), dtype=vec6d, device=device)
 
 
 def build_imu(sc: Scenario, sensors: dict, device: str):

@@ -23,12 +23,13 @@ import numpy as np
 
 from .devices import cpu_threads, load_kernels, resolve_devices, warp
 from .errors import RunError
-from .fleet import Fleet, truth_mode, truth_profile
+from .fleet import Fleet, shared_trajectory, truth_mode, truth_profile
 from .physics.channels import (CHANNEL_UNITS, DISPLAY_UNITS, DIVERGED_ATTITUDE_RAD, DIVERGED_HORIZ_M,
                                DIVERGED_VERTICAL_M, ERROR_CHANNELS, N_OUTPUT_CHANNELS, OUTPUT_CHANNELS, row)
 from .physics.channels import AIDED_CHANNELS
 from .parameters import sensor_term_fields
 from .progress import BackgroundWriter, Progress
+from .staging import ChunkStager, wrap_longitude
 from .scenario import POLE_LIMIT_DEG, Scenario, parse_scenario
 from .sizing import human_bytes, store_estimate
 from .store import MAX_SHARDS, RunWriter, StoreError, check_store, load_run, meta_value
@@ -79,26 +80,6 @@ def default_epoch_chunk(shard_ships: int, epochs: int) -> int:
 
 
 # ------------------------------------------------------------------------------------------------- one shard
-def wrap_longitude(lon: np.ndarray) -> np.ndarray:
-    """Longitudes outside [-pi, pi] wrapped into it, in place; values inside are left bit for bit."""
-    out = (lon > math.pi) | (lon < -math.pi)
-    if out.any():
-        lon[out] = np.remainder(lon[out] + math.pi, 2.0 * math.pi) - math.pi
-    return lon
-
-
-def _blocks(buf: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-    """(channels, epochs, ships) kernel buffer -> store blocks of (ships, epochs), in the channel table's order;
-    stored longitudes (truth, nav) are wrapped into [-pi, pi] (the kernels carry them unwrapped)."""
-    out = {}
-    for c, ch in enumerate((OUTPUT_CHANNELS + AIDED_CHANNELS)[:buf.shape[0]]):
-        values = np.array(buf[c].T, order="C", copy=True)   # the buffer is reused
-        if ch.name == "lon" and ch.group in ("truth", "nav"):
-            wrap_longitude(values)
-        out.setdefault(ch.group, {})[ch.name] = values
-    return out
-
-
 _TRUTH_ROWS = [k for k, c in enumerate(OUTPUT_CHANNELS) if c.group == "truth"]
 _LAT_ROW = row("truth", "lat")
 _POLE_LIMIT = math.radians(POLE_LIMIT_DEG)
@@ -129,29 +110,59 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                    stop: threading.Event | None = None) -> dict:
     """Run ships [ship0, ship1) of the fleet over the whole duration and write their store region, one store chunk
     of epochs at a time (on the CPU in launches of at most CPU_LAUNCH_SHIP_STEPS ship-updates; the carried state
-    makes any split bit-identical). With `stop` set (Ctrl-C, another shard failing) the shard ends at its next
-    launch, within one time chunk, without a marker (ShardStopped)."""
+    makes any split bit-identical). Each launch's epochs go to a staging buffer (engine/staging.py); the host
+    checks the previous launch's truth and hands complete store chunks to the writer pool while the device
+    computes the next one. A sweep's shard may hold ships of several values: one Fleet per value's part, each
+    filling its columns of the staging buffer. With `stop` set (Ctrl-C, another shard failing) the shard ends at
+    its next launch, within one time chunk, without a marker (ShardStopped)."""
     wp = warp()
     ship0, ship1 = writer.shards[shard]
     n = ship1 - ship0
     record_all = list(writer.meta.get("record_imu", []))
-    record = [s for s in record_all if ship0 <= s < ship1]
-    record_rows = {s: record_all.index(s) for s in record}
+    record_rows = {s: record_all.index(s) for s in record_all if ship0 <= s < ship1}
     mode = writer.meta.get("truth_mode", "per-ship")
     epochs, chunk, every = sc.epochs, int(writer.meta["epoch_chunk"]), sc.output_every
+    pieces = sc.sweep.pieces(ship0, ship1) if sc.sweep is not None else [(ship0, ship1, sc)]
     started = time.perf_counter()
-    background = BackgroundWriter()
+    clock = PhaseClock()
+    stager = imu_writer = None
     try:
         with wp.ScopedDevice(device):
-            fleet = Fleet(sc, ship0, ship1, device, truth=mode, chunk_epochs=chunk, record_ships=record)
-            host = np.empty((fleet.output.epochs.shape[0], chunk, n))
-            fleet.start()
-            host[:, 0, :] = fleet.output.epochs.numpy()[:, 0, :]
+            fleets = [Fleet(piece_sc, a, b, device, truth=mode, chunk_epochs=chunk,
+                            record_ships=[s for s in record_rows if a <= s < b]) for a, b, piece_sc in pieces]
+            stager = ChunkStager(writer, ship0, (fleets[0].output.epochs.shape[0], chunk, n), device)
+            imu_writer = BackgroundWriter() if record_rows else None   # recorded increments: one writer, in order
+            clock.lap("setup")
+
+            def copy_out(arr, col0, n_ep):
+                """Every fleet's launch into its ships' columns of the staging buffer; the last copy's event."""
+                events = [f.copy_epochs(arr, col0, n_ep, ship_offset=f.ship0 - ship0, width=n) for f in fleets]
+                return events[-1]
+
+            for fleet in fleets:
+                fleet.start()
+            arr, host = stager.buffer(0)
+            event = copy_out(arr, 0, 1)
+            if event is not None:
+                wp.synchronize_event(event)
             check_domain(host[:, :1], 0, ship0, sc.output_interval)
-            e = 1
             if epochs == 1 or chunk == 1:
-                background.submit(writer.write_epochs, ship0, 0, _blocks(host[:, :1]))
+                stager.submit(0, 0, 1)
+            pending = None    # the last launch: its epochs are being copied, not yet checked
+
+            def settle(p):
+                """Check a finished launch's truth; a launch that completes its store chunk has it written."""
+                event, view, e0, base, e1, complete = p
+                if event is not None:
+                    wp.synchronize_event(event)
+                clock.lap("device wait")
+                check_domain(view[:, e0 - base:e1 - base], e0, ship0, sc.output_interval)
+                if complete:
+                    stager.submit(base // chunk, base, e1 - base)
+                clock.lap("domain check")
+
             launch = chunk if device != "cpu" else max(1, min(chunk, CPU_LAUNCH_SHIP_STEPS // (n * every)))
+            e = 1
             while e < epochs:
                 if stop is not None and stop.is_set():
                     raise ShardStopped(shard)
@@ -160,27 +171,73 @@ def simulate_shard(sc: Scenario, writer: RunWriter, shard: int, device: str, *, 
                 e_end = min(chunk_end, e + launch)     # a store chunk in launches of bounded work (stop latency)
                 n_ep = e_end - e
                 step0 = (e - 1) * every
-                fleet.advance(step0, n_ep * every)
-                host[:, e - base:e_end - base, :] = fleet.output.epochs.numpy()[:, :n_ep, :]
-                check_domain(host[:, e - base:e_end - base], e, ship0, sc.output_interval)
-                if record:
-                    rec = fleet.output.record.numpy().copy()   # on the CPU numpy() is a view of the reused buffer
-                    for k, s in enumerate(record):
-                        background.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
-                if e_end == chunk_end:
-                    background.submit(writer.write_epochs, ship0, base, _blocks(host[:, :e_end - base]))
+                if e == base:     # a new store chunk: the other staging buffer, once its old writes are done
+                    clock.lap("launch")
+                    arr, host = stager.buffer(base // chunk)
+                    clock.lap("store wait")
+                for fleet in fleets:
+                    fleet.advance(step0, n_ep * every)
+                event = copy_out(arr, e - base, n_ep)
+                for fleet in fleets:
+                    if fleet.record_ships:
+                        rec = fleet.output.record.numpy().copy()   # before the next launch reuses the buffer
+                        for k, s in enumerate(fleet.record_ships):
+                            imu_writer.submit(writer.write_imu, record_rows[s], 2 * step0, rec[k, :2 * n_ep * every])
+                clock.lap("launch")
+                if pending is not None:
+                    settle(pending)    # overlaps the launch just queued on a GPU
+                pending = (event, host, e, base, e_end, e_end == chunk_end)
                 if progress is not None:
                     progress(n * n_ep * every)
                 e = e_end
+            if pending is not None:
+                settle(pending)
     except BaseException:
-        background.abandon()
+        for w in (stager, imu_writer):
+            if w is not None:
+                w.abandon()
         raise
-    background.close()
-    writer.write_sensors(ship0, fleet.sensors)
+    stager.close()
+    if imu_writer is not None:
+        imu_writer.close()
+    clock.lap("store wait")
+    writer.write_sensors(ship0, fleets[0].sensors if sc.sweep is None else _joined_sensors(writer, fleets))
     seconds = time.perf_counter() - started
     info = {"shard": shard, "ships": [ship0, ship1], "device": device, "seconds": seconds, "truth_mode": mode}
     writer.mark_done(shard, info)
+    clock.lap("checksums")
+    info["phases_s"] = clock.rounded()
     return info
+
+
+class PhaseClock:
+    """Wall time of a shard by phase (setup, launch: queueing or running kernels and copies, device wait, domain
+    check, store wait: the writer pool behind, checksums): what the host spends where, in the shard's info."""
+
+    def __init__(self):
+        self.t, self.phases = time.perf_counter(), {}
+
+    def lap(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.phases[phase] = self.phases.get(phase, 0.0) + now - self.t
+        self.t = now
+
+    def rounded(self) -> dict:
+        return {k: round(v, 4) for k, v in self.phases.items()}
+
+
+def _joined_sensors(writer: RunWriter, fleets: list[Fleet]) -> dict[str, np.ndarray]:
+    """The sensor constants of a sweep shard's ships from the Fleets of its values: every array the store holds (a
+    value whose model leaves a full-model term off drew none of it: its constant is 0)."""
+    names = [spec.path[len("sensors/"):] for spec in writer.specs if spec.path.startswith("sensors/")]
+    out = {}
+    for name in names:
+        parts = []
+        for fleet in fleets:
+            shape = next(s.shape[1:] for s in writer.specs if s.path == f"sensors/{name}")
+            parts.append(fleet.sensors.get(name, np.zeros((fleet.ships, *shape))))
+        out[name] = np.concatenate(parts, axis=0)
+    return out
 
 
 # --------------------------------------------------------------------------------------------- whole runs
@@ -219,6 +276,10 @@ def scenario_for(meta: dict, run_dir="") -> Scenario:
         sc = parse_scenario(text, meta.get("scenario_path", "<run.json>"), **overrides)
     except TypeError:
         raise StoreError(f"{Path(run_dir) / 'run.json'}: damaged run metadata: overrides {overrides!r}") from None
+    stored = meta.get("scenario", {}).get("track")
+    if sc.track is not None and stored is not None and sc.to_dict()["track"] != stored:
+        raise StoreError(f"{sc.track.source}: the track file changed since the run {Path(run_dir)} was made "
+                         "(its points differ from the stored ones)")
     return sc.perfect() if meta.get("perfect_imu") else sc
 
 
@@ -295,6 +356,8 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
         "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "host": platform.node(),
     }
+    if sc.sweep is not None:
+        meta["sweep"] = dict(sc.sweep.summary(), scenarios=[block.to_dict() for block in sc.sweep.scenarios])
     if sc.aided:
         meta["aided"] = True   # the store holds the filter's groups (engine.physics.channels AIDED_CHANNELS)
     t = np.arange(sc.epochs) * sc.output_interval
@@ -302,15 +365,35 @@ def create_run(sc: Scenario, out_dir, request: RunRequest, *, device: str, shard
     return RunWriter.create(out_dir, meta, t=t, shard_ships=shard,
                             epoch_chunk=int(epoch_chunk or default_epoch_chunk(shard, sc.epochs)),
                             record_ships=tuple(request.record_imu), imu_samples=2 * sc.steps, profile=profile,
-                            hold_lock=hold_lock, sensor_terms=sensor_term_fields(sc))
+                            hold_lock=hold_lock, sensor_terms=sensor_term_fields(sc),
+                            sweep_profiles=stored_sweep_profiles(sc, profile))
 
 
-def stored_profile(sc: Scenario) -> dict:
-    """Ship 0's truth profile as stored (longitude wrapped), checked to stay in the valid domain."""
-    profile = truth_profile(sc)
+def stored_profile(sc: Scenario, ship: int = 0) -> dict:
+    """A ship's (default ship 0's) truth profile as stored (longitude wrapped), checked to stay in the valid domain."""
+    profile = truth_profile(sc, ship=ship)
     check_profile_domain(profile)
     wrap_longitude(profile["lon"])
     return profile
+
+
+def _trajectory_only(sc: Scenario) -> Scenario:
+    """The scenario without what leaves the truth unchanged (the sensors, the strapdown algorithm and its vertical
+    channel), to compare the motion of two values of a sweep."""
+    return dataclasses.replace(sc.perfect(), algorithm="", vertical_channel="")
+
+
+def stored_sweep_profiles(sc: Scenario, profile: dict) -> dict | None:
+    """A sweep's truth profile of each value's first ship, stacked (value, sample[, component]); a value whose
+    ships all follow ship 0's trajectory (the motion is not swept) takes ship 0's `profile`. None without a sweep."""
+    if sc.sweep is None:
+        return None
+    first = _trajectory_only(sc.sweep.scenarios[0])
+    profiles = []
+    for (ship, _), block in zip(sc.sweep.ranges(), sc.sweep.scenarios):
+        same = shared_trajectory(block) and _trajectory_only(block) == first
+        profiles.append(profile if same or ship == 0 else stored_profile(block, ship))
+    return {name: np.stack([p[name] for p in profiles]) for name in profile}
 
 
 def run_shards(writer: RunWriter, sc: Scenario, device: str, *, shards=None, progress: Progress | None = None,
@@ -405,7 +488,8 @@ def repair_run(writer: RunWriter) -> dict:
         raise StoreError(f"{writer.run_dir}: cannot restore the store layout ({damage.layout[0]})")
     if damage.created:
         sc = scenario_for(writer.meta, writer.run_dir)
-        writer.rewrite_created(np.arange(sc.epochs) * sc.output_interval, stored_profile(sc))
+        profile = stored_profile(sc)
+        writer.rewrite_created(np.arange(sc.epochs) * sc.output_interval, profile, stored_sweep_profiles(sc, profile))
     bad = sorted(damage.shards)
     if bad or damage.created or restored:
         writer.discard(bad)
@@ -416,7 +500,8 @@ def repair_run(writer: RunWriter) -> dict:
 def final_error_summary(run_dir) -> dict:
     """The last epoch's absolute errors in display units over the finite ships: {"rows": [(channel, unit, median,
     p95)], "ships", "nonfinite": ship ids with a non-finite error, "diverged": ship ids beyond the DIVERGED_*
-    criteria (horizontal, vertical or attitude)}."""
+    criteria (horizontal, vertical or attitude), "sweep": [(value label, first ship, end, horiz median, p95)] of
+    each swept value's finite ships (empty without a sweep)}."""
     run = load_run(run_dir)
     last = {ch: run.read(f"error/{ch}", (slice(None), -1)) for ch in ERROR_CHANNELS}
     horiz = np.hypot(last["pos_n"], last["pos_e"])
@@ -436,5 +521,11 @@ def final_error_summary(run_dir) -> dict:
         k, label = DISPLAY_UNITS[CHANNEL_UNITS[ch]]
         rows.append((ch, label, *stats(np.abs(last[ch]) * k)))
     rows.append(("horiz", "m", *stats(horiz)))
+    by_value = []
+    for label, (a, b) in zip(*((run.meta["sweep"]["labels"], run.meta["sweep"]["ranges"]) if "sweep" in run.meta
+                               else ((), ()))):
+        kept = horiz[a:b][finite[a:b]]
+        by_value.append((label, a, b, *((float(np.median(kept)), float(np.percentile(kept, 95))) if kept.size
+                                        else (math.nan, math.nan))))
     return {"rows": rows, "ships": int(finite.size), "nonfinite": np.flatnonzero(~finite).tolist(),
-            "diverged": np.flatnonzero(diverged).tolist()}
+            "diverged": np.flatnonzero(diverged).tolist(), "sweep": by_value}

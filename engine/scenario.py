@@ -2,7 +2,7 @@
 
 A scenario file has the tables ``[run]``, ``[fleet]``, ``[initial]``, ``[motion]``
 (with ``[[motion.segment]]`` entries), ``[oscillation]`` and ``[imu]`` with
-``[imu.gyro]`` / ``[imu.accel]``. Every physical value is a quantity string with a unit
+``[imu.gyro]`` / ``[imu.accel]``, and optionally ``[sea]``. Every physical value is a quantity string with a unit
 ("2 ms", "0.01 deg/h", see ``engine/units.py``); a bare number is an error.
 Unknown keys anywhere are errors. Only ``run.duration``, ``initial.latitude``
 and ``initial.longitude`` are required; ``scenarios/seed-paper.toml`` shows
@@ -11,7 +11,12 @@ every key.
 Motion: the ship starts at ``initial.speed`` on ``initial.course`` and flies
 the ``[[motion.segment]]`` entries in order. If the segments end before the
 run does, the ship continues straight at its final speed; segments that run
-past the end of the run are truncated.
+past the end of the run are truncated. ``motion.transition`` > 0 joins the
+segments smoothly (engine/physics/mean_motion.py); 0, the default, keeps the
+step changes of acceleration and turn rate, so files without the key keep
+their meaning and numbers. Or the ship follows a track: ``motion.track`` (a CSV
+file of time, latitude, longitude, optionally speed and heading) or
+``[[motion.waypoint]]`` entries (engine/physics/track.py).
 
 Oscillation: each angular channel is ``mean + sum A cos(omega t + phase)``
 (at most ``MAX_TERMS`` terms); the linear channels (surge, sway, heave) are
@@ -26,9 +31,22 @@ directory name; values that no vessel reaches are refused (speeds beyond
 sensor errors beyond ``SENSOR_LIMITS``), and so are dispersed starts that could
 reach past ``POLE_LIMIT_DEG`` (``DISPERSION_SIGMAS`` sigma).
 
+Sea: ``[sea]`` realises an irregular sea (engine/physics/sea.py: spectrum, sea-state code, response
+operators) as a sum of sinusoids with per-ship random phases; its motion adds to ``[oscillation]``'s
+(means and explicit sinusoids, which may be given too).
+
 Sensors: each triad takes the datasheet terms of kernels/imu.py under canonical snake_case keys
 or the names of MATLAB's gyroparams/accelparams (``NoiseDensity``, ``BiasInstability``...; one
 spelling per term), and a ``grade`` preset (engine/grades.py) fills the terms a table leaves out.
+
+Sweeps: a ``[sweep]`` table (``key`` a dotted scenario key such as ``imu.gyro.bias_instability`` or
+``oscillation.roll[0].amplitude``, or an array of keys swept together; ``values``; optional ``ships_per_value``)
+splits the fleet into contiguous ship blocks, one per value. Each block is the file with that value written in at
+the key (in place of any other spelling of the same sensor term), parsed and validated as the file itself is, so
+a bad value is reported as ``sweep.values[i]`` and a key the parser does not know as ``sweep.key``. The
+``Scenario`` then has the first value's fields and ``sweep`` (a ``Sweep``) with every value's ``Scenario``;
+``Scenario.for_ships`` gives the one a range of ships runs. What all ships of a run share (``SWEEP_FIXED``: the
+timing, the fleet's size and seed, the run's name) cannot be swept.
 
 Every problem raises ``ScenarioError(path, key, message)`` where ``key`` is the
 dotted name of the offending key (``oscillation.roll[0].period``,
@@ -38,8 +56,10 @@ command-line overrides.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import json
 import math
 import re
 import threading
@@ -48,9 +68,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import units
 from .grades import GRADES, PRESETS
 from .physics.choices import Algorithm, VelocityModel, VerticalChannel
+from .physics import mean_motion, track as tracks
 from .physics.earth import earth_model
 from .units import UnitError
 
@@ -62,6 +85,7 @@ __all__ = [
     "Segment",
     "SensorSpec",
     "Sinusoid",
+    "Sweep",
     "load_scenario",
     "parse_scenario",
 ]
@@ -70,7 +94,11 @@ MAX_TERMS = 4
 MAX_SEGMENTS = 32
 
 SWAY_PHASES = ("fixed", "random")
-SEGMENT_KINDS = ("straight", "accelerate", "turn", "moored")
+SEGMENT_KINDS = ("straight", "accelerate", "turn", "moored", "speed", "zigzag")
+TURN_DIRECTIONS = ("shortest", "starboard", "port")
+SIDES = ("starboard", "port")
+MAX_LEVER_ARM = 500.0  # m, beyond any hull
+MAX_PIECES = 4096      # pieces of a segment chain (zig-zag legs and transitions included)
 
 MAX_SHIPS = 2**31 - 1
 SEED_LIMIT = 2**64  # exclusive
@@ -97,8 +125,14 @@ SENSOR_LIMITS = {  # (bias dimension) -> |bias| + bias_sigma, |scale| + scale_si
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle misalignment matrix (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 
-_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "imu", "initial_error", "aiding", "filter",
-              "alignment")
+_ROOT_KEYS = ("run", "fleet", "initial", "motion", "oscillation", "sea", "imu", "sweep", "initial_error", "aiding",
+              "filter", "alignment")
+_SWEEP_KEYS = ("key", "values", "ships_per_value")
+MAX_SWEEP_VALUES = 1000
+# what every ship of one run shares: the store's epochs (timing), the fleet's size and seed, the run's name
+SWEEP_FIXED = ("run.dt", "run.duration", "run.output_interval", "run.name", "run.description", "fleet.ships",
+               "fleet.seed")
+_SWEEP_KEY_SYNTAX = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)*")
 _ALIGNMENT_KEYS = ("duration", "coarse", "velocity_noise", "position_noise", "level_sigma", "heading_sigma")
 _INITIAL_ERROR_KEYS = ("attitude", "velocity", "position")
 AIDING_KINDS = ("gnss",)
@@ -111,7 +145,8 @@ _FILTER_KEYS = ("states", "rate", "gyro_noise", "accel_noise", "gyro_bias_sigma"
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
-_MOTION_KEYS = ("velocity_model", "segment")
+_MOTION_KEYS = ("velocity_model", "segment", "transition", "track", "waypoint", "waypoint_turn_rate")
+_WAYPOINT_KEYS = ("latitude", "longitude", "speed")
 _OSCILLATION_KEYS = ("roll_mean", "pitch_mean", "yaw_mean", "roll", "pitch", "yaw", "surge", "sway", "heave")
 # canonical sensor key -> accepted aliases (MATLAB gyroparams/accelparams names and snake_case variants)
 _SENSOR_TERMS = {
@@ -143,13 +178,22 @@ _SENSOR_DIMENSIONS = {
     "accel": {"bias": "accel", "noise": "vrw", "random_walk": "accel_rw",
               "resolution": ("velocity_increment", "accel")},
 }
+_SEA_KEYS = ("spectrum", "sea_state", "significant_wave_height", "peak_period", "gamma", "relative_heading",
+             "spreading", "spreading_exponent", "components", "phases", "knot_interval", "ship", "length", "beam",
+             "draft", "metacentric_height", "roll_period", "roll_damping")
+MAX_SEA_COMPONENTS = 1024
+SEA_PHASES = ("per-ship", "fleet")
+MAX_KNOT_INTERVAL = 0.1  # s: the default knot interval of the sea's spline truth (the largest multiple of dt <= it)
 _TERM_KEYS = ("amplitude", "period", "frequency", "phase")
-_SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn")
+_SEGMENT_KEYS = ("kind", "duration", "acceleration", "turn_rate", "turn", "to_course", "direction", "speed",
+                 "angle", "legs", "first")
 _SEGMENT_EXTRAS = {  # optional keys allowed beside kind and duration
     "straight": (),
     "accelerate": ("acceleration",),
-    "turn": ("acceleration", "turn_rate", "turn"),
+    "turn": ("acceleration", "turn_rate", "turn", "to_course", "direction"),
     "moored": (),
+    "speed": ("speed", "acceleration"),
+    "zigzag": ("angle", "turn_rate", "legs", "first"),
 }
 
 
@@ -180,6 +224,18 @@ class Segment:
     duration: float  # s
     acceleration: float  # m/s^2, along the track
     turn_rate: float  # rad/s, course change rate
+
+
+@dataclass(frozen=True)
+class Track:
+    """A track's points: time from the first point (s, whole multiples of dt), latitude and longitude (rad,
+    longitude unwrapped), heading (rad, unwrapped; empty for the course over ground), and where they came from."""
+
+    source: str
+    t: tuple[float, ...]
+    lat: tuple[float, ...]
+    lon: tuple[float, ...]
+    heading: tuple[float, ...] = ()
 
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -318,6 +374,12 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
+    # a [sweep]: the fields above are then those of its first value, and `sweep.scenarios` holds every value's
+    sweep: Sweep | None = None
+    transition: float = 0.0  # s, smooth joins of the segments (0: steps)
+    track: Track | None = None
+    lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, IMU from the centre of rotation, body axes
+    sea: Any = None   # engine.physics.sea.SeaSpec of the [sea] table, or None
     initial_error: InitialError | None = None
     aiding: tuple[Aiding, ...] = ()
     filter: FilterSpec | None = None
@@ -337,6 +399,14 @@ class Scenario:
                 changes.update(_timing(self.dt, self.output_interval, changes["duration"], "--duration"))
                 for i, a in enumerate(self.aiding):
                     _check_aiding_window(a, changes["duration"], f"aiding[{i}]", "--duration")
+                if self.track is not None and changes["duration"] > self.track.t[-1] + 1e-9 * self.dt:
+                    raise _Invalid("--duration", f"{changes['duration']:g} s is longer than the track "
+                                                 f"({self.track.t[-1]:g} s)")
+            if self.sweep is not None:
+                per_value = (_ships_per_value(changes["ships"], len(self.sweep.labels), "--ships")
+                             if "ships" in changes else self.sweep.ships_per_value)
+                changes["sweep"] = dataclasses.replace(self.sweep, ships_per_value=per_value, scenarios=tuple(
+                    dataclasses.replace(block, **changes) for block in self.sweep.scenarios))
         except _Invalid as err:
             raise ScenarioError(self.path, err.key, err.message) from None
         return dataclasses.replace(self, **changes)
@@ -348,11 +418,66 @@ class Scenario:
 
     def perfect(self) -> Scenario:
         """Copy with error-free sensors (no bias, scale factor or noise, fixed or random)."""
-        return dataclasses.replace(self, gyro=SensorSpec.zero(), accel=SensorSpec.zero())
+        sweep = self.sweep and dataclasses.replace(self.sweep, scenarios=tuple(
+            block.perfect() for block in self.sweep.scenarios))
+        return dataclasses.replace(self, gyro=SensorSpec.zero(), accel=SensorSpec.zero(), sweep=sweep)
+
+    def for_ships(self, ship0: int, ship1: int) -> Scenario:
+        """The scenario that ships [ship0, ship1) run: this one, or for a sweep the one value's block holding them
+        all (ValueError where the range spans blocks: `Sweep.pieces` splits it)."""
+        if self.sweep is None:
+            return self
+        pieces = self.sweep.pieces(ship0, ship1)
+        if len(pieces) != 1:
+            raise ValueError(f"ships {ship0}..{ship1 - 1} span {len(pieces)} values of the sweep")
+        return pieces[0][2]
 
     def to_dict(self) -> dict:
-        """JSON-serialisable SI summary: every field except the TOML source text."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "text"}
+        """JSON-serialisable SI summary: every field except the TOML source text (a sweep as `Sweep.summary`)."""
+        out = {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ("text",
+                                                                                                          "sweep")}
+        if self.sweep is not None:
+            out["sweep"] = self.sweep.summary()
+        return out
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parameter swept across the fleet: value i is run by the contiguous ship block [i n, (i + 1) n) of
+    n = ships_per_value ships, each block the scenario with ``keys`` set to ``values[i]`` (parsed and validated
+    like the file itself). Per-ship randomness stays keyed by the global ship id, so a ship's results are those of
+    a run of its value alone that holds the same ship id."""
+
+    keys: tuple[str, ...]          # dotted scenario keys, zipped (one value of each per sweep value)
+    values: tuple[tuple, ...]      # per sweep value, the TOML value of each key as written
+    labels: tuple[str, ...]        # per sweep value, as the report shows it ("0.01 deg/h"; "a, b" for zipped keys)
+    numeric: tuple[float, ...] | None   # SI value per sweep value (one quantity key of one dimension), else None
+    dimension: str | None          # the dimension of `numeric`
+    ships_per_value: int
+    scenarios: tuple[Scenario, ...] = dataclasses.field(repr=False, compare=False)
+
+    def ranges(self) -> list[tuple[int, int]]:
+        n = self.ships_per_value
+        return [(i * n, (i + 1) * n) for i in range(len(self.labels))]
+
+    def value_of(self, ship: int) -> int:
+        return int(ship) // self.ships_per_value
+
+    def pieces(self, ship0: int, ship1: int) -> list[tuple[int, int, Scenario]]:
+        """[ship0, ship1) cut at the block boundaries: (first ship, end, that block's scenario)."""
+        out, a = [], int(ship0)
+        while a < ship1:
+            i = self.value_of(a)
+            b = min(int(ship1), (i + 1) * self.ships_per_value)
+            out.append((a, b, self.scenarios[i]))
+            a = b
+        return out
+
+    def summary(self) -> dict:
+        """JSON-serialisable: keys, values (as written), labels, SI values, ships per value and ship ranges."""
+        return {"keys": list(self.keys), "values": [list(v) for v in self.values], "labels": list(self.labels),
+                "numeric": None if self.numeric is None else list(self.numeric), "dimension": self.dimension,
+                "ships_per_value": self.ships_per_value, "ranges": [list(r) for r in self.ranges()]}
 
 
 def load_scenario(path, *, ships=None, seed=None, duration=None) -> Scenario:
@@ -383,6 +508,8 @@ def parse_scenario(text: str, path: str = "<string>", *, ships=None, seed=None, 
     except RecursionError:
         raise ScenarioError(path, "", "invalid TOML: arrays or tables nested too deeply") from None
     try:
+        if "sweep" in data:
+            return _sweep_scenario(data, path, text, _Overrides(ships, seed, duration))
         fields = _parse(_Table(data, "", _ROOT_KEYS), path, _Overrides(ships, seed, duration))
     except _Invalid as err:
         raise ScenarioError(path, err.key, err.message) from None
@@ -462,6 +589,8 @@ class _Table:
     def quantity(self, name: str, dimension: str, default: str | None = None, required: bool = False) -> float:
         _record(self, name, "quantity", dimension=dimension, default=default, required=required)
         value = self.raw(name, required)
+        if value is _MISSING and default is None:
+            return None   # an optional key without a default (the caller decides)
         return _quantity(default if value is _MISSING else value, self.child(name), dimension)
 
     def string(self, name: str, default: str | None = None, choices=None, required: bool = False,
@@ -476,6 +605,16 @@ class _Table:
         if choices is not None and value not in choices:
             raise _Invalid(self.child(name), f"{value!r} is not one of {', '.join(map(repr, choices))}")
         return value
+
+    def number(self, name: str, default: float) -> float:
+        """A plain dimensionless TOML number (integer or float)."""
+        _record(self, name, "number", default=default)
+        value = self.raw(name)
+        if value is _MISSING:
+            return default
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise _Invalid(self.child(name), f"finite number expected, got {_toml_type(value)}")
+        return float(value)
 
     def integer(self, name: str, default: int) -> int:
         _record(self, name, "integer", default=default)
@@ -617,19 +756,226 @@ def _parse(root: _Table, path: str, overrides: _Overrides) -> dict[str, Any]:
     fields = _run(root.table("run", _RUN_KEYS), path, overrides.duration)
     fields.update(_fleet(root.table("fleet", _FLEET_KEYS), overrides))
     initial = root.table("initial", _INITIAL_KEYS)
-    fields.update(_initial(initial))
-    _check_dispersion(fields, root.table("fleet", _FLEET_KEYS))
     motion = root.table("motion", _MOTION_KEYS)
+    on_track = motion.has("track") or motion.has("waypoint")
+    fields.update(_initial(initial, on_track))
+    _check_dispersion(fields, root.table("fleet", _FLEET_KEYS))
     fields["velocity_model"] = motion.string("velocity_model", VelocityModel.COURSE.label, VelocityModel.labels())
-    fields["segments"] = _segments(motion, fields["dt"], fields["speed"])
+    motion.quantity("transition", "time", "0 s")   # read before the segment tables: the reference lists the
+    motion.string("track", None)                    # keys of [motion] before its arrays of tables
+    motion.quantity("waypoint_turn_rate", "rate", "1 deg/s")
+    fields["segments"], segment_keys = _segments(motion, fields["dt"], fields["speed"], fields["course"])
+    fields["transition"] = _transition(motion, fields, segment_keys)
+    fields["track"] = _track(motion, path, fields, root.table("fleet", _FLEET_KEYS))
     fields.update(_oscillation(root.table("oscillation", _OSCILLATION_KEYS), fields["dt"], fields["height"]))
-    imu = root.table("imu", ("grade", "gyro", "accel"))
+    if root.has("sea"):
+        fields["sea"] = _sea(root.table("sea", _SEA_KEYS), fields)
+    imu = root.table("imu", ("grade", "lever_arm", "gyro", "accel"))
+    fields["lever_arm"] = _lever_arm(imu, fields)
     grade = imu.string("grade", None, GRADES)
     h = 0.5 * fields["dt"]
     fields["gyro"] = _sensor(imu.table("gyro", _SENSOR_KEYS["gyro"]), "gyro", grade, h)
     fields["accel"] = _sensor(imu.table("accel", _SENSOR_KEYS["accel"]), "accel", grade, h)
     fields.update(_aided(root, fields, "--duration" if overrides.duration is not None else "run.duration"))
     return fields
+
+
+# --- sweeps ---------------------------------------------------------------------------------------------
+
+
+def _sweep_scenario(data: dict, path: str, text: str, overrides: _Overrides) -> Scenario:
+    """A scenario with a [sweep]: every value's block parsed as the file with that value written in (so each value
+    is validated as the file's own would be); the result has the first block's fields and the Sweep."""
+    root = _Table(data, "", _ROOT_KEYS)
+    sweep = root.table("sweep", _SWEEP_KEYS)
+    keys, listed = _sweep_keys(sweep)
+    values = _sweep_values(sweep, keys, listed)
+    ships = _sweep_ships(sweep, root.table("fleet", _FLEET_KEYS), len(values), overrides)
+    base = {name: value for name, value in data.items() if name != "sweep"}
+    blocks = []
+    for i, value in enumerate(values):
+        block = copy.deepcopy(base)
+        for j, (key, v) in enumerate(zip(keys, value)):
+            _set_key(block, key, v, _listed(sweep.child("key"), j, listed))
+        try:
+            fields = _parse(_Table(block, "", _ROOT_KEYS), path, dataclasses.replace(overrides, ships=ships))
+        except _Invalid as err:
+            raise _sweep_error(err, sweep, keys, listed, value, i) from None
+        blocks.append(Scenario(path=path, text=text, **fields))
+    labels = tuple(", ".join(_label(v) for v in value) for value in values)
+    numeric, dimension = _sweep_numeric(keys, values)
+    found = Sweep(keys, values, labels, numeric, dimension, ships // len(values), tuple(blocks))
+    return dataclasses.replace(blocks[0], sweep=found)
+
+
+def _listed(key: str, index: int, listed: bool) -> str:
+    return f"{key}[{index}]" if listed else key
+
+
+def _sweep_keys(sweep: _Table) -> tuple[tuple[str, ...], bool]:
+    _record(sweep, "key", "string or array of strings", required=True)
+    raw = sweep.raw("key", required=True)
+    listed = isinstance(raw, list)
+    names = raw if listed else [raw]
+    if not names:
+        raise _Invalid(sweep.child("key"), "empty array: name at least one scenario key")
+    keys: list[str] = []
+    for j, name in enumerate(names):
+        where = _listed(sweep.child("key"), j, listed)
+        if not isinstance(name, str):
+            raise _Invalid(where, f'a dotted scenario key expected (e.g. "imu.gyro.bias_sigma"), got {_toml_type(name)}')
+        if not _SWEEP_KEY_SYNTAX.fullmatch(name):
+            raise _Invalid(where, f"{name!r} is not a dotted scenario key (e.g. \"oscillation.roll[0].amplitude\")")
+        table = name.split(".")[0].split("[")[0]
+        if table not in _ROOT_KEYS or table == "sweep":
+            raise _Invalid(where, f"{name}: no table {table!r} to sweep; "
+                                  + _unknown_key_message(table, _ROOT_KEYS[:-1]))
+        if re.sub(r"\[\d+\]", "", name) in SWEEP_FIXED:
+            raise _Invalid(where, f"{name} cannot be swept: the ships of one run share its timing (run.dt, "
+                                  "run.duration, run.output_interval), the fleet's size and seed and the run's name; "
+                                  "make separate runs")
+        if name in keys:
+            raise _Invalid(where, f"{name} is named twice")
+        keys.append(name)
+    return tuple(keys), listed
+
+
+def _sweep_values(sweep: _Table, keys: tuple[str, ...], listed: bool) -> tuple[tuple, ...]:
+    _record(sweep, "values", "array", required=True)
+    raw = sweep.raw("values", required=True)
+    where = sweep.child("values")
+    if not isinstance(raw, list):
+        raise _Invalid(where, f"array expected (one value per block of ships), got {_toml_type(raw)}")
+    if not raw:
+        raise _Invalid(where, "empty array: give at least one value")
+    if len(raw) > MAX_SWEEP_VALUES:
+        raise _Invalid(where, f"at most {MAX_SWEEP_VALUES} values, got {len(raw)}")
+    out: list[tuple] = []
+    for i, value in enumerate(raw):
+        if listed:
+            if not isinstance(value, list) or len(value) != len(keys):
+                raise _Invalid(f"{where}[{i}]", f"an array of {len(keys)} value(s) expected, one for each sweep.key "
+                                                f"({', '.join(keys)})")
+            entry = tuple(value)
+        else:
+            entry = (value,)
+        if entry in out:
+            raise _Invalid(f"{where}[{i}]", f"repeats sweep.values[{out.index(entry)}]")
+        out.append(entry)
+    return tuple(out)
+
+
+def _sweep_ships(sweep: _Table, fleet: _Table, count: int, overrides: _Overrides) -> int:
+    """The fleet's ship count: --ships, else ships_per_value x values, else fleet.ships; a whole number per value."""
+    _record(sweep, "ships_per_value", "integer", default=None, default_text="fleet.ships / number of values")
+    given = sweep.raw("ships_per_value")
+    key = sweep.child("ships_per_value")
+    if overrides.ships is not None:
+        ships = _override_ships(overrides.ships)
+        _ships_per_value(ships, count, "--ships")
+        return ships
+    if given is _MISSING:
+        ships = _check_ships(fleet.integer("ships", 1), fleet.child("ships"))
+        _ships_per_value(ships, count, fleet.child("ships"))
+        return ships
+    per_value = _integer(given, key)
+    if per_value < 1:
+        raise _Invalid(key, f"must be >= 1, got {per_value}")
+    ships = _check_ships(per_value * count, key)
+    if fleet.has("ships") and fleet.integer("ships", 1) != ships:
+        raise _Invalid(key, f"{per_value} ships x {count} value{'s' * (count > 1)} is {ships} ships, but fleet.ships = "
+                            f"{fleet.raw('ships')}: give one of the two, or make them agree")
+    return ships
+
+
+def _ships_per_value(ships: int, count: int, key: str) -> int:
+    if ships % count:
+        raise _Invalid(key, f"{ships} ships do not split evenly into the sweep's {count} values: give a multiple of "
+                            f"{count}")
+    return ships // count
+
+
+def _set_key(data: dict, key: str, value, where: str) -> None:
+    """Write `value` at the dotted `key` (tables made where missing; an item of an array must exist) in place of
+    the term under any of its spellings."""
+    node: Any = data
+    done = ""
+    parts = key.split(".")
+    for k, part in enumerate(parts):
+        match = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", part)
+        name, index = match.group(1), match.group(2)
+        last = k == len(parts) - 1
+        parent, done = done, f"{done}.{name}" if done else name
+        if index is None:
+            if last:
+                if parent in ("imu.gyro", "imu.accel"):
+                    for term, aliases in _SENSOR_TERMS.items():
+                        if name in (term, *aliases):
+                            for spelling in (term, *aliases):
+                                node.pop(spelling, None)
+                node[name] = value
+                return
+            node = node.setdefault(name, {})
+        else:
+            items, i = node.get(name), int(index)
+            if not isinstance(items, list) or i >= len(items):
+                given = len(items) if isinstance(items, list) else 0
+                raise _Invalid(where, f"{key}: the scenario has no {done}[{i}] ({given} given)")
+            done = f"{done}[{i}]"
+            if last:
+                items[i] = value
+                return
+            node = items[i]
+        if not isinstance(node, dict):
+            raise _Invalid(where, f"{key}: {done} is not a table in the scenario")
+
+
+def _sweep_error(err: _Invalid, sweep: _Table, keys: tuple[str, ...], listed: bool, value: tuple, i: int) -> _Invalid:
+    """A block's parse error as one line naming the sweep: sweep.key when the key itself is not a scenario value,
+    else sweep.values[i] with the key and value."""
+    for j, key in enumerate(keys):
+        inside = key == err.key or key.startswith(err.key + ".") or key.startswith(err.key + "[")
+        if inside and err.message.startswith("unknown key"):
+            shown = key if key == err.key else f"{key}: {err.key}"
+            return _Invalid(_listed(sweep.child("key"), j, listed), f"{shown}: {err.message}")
+        if key == err.key and err.message.endswith("expected") and "table" in err.message:
+            return _Invalid(_listed(sweep.child("key"), j, listed), f"{key} is a table, not a value: name one of "
+                                                                    "its keys")
+    where = f"{sweep.child('values')}[{i}]"
+    if err.key in keys:
+        j = keys.index(err.key)
+        return _Invalid(_listed(where, j, listed), f"{err.key} = {_shown(value[j])}: {err.message}")
+    written = ", ".join(f"{k} = {_shown(v)}" for k, v in zip(keys, value))
+    return _Invalid(where, f"with {written}: {err.key}: {err.message}")
+
+
+def _shown(value) -> str:
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _label(value) -> str:
+    return value if isinstance(value, str) else _shown(value)
+
+
+def _sweep_numeric(keys: tuple[str, ...], values: tuple[tuple, ...]) -> tuple[tuple[float, ...] | None, str | None]:
+    """The SI value of each sweep value where one key is swept with quantities of one dimension, or with plain
+    numbers (an integer code such as a sea state: dimension "number"); the report plots against it. Else (None,
+    None)."""
+    if len(keys) != 1:
+        return None, None
+    if all(isinstance(v[0], (int, float)) and not isinstance(v[0], bool) for v in values):
+        return tuple(float(v[0]) for v in values), "number"
+    if not all(isinstance(v[0], str) for v in values):
+        return None, None
+    for dimension in units.DIMENSIONS:
+        try:
+            return tuple(units.parse_quantity(v[0], dimension) for v in values), dimension
+        except UnitError:
+            continue
+    return None, None
 
 
 def _name_problem(name: str) -> str | None:
@@ -756,7 +1102,13 @@ def _override_duration(duration) -> float:
     return _quantity(duration, "--duration", "time")
 
 
-def _initial(initial: _Table) -> dict[str, float]:
+def _initial(initial: _Table, on_track: bool = False) -> dict[str, float]:
+    if on_track:   # the track gives the start, its course and speed
+        for name in ("latitude", "longitude", "course", "speed"):
+            if initial.has(name):
+                raise _Invalid(initial.child(name), "not allowed with motion.track or motion.waypoint (the track "
+                                                    "gives the start position, course and speed)")
+        initial = _Table({**initial.data, "latitude": "0 deg", "longitude": "0 deg"}, initial.key, _INITIAL_KEYS)
     latitude = initial.quantity("latitude", "angle", required=True)
     if abs(math.degrees(latitude)) > 90.0 + 1e-9:
         raise _Invalid(initial.child("latitude"), "out of range (|latitude| <= 90 deg)")
@@ -779,32 +1131,266 @@ def _initial(initial: _Table) -> dict[str, float]:
     }
 
 
-def _segments(motion: _Table, dt: float, speed: float) -> tuple[Segment, ...]:
+def _segments(motion: _Table, dt: float, speed: float, course: float = 0.0):
+    """The segments, and the duration key of the table each came from (a zig-zag makes several)."""
     tables = motion.tables("segment", _SEGMENT_KEYS)
     if len(tables) > MAX_SEGMENTS:
         raise _Invalid(motion.child("segment"), f"at most {MAX_SEGMENTS} segments, got {len(tables)}")
-    segments = []
+    segments, keys = [], []
     for table in tables:
-        segment = _segment(table, dt)
-        speed = _speed_after(segment, speed, table)
-        segments.append(segment)
-    return tuple(segments)
+        for segment in _segment(table, dt, speed, course):
+            speed = _speed_after(segment, speed, table)
+            course += segment.turn_rate * segment.duration
+            segments.append(segment)
+            keys.append(table.child("duration"))
+    return tuple(segments), keys
 
 
-def _segment(table: _Table, dt: float) -> Segment:
+def _whole_updates(value: float, dt: float) -> float:
+    """A duration rounded to whole updates (at least one)."""
+    return max(1, round(value / dt)) * dt
+
+
+def _segment(table: _Table, dt: float, speed: float, course: float) -> list[Segment]:
     kind = table.string("kind", choices=SEGMENT_KINDS, required=True)
     for name in _SEGMENT_KEYS[2:]:
         if table.has(name) and name not in _SEGMENT_EXTRAS[kind]:
             raise _Invalid(table.child(name), f"not allowed in a {kind!r} segment")
-    duration = _positive(table.quantity("duration", "time", required=True), table.child("duration"))
-    if _multiple(duration, dt) is None:
+    if kind == "zigzag":
+        return _zigzag(table, dt)
+    derived = kind == "speed" and table.has("acceleration") or kind == "turn" and table.has("turn_rate") and (
+        table.has("turn") or table.has("to_course"))
+    if derived and table.has("duration"):
+        change = "speed" if kind == "speed" else "to_course" if table.has("to_course") else "turn"
+        raise _Invalid(table.child(change), f"give two of duration, {change} and its rate, not all three")
+    duration = None if derived else _positive(table.quantity("duration", "time", required=True),
+                                             table.child("duration"))
+    if duration is not None and _multiple(duration, dt) is None:
         raise _Invalid(table.child("duration"), f"must be a whole multiple of run.dt ({dt:g} s)")
+    if kind == "speed":
+        return [_speed_change(table, dt, speed, duration)]
     acceleration = table.quantity("acceleration", "accel", "0 m/s^2", required=kind == "accelerate")
     _at_most(acceleration, MAX_ACCELERATION, table.child("acceleration"), "m/s^2", "beyond any vessel")
-    turn_rate = _turn_rate(table, duration) if kind == "turn" else 0.0
+    turn_rate = 0.0
+    if kind == "turn":
+        duration, turn_rate = _turn(table, duration, dt, course)
     _at_most(turn_rate, MAX_RATE, table.child("turn" if table.has("turn") else "turn_rate"), "rad/s",
              "a turn rate beyond any vessel")
-    return Segment(kind, duration, acceleration, turn_rate)
+    return [Segment(kind, duration, acceleration, turn_rate)]
+
+
+def _speed_change(table: _Table, dt: float, speed: float, duration: float | None) -> Segment:
+    """Change speed to a value: at a given acceleration (the duration is rounded to whole updates and the
+    acceleration adjusted so the speed is exact) or over a given duration."""
+    target = _at_least(table.quantity("speed", "speed", required=True), 0.0, table.child("speed"))
+    _at_most(target, MAX_SPEED, table.child("speed"), "m/s", "beyond any vessel")
+    change = target - speed
+    if duration is None:
+        rate = _positive(abs(table.quantity("acceleration", "accel")), table.child("acceleration"))
+        _at_most(rate, MAX_ACCELERATION, table.child("acceleration"), "m/s^2", "beyond any vessel")
+        if change == 0.0:
+            raise _Invalid(table.child("speed"), f"the ship is already at {target:g} m/s: give a duration to hold it")
+        duration = _whole_updates(abs(change) / rate, dt)
+    return Segment("speed", duration, change / duration, 0.0)
+
+
+def _turn(table: _Table, duration: float | None, dt: float, course: float) -> tuple[float, float]:
+    """(duration, turn rate) of a turn: two of duration, turn (or to_course) and turn_rate."""
+    if table.has("to_course"):
+        if table.has("turn"):
+            raise _Invalid(table.child("to_course"), "give turn or to_course, not both")
+        turn = _course_change(course, table.quantity("to_course", "angle"),
+                              table.string("direction", "shortest", TURN_DIRECTIONS))
+        if duration is not None and table.has("turn_rate"):
+            raise _Invalid(table.child("turn_rate"), "give two of duration, to_course and turn_rate, not all three")
+    elif table.has("direction"):
+        raise _Invalid(table.child("direction"), "only with to_course")
+    elif duration is not None:
+        return duration, _turn_rate(table, duration)
+    else:
+        turn = table.quantity("turn", "angle")
+    if duration is None:
+        rate = _positive(abs(table.quantity("turn_rate", "rate")), table.child("turn_rate"))
+        _at_most(rate, MAX_RATE, table.child("turn_rate"), "rad/s", "a turn rate beyond any vessel")
+        if turn == 0.0:
+            raise _Invalid(table.child("to_course" if table.has("to_course") else "turn"),
+                           "no course change: give a duration to hold the course")
+        duration = _whole_updates(abs(turn) / rate, dt)
+    return duration, turn / duration
+
+
+def _course_change(course: float, target: float, direction: str) -> float:
+    """Course change from the (nominal) course to a target course, the shortest way or to a side."""
+    change = math.remainder(target - course, 2.0 * math.pi)
+    if direction == "starboard" and change < 0.0:
+        change += 2.0 * math.pi
+    elif direction == "port" and change > 0.0:
+        change -= 2.0 * math.pi
+    return change
+
+
+def _zigzag(table: _Table, dt: float) -> list[Segment]:
+    """The heading pattern of a zig-zag manoeuvre (IMO Resolution MSC.137(76), Standards for ship
+    manoeuvrability, 2002, and MSC/Circ.1053: the heading is swung to +-angle about the base course and reversed
+    there): a turn to the first side by angle, then legs - 1 turns of 2 angle alternating, then a turn back to
+    the base course, all at turn_rate (rounded so that every leg is whole updates and the angle exact). Kinematic:
+    no rudder or hull dynamics, so no overshoot."""
+    angle = _positive(table.quantity("angle", "angle", required=True), table.child("angle"))
+    if angle >= math.pi / 2:
+        raise _Invalid(table.child("angle"), "must be < 90 deg")
+    rate = _positive(abs(table.quantity("turn_rate", "rate", required=True)), table.child("turn_rate"))
+    _at_most(rate, MAX_RATE, table.child("turn_rate"), "rad/s", "a turn rate beyond any vessel")
+    legs = table.integer("legs", 4)
+    if not 1 <= legs <= MAX_PIECES // 4:
+        raise _Invalid(table.child("legs"), f"must be between 1 and {MAX_PIECES // 4}")
+    sign = 1.0 if table.string("first", "starboard", SIDES) == "starboard" else -1.0
+    half = _whole_updates(angle / rate, dt)
+    rate = sign * angle / half
+    out = [Segment("zigzag", half, 0.0, rate)]
+    for leg in range(1, legs):
+        out.append(Segment("zigzag", 2.0 * half, 0.0, -rate if leg % 2 else rate))
+    out.append(Segment("zigzag", half, 0.0, rate if legs % 2 == 0 else -rate))
+    return out
+
+
+def _transition(motion: _Table, fields: dict, keys: list[str]) -> float:
+    """Smooth joins of the segments (engine/physics/mean_motion.py); 0 keeps the steps."""
+    T = _at_least(motion.quantity("transition", "time", "0 s"), 0.0, motion.child("transition"))
+    if T == 0.0:
+        return 0.0
+    dt = fields["dt"]
+    if _multiple(T, dt) is None:
+        raise _Invalid(motion.child("transition"), f"must be a whole multiple of run.dt ({dt:g} s)")
+    T = _multiple(T, dt) * dt
+    segments, duration = fields["segments"], fields["duration"]
+    keys = keys + [motion.child("transition")]     # the straight continuation after the last segment
+    profile = mean_motion.step_profile(segments, duration)
+    if len(profile) * 2 > MAX_PIECES:
+        raise _Invalid(motion.child("segment"), f"more than {MAX_PIECES} pieces with the transitions")
+    # each change needs T/2 on either side of its boundary (T after t = 0) inside its two segments
+    prev, reach = (0.0, 0.0), 0.0
+    for i, (t0, length, a, r) in enumerate(profile):
+        if (a, r) == prev:
+            continue
+        start = 0.0 if t0 == 0.0 else t0 - 0.5 * T
+        if start < reach - 1e-9 * T:
+            raise _Invalid(keys[i - 1], f"too short for the transitions at its ends (motion.transition = {T:g} s)")
+        if start + T > t0 + length + 1e-9 * T and t0 + length < duration:
+            raise _Invalid(keys[i], f"too short for its transition (motion.transition = {T:g} s)")
+        reach, prev = start + T, (a, r)
+    pieces = mean_motion.smooth_pieces(segments, fields["speed"], T, duration)
+    ends = np.append(pieces["t0"][1:], duration)
+    for t0, t1, speed in zip(pieces["t0"], ends, pieces["speed"]):
+        v = mean_motion.evaluate(speed, np.linspace(0.0, max(t1 - t0, 0.0), 65))
+        i = max(j for j, p in enumerate(profile) if p[0] <= t0 + 1e-9)
+        if v.min() < -1e-9 * max(1.0, abs(v).max()):
+            raise _Invalid(keys[i], f"the speed would go negative in the transition from {t0:g} s "
+                                    f"({v.min():.3g} m/s); lengthen the segment or shorten motion.transition")
+        if v.max() > MAX_SPEED:
+            raise _Invalid(keys[i], f"the speed would reach {v.max():.6g} m/s in the transition from {t0:g} s, "
+                                    f"beyond any vessel (<= {MAX_SPEED:g} m/s)")
+    return T
+
+
+def _track(motion: _Table, path: str, fields: dict, fleet: _Table) -> Track | None:
+    """The track of motion.track (a CSV file) or of [[motion.waypoint]]; sets the start fields from it."""
+    waypoints = motion.tables("waypoint", _WAYPOINT_KEYS)
+    file = motion.string("track", None)
+    if file is None and not waypoints:
+        return None
+    if file is not None and waypoints:
+        raise _Invalid(motion.child("waypoint"), "give motion.track or motion.waypoint, not both")
+    for name, why in (("segment", "the track is the motion"), ("transition", "a track is smooth already")):
+        if motion.has(name):
+            raise _Invalid(motion.child(name), f"not allowed with a track ({why})")
+    if fields["velocity_model"] != VelocityModel.COURSE.label:
+        raise _Invalid(motion.child("velocity_model"), "a track moves along the course over ground: \"course\"")
+    for name in ("course_sigma", "position_sigma"):
+        if fields[name] != 0.0:
+            raise _Invalid(fleet.child(name), "not allowed with a track (the track fixes the start and the course)")
+    dt = fields["dt"]
+    if file is not None:
+        source = Path(path).parent / file
+        try:
+            with open(source, "rb") as f:
+                data = f.read(tracks.MAX_TRACK_BYTES + 1)
+            if len(data) > tracks.MAX_TRACK_BYTES:
+                raise ScenarioError(str(source), "", f"larger than {tracks.MAX_TRACK_BYTES >> 20} MiB")
+            points = tracks.read_track_csv(data.decode("utf-8"), MAX_SPEED)
+        except OSError as err:
+            raise _Invalid(motion.child("track"), f"cannot read {str(source)!r}: {err.strerror or err}") from None
+        except UnicodeDecodeError as err:
+            raise ScenarioError(str(source), "", f"not UTF-8 text ({err.reason} at byte {err.start})") from None
+        except tracks.TrackError as err:
+            raise ScenarioError(str(source), err.where, err.message) from None
+        where = lambda i: (str(source), f"line {points['line'][i]}")  # noqa: E731
+    else:
+        source = motion.child("waypoint")
+        if len(waypoints) < 2:
+            raise _Invalid(source, "at least 2 waypoints")
+        lat, lon, speed = [], [], []
+        for i, w in enumerate(waypoints):
+            lat.append(w.quantity("latitude", "angle", required=True))
+            lon.append(w.quantity("longitude", "angle", required=True))
+            if abs(math.degrees(lat[-1])) > POLE_LIMIT_DEG:
+                raise _Invalid(w.child("latitude"), f"beyond +-{POLE_LIMIT_DEG:g} deg")
+            if i == 0:
+                if w.has("speed"):
+                    raise _Invalid(w.child("speed"), "not allowed on the first waypoint (speed[i] is the speed of "
+                                                     "the leg arriving at waypoint i)")
+                speed.append(0.0)
+                continue
+            v = _positive(w.quantity("speed", "speed", required=True), w.child("speed"))
+            speed.append(_at_most(v, MAX_SPEED, w.child("speed"), "m/s", "beyond any vessel"))
+            if tracks.rhumb_distance(lat[-2], lon[-2], lat[-1], lon[-1]) == 0.0:
+                raise _Invalid(w.child("latitude"), "the same point as the previous waypoint")
+        rate = _positive(motion.quantity("waypoint_turn_rate", "rate", "1 deg/s"), motion.child("waypoint_turn_rate"))
+        _at_most(rate, MAX_RATE, motion.child("waypoint_turn_rate"), "rad/s", "a turn rate beyond any vessel")
+        try:
+            points = tracks.waypoint_points(np.asarray(lat), np.unwrap(np.asarray(lon)), np.asarray(speed), rate)
+        except tracks.TrackError as err:
+            raise _Invalid(f"{source}[{err.where}]", err.message) from None
+        where = lambda i: (path, f"{source}")  # noqa: E731
+    t = tracks.snap_times(points["t"], dt)
+    close = np.flatnonzero(np.diff(t) <= 0.0)
+    if close.size:
+        raise ScenarioError(*where(close[0] + 1), f"less than run.dt ({dt:g} s) after the previous point")
+    if np.abs(np.degrees(points["lat"])).max() > POLE_LIMIT_DEG:
+        raise ScenarioError(*where(int(np.argmax(np.abs(points["lat"])))), f"beyond +-{POLE_LIMIT_DEG:g} deg latitude")
+    if fields["duration"] > t[-1] + 1e-9 * dt:
+        raise _Invalid("run.duration", f"{fields['duration']:g} s is longer than the track ({t[-1]:g} s)")
+    heading = points.get("heading")
+    s_lat, s_lon, s_heading = tracks.splines(t, points["lat"], points["lon"], heading)
+    if isinstance(s_heading, int):
+        raise ScenarioError(*where(s_heading), f"the track's speed is below {tracks.MIN_COURSE_SPEED:g} m/s here, "
+                                               "so its course over ground is undefined: give a heading_deg column")
+    # peak speed and acceleration of the spline (its ringing included) on a fine grid
+    grid = np.linspace(0.0, t[-1], min(200_000, 20 * len(t)))
+    vn, ve = tracks.ned_velocity(s_lat, s_lon, points["lat"][0], grid, fields["height"])
+    for value, limit, unit in ((np.hypot(vn, ve), MAX_SPEED, "m/s"),
+                               (np.hypot(np.gradient(vn, grid), np.gradient(ve, grid)), MAX_ACCELERATION, "m/s^2")):
+        worst = int(np.argmax(value))
+        if value[worst] > limit:
+            i = min(int(np.searchsorted(t, grid[worst])), len(t) - 1)
+            raise ScenarioError(*where(i), f"the spline through the points reaches {value[worst]:.4g} {unit} near "
+                                           f"here, beyond any vessel (<= {limit:g} {unit})")
+    fields.update(latitude=float(points["lat"][0]), longitude=float(points["lon"][0]),
+                  course=float(s_heading(0.0)), speed=float(np.hypot(vn[0], ve[0])))
+    return Track(str(source), tuple(float(v) for v in t), tuple(float(v) for v in points["lat"]),
+                 tuple(float(v) for v in points["lon"]), tuple(float(v) for v in heading) if heading is not None
+                 else ())
+
+
+def _lever_arm(imu: _Table, fields: dict) -> tuple[float, float, float]:
+    lever = imu.triad("lever_arm", "length")
+    key = imu.child("lever_arm")
+    if math.sqrt(sum(v * v for v in lever)) > MAX_LEVER_ARM:
+        raise _Invalid(key, f"longer than {MAX_LEVER_ARM:g} m, beyond any hull")
+    if any(lever) and fields["track"] is None and fields["transition"] == 0.0 and any(
+            s.turn_rate != 0.0 and s.kind != "moored" for s in fields["segments"]):
+        raise _Invalid(key, "a lever arm on a turn needs a continuous turn rate (the lever-arm velocity jumps with "
+                            "it): set motion.transition")
+    return lever
 
 
 def _turn_rate(table: _Table, duration: float) -> float:
@@ -893,6 +1479,135 @@ def _term(table: _Table, dimension: str, dt: float) -> Sinusoid:
                             f"({dt:g} s): the update cannot represent this motion (at 2 dt it aliases to none); "
                             "lengthen the period or shorten run.dt")
     return Sinusoid(amplitude, omega, table.quantity("phase", "angle", "0 rad"))
+
+
+def _sea(table: _Table, fields: dict) -> "SeaSpec":
+    """The [sea] table: spectrum and sea state, heading, spreading, realisation and the ship's response."""
+    from .physics import sea as sea_physics
+
+    spectrum = table.string("spectrum", "jonswap", sea_physics.SPECTRA)
+    code = table.integer("sea_state", None)
+    hs = table.quantity("significant_wave_height", "length", None)
+    tp = table.quantity("peak_period", "time", None)
+    gamma = table.number("gamma", sea_physics.DEFAULT_GAMMA)
+    heading = table.quantity("relative_heading", "angle", "180 deg")
+    spreading = table.string("spreading", "none", sea_physics.SPREADINGS)
+    exponent = table.number("spreading_exponent", 1.0)
+    count = table.integer("components", sea_physics.DEFAULT_COMPONENTS)
+    phases = table.string("phases", "per-ship", SEA_PHASES)
+    dt = fields["dt"]
+    knot = table.quantity("knot_interval", "time", None)
+    ship_name = table.string("ship", "frigate", sea_physics.SHIPS)
+    hull = {name: table.quantity(key, "length", None) for name, key in
+            (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height"))}
+    roll_period = table.quantity("roll_period", "time", None)
+    roll_damping = table.number("roll_damping", None)
+
+    if code is not None:
+        if table.has("significant_wave_height"):
+            raise _Invalid(table.child("significant_wave_height"), "give sea_state or significant_wave_height, "
+                                                                   "not both")
+        if not 0 <= code <= 8:
+            raise _Invalid(table.child("sea_state"), f"WMO sea-state code 0 to 8 expected, got {code}")
+        hs, tp_code = sea_physics.sea_state(code)
+        tp = tp_code if tp is None else tp
+    elif hs is None:
+        raise _Invalid(table.child("significant_wave_height"), "missing required key (or give sea_state)")
+    elif tp is None:
+        raise _Invalid(table.child("peak_period"), "missing required key (with significant_wave_height)")
+    if hs < 0.0:
+        raise _Invalid(table.child("significant_wave_height"), "must be >= 0")
+    if hs > 20.0:
+        raise _Invalid(table.child("significant_wave_height"), f"{hs:g} m is beyond any measured sea (<= 20 m)")
+    _positive(tp, table.child("peak_period"))
+    if sea_physics.steepness(hs, tp) > sea_physics.steepness_limit(tp):
+        raise _Invalid(table.child("sea_state" if code is not None else "significant_wave_height"),
+                       f"Hs {hs:g} m at Tp {tp:g} s is a steepness 2 pi Hs / (g Tp^2) of "
+                       f"{sea_physics.steepness(hs, tp):.3g}, beyond the limit {sea_physics.steepness_limit(tp):.3g} "
+                       "of DNV-RP-C205 (the sea would break): lengthen peak_period")
+    if table.has("gamma"):
+        if spectrum != "jonswap":
+            raise _Invalid(table.child("gamma"), "the peak enhancement factor applies to spectrum = \"jonswap\" only")
+        if not 1.0 <= gamma <= 10.0:
+            raise _Invalid(table.child("gamma"), f"must be between 1 and 10 (1 is Pierson-Moskowitz), got {gamma:g}")
+    if table.has("spreading_exponent"):
+        if spreading != "cos-2s":
+            raise _Invalid(table.child("spreading_exponent"), "applies to spreading = \"cos-2s\" only")
+        if not 0.0 < exponent <= 100.0:
+            raise _Invalid(table.child("spreading_exponent"), f"must be > 0 and <= 100, got {exponent:g}")
+    if not 1 <= count <= MAX_SEA_COMPONENTS:
+        raise _Invalid(table.child("components"), f"must be between 1 and {MAX_SEA_COMPONENTS}, got {count}")
+    if knot is not None:
+        _positive(knot, table.child("knot_interval"))
+        if _multiple(knot, dt) is None:
+            raise _Invalid(table.child("knot_interval"), f"must be a whole multiple of run.dt ({dt:g} s)")
+        if knot > 1.0:
+            raise _Invalid(table.child("knot_interval"), "must be <= 1 s")
+        knot = _multiple(knot, dt) * dt
+    for name, key in (("length", "length"), ("beam", "beam"), ("draft", "draft"), ("gm", "metacentric_height")):
+        if hull[name] is not None:
+            _positive(hull[name], table.child(key))
+    if roll_period is not None:
+        _positive(roll_period, table.child("roll_period"))
+    if roll_damping is not None and not 0.0 < roll_damping <= 1.0:
+        raise _Invalid(table.child("roll_damping"), f"damping ratio must be > 0 and <= 1, got {roll_damping:g}")
+    ship = sea_physics.ship_preset(ship_name, roll_period=roll_period, roll_damping=roll_damping, **hull)
+    if not ship.roll_period > 0.0:
+        raise _Invalid(table.child("metacentric_height" if table.has("metacentric_height") else "beam"),
+                       f"the IMO roll-period formula gives {ship.roll_period:.3g} s for these dimensions: give "
+                       "roll_period")
+    spec = sea_physics.SeaSpec(spectrum=spectrum, hs=hs, tp=tp, gamma=gamma, relative_heading=heading,
+                               spreading=spreading, spreading_s=exponent, components=count,
+                               speed=fields["speed"], ship=ship, phases=phases, knot_interval=knot or dt)
+    comp = sea_physics.components(spec)
+    if knot is None:   # the largest multiple of dt within MAX_KNOT_INTERVAL and 1/8 of the shortest period
+        limit = min(MAX_KNOT_INTERVAL, _shortest_period(comp) / 8.0)
+        spec = dataclasses.replace(spec, knot_interval=max(1, math.floor(limit / dt * (1.0 + MULTIPLE_RTOL))) * dt)
+    _check_sea_motion(table, spec, comp, fields, code is not None)
+    return spec
+
+
+def _shortest_period(comp) -> float:
+    """Shortest encounter period of the components that move the ship (inf for none)."""
+    moving = (comp.amplitude > 0.0).any(axis=0) & (comp.encounter > 0.0)
+    return 2.0 * math.pi / comp.encounter[moving].max() if moving.any() else math.inf
+
+
+def _check_sea_motion(table: _Table, spec, comp, fields: dict, from_code: bool) -> None:
+    """The sea's motion, added to [oscillation]'s, within the limits the explicit sinusoids obey (bounded by the
+    sums of the component amplitudes)."""
+    from .physics import sea as sea_physics
+
+    key = table.child("sea_state" if from_code else "significant_wave_height")
+    amp, om = comp.amplitude, comp.encounter
+    shortest = _shortest_period(comp)
+    if math.isfinite(shortest):
+        if shortest < MIN_UPDATES_PER_PERIOD * fields["dt"]:
+            raise _Invalid(key, f"the sea's shortest encounter period {shortest:.4g} s is shorter than "
+                                f"{MIN_UPDATES_PER_PERIOD} updates of run.dt: shorten run.dt")
+        if shortest < 8.0 * spec.knot_interval:
+            raise _Invalid(table.child("knot_interval"), f"{spec.knot_interval:g} s is longer than 1/8 of the sea's "
+                                                         f"shortest encounter period ({shortest:.4g} s)")
+    for i, channel in enumerate(sea_physics.CHANNELS):
+        explicit = fields[channel]
+        if i < 3:
+            rate = (amp[i] * om).sum() + sum(t.amplitude * t.omega for t in explicit)
+            if rate > MAX_RATE:
+                raise _Invalid(key, f"peak {channel} rate {rate:.6g} rad/s (sum over the sea's components and "
+                                    f"[oscillation]) is beyond any vessel (<= {MAX_RATE:g} rad/s)")
+        else:
+            accel = (amp[i] * om**2).sum() + sum(t.amplitude * t.omega**2 for t in explicit)
+            if accel > MAX_ACCELERATION:
+                raise _Invalid(key, f"peak {channel} acceleration {accel:.6g} m/s^2 is beyond any vessel "
+                                    f"(<= {MAX_ACCELERATION:g} m/s^2)")
+    pitch = abs(fields["pitch_mean"]) + amp[1].sum() + sum(t.amplitude for t in fields["pitch"])
+    if pitch >= math.pi / 2:
+        raise _Invalid(key, "pitch_mean plus the pitch amplitudes of the sea and [oscillation] reach 90 deg "
+                            "(Euler-angle singularity)")
+    heave = abs(fields["height"]) + amp[5].sum() + sum(t.amplitude for t in fields["heave"])
+    if heave > MAX_HEIGHT:
+        raise _Invalid(key, f"initial.height plus the heave amplitudes reaches {heave:g} m, beyond the validated "
+                            f"|height| <= {MAX_HEIGHT:g} m")
 
 
 def _with_preset(table: _Table, kind: str, grade: str | None) -> _Table:
@@ -1143,9 +1858,10 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
     if not any(a.measure_position for a in aiding):
         warnings.append(("aiding", "no source measures position: the filter's latitude and longitude errors are "
                                    "unobservable (they drift with the velocity error)"))
-    manoeuvres = any(seg.kind in ("turn", "accelerate") for seg in fields["segments"])
+    manoeuvres = fields.get("track") is not None or any(seg.kind not in ("straight", "moored")
+                                                        for seg in fields["segments"])
     if not manoeuvres:
-        warnings.append(("filter.states", "the motion has no turn or accelerate segment: heading and the horizontal "
+        warnings.append(("filter.states", "the motion has only straight and moored segments: heading and the horizontal "
                                           "accelerometer biases are unobservable (only their combination with the "
                                           "level errors is), their sigma stays near its initial value"))
     return spec
@@ -1182,6 +1898,29 @@ turn_rate = "1 deg/s"
 kind = "accelerate"
 duration = "1 s"
 acceleration = "0.1 m/s^2"
+[[motion.segment]]
+kind = "speed"
+speed = "0.2 m/s"
+duration = "1 s"
+[[motion.segment]]
+kind = "speed"
+speed = "0.1 m/s"
+acceleration = "0.1 m/s^2"
+[[motion.segment]]
+kind = "turn"
+turn = "1 deg"
+turn_rate = "1 deg/s"
+[[motion.segment]]
+kind = "turn"
+to_course = "0 deg"
+direction = "port"
+turn_rate = "1 deg/s"
+[[motion.segment]]
+kind = "zigzag"
+angle = "1 deg"
+turn_rate = "1 deg/s"
+legs = 2
+first = "port"
 [oscillation]
 roll = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequency = "0.1 Hz" } ]
 pitch = [ { amplitude = "1 deg", period = "8 s" }, { amplitude = "1 deg", frequency = "0.1 Hz" } ]
@@ -1197,6 +1936,34 @@ rate = "1 Hz"
 position_noise = "1 m"
 outage = [ { start = "1 s", duration = "1 s" } ]
 [filter]
+[sea]
+sea_state = 3
+spectrum = "jonswap"
+gamma = 3.3
+spreading = "cos-2s"
+spreading_exponent = 2
+"""
+
+
+_EVERY_SWEEP_KEY = """
+[sweep]
+key = "imu.gyro.bias"
+values = ["0 deg/h", "0.01 deg/h"]
+ships_per_value = 1
+"""
+
+
+# The keys of a waypoint track (a scenario cannot have segments and a track at once).
+_EVERY_TRACK_KEY = """
+[run]
+duration = "4 s"
+[[motion.waypoint]]
+latitude = "36 deg"
+longitude = "120 deg"
+[[motion.waypoint]]
+latitude = "36.001 deg"
+longitude = "120 deg"
+speed = "10 m/s"
 """
 
 
@@ -1209,12 +1976,18 @@ def schema() -> list[dict]:
         _schema_log = []
         try:
             parse_scenario(_EVERY_KEY, "<schema>")
+            parse_scenario(_EVERY_KEY + _EVERY_SWEEP_KEY, "<schema>")   # after the rest: [sweep] comes last
+            parse_scenario(_EVERY_TRACK_KEY, "<schema>")
             log = _schema_log
         finally:
             _schema_log = None
     seen, out = set(), []
     for entry in log:
-        if entry["key"] not in seen:
-            seen.add(entry["key"])
-            out.append(entry)
+        if entry["key"] in seen:
+            continue
+        seen.add(entry["key"])
+        # a key read only by the later parse goes after the last key of its table read so far
+        parent = entry["key"].rsplit(".", 1)[0].removesuffix("[]")
+        after = [i for i, e in enumerate(out) if e["key"] == parent or e["key"].startswith((parent + ".", parent + "[]."))]
+        out.insert(after[-1] + 1 if after else len(out), entry)
     return out

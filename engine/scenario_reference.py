@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from . import units
 from .grades import GRADES
-from .scenario import MAX_MISALIGNMENT, MAX_SEGMENTS, MAX_TERMS, schema
+from .scenario import MAX_MISALIGNMENT, MAX_SEGMENTS, MAX_TERMS, SWEEP_FIXED, schema
 
 _TERM = ("amplitude of the sinusoid (A in mean + sum A cos(omega t + phase))", "its period (give period or frequency)",
          "its phase at t = 0", "its frequency (give period or frequency)")
@@ -31,7 +31,8 @@ DESCRIPTIONS = {
     "fleet": "the ships and their randomness",
     "fleet.ships": "number of ships (1 .. 2**31 - 1); `--ships` overrides it",
     "fleet.seed": "64-bit run seed of every random number (noise, constants, dispersion); `--seed` overrides it",
-    "fleet.sway_phase": "oscillation phases: as written for every ship, or drawn uniformly per ship",
+    "fleet.sway_phase": "[oscillation] phases: as written for every ship, or drawn uniformly per ship (a [sea]'s "
+                        "phases: sea.phases)",
     "fleet.course_sigma": "1-sigma of each ship's initial course about initial.course",
     "fleet.position_sigma": "1-sigma of each ship's initial north and east position about initial.latitude/longitude",
     "initial": "where and how the fleet starts",
@@ -40,15 +41,48 @@ DESCRIPTIONS = {
     "initial.height": "initial height above the WGS-84 ellipsoid (|h| <= 10 km)",
     "initial.course": "initial course over ground (0 = north, 90 deg = east)",
     "initial.speed": "initial speed over ground",
-    "motion": "the mean motion: a chain of segments",
+    "motion": "the mean motion: a chain of segments, or a track (motion.track or [[motion.waypoint]])",
+    "motion.transition": "smooth joins of the segments: each change of acceleration and turn rate blended by a "
+                         "quintic smoothstep over this time centred on the segment boundary (over [0, T] at t = 0), "
+                         "so specific force and body rate stay continuous, the speed and course after it those of "
+                         "the steps; 0 keeps the steps (a whole multiple of dt, at most each segment's length)",
+    "motion.track": "CSV file of a voyage (path relative to the scenario file): a header naming the columns "
+                    "time_s, latitude_deg, longitude_deg, optionally speed_m_s (read, not used) and heading_deg "
+                    "(the hull heading; else the course over ground), '#' comment lines; the ship follows a C2 "
+                    "cubic spline through the points in time (engine/physics/track.py), starting at the first "
+                    "point; times rounded to whole multiples of dt; no segments, initial position, course or "
+                    "speed with it",
+    "motion.waypoint": "waypoints of a track, in order (the first is the start): straight rhumb-line legs at the "
+                       "legs' speeds, each corner rounded by a circular arc at waypoint_turn_rate, made a C2 cubic "
+                       "spline in time like motion.track (knots every 30 s along the legs, at most 5 s on the "
+                       "arcs)",
+    "motion.waypoint_turn_rate": "turn rate of the arcs that round a waypoint track's corners (radius = the mean "
+                                 "speed of the two legs / this rate)",
+    "motion.waypoint[].latitude": "waypoint latitude",
+    "motion.waypoint[].longitude": "waypoint longitude",
+    "motion.waypoint[].speed": "speed of the leg arriving at this waypoint (not on the first)",
     "motion.velocity_model": "ground velocity: along the course over ground, or the seed's eq. 4 V^n = C_b^n V^b "
                              "(the track swings with the attitude)",
     "motion.segment": f"segments flown in order (at most {MAX_SEGMENTS}); after the last one the ship goes straight on",
-    "motion.segment[].kind": "moored (speed 0), straight, accelerate (along the track) or turn",
-    "motion.segment[].duration": "segment length (a whole multiple of dt)",
-    "motion.segment[].acceleration": "along-track acceleration (accelerate and turn segments)",
-    "motion.segment[].turn": "total course change of a turn segment (or give turn_rate)",
-    "motion.segment[].turn_rate": "course rate of a turn segment (or give turn)",
+    "motion.segment[].kind": "moored (speed 0), straight (hold course and speed), accelerate (along the track), "
+                             "speed (change speed to a value), turn (by an angle or to a course), or zigzag",
+    "motion.segment[].duration": "segment length (a whole multiple of dt); a speed or turn segment may give the "
+                                 "change and its rate instead (its duration is then rounded to whole updates and "
+                                 "the rate adjusted so the change is exact)",
+    "motion.segment[].acceleration": "along-track acceleration (accelerate and turn segments); for a speed segment "
+                                     "the rate of the speed change (or give duration)",
+    "motion.segment[].speed": "speed a speed segment changes to",
+    "motion.segment[].turn": "total course change of a turn segment (with duration or turn_rate; its sign is "
+                             "the side, + to starboard)",
+    "motion.segment[].turn_rate": "course rate of a turn segment (with duration: signed; with turn or to_course: "
+                                  "its magnitude); for a zigzag the rate of every leg",
+    "motion.segment[].to_course": "course a turn segment turns to (from the nominal course: initial.course and "
+                                  "the turns before it)",
+    "motion.segment[].direction": "which way a to_course turn goes",
+    "motion.segment[].angle": "zigzag: heading switch angle about the base course (IMO MSC.137(76) zig-zag "
+                              "pattern, kinematic: no overshoot)",
+    "motion.segment[].legs": "zigzag: number of heading switches at +-angle; a last leg returns to the base course",
+    "motion.segment[].first": "zigzag: side of the first swing",
     "oscillation": f"angular and linear sway on top of the mean motion (seed eq. 2), at most {MAX_TERMS} terms "
                    "per channel",
     "oscillation.roll_mean": "mean roll",
@@ -57,6 +91,38 @@ DESCRIPTIONS = {
     **{f"oscillation.{ch}": f"sinusoids of the {what}" for ch, what in _CHANNEL.items()},
     **{f"oscillation.{ch}[].{key}": text for ch in _CHANNEL
        for key, text in zip(("amplitude", "period", "phase", "frequency"), _TERM)},
+    "imu.lever_arm": "IMU position from the centre of rotation in body axes (forward, starboard, down); the "
+                     "stored truth is then the IMU point's (what the INS navigates): it starts at C_b^n l from "
+                     "initial.latitude/longitude (or the track), which are the centre of rotation's",
+    "sea": "an irregular sea (engine/physics/sea.py: spectra, sea-state codes and response operators with their "
+           "sources): a sum of wave components with random phases per ship, realised in the kernels as a C2 quintic "
+           "spline through the exact sum at knots; its motion adds to [oscillation]'s (which may be given too)",
+    "sea.spectrum": "wave spectrum: JONSWAP or Pierson-Moskowitz / ITTC two-parameter (DNV-RP-C205 sec. 3.5.5), "
+                    "in significant wave height and peak period",
+    "sea.sea_state": "WMO sea-state code 0-8 (code table 3700): Hs the middle of its range, Tp the most probable "
+                     "modal period of the NATO North Atlantic table (Bales, Lee & Voelker 1981; STANAG 4194); give this or "
+                     "significant_wave_height",
+    "sea.significant_wave_height": "significant wave height Hs = 4 sqrt(m0) (or give sea_state)",
+    "sea.peak_period": "peak period Tp (required with significant_wave_height; overrides the sea_state's)",
+    "sea.gamma": "JONSWAP peak enhancement factor (1 to 10; 1 is Pierson-Moskowitz)",
+    "sea.relative_heading": "direction the waves travel towards, from the bow, positive to starboard: 180 deg "
+                            "head seas, 90 deg beam seas from port, 0 following seas (held for the whole run)",
+    "sea.spreading": "directional spreading about relative_heading: none (long-crested), cos2 (ITTC 2/pi cos^2) or "
+                     "cos-2s (Longuet-Higgins cos^2s of half the angle); a spread sea needs more components",
+    "sea.spreading_exponent": "s of the cos-2s spreading",
+    "sea.components": "wave components (equal-energy frequency bins; 1 .. 1024); each drives all six channels",
+    "sea.phases": "component phases: drawn per ship (Philox domain 6), or the fleet takes ship 0's (one "
+                  "trajectory: the truth can be shared)",
+    "sea.knot_interval": "knot spacing of the spline truth (a whole multiple of dt, <= 1/8 of the shortest "
+                         "encounter period); default the largest multiple of dt within 0.1 s and that limit",
+    "sea.ship": "hull preset: frigate (120 m x 14 m x 4.5 m, GM 1.2 m) or small (30 m x 7 m x 2.2 m, GM 0.9 m), "
+                "roll damping ratio 0.1",
+    "sea.length": "hull length (replaces the preset's): heave, pitch and yaw average the wave over it",
+    "sea.beam": "beam (replaces the preset's): roll's wave-slope average and the IMO roll period",
+    "sea.draft": "draft (replaces the preset's): the Smith factor exp(-k T) and the IMO roll period",
+    "sea.metacentric_height": "metacentric height GM (replaces the preset's): the IMO roll period",
+    "sea.roll_period": "natural roll period (default: IMO 2008 IS Code T = 2 C B / sqrt(GM) of the hull)",
+    "sea.roll_damping": "roll damping ratio zeta of the one-degree-of-freedom roll oscillator (0 < zeta <= 1)",
     "imu": "the sensors: [imu.gyro] and [imu.accel], each a triad on the body axes (FRD). Every term has one "
            "canonical snake_case key; the aliases beside it (MATLAB gyroparams/accelparams names) mean the same "
            "term, and a table may give a term under one spelling only",
@@ -109,6 +175,20 @@ DESCRIPTIONS = {
     **{f"imu.{s}.scale_factor": "scale-factor error, fixed part" for s in ("gyro", "accel")},
     **{f"imu.{s}.scale_factor_sigma": "1-sigma of each ship's random-constant scale-factor error"
        for s in ("gyro", "accel")},
+    "sweep": "a parameter swept across the fleet: the ships split into contiguous blocks, one per value (ships "
+             "[i n, (i + 1) n) run values[i], n = ships_per_value), each block the scenario with the key(s) set to "
+             "that value and validated as if written in the file; every ship keeps the randomness of its own ship "
+             "id, so its results are those of a run of that value alone that holds the same ship id. The report "
+             "adds a sweep page and sweep.csv (each value's final CEP, R95 and other headline errors, and its own "
+             "linear theory)",
+    "sweep.key": "the dotted scenario key swept (`imu.gyro.bias_instability`, `imu.grade`, `initial.speed`, "
+                 "`oscillation.roll[0].amplitude`, any value key of the tables above, or a whole array of tables such "
+                 "as `motion.segment`: each value is then the array), or an array of keys swept together (zipped); "
+                 "not " + ", ".join(SWEEP_FIXED) + " (every ship of a run shares them)",
+    "sweep.values": "the values, each written as the key itself takes it (a quantity string, a string choice, "
+                    "an array of three...); with an array of keys each value is an array of one value per key",
+    "sweep.ships_per_value": "ships of each value's block; fleet.ships (or `--ships`, which replaces it) must "
+                             "then be this times the number of values, or is set to it where not written",
     "imu.gyro.noise": "white-noise density (angle random walk); per sub-sample sigma = noise sqrt(T/2)",
     "imu.accel.noise": "white-noise density (velocity random walk); per sub-sample sigma = noise sqrt(T/2)",
     "initial_error": "each ship's INS initialisation error, drawn per ship and axis from N(0, sigma^2) (counter "
@@ -172,11 +252,19 @@ EXAMPLES = {
     "motion.segment[].kind": "turn", "motion.segment[].duration": "180 s",
     "motion.segment[].acceleration": "1.5 m/s^2", "motion.segment[].turn": "90 deg",
     "motion.segment[].turn_rate": "0.5 deg/s", "oscillation.roll_mean": "0 deg",
+    "motion.segment[].speed": "10 kn", "motion.segment[].to_course": "180 deg", "motion.segment[].angle": "10 deg",
+    "motion.segment[].legs": 4, "motion.transition": "10 s", "motion.track": "logged-voyage.csv",
+    "motion.waypoint[].latitude": "54.4 deg", "motion.waypoint[].longitude": "10.2 deg",
+    "motion.waypoint[].speed": "12 kn", "imu.lever_arm": "10 m", "motion.waypoint_turn_rate": "1 deg/s",
     "oscillation.pitch_mean": "0 deg", "oscillation.yaw_mean": "0 deg",
     **{f"oscillation.{ch}[].amplitude": "5 deg" if ch in ("roll", "pitch", "yaw") else "1 m" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].period": "8 s" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].phase": "pi/3 rad" for ch in _CHANNEL},
     **{f"oscillation.{ch}[].frequency": "0.125 Hz" for ch in _CHANNEL},
+    "sea.sea_state": 5, "sea.significant_wave_height": "3.25 m", "sea.peak_period": "9.7 s", "sea.gamma": 3.3,
+    "sea.relative_heading": "135 deg", "sea.spreading_exponent": 2.0, "sea.components": 32,
+    "sea.knot_interval": "0.1 s", "sea.length": "120 m", "sea.beam": "14 m", "sea.draft": "4.5 m",
+    "sea.metacentric_height": "1.2 m", "sea.roll_period": "10 s", "sea.roll_damping": 0.1,
     "imu.gyro.bias": "0.01 deg/h", "imu.gyro.bias_sigma": "0.005 deg/h", "imu.gyro.noise": "0.001 deg/sqrt(h)",
     "imu.accel.bias": "25 ug", "imu.accel.bias_sigma": "25 ug", "imu.accel.noise": "10 ug/sqrt(Hz)",
     "imu.gyro.scale_factor": "5 ppm", "imu.accel.scale_factor": "50 ppm",
@@ -203,6 +291,8 @@ EXAMPLES = {
     "alignment.level_sigma": "0.1 deg", "alignment.heading_sigma": "2 deg", "imu.accel.misalignment_sigma": "20 urad",
     "imu.gyro.resolution": "0.1 urad", "imu.accel.resolution": "0.05 mm/s",
     "imu.gyro.g_sensitivity": "1 deg/h/g", "imu.gyro.g_sensitivity_sigma": "0.5 deg/h/g",
+    "sweep.key": '"imu.gyro.bias_instability"', "sweep.values": '["0.001 deg/h", "0.003 deg/h", "0.01 deg/h"]',
+    "sweep.ships_per_value": 100,
 }
 
 _DIMENSION_NAMES = {"time": "time", "angle": "angle", "rate": "angular rate", "arw": "angle random walk",

@@ -22,21 +22,23 @@ CALIBRATION_STEPS = 1000
 
 
 def store_estimate(sc: Scenario, record_imu=()) -> int:
-    """Bytes of a run's arrays before compression (which saves little on float64 errors): the epoch channels, the
+    """Bytes of a run's arrays before compression (Blosc LZ4 saves 1.4x-2.5x on the stored channels): the epoch channels, the
     sensor constants, the recorded increments and the truth profile."""
     channels = sc.ships * sc.epochs * (N_OUTPUT_CHANNELS + (N_AIDED_CHANNELS if sc.aided else 0))
     sensors = sc.ships * (3 * len(SENSOR_FIELDS) + sum(math.prod(shape) for shape, _ in sensor_term_fields(sc).values()))
     imu = len(record_imu) * 2 * sc.steps * 12
-    profile = (int(sc.duration / PROFILE_INTERVAL) + 1) * 16 + sc.epochs
+    profile = (int(sc.duration / PROFILE_INTERVAL) + 1) * 16 * (1 + (len(sc.sweep.labels) if sc.sweep else 0)) \
+        + sc.epochs
     return 8 * (channels + sensors + imu + profile)
 
 
 def estimate_seconds(sc: Scenario, truth: str = "auto") -> dict:
     """Calibrated CPU kernel time of the whole fleet: {'seconds', 'rate_per_thread', 'threads', 'truth'}."""
     mode = truth_mode(sc, truth)
+    calibrated = sc.sweep.scenarios[0] if sc.sweep is not None else sc    # a sweep: its first value's kernel
     ships, steps = min(sc.ships, CALIBRATION_SHIPS), max(1, min(sc.steps, CALIBRATION_STEPS))
     load_kernels(["cpu"])
-    fleet = Fleet(sc, 0, ships, "cpu", truth=mode, chunk_epochs=max(1, steps // sc.output_every))
+    fleet = Fleet(calibrated, 0, ships, "cpu", truth=mode, chunk_epochs=max(1, steps // sc.output_every))
     fleet.start()
     fleet.advance(0, min(steps, 50))         # first touch of the buffers out of the timing
     start = time.perf_counter()

@@ -16,6 +16,8 @@ Layout::
         imu/dtheta, imu/dv       (recorded_ship, sample, axis) full-rate measured sub-sample increments (rad, m/s)
         imu/dtheta_true, dv_true the same ships' error-free increments
         profile/<name>           (profile_sample[, component]) truth profile of ship 0 at a fine interval
+        sweep_profile/<name>     a sweep only: (sweep_value, profile_sample[, component]) the same of each value's
+                                 first ship (run.json `sweep`: keys, values, ship ranges, each value's scenario)
     RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically, holding the size and CRC-32 of
                                  every chunk file the shard wrote
 
@@ -39,11 +41,13 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import itertools
 import json
 import math
 import os
 import socket
 import tempfile
+import threading
 import time
 import warnings
 import zlib
@@ -52,6 +56,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numcodecs
 import numpy as np
 import zarr
 
@@ -313,11 +318,26 @@ def layout(meta: dict) -> list[ArraySpec]:
         dims = ("profile_sample",) + ((component,) if len(shape) > 1 else ())
         specs.append(ArraySpec(f"profile/{name}", shape, (max(1, min(shape[0], PROFILE_CHUNK)),) + shape[1:], dims,
                                {"units": units, "long_name": long_name}, "created"))
+    for name, shape in (meta.get("sweep_profile_shapes") or {}).items():   # a sweep: each value's first ship
+        units, long_name, component = PROFILE_ATTRS.get(name, ("1", f"truth profile {name}", "component"))
+        shape = tuple(int(n) for n in shape)
+        dims = ("sweep_value", "profile_sample") + ((component,) if len(shape) > 2 else ())
+        long_name = long_name.replace("ship 0", "the first ship of each sweep value")
+        specs.append(ArraySpec(f"sweep_profile/{name}", shape, (1, max(1, min(shape[1], PROFILE_CHUNK))) + shape[2:],
+                               dims, {"units": units, "long_name": long_name}, "created"))
     return specs
+
+
+_OPEN_LOCK = threading.Lock()
+# Blosc LZ4 with byte shuffle: on the stored float64 channels it compresses 3.5-4.7x faster than Zstd level 0
+# (zarr's default) at the same or a better ratio (BENCHMARKS.md, store codec)
+STORE_CODEC = {"name": "blosc", "configuration": {"cname": "lz4", "clevel": 5, "shuffle": "shuffle"}}
+_CHUNK_CODEC = numcodecs.Blosc(cname="lz4", clevel=5, shuffle=numcodecs.Blosc.SHUFFLE, blocksize=0)
 
 
 def _create_array(root, spec: ArraySpec):
     return root.create_array(spec.path, shape=spec.shape, chunks=spec.chunks, dtype="f8", fill_value=np.nan,
+                             compressors=[STORE_CODEC],
                              dimension_names=spec.dims, attributes=dict(spec.attrs),
                              config={"write_empty_chunks": True})
 
@@ -347,8 +367,7 @@ def created_chunks(specs: list[ArraySpec]) -> dict[str, list[tuple]]:
     out = {}
     for spec in specs:
         if spec.owner == "created":
-            grid = _chunk_grid(spec)
-            out[spec.path] = [(j,) + (0,) * (len(grid) - 1) for j in range(grid[0])]
+            out[spec.path] = list(itertools.product(*(range(n) for n in _chunk_grid(spec))))
     return out
 
 
@@ -579,10 +598,12 @@ class RunWriter:
     @classmethod
     def create(cls, run_dir, meta: dict, *, t: np.ndarray, shard_ships: int, epoch_chunk: int,
                record_ships=(), imu_samples: int = 0, profile: dict | None = None,
-               hold_lock: bool = False, sensor_terms: dict | None = None) -> "RunWriter":
+               hold_lock: bool = False, sensor_terms: dict | None = None,
+               sweep_profiles: dict | None = None) -> "RunWriter":
         """Create a run in `run_dir`, a new or empty directory (or one that an interrupted creation of this engine
         left); anything else is refused, never overwritten. With `hold_lock` the writer keeps the run's lock.
-        `sensor_terms`: the full sensor model's per-ship constants, name -> (shape per ship, units)."""
+        `sensor_terms`: the full sensor model's per-ship constants, name -> (shape per ship, units); `sweep_profiles`
+        (a sweep): the truth profile of each value's first ship, name -> (values, samples[, component])."""
         run_dir = Path(run_dir)
         if run_dir.exists() and not run_dir.is_dir():
             raise StoreError(f"{run_dir}: exists and is not a directory")
@@ -609,6 +630,8 @@ class RunWriter:
                         profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
                         sensor_terms={k: [list(shape), units] for k, (shape, units) in (sensor_terms or {}).items()},
                         complete=False)
+            if sweep_profiles:
+                meta["sweep_profile_shapes"] = {k: list(np.shape(v)) for k, v in sweep_profiles.items()}
             specs = layout(meta)
             root = zarr.open_group(run_dir / "data.zarr", mode="w-")
             root.attrs["coordinates"] = "t"
@@ -618,6 +641,8 @@ class RunWriter:
                     arr[...] = np.asarray(t, dtype=np.float64)
                 elif spec.path.startswith("profile/"):
                     arr[...] = np.asarray(profile[spec.path[len("profile/"):]], dtype=np.float64)
+                elif spec.path.startswith("sweep_profile/"):
+                    arr[...] = np.asarray(sweep_profiles[spec.path[len("sweep_profile/"):]], dtype=np.float64)
             meta["integrity"] = {"checksum": "crc32", "created": checksums(run_dir / "data.zarr",
                                                                            created_chunks(specs))}
             write_meta(run_dir, meta)
@@ -701,11 +726,12 @@ class RunWriter:
         self._arrays = {}
         return restored
 
-    def rewrite_created(self, t: np.ndarray, profile: dict) -> None:
-        """Write t and the truth profile again (recomputed by the caller) and their checksums."""
+    def rewrite_created(self, t: np.ndarray, profile: dict, sweep_profiles: dict | None = None) -> None:
+        """Write t and the truth profile(s) again (recomputed by the caller) and their checksums."""
         for spec in self.specs:
             if spec.owner == "created":
-                values = t if spec.path == "t" else profile[spec.path[len("profile/"):]]
+                group, _, name = spec.path.partition("/")
+                values = t if spec.path == "t" else (sweep_profiles if group == "sweep_profile" else profile)[name]
                 self.array(spec.path)[...] = np.asarray(values, dtype=np.float64)
         meta = read_meta(self.run_dir)
         meta["integrity"] = dict(meta.get("integrity") or {}, checksum="crc32",
@@ -717,7 +743,10 @@ class RunWriter:
     def array(self, path: str):
         arr = self._arrays.get(path)
         if arr is None:
-            arr = self._arrays[path] = self.root[path].with_config({"write_empty_chunks": True})
+            with _OPEN_LOCK:     # the writer pool's threads open arrays concurrently
+                arr = self._arrays.get(path)
+                if arr is None:
+                    arr = self._arrays[path] = self.root[path].with_config({"write_empty_chunks": True})
         return arr
 
     def write_epochs(self, ship0: int, epoch0: int, blocks: dict[str, dict[str, np.ndarray]]) -> None:
@@ -725,6 +754,41 @@ class RunWriter:
         for group, channels in blocks.items():
             for ch, values in channels.items():
                 self.array(f"{group}/{ch}")[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
+
+    def write_channel(self, name: str, ship0: int, epoch0: int, values: np.ndarray) -> None:
+        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0). A block that is
+        exactly one store chunk (a shard's ships, one epoch chunk; the shards' own writes always are) is encoded
+        here and written as that chunk's file (write_chunk); any other region goes through Zarr."""
+        rows, cols = min(int(self.meta["shard_ships"]), int(self.meta["ships"])), int(self.meta["epoch_chunk"])
+        n, m = values.shape
+        epochs = int(self.meta["epochs"])
+        if (ship0 % rows == 0 and epoch0 % cols == 0 and (n == rows or ship0 + n == int(self.meta["ships"]))
+                and (m == cols or epoch0 + m == epochs)):
+            self.write_chunk(name, (ship0 // rows, epoch0 // cols), values, (rows, cols))
+        else:
+            self.array(name)[ship0:ship0 + n, epoch0:epoch0 + m] = values
+
+    def write_chunk(self, name: str, coords: tuple, values: np.ndarray, chunk_shape: tuple) -> None:
+        """One whole chunk file, encoded as Zarr would (the array's codecs: little-endian bytes, STORE_CODEC; an
+        edge chunk padded with the NaN fill value; tested byte for byte against Zarr's own write) and renamed into
+        place, so that a reader sees the old chunk or the new one. Not fsynced: a torn chunk after a crash fails
+        its shard's CRC-32 (the marker is written after the chunks are read back)."""
+        if values.shape != tuple(chunk_shape):
+            padded = np.full(chunk_shape, np.nan)
+            padded[:values.shape[0], :values.shape[1]] = values
+            values = padded
+        data = _CHUNK_CODEC.encode(np.ascontiguousarray(values, dtype="<f8"))
+        path = self.run_dir / "data.zarr" / name / chunk_key(coords)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{threading.get_ident()}.tmp")
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
 
     def write_sensors(self, ship0: int, sensors: dict[str, np.ndarray]) -> None:
         for name, values in sensors.items():
@@ -833,6 +897,7 @@ class Run:
     sensors: Mapping
     profile: Mapping
     root: object
+    sweep_profile: Mapping | None = None     # a sweep: (value, sample[, component]) truth of each value's first ship
     estimate: Mapping | None = None      # aided runs: the filter's bias estimates
     sigma: Mapping | None = None         # aided runs: the filter's sqrt(diag P)
     consistency: Mapping | None = None   # aided runs: NEES
@@ -910,5 +975,6 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
             setattr(run, g, _LazyGroup(run, g, ch))
     run.sensors = _LazyGroup(run, "sensors", _names(root, "sensors"))
     run.profile = _LazyGroup(run, "profile", _names(root, "profile"))
+    run.sweep_profile = _LazyGroup(run, "sweep_profile", _names(root, "sweep_profile"))
     run.t = run.read("t")
     return run

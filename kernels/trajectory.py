@@ -1,9 +1,20 @@
 """Ship trajectory generator: analytic motion truth in t, integrated position truth, exact IMU increments.
 
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
-oscillation (surge, sway, heave) adds to the mean motion. Two velocity models: "body" (seed eq. 4,
+oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea (engine/physics/sea.py): its
+six channels are a C2 piecewise quintic Hermite in time through the exact sum of its wave components at knots
+every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is the truth. A knot
+interval's coefficients are a pure function of (ship, knot): each ship keeps those of its current interval in a
+cache (`sea_cache_*`, tagged with the knot) and recomputes them when the interval changes, so any chunking or
+restart gives the same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on
+the CPU for every scenario: Warp passes and returns structs by value, and TruthState goes into and out of every
+sub-interval.) Two velocity models: "body" (seed eq. 4,
 V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
-level track frame). The mean motion is a chain of segments of constant acceleration and turn rate.
+level track frame). The mean motion (`mean_at`) is one of: a chain of segments of constant acceleration and turn
+rate (STEP, the seed's); the same segments joined by C2 transitions, speed and course polynomials in time per piece
+(SMOOTH); or a C2 cubic spline of latitude, longitude and heading in time (TRACK, imported or waypoint tracks). With
+a lever arm the truth is that of the IMU point (`lever_arm_point`): the centre of rotation's velocity plus the
+lever-arm velocity, and their exact derivative.
 
 Position truth integrates d(lat, lon, h)/dt with 4-point Lobatto IIIA collocation per IMU sub-interval (order 6)
 and compensated summation, so it is accurate to rounding. The IMU increments are the same quadrature of the
@@ -16,14 +27,15 @@ import math
 import numpy as np
 import warp as wp
 
-from fleetins.engine.physics.choices import VelocityModel
+from fleetins.engine.physics.choices import MeanMotion, VelocityModel
 
 from .compensated import compensated_add
-from .earth import earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
+from .earth import ONE_MINUS_E2, WGS84_A, WGS84_E2, earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
 
 wp.set_module_options({"enable_backward": False})
 
 CHANNEL_INDEX = {"roll": 0, "pitch": 1, "yaw": 2, "surge": 3, "sway": 4, "heave": 5}
+vec6d = wp.types.vector(length=6, dtype=wp.float64)   # the six channels, in CHANNEL_INDEX order
 
 
 def _lobatto4():
@@ -70,10 +82,6 @@ class Motion:
     term_phase: wp.array(dtype=wp.float64)
     n_segments: wp.int32
     seg_t0: wp.array(dtype=wp.float64)
-    seg_speed0: wp.array(dtype=wp.float64)
-    seg_course0: wp.array(dtype=wp.float64)   # course change accumulated before the segment
-    seg_accel: wp.array(dtype=wp.float64)
-    seg_rate: wp.array(dtype=wp.float64)
     ship_lat0: wp.array(dtype=wp.float64)     # indexed by the launch-local ship
     ship_lon0: wp.array(dtype=wp.float64)
     ship_h0: wp.array(dtype=wp.float64)
@@ -81,6 +89,31 @@ class Motion:
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
     term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
     term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
+    mean_model: wp.int32                      # MeanMotion
+    poly_degree: wp.int32                     # highest power in seg_poly (1 STEP, 6 SMOOTH, 3 TRACK)
+    seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
+                                              # course change accumulated before the piece (STEP: start value and
+                                              # constant rate); TRACK rows latitude, longitude (offsets from
+                                              # track_lat0/lon0), heading
+    track_lat0: wp.float64
+    track_lon0: wp.float64
+    track_h: wp.float64                       # the height the track's velocities are taken at
+    lever_on: wp.int32
+    lever_arm: wp.vec3d                       # IMU position from the centre of rotation, body axes (m)
+    sea_on: wp.int32
+    sea_n: wp.int32                          # wave components
+    sea_knot_subs: wp.int64                  # sub-intervals per knot interval
+    sea_hs: wp.float64                       # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
+    sea_knot_dt: wp.float64                  # knot interval, s
+    sea_inv_knot_dt: wp.float64
+    sea_omega: wp.array(dtype=wp.float64)    # encounter frequency of each component
+    sea_cos: wp.array(dtype=vec6d)           # channel = sum cos_coef cos(arg) - sin_coef sin(arg)
+    sea_sin: wp.array(dtype=vec6d)
+    sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
+    sea_cache_knot: wp.array(dtype=wp.int64)    # [ship] knot interval held in the cache (-1: none)
+    sea_cache_t0: wp.array(dtype=wp.float64)    # [ship] its start time
+    sea_cache_coef: wp.array2d(dtype=vec6d)     # [ship, k] its coefficients c_k of tau^k
+    sea_cache_end: wp.array2d(dtype=vec6d)      # [ship, 0..2] the exact value, rate, accel at its end knot
 
 
 @wp.struct
@@ -162,6 +195,117 @@ def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.
     return r
 
 
+@wp.func
+def sea_knot_time(m: Motion, knot: wp.int64):
+    return wp.float64(knot * m.sea_knot_subs) * m.sea_hs
+
+
+@wp.struct
+class SeaExact:
+    value: vec6d
+    rate: vec6d
+    accel: vec6d
+
+
+@wp.func
+def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
+    """The exact sum of the sea's components at t: channel values and their first and second derivatives."""
+    e = SeaExact()
+    for j in range(m.sea_n):
+        om = m.sea_omega[j]
+        arg = om * t + m.sea_phase[ship, j]
+        c = wp.cos(arg)
+        s = wp.sin(arg)
+        v = c * m.sea_cos[j] - s * m.sea_sin[j]
+        e.value = e.value + v
+        e.rate = e.rate - om * (s * m.sea_cos[j] + c * m.sea_sin[j])
+        e.accel = e.accel - (om * om) * v
+    return e
+
+
+@wp.func
+def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
+    """The ship's cache holds knot interval `knot`: the quintic Hermite through the exact values and first and
+    second derivatives at its two ends (computed when the cache holds another interval)."""
+    held = m.sea_cache_knot[ship]
+    if held != knot:
+        t0 = sea_knot_time(m, knot)
+        a = SeaExact()
+        if held == knot - wp.int64(1) and held >= wp.int64(0):   # the same bits as sea_exact(m, ship, t0)
+            a.value = m.sea_cache_end[ship, 0]
+            a.rate = m.sea_cache_end[ship, 1]
+            a.accel = m.sea_cache_end[ship, 2]
+        else:
+            a = sea_exact(m, ship, t0)
+        b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
+        m.sea_cache_end[ship, 0] = b.value
+        m.sea_cache_end[ship, 1] = b.rate
+        m.sea_cache_end[ship, 2] = b.accel
+        h = m.sea_knot_dt
+        dq = b.value - a.value
+        d0 = h * a.rate
+        d1 = h * b.rate
+        s0 = (h * h) * a.accel
+        s1 = (h * h) * b.accel
+        m.sea_cache_coef[ship, 0] = a.value
+        m.sea_cache_coef[ship, 1] = d0
+        m.sea_cache_coef[ship, 2] = wp.float64(0.5) * s0
+        m.sea_cache_coef[ship, 3] = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 \
+            - wp.float64(1.5) * s0 + wp.float64(0.5) * s1
+        m.sea_cache_coef[ship, 4] = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 \
+            + wp.float64(1.5) * s0 - s1
+        m.sea_cache_coef[ship, 5] = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 \
+            - wp.float64(0.5) * s0 + wp.float64(0.5) * s1
+        m.sea_cache_t0[ship] = t0
+        m.sea_cache_knot[ship] = knot
+
+
+@wp.func
+def sea_knot_at(m: Motion, t: wp.float64):
+    """Index of the knot interval that starts at or before t and ends after it (t = float64(index) * hs gives
+    the knot of sub-interval `index`, by the same float products)."""
+    j = wp.int64(t * m.sea_inv_knot_dt)
+    while sea_knot_time(m, j + wp.int64(1)) <= t:
+        j = j + wp.int64(1)
+    while j > wp.int64(0) and sea_knot_time(m, j) > t:
+        j = j - wp.int64(1)
+    return j
+
+
+@wp.func
+def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
+    """Add the cached spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
+    tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
+    c1 = m.sea_cache_coef[ship, 1]
+    c2 = m.sea_cache_coef[ship, 2]
+    c3 = m.sea_cache_coef[ship, 3]
+    c4 = m.sea_cache_coef[ship, 4]
+    c5 = m.sea_cache_coef[ship, 5]
+    v = ((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + m.sea_cache_coef[ship, 0]
+    d = (((wp.float64(5.0) * tau * c5 + wp.float64(4.0) * c4) * tau + wp.float64(3.0) * c3) * tau
+         + wp.float64(2.0) * c2) * tau + c1
+    dd = ((wp.float64(20.0) * tau * c5 + wp.float64(12.0) * c4) * tau + wp.float64(6.0) * c3) * tau \
+        + wp.float64(2.0) * c2
+    k1 = m.sea_inv_knot_dt
+    k2 = k1 * k1
+    r = o
+    r.angle = o.angle + wp.vec3d(v[0], v[1], v[2])
+    r.rate = o.rate + k1 * wp.vec3d(d[0], d[1], d[2])
+    r.lin_vel = o.lin_vel + k1 * wp.vec3d(d[3], d[4], d[5])
+    r.lin_acc = o.lin_acc + k2 * wp.vec3d(dd[3], dd[4], dd[5])
+    return r
+
+
+@wp.func
+def sea_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
+    """Second derivative of the cached spline's roll, pitch and yaw at t (the lever arm's angular acceleration)."""
+    tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
+    dd = ((wp.float64(20.0) * tau * m.sea_cache_coef[ship, 5] + wp.float64(12.0) * m.sea_cache_coef[ship, 4]) * tau
+          + wp.float64(6.0) * m.sea_cache_coef[ship, 3]) * tau + wp.float64(2.0) * m.sea_cache_coef[ship, 2]
+    k2 = m.sea_inv_knot_dt * m.sea_inv_knot_dt
+    return k2 * wp.vec3d(dd[0], dd[1], dd[2])
+
+
 @wp.struct
 class OscillationNodes:
     mid1: Oscillation
@@ -170,9 +314,10 @@ class OscillationNodes:
 
 
 @wp.func
-def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
+def oscillation_nodes(m: Motion, ship: wp.int32, t0: wp.float64, t_end: wp.float64, hs: wp.float64):
     """Oscillation at the two interior Lobatto nodes and the end of a sub-interval: one sin/cos per term at the
-    end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h)."""
+    end, the interior nodes by exact angle addition with the per-term constants cos/sin(w (1 - c) h); the sea
+    from its spline on the current knot interval (sea_ensure'd by the caller)."""
     n = OscillationNodes()
     n.mid1 = oscillation_zero(m)
     n.mid2 = oscillation_zero(m)
@@ -190,6 +335,10 @@ def oscillation_nodes(m: Motion, ship: wp.int32, t_end: wp.float64):
         k2 = m.term_back2[i]
         n.mid1 = oscillation_add(n.mid1, wa, wl, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
         n.mid2 = oscillation_add(n.mid2, wa, wl, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
+    if m.sea_on != 0:
+        n.mid1 = sea_add(n.mid1, m, ship, t0 + C2 * hs)
+        n.mid2 = sea_add(n.mid2, m, ship, t0 + C3 * hs)
+        n.end = sea_add(n.end, m, ship, t_end)
     return n
 
 
@@ -216,18 +365,154 @@ def sin_cos_near(base: wp.vec2d, delta: wp.float64, a: wp.float64):
     return sin_cos(a)
 
 
+@wp.struct
+class Mean:
+    """The mean motion at one instant: course (the heading the oscillation's yaw adds to) and its first two
+    derivatives; speed along it and its rate (STEP, SMOOTH); or the NED velocity and its rate (TRACK)."""
+
+    course: wp.float64
+    rate: wp.float64
+    rate_dot: wp.float64
+    speed: wp.float64
+    accel: wp.float64
+    vel: wp.vec3d
+    acc: wp.vec3d
+
+
+@wp.func
+def poly_at(m: Motion, seg: wp.int32, row: wp.int32, tau: wp.float64):
+    """Value, first and second derivative of a piece's polynomial (Horner)."""
+    top = m.poly_degree
+    p = m.seg_poly[seg, row, top]
+    p1 = wp.float64(0.0)
+    p2 = wp.float64(0.0)
+    for j in range(top - 1, -1, -1):
+        p2 = p2 * tau + p1
+        p1 = p1 * tau + p
+        p = p * tau + m.seg_poly[seg, row, j]
+    return wp.vec3d(p, p1, wp.float64(2.0) * p2)
+
+
+@wp.func
+def track_velocity(m: Motion, lat: wp.vec3d, lon: wp.vec3d):
+    """NED velocity and its rate of a point following latitude and longitude in time at height track_h:
+    v_N = (R_M + h) L', v_E = (R_N + h) cos L l', with the radii's derivatives along L (WGS-84)."""
+    sl = wp.sin(lat[0])
+    cl = wp.cos(lat[0])
+    one = wp.float64(1.0)
+    w = one - WGS84_E2 * sl * sl
+    rn = WGS84_A / wp.sqrt(w)
+    rm = rn * ONE_MINUS_E2 / w
+    k = WGS84_E2 * sl * cl / w
+    drn = rn * k                      # dR_N/dL
+    drm = wp.float64(3.0) * rm * k    # dR_M/dL
+    h = m.track_h
+    vel = wp.vec3d((rm + h) * lat[1], (rn + h) * cl * lon[1], wp.float64(0.0))
+    acc = wp.vec3d(drm * lat[1] * lat[1] + (rm + h) * lat[2],
+                   (drn * cl - (rn + h) * sl) * lat[1] * lon[1] + (rn + h) * cl * lon[2], wp.float64(0.0))
+    return vel, acc
+
+
+@wp.func
+def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
+    """The SMOOTH or TRACK mean motion (STEP is evaluated inline by course_at and kinematics_from, as before)."""
+    zero = wp.float64(0.0)
+    mean = Mean()
+    mean.rate_dot = zero
+    mean.vel = wp.vec3d(zero, zero, zero)
+    mean.acc = wp.vec3d(zero, zero, zero)
+    if m.mean_model == MeanMotion.SMOOTH:
+        tau = t - m.seg_t0[seg]
+        v = poly_at(m, seg, 0, tau)
+        c = poly_at(m, seg, 1, tau)
+        mean.course = m.ship_course0[ship] + c[0]
+        mean.rate = c[1]
+        mean.rate_dot = c[2]
+        mean.speed = v[0]
+        mean.accel = v[1]
+    else:
+        tau = t - m.seg_t0[seg]
+        lat = poly_at(m, seg, 0, tau) + wp.vec3d(m.track_lat0, zero, zero)
+        lon = poly_at(m, seg, 1, tau)
+        c = poly_at(m, seg, 2, tau)
+        vel, acc = track_velocity(m, lat, lon)
+        mean.course = c[0]
+        mean.rate = c[1]
+        mean.rate_dot = c[2]
+        mean.speed = zero
+        mean.accel = zero
+        mean.vel = vel
+        mean.acc = acc
+    return mean
+
+
 @wp.func
 def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
-    return m.ship_course0[ship] + m.seg_course0[seg] + m.seg_rate[seg] * (t - m.seg_t0[seg])
+    if m.mean_model == MeanMotion.STEP:
+        return m.ship_course0[ship] + m.seg_poly[seg, 1, 0] + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
+    return mean_at(m, ship, seg, t).course
+
+
+@wp.func
+def oscillation_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
+    """Second derivative of the oscillation's roll, pitch and yaw at t (the lever arm's angular acceleration);
+    its own loop, so that runs without a lever arm carry no extra term in the oscillation sums."""
+    acc = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    for i in range(m.n_terms):
+        om = m.term_omega[i]
+        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
+        acc = acc - (m.term_amplitude[i] * om * om * wp.cos(arg)) * m.term_w_angle[i]
+    if m.sea_on != 0:
+        acc = acc + sea_angle_acc(m, ship, t)
+    return acc
+
+
+@wp.func
+def body_rate_derivative(o: Oscillation, angle_acc: wp.vec3d, tr: Trig, heading_rate: wp.float64,
+                         heading_acc: wp.float64):
+    """d/dt of seed eq. 6's w_nb^b from the Euler angles' first and second derivatives."""
+    sr = tr.roll[0]
+    cr = tr.roll[1]
+    sp = tr.pitch[0]
+    cp = tr.pitch[1]
+    dr = o.rate[0]
+    dp = o.rate[1]
+    return wp.vec3d(
+        angle_acc[0] - heading_acc * sp - heading_rate * dp * cp,
+        angle_acc[1] * cr - dp * dr * sr + heading_acc * sr * cp + heading_rate * (dr * cr * cp - dp * sr * sp),
+        -angle_acc[1] * sr - dp * dr * cr + heading_acc * cr * cp - heading_rate * (dr * sr * cp + dp * cr * sp),
+    )
+
+
+@wp.func
+def lever_arm_point(k: Kinematics, w_dot: wp.vec3d, lever: wp.vec3d):
+    """Kinematics of the IMU point at `lever` (body axes) from those of the centre of rotation: velocity plus
+    d/dt (C_b^n l) = C_b^n (w x l), its rate plus C_b^n (w' x l + w x (w x l)), w = w_nb^b (NED components)."""
+    r = k
+    wl = wp.cross(k.w_nb_b, lever)
+    r.vel = k.vel + k.cbn * wl
+    r.acc = k.acc + k.cbn * (wp.cross(w_dot, lever) + wp.cross(k.w_nb_b, wl))
+    return r
 
 
 @wp.func
 def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, tr: Trig,
                     course: wp.float64):
     zero = wp.float64(0.0)
-    accel = m.seg_accel[seg]
-    turn_rate = m.seg_rate[seg]
-    speed = m.seg_speed0[seg] + accel * (t - m.seg_t0[seg])
+    accel = m.seg_poly[seg, 0, 1]
+    turn_rate = m.seg_poly[seg, 1, 1]
+    speed = m.seg_poly[seg, 0, 0] + accel * (t - m.seg_t0[seg])
+    rate_dot = zero
+    mean_vel = wp.vec3d(zero, zero, zero)
+    mean_acc = wp.vec3d(zero, zero, zero)
+    if m.mean_model != MeanMotion.STEP:
+        mean = mean_at(m, ship, seg, t)
+        accel = mean.accel
+        turn_rate = mean.rate
+        speed = mean.speed
+        rate_dot = mean.rate_dot
+        mean_vel = mean.vel
+        mean_acc = mean.acc
     sr = tr.roll[0]
     cr = tr.roll[1]
     sp = tr.pitch[0]
@@ -246,26 +531,38 @@ def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: 
         o.rate[1] * cr + heading_rate * sr * cp,
         -o.rate[1] * sr + heading_rate * cr * cp,
     )
-    v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
-    a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
     vel = wp.vec3d()
     acc = wp.vec3d()
-    if m.velocity_model == VelocityModel.BODY:
-        # seed eq. 4: V^n = C_b^n V^b, so dV^n/dt = C_b^n (w_nb^b x V^b + dV^b/dt)
-        vel = cbn * v_local
-        acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
-    else:
+    if m.mean_model == MeanMotion.TRACK:
+        # the track's velocity plus the linear oscillation in the level frame of the heading
         sc = tr.course[0]
         cc = tr.course[1]
         rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
-        vel = rz * v_local
-        acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
+        vel = mean_vel + rz * o.lin_vel
+        acc = mean_acc + rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), o.lin_vel) + o.lin_acc)
+    else:
+        v_local = wp.vec3d(speed + o.lin_vel[0], o.lin_vel[1], o.lin_vel[2])
+        a_local = wp.vec3d(accel + o.lin_acc[0], o.lin_acc[1], o.lin_acc[2])
+        if m.velocity_model == VelocityModel.BODY:
+            # seed eq. 4: V^n = C_b^n V^b, so dV^n/dt = C_b^n (w_nb^b x V^b + dV^b/dt)
+            vel = cbn * v_local
+            acc = cbn * (wp.cross(w_nb_b, v_local) + a_local)
+        else:
+            sc = tr.course[0]
+            cc = tr.course[1]
+            rz = wp.mat33d(cc, -sc, zero, sc, cc, zero, zero, zero, wp.float64(1.0))
+            vel = rz * v_local
+            acc = rz * (wp.cross(wp.vec3d(zero, zero, turn_rate), v_local) + a_local)
     k = Kinematics()
     k.rpy = wp.vec3d(o.angle[0], o.angle[1], course + o.angle[2])
     k.cbn = cbn
     k.w_nb_b = w_nb_b
     k.vel = vel
     k.acc = acc
+    if m.lever_on != 0:
+        angle_acc = oscillation_angle_acc(m, ship, t)
+        k = lever_arm_point(k, body_rate_derivative(o, angle_acc, tr, heading_rate, rate_dot + angle_acc[2]),
+                            m.lever_arm)
     return k
 
 
@@ -303,6 +600,9 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         om = m.term_omega[i]
         arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
         o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
+    if m.sea_on != 0:
+        sea_ensure(m, ship, sea_knot_at(m, t))
+        o = sea_add(o, m, ship, t)
     course = course_at(m, ship, seg, t)
     return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
@@ -321,7 +621,7 @@ def subinterval_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t0: wp.floa
     the end node, the interior nodes by exact angle shifts from it."""
     t1 = t0 + C2 * hs
     t2 = t0 + C3 * hs
-    osc = oscillation_nodes(m, ship, t_end)
+    osc = oscillation_nodes(m, ship, t0, t_end, hs)
     course_end = course_at(m, ship, seg, t_end)
     course1 = course_at(m, ship, seg, t1)
     course2 = course_at(m, ship, seg, t2)
@@ -379,6 +679,8 @@ def truth_subinterval(m: Motion, ship: wp.int32, st: TruthState, index: wp.int64
         # the start node belongs to the new segment (its acceleration or turn rate jumps here)
         n0 = truth_start(m, ship, t0, st.lat, st.h, s)
 
+    if m.sea_on != 0:
+        sea_ensure(m, ship, index / m.sea_knot_subs)
     nodes = subinterval_kinematics(m, ship, s, t0, t1, hs)
     k1 = nodes.mid1
     k2 = nodes.mid2
