@@ -203,7 +203,8 @@ def lever_arm_start(sc: Scenario, dispersion: dict, pieces: dict) -> dict:
 def build_motion(sc: Scenario, dispersion: dict, device: str):
     """The trajectory model of the given ships (launch-local order) on a device."""
     wp = warp()
-    from fleetins.kernels.trajectory import LOBATTO_C, Motion
+    from fleetins.kernels.trajectory import (LOBATTO_C, TERM_AMPLITUDE, TERM_BACK1, TERM_BACK2, TERM_COLUMNS,
+                                             TERM_OMEGA, TERM_PHASE, Motion)
 
     real_terms = oscillation_terms(sc)
     terms = real_terms or [(0, 0.0, 0.0, 0.0)]   # Warp arrays cannot be empty; n_terms = 0 skips it
@@ -216,15 +217,15 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     m.roll_mean, m.pitch_mean, m.yaw_mean = sc.roll_mean, sc.pitch_mean, sc.yaw_mean
     m.n_terms = len(real_terms)
     one_hot = np.eye(6)[[t[0] for t in terms]] if real_terms else np.zeros((1, 6))
-    m.term_w_angle = f64(one_hot[:, :3], wp.vec3d)
-    m.term_w_lin = f64(one_hot[:, 3:], wp.vec3d)
-    m.term_amplitude = f64([t[1] for t in terms])
-    m.term_omega = f64([t[2] for t in terms])
-    m.term_phase = f64([t[3] for t in terms])
+    m.term_vec = f64(np.ascontiguousarray(one_hot.reshape(-1, 2, 3)), wp.vec3d)
     hs = 0.5 * sc.dt
-    for name, c in (("term_back1", LOBATTO_C[1]), ("term_back2", LOBATTO_C[2])):
-        back = np.array([[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms])
-        setattr(m, name, f64(back, wp.vec2d))
+    par = np.zeros((len(terms), TERM_COLUMNS))
+    par[:, TERM_AMPLITUDE] = [t[1] for t in terms]
+    par[:, TERM_OMEGA] = [t[2] for t in terms]
+    par[:, TERM_PHASE] = [t[3] for t in terms]
+    for col, c in ((TERM_BACK1, LOBATTO_C[1]), (TERM_BACK2, LOBATTO_C[2])):
+        par[:, col:col + 2] = [[math.cos(t[2] * (1.0 - c) * hs), math.sin(t[2] * (1.0 - c) * hs)] for t in terms]
+    m.term_par = f64(par)
     m.n_segments = len(seg["t0"])
     m.seg_t0 = f64(seg["t0"])
     m.mean_model = int(mean_model(sc))
@@ -236,8 +237,8 @@ def build_motion(sc: Scenario, dispersion: dict, device: str):
     m.track_h = sc.height
     m.lever_on = int(any(sc.lever_arm))
     m.lever_arm = wp.vec3d(*sc.lever_arm)
-    for key in ("lat0", "lon0", "h0", "course0", "phase"):
-        setattr(m, f"ship_{key}", f64(dispersion[key]))
+    m.ship_start = f64(np.ascontiguousarray(np.stack([dispersion[k] for k in ("lat0", "lon0", "h0", "course0")], -1)))
+    m.ship_phase = f64(dispersion["phase"])
     _set_sea(m, sc, dispersion, f64, device)
     return m
 
@@ -256,8 +257,7 @@ def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
     if sc.sea is None:
         m.sea_n, m.sea_knot_subs, m.sea_hs, m.sea_knot_dt, m.sea_inv_knot_dt = 0, 1, 0.0, 0.0, 0.0
         m.sea_omega = f64([0.0])
-        m.sea_cos = f64(np.zeros((1, 6)), vec6d)
-        m.sea_sin = f64(np.zeros((1, 6)), vec6d)
+        m.sea_wave = f64(np.zeros((1, 2, 6)), vec6d)
         m.sea_phase = f64(np.zeros((1, 1)))
         _set_sea_cache(m, 1, device)
         return
@@ -270,8 +270,7 @@ def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
     m.sea_knot_dt = float(subs) * hs
     m.sea_inv_knot_dt = 1.0 / m.sea_knot_dt
     m.sea_omega = f64(comp.encounter)
-    m.sea_cos = f64(np.ascontiguousarray(comp.cos_coef.T), vec6d)
-    m.sea_sin = f64(np.ascontiguousarray(comp.sin_coef.T), vec6d)
+    m.sea_wave = f64(np.ascontiguousarray(np.stack([comp.cos_coef.T, comp.sin_coef.T], axis=1)), vec6d)
     m.sea_phase = f64(np.ascontiguousarray(dispersion["sea_phase"]), wp.float64)
     _set_sea_cache(m, len(dispersion["sea_phase"]), device)
 
@@ -283,8 +282,7 @@ def _set_sea_cache(m, ships: int, device: str) -> None:
 
     m.sea_cache_knot = wp.full(ships, -1, dtype=wp.int64, device=device)
     m.sea_cache_t0 = wp.zeros(ships, dtype=wp.float64, device=device)
-    m.sea_cache_coef = wp.zeros((ships, 6), dtype=vec6d, device=device)
-    m.sea_cache_end = wp.zeros((ships, 3), dtype=vec6d, device=device)
+    m.sea_cache = wp.zeros((ships, 9), dtype=vec6d, device=device)
 
 
 def build_imu(sc: Scenario, sensors: dict, device: str):

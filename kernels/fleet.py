@@ -32,7 +32,7 @@ from .filter import (FilterArrays, FilterModel, FilterState, coarse_alignment, f
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
 from .strapdown import UPDATES, NavState, strapdown_update, without_residues
-from .trajectory import Motion, TruthState, segment_at, truth_start, truth_subinterval
+from .trajectory import SHIP_H0, SHIP_LAT0, SHIP_LON0, Motion, TruthState, segment_at, truth_start, truth_subinterval
 
 wp.set_module_options({"enable_backward": False})
 
@@ -126,9 +126,9 @@ def measure_full(imu: ImuModel, consts: SensorConstants, kg: TermConstants, ka: 
 def initial_truth(motion: Motion, i: wp.int32):
     zero = wp.float64(0.0)
     st = TruthState()
-    st.lat = motion.ship_lat0[i]
-    st.lon = motion.ship_lon0[i]
-    st.h = motion.ship_h0[i]
+    st.lat = motion.ship_start[i, SHIP_LAT0]
+    st.lon = motion.ship_start[i, SHIP_LON0]
+    st.h = motion.ship_start[i, SHIP_H0]
     st.lat_c = zero
     st.lon_c = zero
     st.h_c = zero
@@ -332,8 +332,8 @@ def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TW
                     fs = half_way(fs)
                 if k == model.align_coarse:
                     nav = coarse_alignment(nav, fs, wp.float64(model.align_coarse / wp.int64(2)) * cfg.dt,
-                                           wp.float64(k) * cfg.dt, motion.ship_lat0[i], motion.ship_lon0[i],
-                                           motion.ship_h0[i])
+                                           wp.float64(k) * cfg.dt, motion.ship_start[i, SHIP_LAT0], motion.ship_start[i, SHIP_LON0],
+                                           motion.ship_start[i, SHIP_H0])
                     nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
                     reset_covariance(farr, i, model, nav.lat, nav.h, model.align_p0_att, model.align_p0_vel,
                                      model.align_p0_pos)
@@ -342,8 +342,8 @@ def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TW
                 propagate_covariance(farr, i, model, nav, dcm_from_quat(nav.q), sum_dv / model.prop_dt)
                 sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
                 if k > model.align_coarse and k <= model.align_end:
-                    nav, fs = moored_update(farr, i, model, nav, fs, motion.ship_lat0[i], motion.ship_lon0[i],
-                                            motion.ship_h0[i])
+                    nav, fs = moored_update(farr, i, model, nav, fs, motion.ship_start[i, SHIP_LAT0], motion.ship_start[i, SHIP_LON0],
+                                            motion.ship_start[i, SHIP_H0])
                     nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
                 if fix_due(model, k):
                     nav, fs = gnss_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.lat, st.lon, st.h,

@@ -66,6 +66,19 @@ A22 = wp.constant(wp.float64(_A[2, 2]))
 A23 = wp.constant(wp.float64(_A[2, 3]))
 
 
+# columns of Motion.term_par and Motion.ship_start
+TERM_AMPLITUDE = wp.constant(0)
+TERM_OMEGA = wp.constant(1)
+TERM_PHASE = wp.constant(2)
+TERM_BACK1 = wp.constant(3)
+TERM_BACK2 = wp.constant(5)
+TERM_COLUMNS = 7
+SHIP_LAT0 = wp.constant(0)
+SHIP_LON0 = wp.constant(1)
+SHIP_H0 = wp.constant(2)
+SHIP_COURSE0 = wp.constant(3)
+
+
 @wp.struct
 class Motion:
     """Scenario motion shared by the fleet, plus the per-ship initial state and phase offsets."""
@@ -75,20 +88,16 @@ class Motion:
     pitch_mean: wp.float64
     yaw_mean: wp.float64
     n_terms: wp.int32
-    term_w_angle: wp.array(dtype=wp.vec3d)   # one-hot: which of roll, pitch, yaw the term drives (or zero)
-    term_w_lin: wp.array(dtype=wp.vec3d)     # one-hot: which of surge, sway, heave (or zero)
-    term_amplitude: wp.array(dtype=wp.float64)
-    term_omega: wp.array(dtype=wp.float64)
-    term_phase: wp.array(dtype=wp.float64)
+    # Few arrays, packed: Warp passes this struct by value to every @wp.func, and each array descriptor is ~60 B
+    # (12 unused arrays more slowed the per-ship kernel by 30% on the CPU, measured)
+    term_vec: wp.array2d(dtype=wp.vec3d)     # [term, 0]: one-hot of roll, pitch, yaw it drives; [term, 1]: surge,
+                                             # sway, heave (or zero)
+    term_par: wp.array2d(dtype=wp.float64)   # [term, TERM_*]: amplitude, omega, phase, cos/sin of w (1 - c_2) h and
+                                             # w (1 - c_3) h (end node back to interior nodes 1 and 2)
     n_segments: wp.int32
     seg_t0: wp.array(dtype=wp.float64)
-    ship_lat0: wp.array(dtype=wp.float64)     # indexed by the launch-local ship
-    ship_lon0: wp.array(dtype=wp.float64)
-    ship_h0: wp.array(dtype=wp.float64)
-    ship_course0: wp.array(dtype=wp.float64)
+    ship_start: wp.array2d(dtype=wp.float64)  # [launch-local ship, SHIP_*]: lat0, lon0, h0, course0
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
-    term_back1: wp.array(dtype=wp.vec2d)     # cos, sin of w (1 - c_2) h: end node back to interior node 1
-    term_back2: wp.array(dtype=wp.vec2d)     # the same for interior node 2
     mean_model: wp.int32                      # MeanMotion
     poly_degree: wp.int32                     # highest power in seg_poly (1 STEP, 6 SMOOTH, 3 TRACK)
     seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
@@ -107,13 +116,12 @@ class Motion:
     sea_knot_dt: wp.float64                  # knot interval, s
     sea_inv_knot_dt: wp.float64
     sea_omega: wp.array(dtype=wp.float64)    # encounter frequency of each component
-    sea_cos: wp.array(dtype=vec6d)           # channel = sum cos_coef cos(arg) - sin_coef sin(arg)
-    sea_sin: wp.array(dtype=vec6d)
+    sea_wave: wp.array2d(dtype=vec6d)        # [component, 0 / 1]: channel = sum [j,0] cos(arg) - [j,1] sin(arg)
     sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
     sea_cache_knot: wp.array(dtype=wp.int64)    # [ship] knot interval held in the cache (-1: none)
     sea_cache_t0: wp.array(dtype=wp.float64)    # [ship] its start time
-    sea_cache_coef: wp.array2d(dtype=vec6d)     # [ship, k] its coefficients c_k of tau^k
-    sea_cache_end: wp.array2d(dtype=vec6d)      # [ship, 0..2] the exact value, rate, accel at its end knot
+    sea_cache: wp.array2d(dtype=vec6d)          # [ship, k < 6] its coefficients c_k of tau^k; [ship, 6 + 0..2]
+                                                # the exact value, rate, accel at its end knot
 
 
 @wp.struct
@@ -216,9 +224,9 @@ def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
         arg = om * t + m.sea_phase[ship, j]
         c = wp.cos(arg)
         s = wp.sin(arg)
-        v = c * m.sea_cos[j] - s * m.sea_sin[j]
+        v = c * m.sea_wave[j, 0] - s * m.sea_wave[j, 1]
         e.value = e.value + v
-        e.rate = e.rate - om * (s * m.sea_cos[j] + c * m.sea_sin[j])
+        e.rate = e.rate - om * (s * m.sea_wave[j, 0] + c * m.sea_wave[j, 1])
         e.accel = e.accel - (om * om) * v
     return e
 
@@ -232,29 +240,29 @@ def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
         t0 = sea_knot_time(m, knot)
         a = SeaExact()
         if held == knot - wp.int64(1) and held >= wp.int64(0):   # the same bits as sea_exact(m, ship, t0)
-            a.value = m.sea_cache_end[ship, 0]
-            a.rate = m.sea_cache_end[ship, 1]
-            a.accel = m.sea_cache_end[ship, 2]
+            a.value = m.sea_cache[ship, 6]
+            a.rate = m.sea_cache[ship, 7]
+            a.accel = m.sea_cache[ship, 8]
         else:
             a = sea_exact(m, ship, t0)
         b = sea_exact(m, ship, sea_knot_time(m, knot + wp.int64(1)))
-        m.sea_cache_end[ship, 0] = b.value
-        m.sea_cache_end[ship, 1] = b.rate
-        m.sea_cache_end[ship, 2] = b.accel
+        m.sea_cache[ship, 6] = b.value
+        m.sea_cache[ship, 7] = b.rate
+        m.sea_cache[ship, 8] = b.accel
         h = m.sea_knot_dt
         dq = b.value - a.value
         d0 = h * a.rate
         d1 = h * b.rate
         s0 = (h * h) * a.accel
         s1 = (h * h) * b.accel
-        m.sea_cache_coef[ship, 0] = a.value
-        m.sea_cache_coef[ship, 1] = d0
-        m.sea_cache_coef[ship, 2] = wp.float64(0.5) * s0
-        m.sea_cache_coef[ship, 3] = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 \
+        m.sea_cache[ship, 0] = a.value
+        m.sea_cache[ship, 1] = d0
+        m.sea_cache[ship, 2] = wp.float64(0.5) * s0
+        m.sea_cache[ship, 3] = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 \
             - wp.float64(1.5) * s0 + wp.float64(0.5) * s1
-        m.sea_cache_coef[ship, 4] = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 \
+        m.sea_cache[ship, 4] = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 \
             + wp.float64(1.5) * s0 - s1
-        m.sea_cache_coef[ship, 5] = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 \
+        m.sea_cache[ship, 5] = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 \
             - wp.float64(0.5) * s0 + wp.float64(0.5) * s1
         m.sea_cache_t0[ship] = t0
         m.sea_cache_knot[ship] = knot
@@ -276,12 +284,12 @@ def sea_knot_at(m: Motion, t: wp.float64):
 def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
     """Add the cached spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
     tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
-    c1 = m.sea_cache_coef[ship, 1]
-    c2 = m.sea_cache_coef[ship, 2]
-    c3 = m.sea_cache_coef[ship, 3]
-    c4 = m.sea_cache_coef[ship, 4]
-    c5 = m.sea_cache_coef[ship, 5]
-    v = ((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + m.sea_cache_coef[ship, 0]
+    c1 = m.sea_cache[ship, 1]
+    c2 = m.sea_cache[ship, 2]
+    c3 = m.sea_cache[ship, 3]
+    c4 = m.sea_cache[ship, 4]
+    c5 = m.sea_cache[ship, 5]
+    v = ((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + m.sea_cache[ship, 0]
     d = (((wp.float64(5.0) * tau * c5 + wp.float64(4.0) * c4) * tau + wp.float64(3.0) * c3) * tau
          + wp.float64(2.0) * c2) * tau + c1
     dd = ((wp.float64(20.0) * tau * c5 + wp.float64(12.0) * c4) * tau + wp.float64(6.0) * c3) * tau \
@@ -300,8 +308,8 @@ def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
 def sea_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
     """Second derivative of the cached spline's roll, pitch and yaw at t (the lever arm's angular acceleration)."""
     tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
-    dd = ((wp.float64(20.0) * tau * m.sea_cache_coef[ship, 5] + wp.float64(12.0) * m.sea_cache_coef[ship, 4]) * tau
-          + wp.float64(6.0) * m.sea_cache_coef[ship, 3]) * tau + wp.float64(2.0) * m.sea_cache_coef[ship, 2]
+    dd = ((wp.float64(20.0) * tau * m.sea_cache[ship, 5] + wp.float64(12.0) * m.sea_cache[ship, 4]) * tau
+          + wp.float64(6.0) * m.sea_cache[ship, 3]) * tau + wp.float64(2.0) * m.sea_cache[ship, 2]
     k2 = m.sea_inv_knot_dt * m.sea_inv_knot_dt
     return k2 * wp.vec3d(dd[0], dd[1], dd[2])
 
@@ -323,16 +331,16 @@ def oscillation_nodes(m: Motion, ship: wp.int32, t0: wp.float64, t_end: wp.float
     n.mid2 = oscillation_zero(m)
     n.end = oscillation_zero(m)
     for i in range(m.n_terms):
-        wa = m.term_w_angle[i]
-        wl = m.term_w_lin[i]
-        amp = m.term_amplitude[i]
-        om = m.term_omega[i]
-        arg = om * t_end + m.term_phase[i] + m.ship_phase[ship, i]
+        wa = m.term_vec[i, 0]
+        wl = m.term_vec[i, 1]
+        amp = m.term_par[i, TERM_AMPLITUDE]
+        om = m.term_par[i, TERM_OMEGA]
+        arg = om * t_end + m.term_par[i, TERM_PHASE] + m.ship_phase[ship, i]
         c = wp.cos(arg)
         s = wp.sin(arg)
         n.end = oscillation_add(n.end, wa, wl, amp, om, c, s)
-        k1 = m.term_back1[i]
-        k2 = m.term_back2[i]
+        k1 = wp.vec2d(m.term_par[i, TERM_BACK1], m.term_par[i, TERM_BACK1 + 1])
+        k2 = wp.vec2d(m.term_par[i, TERM_BACK2], m.term_par[i, TERM_BACK2 + 1])
         n.mid1 = oscillation_add(n.mid1, wa, wl, amp, om, c * k1[0] + s * k1[1], s * k1[0] - c * k1[1])
         n.mid2 = oscillation_add(n.mid2, wa, wl, amp, om, c * k2[0] + s * k2[1], s * k2[0] - c * k2[1])
     if m.sea_on != 0:
@@ -425,7 +433,7 @@ def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         tau = t - m.seg_t0[seg]
         v = poly_at(m, seg, 0, tau)
         c = poly_at(m, seg, 1, tau)
-        mean.course = m.ship_course0[ship] + c[0]
+        mean.course = m.ship_start[ship, SHIP_COURSE0] + c[0]
         mean.rate = c[1]
         mean.rate_dot = c[2]
         mean.speed = v[0]
@@ -449,7 +457,7 @@ def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
 @wp.func
 def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
     if m.mean_model == MeanMotion.STEP:
-        return m.ship_course0[ship] + m.seg_poly[seg, 1, 0] + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
+        return m.ship_start[ship, SHIP_COURSE0] + m.seg_poly[seg, 1, 0] + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
     return mean_at(m, ship, seg, t).course
 
 
@@ -459,9 +467,9 @@ def oscillation_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
     its own loop, so that runs without a lever arm carry no extra term in the oscillation sums."""
     acc = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
     for i in range(m.n_terms):
-        om = m.term_omega[i]
-        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
-        acc = acc - (m.term_amplitude[i] * om * om * wp.cos(arg)) * m.term_w_angle[i]
+        om = m.term_par[i, TERM_OMEGA]
+        arg = om * t + m.term_par[i, TERM_PHASE] + m.ship_phase[ship, i]
+        acc = acc - (m.term_par[i, TERM_AMPLITUDE] * om * om * wp.cos(arg)) * m.term_vec[i, 0]
     if m.sea_on != 0:
         acc = acc + sea_angle_acc(m, ship, t)
     return acc
@@ -597,9 +605,10 @@ def ship_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
     """Kinematics at one instant, everything evaluated directly (start nodes, outputs)."""
     o = oscillation_zero(m)
     for i in range(m.n_terms):
-        om = m.term_omega[i]
-        arg = om * t + m.term_phase[i] + m.ship_phase[ship, i]
-        o = oscillation_add(o, m.term_w_angle[i], m.term_w_lin[i], m.term_amplitude[i], om, wp.cos(arg), wp.sin(arg))
+        om = m.term_par[i, TERM_OMEGA]
+        arg = om * t + m.term_par[i, TERM_PHASE] + m.ship_phase[ship, i]
+        o = oscillation_add(o, m.term_vec[i, 0], m.term_vec[i, 1], m.term_par[i, TERM_AMPLITUDE], om, wp.cos(arg),
+                            wp.sin(arg))
     if m.sea_on != 0:
         sea_ensure(m, ship, sea_knot_at(m, t))
         o = sea_add(o, m, ship, t)
