@@ -391,6 +391,20 @@ def build_filter(sc: Scenario, device: str):
     level, heading = (a.level_sigma, a.heading_sigma) if a else (0.0, 0.0)
     m.align_p0_att = v3((level, level, heading), 2)
     m.align_p0_vel, m.align_p0_pos = m.align_r_vel, m.align_r_pos
+    window = lambda a: (int(math.ceil(a.start / sc.dt - 1e-9)), int(math.floor(a.stop / sc.dt + 1e-9)))  # noqa: E731
+    body = next((a for a in sc.aiding if a.kind in ("log", "dvl")), None)
+    m.bv_every, m.bv_axes = (body.every, body.axes) if body else (0, 0)
+    m.bv_first, m.bv_last = window(body) if body else (0, -1)
+    m.bv_noise = v3(body.velocity_noise if body else zero)
+    m.bv_scale_sigma = float(body.scale_factor_sigma) if body else 0.0
+    m.bv_misalign_sigma = float(body.misalignment_sigma) if body else 0.0
+    m.bv_lever = v3(body.lever_arm if body else zero)
+    m.r_bv = v3(f.body_velocity_noise, 2)
+    depth = next((a for a in sc.aiding if a.kind == "depth"), None)
+    m.depth_every = depth.every if depth else 0
+    m.depth_first, m.depth_last = window(depth) if depth else (0, -1)
+    m.depth_noise = float(depth.depth_noise) if depth else 0.0
+    m.r_depth = float(f.depth_noise) ** 2
     return m
 
 

@@ -135,13 +135,17 @@ SWEEP_FIXED = ("run.dt", "run.duration", "run.output_interval", "run.name", "run
 _SWEEP_KEY_SYNTAX = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)*")
 _ALIGNMENT_KEYS = ("duration", "coarse", "velocity_noise", "position_noise", "level_sigma", "heading_sigma")
 _INITIAL_ERROR_KEYS = ("attitude", "velocity", "position")
-AIDING_KINDS = ("gnss",)
-_AIDING_KEYS = ("kind", "rate", "position_noise", "velocity_noise", "start", "stop", "outage")
+AIDING_KINDS = ("gnss", "log", "dvl", "depth")
+BODY_VELOCITY_AXES = ("forward", "xyz")
+_AIDING_KEYS = ("kind", "rate", "position_noise", "velocity_noise", "start", "stop", "outage", "axes",
+                "scale_factor_sigma", "misalignment_sigma", "lever_arm", "depth_noise")
+_GNSS_ONLY_KEYS = ("position_noise", "outage")
+_BODY_VELOCITY_KEYS = ("axes", "scale_factor_sigma", "misalignment_sigma", "lever_arm")
 _OUTAGE_KEYS = ("start", "duration")
 FILTER_STATES = (15,)
 _FILTER_KEYS = ("states", "rate", "gyro_noise", "accel_noise", "gyro_bias_sigma", "accel_bias_sigma",
                 "gyro_bias_drift", "accel_bias_drift", "attitude_sigma", "velocity_sigma", "position_sigma",
-                "position_noise", "velocity_noise")
+                "position_noise", "velocity_noise", "body_velocity_noise", "depth_noise")
 _RUN_KEYS = ("name", "description", "duration", "dt", "output_interval", "algorithm", "vertical_channel")
 _FLEET_KEYS = ("ships", "seed", "sway_phase", "course_sigma", "position_sigma")
 _INITIAL_KEYS = ("latitude", "longitude", "height", "course", "speed")
@@ -303,18 +307,24 @@ class Outage:
 
 @dataclass(frozen=True)
 class Aiding:
-    """One aiding source: GNSS position and velocity fixes (NED) every `every` updates."""
+    """One aiding source every `every` updates: GNSS position and velocity fixes (NED); a log (forward) or DVL
+    (three body axes) velocity of its own point; the depth of the IMU point."""
 
     kind: str
     interval: float                           # s between fixes
     every: int                                # updates between fixes
-    position_noise: tuple[float, float, float]   # 1-sigma north, east, down, m (0: not measured)
-    velocity_noise: tuple[float, float, float]   # 1-sigma north, east, down, m/s (0: not measured)
-    measure_position: bool
+    position_noise: tuple[float, float, float]   # GNSS: 1-sigma north, east, down, m (0: not measured)
+    velocity_noise: tuple[float, float, float]   # GNSS: north, east, down; log / DVL: body axes, m/s
+    measure_position: bool                    # GNSS position / velocity measured
     measure_velocity: bool
     start: float                              # s, first fix at or after it
     stop: float                               # s, last fix at or before it
     outages: tuple[Outage, ...]
+    axes: int = 0                             # log / DVL: 1 forward, 3 forward, starboard, down
+    scale_factor_sigma: float = 0.0           # log / DVL: 1-sigma of the per-ship scale-factor error
+    misalignment_sigma: float = 0.0           # log / DVL: 1-sigma of the per-ship misalignment per axis, rad
+    lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)   # log / DVL from the IMU, body axes, m
+    depth_noise: float = 0.0                  # depth: 1-sigma, m
 
 
 @dataclass(frozen=True)
@@ -335,6 +345,8 @@ class FilterSpec:
     position_sigma: tuple[float, float, float]     # initial 1-sigma of the position error (N, E, D), m
     position_noise: tuple[float, float, float]     # assumed GNSS position noise, m
     velocity_noise: tuple[float, float, float]     # assumed GNSS velocity noise, m/s
+    body_velocity_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)   # assumed log / DVL noise, body axes, m/s
+    depth_noise: float = 0.0                       # assumed depth noise, m
 
 
 @dataclass(frozen=True)
@@ -1784,6 +1796,11 @@ def _rate_interval(table: _Table, name: str, default: str | None, dt: float, req
 
 def _aiding_source(table: _Table, fields: dict, duration_key: str) -> Aiding:
     kind = table.string("kind", choices=AIDING_KINDS, required=True)
+    if kind != "gnss":
+        return _body_aiding_source(table, kind, fields, duration_key)
+    for name in _BODY_VELOCITY_KEYS + ("depth_noise",):
+        if table.has(name):
+            raise _Invalid(table.child(name), f"not a key of kind 'gnss' (for {'depth' if name == 'depth_noise' else 'log or dvl'})")
     interval, every = _rate_interval(table, "rate", None, fields["dt"], required=True)
     pos = table.triad("position_noise", "length", 0.0)
     vel = table.triad("velocity_noise", "speed", 0.0)
@@ -1805,6 +1822,48 @@ def _aiding_source(table: _Table, fields: dict, duration_key: str) -> Aiding:
         o_len = _positive(o.quantity("duration", "time", required=True), o.child("duration"))
         outages.append(Outage(o_start, o_start + o_len))
     source = Aiding(kind, interval, every, pos, vel, measure_pos, measure_vel, start, stop, tuple(outages))
+    _check_aiding_window(source, fields["duration"], table.key, duration_key)
+    return source
+
+
+def _aiding_stop(table: _Table, fields: dict) -> tuple[float, float]:
+    start = _at_least(table.quantity("start", "time", "0 s"), 0.0, table.child("start"))
+    if table.has("stop"):
+        return start, table.quantity("stop", "time")
+    return start, fields["duration"]
+
+
+def _body_aiding_source(table: _Table, kind: str, fields: dict, duration_key: str) -> Aiding:
+    """A log / DVL (velocity of its point in body axes) or a depth sensor."""
+    for name in _GNSS_ONLY_KEYS + ((_BODY_VELOCITY_KEYS + ("velocity_noise",)) if kind == "depth"
+                                   else ("depth_noise",)):
+        if table.has(name):
+            raise _Invalid(table.child(name), f"not a key of kind {kind!r}"
+                           + (" (outages are modelled for 'gnss': use start and stop)" if name == "outage" else ""))
+    interval, every = _rate_interval(table, "rate", None, fields["dt"], required=True)
+    start, stop = _aiding_stop(table, fields)
+    if kind == "depth":
+        noise = _positive(table.quantity("depth_noise", "length", required=True), table.child("depth_noise"))
+        if fields["vertical_channel"] != VerticalChannel.FREE.label:
+            raise _Invalid("run.vertical_channel", "a depth aiding needs 'free' (the filter then keeps dv_D and dh)")
+        source = Aiding(kind, interval, every, _ZERO3, _ZERO3, False, False, start, stop, (), depth_noise=noise)
+    else:
+        axes_name = table.string("axes", "forward" if kind == "log" else "xyz", choices=BODY_VELOCITY_AXES,
+                                 default_text="'forward' for a log, 'xyz' for a dvl")
+        if kind == "log" and axes_name != "forward":
+            raise _Invalid(table.child("axes"), "a log measures the forward axis only: 'forward' (or use kind 'dvl')")
+        vel = table.triad("velocity_noise", "speed", 0.0)
+        if not table.has("velocity_noise"):
+            raise _Invalid(table.child("velocity_noise"), f"missing: the white noise of the {kind} (> 0)")
+        axes = 1 if axes_name == "forward" else 3
+        if not all(v > 0.0 for v in vel[:axes]):
+            raise _Invalid(table.child("velocity_noise"), "must be > 0 on every measured axis (a perfect fix is "
+                                                          "singular for the filter)")
+        scale = _at_least(table.quantity("scale_factor_sigma", "ratio", "0 ppm"), 0.0, table.child("scale_factor_sigma"))
+        mis = _at_least(table.quantity("misalignment_sigma", "small_angle", "0 rad"), 0.0,
+                        table.child("misalignment_sigma"))
+        lever = table.triad("lever_arm", "length")
+        source = Aiding(kind, interval, every, _ZERO3, vel, False, False, start, stop, (), axes, scale, mis, lever)
     _check_aiding_window(source, fields["duration"], table.key, duration_key)
     return source
 
@@ -1835,6 +1894,12 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
     rss = lambda a, b: tuple(math.hypot(x, y) for x, y in zip(a, b))  # noqa: E731
     init = initial or InitialError(_ZERO3, _ZERO3, _ZERO3)
     gnss = next((a for a in aiding if a.kind == "gnss"), None)
+    for kinds, label in ((("gnss",), "gnss"), (("log", "dvl"), "log or dvl"), (("depth",), "depth")):
+        same = [i for i, a in enumerate(aiding) if a.kind in kinds]
+        if len(same) > 1:
+            raise _Invalid(f"aiding[{same[1]}].kind", f"one {label} source at most (the first is aiding[{same[0]}])")
+    body = next((a for a in aiding if a.kind in ("log", "dvl")), None)
+    depth = next((a for a in aiding if a.kind == "depth"), None)
     spec = FilterSpec(
         states=states, interval=interval, every=every,
         gyro_noise=_triad_or(table, "gyro_noise", "arw", gyro.noise_density),
@@ -1848,7 +1913,14 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
         position_sigma=_triad_or(table, "position_sigma", "length", init.position),
         position_noise=_triad_or(table, "position_noise", "length", gnss.position_noise if gnss else _ZERO3),
         velocity_noise=_triad_or(table, "velocity_noise", "speed", gnss.velocity_noise if gnss else _ZERO3),
+        body_velocity_noise=_triad_or(table, "body_velocity_noise", "speed", body.velocity_noise if body else _ZERO3),
+        depth_noise=_at_least(table.quantity("depth_noise", "length", "0 m"), 0.0, table.child("depth_noise"))
+        if table.has("depth_noise") else (depth.depth_noise if depth else 0.0),
     )
+    if body is not None and not all(v > 0.0 for v in spec.body_velocity_noise[:body.axes]):
+        raise _Invalid(table.child("body_velocity_noise"), "must be > 0 on every measured axis")
+    if depth is not None and not spec.depth_noise > 0.0:
+        raise _Invalid(table.child("depth_noise"), "must be > 0")
     if not aiding:
         return spec if aligned else None
     for name in ("position_noise", "velocity_noise"):
@@ -1877,6 +1949,7 @@ def _triad_or(table: _Table, name: str, dimension: str, default: tuple) -> tuple
 _EVERY_KEY = """
 [run]
 duration = "4 s"
+vertical_channel = "free"
 [initial]
 latitude = "36 deg"
 longitude = "120 deg"
@@ -1935,6 +2008,18 @@ kind = "gnss"
 rate = "1 Hz"
 position_noise = "1 m"
 outage = [ { start = "1 s", duration = "1 s" } ]
+[[aiding]]
+kind = "dvl"
+rate = "1 Hz"
+velocity_noise = "0.01 m/s"
+axes = "xyz"
+scale_factor_sigma = "0.1 %"
+misalignment_sigma = "1 mrad"
+lever_arm = ["1 m", "0 m", "2 m"]
+[[aiding]]
+kind = "depth"
+rate = "1 Hz"
+depth_noise = "0.1 m"
 [filter]
 [sea]
 sea_state = 3

@@ -200,12 +200,24 @@ DESCRIPTIONS = {
     "initial_error.position": "1-sigma of the north, east, down position error (down: kept only with "
                               "run.vertical_channel = \"free\")",
     "aiding": "aiding sources; with a [filter] each fix is a Kalman measurement update (kernels/filter.py)",
-    "aiding[].kind": "the source: GNSS position and velocity fixes in NED (truth plus white noise, counter RNG "
-                     "domain 7)",
+    "aiding[].kind": "the source (truth plus white noise, counter RNG domain 7): 'gnss' position and velocity "
+                     "fixes in NED; 'log' (forward) or 'dvl' (three body axes) velocity over ground of the sensor's "
+                     "own point, with a per-ship scale factor and misalignment; 'depth' of the IMU point (needs "
+                     "run.vertical_channel = \"free\"); one log or dvl and one depth at most",
     "aiding[].rate": "fix rate; its interval must be a whole multiple of run.dt and of the filter's propagation "
                      "interval",
     "aiding[].position_noise": "1-sigma of the north, east, down position noise (> 0); absent: position not measured",
-    "aiding[].velocity_noise": "1-sigma of the north, east, down velocity noise (> 0); absent: velocity not measured",
+    "aiding[].velocity_noise": "gnss: 1-sigma of the north, east, down velocity noise (> 0), absent: velocity not "
+                               "measured; log / dvl (required): 1-sigma of the white noise per body axis (forward, "
+                               "starboard, down)",
+    "aiding[].axes": "log / dvl: the body axes measured, 'forward' or 'xyz' (a log: 'forward' only)",
+    "aiding[].scale_factor_sigma": "log / dvl: 1-sigma of the per-ship scale-factor error (counter RNG domain 7, "
+                                   "drawn once per ship; not a filter state)",
+    "aiding[].misalignment_sigma": "log / dvl: 1-sigma of the per-ship misalignment of the sensor axes, each axis "
+                                   "(small angles; not a filter state)",
+    "aiding[].lever_arm": "log / dvl: the sensor from the IMU, body axes (it measures the velocity of its own "
+                          "point, C_n^b v + w_eb^b x l)",
+    "aiding[].depth_noise": "depth (required): 1-sigma of the depth noise (> 0)",
     "aiding[].start": "time of the first fix (fixes at start <= t <= stop)",
     "aiding[].stop": "time of the last fix (default: the end of the run; within the run)",
     "aiding[].outage": "windows without fixes, each within the run",
@@ -230,6 +242,8 @@ DESCRIPTIONS = {
     "filter.position_sigma": "initial 1-sigma of the position error N, E, D (default initial_error.position)",
     "filter.position_noise": "assumed GNSS position noise (default the aiding's position_noise)",
     "filter.velocity_noise": "assumed GNSS velocity noise (default the aiding's velocity_noise)",
+    "filter.body_velocity_noise": "assumed log / dvl noise per body axis (default that aiding's velocity_noise)",
+    "filter.depth_noise": "assumed depth noise (default the depth aiding's depth_noise)",
     "alignment": "alignment at the mooring before navigation (needs a [filter] and a first moored segment at least "
                  "as long; replaces [initial_error]): coarse alignment in the inertial frame from the increments "
                  "of the first `coarse` seconds (the specific force integrated in the body-inertial frame at half "

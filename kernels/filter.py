@@ -57,6 +57,11 @@ DH = wp.constant(8)
 EPS = wp.constant(9)
 NABLA = wp.constant(12)
 AIDING_STREAM = wp.constant(wp.uint32(int(philox.stream_id(philox.DOMAIN_AIDING_NOISE, 0))))   # +0..+2
+# log / DVL white noise +3..+4 and depth noise +5 at the fix's update index; the per-ship scale factor and
+# misalignment of the log / DVL +6..+7 at index 0 (a constant of the ship)
+BODY_VELOCITY_STREAM = wp.constant(wp.uint32(int(philox.stream_id(philox.DOMAIN_AIDING_NOISE, 3))))
+DEPTH_STREAM = wp.constant(wp.uint32(int(philox.stream_id(philox.DOMAIN_AIDING_NOISE, 5))))
+BODY_VELOCITY_ERROR_STREAM = wp.constant(wp.uint32(int(philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6))))
 
 vec15 = wp.types.vector(length=N_STATES, dtype=wp.float64)
 mat39 = wp.types.matrix(shape=(3, 9), dtype=wp.float64)
@@ -98,6 +103,20 @@ class FilterModel:
     align_p0_att: wp.vec3d        # variances after the coarse alignment: phi N, E, D; velocity; position (m^2)
     align_p0_vel: wp.vec3d
     align_p0_pos: wp.vec3d
+    bv_every: wp.int32            # updates per log / DVL fix (0: no log or DVL); a multiple of prop_every
+    bv_first: wp.int64            # first and last update count that may carry one
+    bv_last: wp.int64
+    bv_axes: wp.int32             # 1: forward only (log), 3: forward, starboard, down (DVL)
+    bv_noise: wp.vec3d            # simulated white noise, 1-sigma per body axis (m/s)
+    bv_scale_sigma: wp.float64    # 1-sigma of the per-ship scale-factor error (dimensionless)
+    bv_misalign_sigma: wp.float64  # 1-sigma of the per-ship misalignment, per axis (rad)
+    bv_lever: wp.vec3d            # sensor from the IMU, body axes (m)
+    r_bv: wp.vec3d                # assumed measurement variances per body axis
+    depth_every: wp.int32         # updates per depth fix (0: no depth sensor)
+    depth_first: wp.int64
+    depth_last: wp.int64
+    depth_noise: wp.float64       # simulated 1-sigma (m)
+    r_depth: wp.float64           # assumed variance (m^2)
 
 
 @wp.struct
@@ -381,6 +400,12 @@ def position_velocity_update(arr: FilterArrays, i: wp.int32, model: FilterModel,
                 dx = scalar_update(P, i, n, dx, 3 + a, wp.float64(1.0), nav.v[a] - true_vel[a] - vel_noise[a],
                                    r_vel[a])
     symmetrize(P, i, n)
+    return closed_loop_correction(nav, fs, dx)
+
+
+@wp.func
+def closed_loop_correction(nav: NavState, fs: FilterState, dx: vec15):
+    """The estimate corrects the INS and the bias estimates (the error state restarts at zero)."""
     fixed = nav
     fixed.q = quat_normalize(quat_mul(quat_from_rotvec(wp.vec3d(dx[0], dx[1], dx[2])), nav.q))
     fixed.v = nav.v - wp.vec3d(dx[3], dx[4], dx[5])
@@ -584,3 +609,111 @@ def write_filter_epoch(out: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.int
             sd = sd * p.r_normal * p.cos_lat
         out[ROW_SIGMA + k, e, i] = sd
     out[ROW_NEES, e, i] = nees(arr, i, n, true_filter_error(nav, truth, fs, gyro_bias, accel_bias))
+
+
+@wp.func
+def aiding_due(every: wp.int32, first: wp.int64, last: wp.int64, k: wp.int64):
+    """True when update count k carries a fix of a source every `every` updates in [first, last] (0: none)."""
+    return every > 0 and k % wp.int64(every) == wp.int64(0) and k >= first and k <= last
+
+
+@wp.func
+def row_update(P: wp.array2d(dtype=wp.float64), i: wp.int32, n: wp.int32, dx: vec15, h: vec15, z: wp.float64,
+               r: wp.float64):
+    """One scalar measurement z = h^T x + noise (variance r) in Joseph form, P symmetric on entry:
+    P <- (I - K h^T) P (I - K h^T)^T + r K K^T = P - K u^T - w K^T + r K K^T with u = P h, K = u / (h^T u + r),
+    w = u - K h^T u; returns the updated estimate."""
+    u = vec15()
+    for a in range(n):
+        s = wp.float64(0.0)
+        for b in range(n):
+            s += P[ix(a, b), i] * h[b]
+        u[a] = s
+    hu = wp.float64(0.0)
+    hx = wp.float64(0.0)
+    for a in range(n):
+        hu += h[a] * u[a]
+        hx += h[a] * dx[a]
+    K = u / (hu + r)
+    w = u - K * hu
+    for a in range(n):
+        for b in range(n):
+            P[ix(a, b), i] = P[ix(a, b), i] - K[a] * u[b] - w[a] * K[b] + r * K[a] * K[b]
+    return dx + K * (z - hx)
+
+
+@wp.func
+def body_velocity_jacobian(C: wp.mat33d, v: wp.vec3d, axis: wp.int32):
+    """Row `axis` of the Jacobian of the predicted body velocity C_n^b(nav) v_nav in the error states.
+
+    With C_b^n(nav) = (I - [phi x]) C_b^n and v_nav = v + dv: C_n^b(nav) = C_n^b (I + [phi x]), so to first order
+    C_n^b(nav) v_nav = C_n^b v + C_n^b dv + C_n^b (phi x v) = C_n^b v + C_n^b dv - C_n^b [v x] phi: the row is
+    d/d(phi) = -(C^T [v x])[axis, :], d/d(dv) = C^T[axis, :] = C[:, axis] (C = C_b^n of the navigation solution,
+    v = v_nav: the difference is second order). The lever-arm term w_eb^b x l does not depend on these states
+    (its gyro-bias dependence eps x l, below 1e-6 m/s for l = 10 m, is left out)."""
+    h = vec15()
+    m = wp.transpose(C) * skew_mat(v)
+    for c in range(3):
+        h[c] = -m[axis, c]
+        h[3 + c] = C[c, axis]
+    return h
+
+
+@wp.func
+def sensor_body_velocity(C_nb: wp.mat33d, v: wp.vec3d, w_eb_b: wp.vec3d, lever: wp.vec3d):
+    """Velocity over ground of the sensor's own point in body axes: C_n^b v + w_eb^b x l."""
+    return C_nb * v + wp.cross(w_eb_b, lever)
+
+
+@wp.func
+def earth_rate_body(C_nb: wp.mat33d, lat: wp.float64):
+    """w_ie in body axes: w_eb^b = w_ib^b - C_n^b w_ie^n (the transport rate, v / R < 2e-6 rad/s at 10 m/s, is
+    left out: below 2e-5 m/s for a 10 m lever arm)."""
+    return C_nb * wp.vec3d(EARTH_RATE * wp.cos(lat), wp.float64(0.0), -EARTH_RATE * wp.sin(lat))
+
+
+@wp.func
+def body_velocity_fix(arr: FilterArrays, i: wp.int32, model: FilterModel, key: wp.vec2ui, ship_global: wp.int64,
+                      k: wp.int64, nav: NavState, fs: FilterState, truth: TruthState, w_ib_nav: wp.vec3d):
+    """A log (forward axis) or DVL (three axes) fix: the sensor sees the true velocity of its point in its own axes,
+    (1 + s) (I - [mu x]) (C_n^b v + w_eb^b x l) + noise, with the per-ship scale-factor error s and misalignment
+    mu; the filter predicts C_n^b(nav) v_nav + w_eb^b(nav) x l (w_ib from the corrected gyro increments, see the
+    kernel) and updates on z = predicted - measured, one body axis at a time (`body_velocity_jacobian`); neither
+    s nor mu is a filter state (only the assumed noise covers them)."""
+    t_rpy = truth.node.rpy
+    C_nb_true = wp.transpose(dcm_from_quat(quat_from_euler(t_rpy[0], t_rpy[1], t_rpy[2])))
+    w_eb_true = truth.node.w_ib_b - earth_rate_body(C_nb_true, truth.lat)
+    true_point = sensor_body_velocity(C_nb_true, truth.node.vel, w_eb_true, model.bv_lever)
+    e1 = normal_pair(key, ship_global, wp.int64(0), BODY_VELOCITY_ERROR_STREAM)
+    e2 = normal_pair(key, ship_global, wp.int64(0), BODY_VELOCITY_ERROR_STREAM + wp.uint32(1))
+    scale = wp.float64(1.0) + model.bv_scale_sigma * e1[0]
+    mu = wp.vec3d(e1[1], e2[0], e2[1]) * model.bv_misalign_sigma
+    n1 = normal_pair(key, ship_global, k, BODY_VELOCITY_STREAM)
+    n2 = normal_pair(key, ship_global, k, BODY_VELOCITY_STREAM + wp.uint32(1))
+    noise = wp.cw_mul(wp.vec3d(n1[0], n1[1], n2[0]), model.bv_noise)
+    measured = scale * (true_point - wp.cross(mu, true_point)) + noise
+    C = dcm_from_quat(nav.q)
+    C_nb = wp.transpose(C)
+    predicted = sensor_body_velocity(C_nb, nav.v, w_ib_nav - earth_rate_body(C_nb, nav.lat), model.bv_lever)
+    P = arr.cov
+    n = model.n_states
+    dx = vec15()
+    for a in range(model.bv_axes):
+        h = body_velocity_jacobian(C, nav.v, a)
+        if model.vertical_free == 0:
+            h[VD] = wp.float64(0.0)
+        dx = row_update(P, i, n, dx, h, predicted[a] - measured[a], model.r_bv[a])
+    symmetrize(P, i, n)
+    return closed_loop_correction(nav, fs, dx)
+
+
+@wp.func
+def depth_fix(arr: FilterArrays, i: wp.int32, model: FilterModel, key: wp.vec2ui, ship_global: wp.int64,
+              k: wp.int64, nav: NavState, fs: FilterState, true_h: wp.float64):
+    """Depth of the IMU point, -h + noise: z = (-h_nav) - measured = -dh - noise, H = -1 on dh."""
+    noise = normal_pair(key, ship_global, k, DEPTH_STREAM)[0] * model.depth_noise
+    measured = -true_h + noise
+    dx = vec15()
+    dx = scalar_update(arr.cov, i, model.n_states, dx, DH, wp.float64(-1.0), -nav.h - measured, model.r_depth)
+    symmetrize(arr.cov, i, model.n_states)
+    return closed_loop_correction(nav, fs, dx)

@@ -15,7 +15,7 @@ kernels, whose code is the same as before the full model existed. `truth_init` s
 (register caps, constants reloaded every update) come from the cached factory `advance_kernel`.
 A scenario with [initial_error] perturbs each ship's INS after `fleet_init` (`apply_initial_error`); one with a
 [filter] runs the aided kernels of `aided_kernel` instead (per-ship truth, the Kalman filter of kernels/filter.py,
-GNSS fixes, alignment), each in a module of its own, started by `filter_init`.
+GNSS, log / DVL and depth fixes, alignment), each in a module of its own, started by `filter_init`.
 """
 
 import functools
@@ -27,7 +27,8 @@ from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 from .attitude import dcm_from_quat, euler_from_dcm, quat_from_euler, quat_from_rotvec, quat_mul, quat_normalize
 from .earth import earth_point
 from .error import write_epoch
-from .filter import (FilterArrays, FilterModel, FilterState, coarse_alignment, fix_due, gnss_fix,
+from .filter import (FilterArrays, FilterModel, FilterState, aiding_due, body_velocity_fix, coarse_alignment, depth_fix,
+                     fix_due, gnss_fix,
                      inertial_sums, initial_covariance, moored_update, propagate_covariance, reset_covariance, write_filter_epoch)
 from .imu import (ImuModel, Increments, SensorConstants, SensorState, TermConstants, initial_sensor_state, sense,
                   sense_full, ship_constants, term_constants)
@@ -349,6 +350,13 @@ def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TW
                     nav, fs = gnss_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.lat, st.lon, st.h,
                                        st.node.vel)
                     nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                if aiding_due(model.bv_every, model.bv_first, model.bv_last, k):
+                    # body rate at the end of the update from its two corrected half-increments (a linear rate)
+                    w_ib = (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt
+                    nav, fs = body_velocity_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st, w_ib)
+                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                if aiding_due(model.depth_every, model.depth_first, model.depth_last, k):
+                    nav, fs = depth_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.h)
             if (j + 1) % cfg.output_every == 0:
                 e = (j + 1) / cfg.output_every - 1
                 write_epoch(out.epochs, e, i, st, nav)
