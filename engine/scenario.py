@@ -1914,8 +1914,7 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
         position_noise=_triad_or(table, "position_noise", "length", gnss.position_noise if gnss else _ZERO3),
         velocity_noise=_triad_or(table, "velocity_noise", "speed", gnss.velocity_noise if gnss else _ZERO3),
         body_velocity_noise=_triad_or(table, "body_velocity_noise", "speed", body.velocity_noise if body else _ZERO3),
-        depth_noise=_at_least(table.quantity("depth_noise", "length", "0 m"), 0.0, table.child("depth_noise"))
-        if table.has("depth_noise") else (depth.depth_noise if depth else 0.0),
+        depth_noise=_assumed_depth_noise(table, depth),
     )
     if body is not None and not all(v > 0.0 for v in spec.body_velocity_noise[:body.axes]):
         raise _Invalid(table.child("body_velocity_noise"), "must be > 0 on every measured axis")
@@ -1937,6 +1936,13 @@ def _filter(table: _Table, fields: dict, aiding: tuple[Aiding, ...], initial: In
                                           "accelerometer biases are unobservable (only their combination with the "
                                           "level errors is), their sigma stays near its initial value"))
     return spec
+
+
+def _assumed_depth_noise(table: _Table, depth: Aiding | None) -> float:
+    value = table.quantity("depth_noise", "length")
+    if value is None:
+        return depth.depth_noise if depth else 0.0
+    return _at_least(value, 0.0, table.child("depth_noise"))
 
 
 def _triad_or(table: _Table, name: str, dimension: str, default: tuple) -> tuple[float, float, float]:

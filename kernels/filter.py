@@ -614,7 +614,8 @@ def write_filter_epoch(out: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.int
 @wp.func
 def aiding_due(every: wp.int32, first: wp.int64, last: wp.int64, k: wp.int64):
     """True when update count k carries a fix of a source every `every` updates in [first, last] (0: none)."""
-    return every > 0 and k % wp.int64(every) == wp.int64(0) and k >= first and k <= last
+    on = k % wp.int64(wp.max(every, 1)) == wp.int64(0) and k >= first and k <= last   # no modulo by zero
+    return every > 0 and on
 
 
 @wp.func

@@ -126,11 +126,17 @@ def nees_page(fig, run, stats=None) -> bool:
 
 
 def outages(run) -> list[tuple[float, float]]:
+    """The GNSS outages the navigation spends free-inertial: one that a log or DVL aids in part is left out (the
+    free-inertial prediction does not apply to it)."""
     sc = run.meta.get("scenario") or {}
+    sources = sc.get("aiding") or []
+    velocity_aided = [(float(a["start"]), float(a["stop"])) for a in sources if a.get("kind") in ("log", "dvl")]
     out = []
-    for source in sc.get("aiding") or []:
+    for source in sources:
         for o in source.get("outages") or []:
-            out.append((float(o["start"]), float(o["stop"])))
+            start, stop = float(o["start"]), float(o["stop"])
+            if not any(a0 < stop and a1 >= start for a0, a1 in velocity_aided):
+                out.append((start, stop))
     return out
 
 
