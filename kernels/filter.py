@@ -23,7 +23,10 @@ Covariance (float64, per ship in a global slice [15 * 15, ship] so that a GPU wa
   and P are zero, as in linear_error.
 
 GNSS fixes are the truth plus white noise from the counter RNG (DOMAIN_AIDING_NOISE, streams 0..2 at the fix's
-update index), so a ship's fixes do not depend on its shard or launch.
+update index), so a ship's fixes do not depend on its shard or launch. A log (forward axis) or DVL (three body
+axes) measures the velocity over ground of its own point in its axes, with a per-ship scale factor and misalignment
+(`body_velocity_fix`, streams 3..4 for the noise, 6..7 at index 0 for the ship's constants); a depth sensor the
+depth of the IMU point (`depth_fix`, stream 5). Neither the scale factor nor the misalignment is a filter state.
 
 Alignment at the mooring ([alignment]): the coarse step integrates the body attitude and the specific force in
 the body-inertial frame of t = 0 (`inertial_sums`) and solves the attitude analytically (`coarse_alignment`,

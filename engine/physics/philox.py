@@ -27,6 +27,8 @@ DOMAIN_SENSOR_PROCESS = 5    # driving noise of the Gauss-Markov and random-walk
 DOMAIN_SEA_PHASE = 6         # phases of the [sea] wave components, per (ship, component), step 0
 #                              (engine/physics/sea.py `phases`)
 DOMAIN_AIDING_NOISE = 7      # measurement noise of the aiding sources, by (ship, update of the fix)
+#                              draws 0-2 GNSS, 3-4 log / DVL, 5 depth; 6-7 the per-ship log / DVL scale
+#                              factor and misalignment at step 0 (kernels/filter.py)
 DOMAIN_INITIAL_ERROR = 9     # per-ship initial attitude, velocity, position errors of the INS, step 0
 DRAWS_PER_DOMAIN = 1 << 16
 
