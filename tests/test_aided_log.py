@@ -163,6 +163,44 @@ def test_log_scale_factor_is_the_drawn_one():
     assert np.corrcoef(along, scale)[0, 1] > 0.95
 
 
+def _body_velocity(buf, group, e):
+    """(ships, 3) velocity in body axes C_n^b v from the stored Euler angles (C_b^n = Rz(heading) Ry(pitch)
+    Rx(roll)) and NED velocity at epoch e."""
+    from fleetins.engine.physics.channels import row
+
+    r, p, y = (buf[row(group, c)][e] for c in ("roll", "pitch", "heading"))
+    v = np.stack([buf[row(group, c)][e] for c in ("vel_n", "vel_e", "vel_d")], axis=-1)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    C = np.stack([np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+                  np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+                  np.stack([-sp, cp * sr, cp * cr], -1)], -2)
+    return np.einsum("sji,sj->si", C, v)
+
+
+def test_dvl_misalignment_is_the_drawn_one():
+    """A DVL with a 5 mrad per-ship misalignment, trusted by the filter (tiny assumed noise, no lever arm): after the
+    fixes the navigated velocity in its own body axes equals what the DVL reports, so its difference from the true
+    body velocity is -mu x v_b (the sensor axes turned by mu), mu drawn independently from the numpy Philox twin
+    (domain 7: draw 6 second value, draw 7 both values, counter 0); starboard and down components at the end."""
+    from fleetins.engine.physics import philox
+
+    text = DVL_AIDED.replace('velocity_noise = "0.01 m/s"', 'velocity_noise = "0.001 m/s"') \
+        .replace('lever_arm = ["5 m", "1 m", "3 m"]', "")
+    sc = cruise(text.format(errors='misalignment_sigma = "5 mrad"'), ships=16, duration="120 s", output="20 s",
+                vertical="free")
+    buf = run_epochs(sc)
+    e = sc.epochs - 1
+    diff = _body_velocity(buf, "nav", e) - _body_velocity(buf, "truth", e)
+    ships = np.arange(sc.ships)
+    _, mu_x = philox.normal_pair(sc.seed, ships, 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6))
+    mu_y, mu_z = philox.normal_pair(sc.seed, ships, 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 7))
+    mu = 5e-3 * np.stack([mu_x, mu_y, mu_z], -1)
+    expected = -np.cross(mu, _body_velocity(buf, "truth", e))
+    np.testing.assert_allclose(diff[:, 1:], expected[:, 1:], atol=0.005)
+    for a in (1, 2):
+        assert np.corrcoef(diff[:, a], expected[:, a])[0, 1] > 0.95, (a, np.c_[diff[:, a], expected[:, a]])
+
+
 # --- bad input -------------------------------------------------------------------------------------------------
 
 BAD_LOG = [
