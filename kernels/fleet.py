@@ -124,6 +124,19 @@ def measure_full(imu: ImuModel, consts: SensorConstants, kg: TermConstants, ka: 
 
 
 @wp.func
+def true_update(motion: Motion, i: wp.int32, st: TruthState, step: wp.int64, hs: wp.float64):
+    """The truth over update `step` (its two sub-intervals): the state at its end and the true increments."""
+    first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
+    second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
+    inc = Increments()
+    inc.dtheta1 = first.dtheta
+    inc.dtheta2 = second.dtheta
+    inc.dv1 = first.dv
+    inc.dv2 = second.dv
+    return second.state, inc
+
+
+@wp.func
 def initial_truth(motion: Motion, i: wp.int32):
     zero = wp.float64(0.0)
     st = TruthState()
@@ -228,14 +241,7 @@ def _fleet_advance(reload_constants: bool, full: bool = False, algorithm: Algori
             if wp.static(reload_constants):
                 consts = ship_constants(imu, i, hs)
             step = step0 + wp.int64(j)
-            first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
-            second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
-            st = second.state
-            true_inc = Increments()
-            true_inc.dtheta1 = first.dtheta
-            true_inc.dtheta2 = second.dtheta
-            true_inc.dv1 = first.dv
-            true_inc.dv2 = second.dv
+            st, true_inc = true_update(motion, i, st, step, hs)
             if wp.static(full):
                 meas, sensor = measure_full(imu, consts, kg, ka, sensor, cfg, ship_global, step, true_inc, slot,
                                             out.record, j)
@@ -310,14 +316,7 @@ def _fleet_advance_aided(full: bool = False, algorithm: Algorithm = Algorithm.TW
             ka = term_constants(imu.accel_terms, i)
         for j in range(n_steps):
             step = step0 + wp.int64(j)
-            first = truth_subinterval(motion, i, st, wp.int64(2) * step, hs)
-            second = truth_subinterval(motion, i, first.state, wp.int64(2) * step + wp.int64(1), hs)
-            st = second.state
-            true_inc = Increments()
-            true_inc.dtheta1 = first.dtheta
-            true_inc.dtheta2 = second.dtheta
-            true_inc.dv1 = first.dv
-            true_inc.dv2 = second.dv
+            st, true_inc = true_update(motion, i, st, step, hs)
             if wp.static(full):
                 meas, sensor = measure_full(imu, consts, kg, ka, sensor, cfg, ship_global, step, true_inc, slot,
                                             out.record, j)
