@@ -26,7 +26,6 @@ from .errors import RunError
 from .fleet import Fleet, shared_trajectory, truth_mode, truth_profile
 from .physics.channels import (CHANNEL_UNITS, DISPLAY_UNITS, DIVERGED_ATTITUDE_RAD, DIVERGED_HORIZ_M,
                                DIVERGED_VERTICAL_M, ERROR_CHANNELS, N_OUTPUT_CHANNELS, OUTPUT_CHANNELS, row)
-from .physics.channels import AIDED_CHANNELS
 from .parameters import sensor_term_fields
 from .progress import BackgroundWriter, Progress
 from .staging import ChunkStager, wrap_longitude

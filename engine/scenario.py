@@ -1493,7 +1493,7 @@ def _term(table: _Table, dimension: str, dt: float) -> Sinusoid:
     return Sinusoid(amplitude, omega, table.quantity("phase", "angle", "0 rad"))
 
 
-def _sea(table: _Table, fields: dict) -> "SeaSpec":
+def _sea(table: _Table, fields: dict):
     """The [sea] table: spectrum and sea state, heading, spreading, realisation and the ship's response."""
     from .physics import sea as sea_physics
 
