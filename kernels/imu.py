@@ -45,7 +45,7 @@ import warp as wp
 
 from fleetins.engine.physics.philox import DOMAIN_SENSOR_NOISE, DOMAIN_SENSOR_PROCESS, stream_id
 
-from .rng import normal_pair
+from .rng import normal_lanes6, vec12d
 
 wp.set_module_options({"enable_backward": False})
 
@@ -115,15 +115,12 @@ class Increments:
     dv2: wp.vec3d
 
 
+
+
 @wp.func
-def white_noise_pair(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint32, sigma: wp.vec3d):
-    """Six independent draws: noise of the first and the second sub-sample of one update."""
-    a = normal_pair(key, ship, step, stream0)
-    b = normal_pair(key, ship, step, stream0 + wp.uint32(1))
-    c = normal_pair(key, ship, step, stream0 + wp.uint32(2))
-    first = wp.vec3d(a[0] * sigma[0], a[1] * sigma[1], b[0] * sigma[2])
-    second = wp.vec3d(b[1] * sigma[0], c[0] * sigma[1], c[1] * sigma[2])
-    return first, second
+def triad_draws(z: vec12d, first: wp.int32):
+    """Components first .. first + 2 of six lanes of normals (three pairs: one sub-sample of a triad's noise)."""
+    return wp.vec3d(z[first], z[first + 1], z[first + 2])
 
 
 @wp.func
@@ -166,10 +163,16 @@ def white_noise(imu: ImuModel, k: SensorConstants, ship_global: wp.int64, step: 
     g2 = zero
     a1 = zero
     a2 = zero
-    if imu.gyro_noise_on != 0:
-        g1, g2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO), k.gyro_sigma)
-    if imu.accel_noise_on != 0:
-        a1, a2 = white_noise_pair(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_ACCEL), k.accel_sigma)
+    if imu.gyro_noise_on != 0 or imu.accel_noise_on != 0:
+        # streams +0..+2 of the gyro, +3..+5 of the accelerometer (NOISE_STREAM_ACCEL = NOISE_STREAM_GYRO + 3);
+        # the pairs of a triad's three streams give sub-sample 1's x, y, z, then sub-sample 2's
+        z = normal_lanes6(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO))
+        if imu.gyro_noise_on != 0:
+            g1 = wp.cw_mul(triad_draws(z, 0), k.gyro_sigma)
+            g2 = wp.cw_mul(triad_draws(z, 3), k.gyro_sigma)
+        if imu.accel_noise_on != 0:
+            a1 = wp.cw_mul(triad_draws(z, 6), k.accel_sigma)
+            a2 = wp.cw_mul(triad_draws(z, 9), k.accel_sigma)
     return g1, g2, a1, a2
 
 
@@ -246,14 +249,11 @@ def initial_sensor_state(imu: ImuModel, ship: wp.int32):
 
 
 @wp.func
-def process_step(p: Process, x: wp.vec3d, key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream: wp.uint32):
-    """One sub-interval of the three axes (normal pairs stream + 0..2 hold (z1, z2) of x, y, z): the integral of
-    the state over the sub-interval and the state at its end."""
-    a = normal_pair(key, ship, step, stream)
-    b = normal_pair(key, ship, step, stream + wp.uint32(1))
-    c = normal_pair(key, ship, step, stream + wp.uint32(2))
-    z1 = wp.vec3d(a[0], b[0], c[0])
-    z2 = wp.vec3d(a[1], b[1], c[1])
+def process_step(p: Process, x: wp.vec3d, z: vec12d, first: wp.int32):
+    """One sub-interval of the three axes (the normal pairs of streams first/2 .. first/2 + 2 of z hold (z1, z2)
+    of x, y, z): the integral of the state over the sub-interval and the state at its end."""
+    z1 = wp.vec3d(z[first], z[first + 2], z[first + 4])
+    z2 = wp.vec3d(z[first + 1], z[first + 3], z[first + 5])
     integral = wp.cw_mul(p.c, x) + wp.cw_mul(p.s21, z1) + wp.cw_mul(p.s22, z2)
     return integral, wp.cw_mul(p.phi, x) + wp.cw_mul(p.s11, z1)
 
@@ -300,15 +300,16 @@ def stochastic_pair(t: SensorTerms, gm: wp.vec3d, rw: wp.vec3d, key: wp.vec2ui, 
     gm_end = gm
     rw_end = rw
     if t.gm_on != 0:
-        i1, x1 = process_step(t.gm, gm, key, ship, step, t.stream)
-        i2, x2 = process_step(t.gm, x1, key, ship, step, t.stream + wp.uint32(3))
+        z = normal_lanes6(key, ship, step, t.stream)
+        i1, x1 = process_step(t.gm, gm, z, 0)
+        i2, x2 = process_step(t.gm, x1, z, 6)
         s1 = s1 + i1
         s2 = s2 + i2
         gm_end = x2
     if t.rw_on != 0:
-        r0 = t.stream + wp.uint32(PROCESS_STREAM_RW)
-        j1, y1 = process_step(t.rw, rw, key, ship, step, r0)
-        j2, y2 = process_step(t.rw, y1, key, ship, step, r0 + wp.uint32(3))
+        z = normal_lanes6(key, ship, step, t.stream + wp.uint32(PROCESS_STREAM_RW))
+        j1, y1 = process_step(t.rw, rw, z, 0)
+        j2, y2 = process_step(t.rw, y1, z, 6)
         s1 = s1 + j1
         s2 = s2 + j2
         rw_end = y2

@@ -6,7 +6,8 @@ import warp as wp
 from scipy import stats
 
 from fleetins.engine.physics import philox as host
-from fleetins.kernels.rng import normal_pair, philox4x32_10, sin_cos_turns, uniform_open01, vec4u
+from fleetins.kernels.rng import (log_grid, normal_lanes6, normal_pair, philox4x32_10, sin_cos_turns, uniform_open01,
+                                  vec4u, vec12d)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -52,6 +53,21 @@ def uniform_kernel(lo: wp.array(dtype=wp.uint32), hi: wp.array(dtype=wp.uint32),
 def sin_cos_turns_kernel(u: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.vec2d)):
     i = wp.tid()
     out[i] = sin_cos_turns(u[i])
+
+
+@wp.kernel
+def log_grid_kernel(lo: wp.array(dtype=wp.uint32), hi: wp.array(dtype=wp.uint32), out: wp.array(dtype=wp.float64)):
+    i = wp.tid()
+    out[i] = log_grid(lo[i], hi[i])
+
+
+@wp.kernel
+def lanes_kernel(key: wp.vec2ui, ship: wp.array(dtype=wp.int64), step: wp.array(dtype=wp.int64),
+                 stream: wp.array(dtype=wp.uint32), lanes: wp.array(dtype=vec12d), pairs: wp.array2d(dtype=wp.vec2d)):
+    i = wp.tid()
+    lanes[i] = normal_lanes6(key, ship[i], step[i], stream[i])
+    for j in range(6):
+        pairs[i, j] = normal_pair(key, ship[i], step[i], stream[i] + wp.uint32(j))
 
 
 @wp.kernel
@@ -193,6 +209,44 @@ def test_box_muller_angle_to_an_ulp(device):
     assert np.abs(got[:, 1] - np.cos(angle)).max() <= 2.3e-16
     quarters = got[200_000:200_064:16]                          # u = 0, 1/4, 1/2, 3/4
     np.testing.assert_array_equal(np.abs(quarters), [[0, 1], [1, 0], [0, 1], [1, 0]])
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).eps > 1e-18, reason="needs an extended-precision long double")
+def test_box_muller_log_to_two_ulp(device):
+    """The library-free log of the open-grid uniform against long-double libm, over random words and both ends of
+    the grid (u = 2^-53 and 1 - 2^-53) and the powers of two between."""
+    gen = np.random.default_rng(8)
+    lo = gen.integers(0, 1 << 32, size=300_000, dtype=np.uint64).astype(np.uint32)
+    hi = gen.integers(0, 1 << 32, size=300_000, dtype=np.uint64).astype(np.uint32)
+    lo[:64], hi[:64] = 0, 0                                               # u = 2^-53
+    lo[64:128], hi[64:128] = 0xFFFFFFFF, 0xFFFFFFFF                       # u = 1 - 2^-53
+    bit = np.arange(52, dtype=np.uint64) + np.uint64(12)                # x = 2^k: u just above each power of two
+    word = np.uint64(1) << bit
+    lo[128:180] = (word & np.uint64(0xFFFFFFFF)).astype(np.uint32)
+    hi[128:180] = (word >> np.uint64(32)).astype(np.uint32)
+    out = wp.zeros(lo.size, dtype=wp.float64, device=device)
+    wp.launch(log_grid_kernel, dim=lo.size, inputs=[wp.array(lo, device=device), wp.array(hi, device=device), out],
+              device=device)
+    u = host.uniform_open01(lo, hi)
+    exact = np.log(u.astype(np.longdouble))
+    ulps = np.abs((out.numpy() - exact) / np.spacing(np.abs(exact.astype(np.float64))))
+    assert ulps.max() <= 2.0, ulps.max()
+
+
+def test_lanes_are_the_pairs(device):
+    """Six streams drawn at once (the SIMD path on the CPU) are normal_pair of each stream, bit for bit, also where
+    the stream word wraps."""
+    gen = np.random.default_rng(9)
+    n = 20_000
+    ship = gen.integers(0, 1 << 40, size=n, dtype=np.int64)
+    step = gen.integers(0, 1 << 32, size=n, dtype=np.int64)
+    stream = gen.integers(0, 1 << 32, size=n, dtype=np.uint32)
+    stream[:8] = 0xFFFFFFFF - np.arange(8, dtype=np.uint32)
+    lanes = wp.zeros(n, dtype=vec12d, device=device)
+    pairs = wp.zeros((n, 6), dtype=wp.vec2d, device=device)
+    arrays = [wp.array(a, device=device) for a in (ship, step, stream)]
+    wp.launch(lanes_kernel, dim=n, inputs=[warp_key(SEED), *arrays, lanes, pairs], device=device)
+    np.testing.assert_array_equal(lanes.numpy().reshape(n, 6, 2), pairs.numpy())
 
 
 @pytest.mark.parametrize("seed", [0, SEED, (1 << 64) - 1])
