@@ -251,6 +251,8 @@ def _fleet_advance(reload_constants: bool, full: bool = False, algorithm: Algori
             sensor = state.sensor[i]
             kg = term_constants(imu.gyro_terms, i)
             ka = term_constants(imu.accel_terms, i)
+        to_epoch = cfg.output_every
+        epoch = wp.int32(0)
         for j in range(n_steps):
             if wp.static(reload_constants):
                 consts = ship_constants(imu, i, hs)
@@ -262,8 +264,11 @@ def _fleet_advance(reload_constants: bool, full: bool = False, algorithm: Algori
             else:
                 meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
             nav = hold_vertical(wp.static(update)(nav, meas, cfg.dt), cfg.vertical, st.h, st.node.vel[2])
-            if (j + 1) % cfg.output_every == 0:
-                write_epoch(out.epochs, (j + 1) / cfg.output_every - 1, i, st, nav)
+            to_epoch -= 1
+            if to_epoch == 0:   # (j + 1) % output_every == 0, without an integer division per update
+                write_epoch(out.epochs, epoch, i, st, nav)
+                epoch += 1
+                to_epoch = cfg.output_every
         state.truth[i] = st
         state.nav[i] = nav
         if wp.static(full):
@@ -620,6 +625,8 @@ def _fleet_advance_shared(reload_constants: bool, full: bool = False,
             sensor = state.sensor[i]
             kg = term_constants(imu.gyro_terms, i)
             ka = term_constants(imu.accel_terms, i)
+        to_epoch = cfg.output_every
+        epoch = wp.int32(0)
         for j in range(n_steps):
             if wp.static(reload_constants):
                 consts = ship_constants(imu, i, hs)
