@@ -6,12 +6,12 @@ The numpy twin in ``fleetins.engine.physics.philox`` (which also declares the ra
 reference: its Philox words and uniforms are bit-identical to these; its normals (numpy's log, sin, cos) agree with
 `normal_pair` to a few units in the last place.
 
-Normals: Box-Muller, r = sqrt(-2 log u1) and the angle 2 pi u2, both library-free (`LOG_GRID_CPP`,
-`SIN_COS_TURNS_CPP`). They are native C++ (`wp.func_native`) so that a sensor's several streams of one update
-(`normal_lanes6`) are real loops: on the CPU the compiler runs the Philox rounds and the Box-Muller of the lanes as
-SIMD instructions (the six white-noise streams of an update: 148 -> 70 ns on the dev VM, benchmarks/BENCHMARKS.md);
-on CUDA each thread runs the lanes one after the other, as before. Every draw, alone (`normal_pair`) or in lanes,
-is the same code and the same bits on one device.
+Normals: Box-Muller, r = sqrt(-2 log u1) and the angle 2 pi u2: the angle library-free (`SIN_COS_TURNS_CPP`), the
+log library-free on the CPU and CUDA's own on a GPU (`LOG_GRID_CPP`). They are native C++ (`wp.func_native`) so
+that a sensor's several streams of one update (`normal_lanes6`) are real loops: on the CPU the compiler runs the
+Philox rounds and the Box-Muller of the lanes as SIMD instructions (the six white-noise streams of an update:
+148 -> 70 ns on the dev VM, BENCHMARKS.md); on CUDA each thread runs the lanes one after the other, as before.
+Every draw, alone (`normal_pair`) or in lanes, is the same code and the same bits on one device.
 """
 
 import math
@@ -95,24 +95,19 @@ def draw_counter(ship: wp.int64, step: wp.int64, stream: wp.uint32) -> vec4u:
 # then Box-Muller); the tested entry points `log_grid` and `sin_cos_turns` are the same fragments alone.
 
 LOG_GRID_CPP = """
-        // lg = log(u1), u1 = (2x + 1) 2^-53 the open-grid uniform of (hi, lo) (uniform_open01): n = 2x + 1 < 2^53
-        // converts exactly; its exponent e and mantissa m in [1, 2) are read from the bits, m moved into
-        // [sqrt(1/2), sqrt(2)), and log m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.172, by its series to s^21
-        // (the first omitted term is below 2^-54 of the sum); log 2 in fdlibm's two parts.
+        // lg = log(u1), u1 = (2x + 1) 2^-53 the open-grid uniform of (hi, lo) (uniform_open01).
+#if defined(__CUDA_ARCH__)
+        // CUDA: the device's log (inline code; the CPU's series below would add a double division per normal)
+        double lg = log(((double)((((hi) << 32) | (lo)) >> 12) + 0.5) * 2.220446049250313e-16);
+#else
+        // CPU, library-free so that the lanes vectorize: n = 2x + 1 < 2^53 converts exactly; its exponent e and
+        // mantissa m in [1, 2) are read from the bits, m moved into [sqrt(1/2), sqrt(2)), and log m = 2 atanh(s),
+        // s = (m - 1)/(m + 1), |s| <= 0.172, by its series to s^21 (the first omitted term is below 2^-54 of the
+        // sum); log 2 in fdlibm's two parts
         uint64_t n = (((((hi) << 32) | (lo)) >> 12) << 1) | 1ull;
-        double d = (double)n;
-#if defined(__CUDA_ARCH__)
-        uint64_t bits = (uint64_t)__double_as_longlong(d);
-#else
-        uint64_t bits = __builtin_bit_cast(uint64_t, d);
-#endif
+        uint64_t bits = __builtin_bit_cast(uint64_t, (double)n);
         int64_t e = (int64_t)(bits >> 52) - 1023;
-        uint64_t mbits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;
-#if defined(__CUDA_ARCH__)
-        double m = __longlong_as_double((long long)mbits);
-#else
-        double m = __builtin_bit_cast(double, mbits);
-#endif
+        double m = __builtin_bit_cast(double, (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull);
         bool big = m > 1.4142135623730951;
         m = big ? 0.5 * m : m;
         double k = (double)(big ? e - 52 : e - 53);
@@ -120,6 +115,7 @@ LOG_GRID_CPP = """
         double z = s * s;
         double p = %(log_poly)s;
         double lg = k * 6.93147180369123816490e-01 + ((2.0 * s + s * (z * p)) + k * 1.90821492927058770002e-10);
+#endif
 """
 
 SIN_COS_TURNS_CPP = """

@@ -132,7 +132,8 @@ def box_muller(u1: np.ndarray, u2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def normal_pair(seed: int, ship, step, stream) -> tuple[np.ndarray, np.ndarray]:
-    """Two independent N(0,1) arrays for broadcast (ship, step, stream); same values as the Warp kernel."""
+    """Two independent N(0,1) arrays for broadcast (ship, step, stream): the Warp kernels' normals (kernels/rng.py, a
+    library-free log and angle) to a few units in the last place (numpy's log, cos and sin here)."""
     w = philox4x32_10(draw_counter(ship, step, stream), seed_key(seed))
     return box_muller(uniform_open01(w[..., 0], w[..., 1]), uniform_open01(w[..., 2], w[..., 3]))
 
