@@ -417,13 +417,44 @@ def rotated_back(p: wp.vec2d, m: Motion, term: wp.int32, column: wp.int32):
     return wp.vec2d(p[0] * k0 + p[1] * k1, p[1] * k0 - p[0] * k1)
 
 
+# the update-end (cos, sin) of the first PHASOR_TERMS sinusoids are evaluated before the node sums start: a libm
+# call saves and restores every live register, and inside the sums the four or six nodes' accumulators are live
+PHASOR_TERMS = 8
+vec_phasors = wp.types.vector(length=2 * PHASOR_TERMS, dtype=wp.float64)
+
+
 @wp.func
-def term_phasors(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64):
-    """One sin/cos at the update's end t_end, the other nodes by exact angle addition (re-anchored every update,
-    so rounding does not accumulate)."""
+def end_phasor(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64):
+    """(cos, sin) of one sinusoid's argument at the update's end t_end: one sin/cos per term and update, the other
+    nodes by exact angle addition from it (re-anchored every update, so rounding does not accumulate)."""
     arg = m.term_par[term, TERM_OMEGA] * t_end + m.term_par[term, TERM_PHASE] + m.ship_phase[ship, term]
+    return wp.vec2d(wp.cos(arg), wp.sin(arg))
+
+
+@wp.func
+def end_phasors(m: Motion, ship: wp.int32, t_end: wp.float64):
+    """end_phasor of terms 0 .. min(n_terms, PHASOR_TERMS) - 1, term i at components 2 i, 2 i + 1."""
+    e = vec_phasors()
+    for i in range(wp.min(m.n_terms, PHASOR_TERMS)):
+        p = end_phasor(m, ship, i, t_end)
+        e[2 * i] = p[0]
+        e[2 * i + 1] = p[1]
+    return e
+
+
+@wp.func
+def phasor_at_end(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64, ends: vec_phasors):
+    """A term's end phasor: from `ends` (end_phasors), or evaluated now beyond the first PHASOR_TERMS."""
+    if term < PHASOR_TERMS:
+        return wp.vec2d(ends[2 * term], ends[2 * term + 1])
+    return end_phasor(m, ship, term, t_end)
+
+
+@wp.func
+def term_phasors(m: Motion, term: wp.int32, end: wp.vec2d):
+    """A term's phasors at the six new nodes of an update from the one at its end."""
     p = TermPhasors()
-    p.end2 = wp.vec2d(wp.cos(arg), wp.sin(arg))
+    p.end2 = end
     p.mid2a = rotated_back(p.end2, m, term, TERM_BACK2A)
     p.mid2b = rotated_back(p.end2, m, term, TERM_BACK2B)
     p.end1 = rotated_back(p.end2, m, term, TERM_BACK1E)
@@ -433,11 +464,10 @@ def term_phasors(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64):
 
 
 @wp.func
-def term_phasors5(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64):
+def term_phasors5(m: Motion, term: wp.int32, end: wp.vec2d):
     """term_phasors at the 5-point rule's nodes (the end and sub-interval 1's end by the same operations)."""
-    arg = m.term_par[term, TERM_OMEGA] * t_end + m.term_par[term, TERM_PHASE] + m.ship_phase[ship, term]
     p = TermPhasors5()
-    p.end = wp.vec2d(wp.cos(arg), wp.sin(arg))
+    p.end = end
     p.n3 = rotated_back(p.end, m, term, TERM_BACK5_3)
     p.n2 = rotated_back(p.end, m, term, TERM_BACK1E)
     p.n1 = rotated_back(p.end, m, term, TERM_BACK5_1)
@@ -831,11 +861,12 @@ def truth_model(kind: MotionKind = GENERIC):
         t0 = wp.float64(index) * hs
         t1 = wp.float64(index + wp.int64(1)) * hs
         t_end = wp.float64(index + wp.int64(2)) * hs
+        ends = end_phasors(m, ship, t_end)
         for i in range(m.n_angle_terms):
             amp = m.term_par[i, TERM_AMPLITUDE]
             om = m.term_par[i, TERM_OMEGA]
             w = m.term_vec[i, 0]
-            p = term_phasors5(m, ship, i, t_end)
+            p = term_phasors5(m, i, phasor_at_end(m, ship, i, t_end, ends))
             n.end = oscillation_add_angle(n.end, w, amp, om, p.end)
             n.n3 = oscillation_add_angle(n.n3, w, amp, om, p.n3)
             n.n2 = oscillation_add_angle(n.n2, w, amp, om, p.n2)
@@ -844,7 +875,7 @@ def truth_model(kind: MotionKind = GENERIC):
             amp = m.term_par[i, TERM_AMPLITUDE]
             om = m.term_par[i, TERM_OMEGA]
             w = m.term_vec[i, 1]
-            p = term_phasors5(m, ship, i, t_end)
+            p = term_phasors5(m, i, phasor_at_end(m, ship, i, t_end, ends))
             n.end = oscillation_add_linear(n.end, w, amp, om, p.end)
             n.n3 = oscillation_add_linear(n.n3, w, amp, om, p.n3)
             n.n2 = oscillation_add_linear(n.n2, w, amp, om, p.n2)
@@ -888,11 +919,12 @@ def truth_model(kind: MotionKind = GENERIC):
         t0 = wp.float64(index) * hs
         t1 = wp.float64(index + wp.int64(1)) * hs
         t_end = wp.float64(index + wp.int64(2)) * hs
+        ends = end_phasors(m, ship, t_end)
         for i in range(m.n_angle_terms):
             amp = m.term_par[i, TERM_AMPLITUDE]
             om = m.term_par[i, TERM_OMEGA]
             w = m.term_vec[i, 0]
-            p = term_phasors(m, ship, i, t_end)
+            p = term_phasors(m, i, phasor_at_end(m, ship, i, t_end, ends))
             n.second.end = oscillation_add_angle(n.second.end, w, amp, om, p.end2)
             n.second.mid1 = oscillation_add_angle(n.second.mid1, w, amp, om, p.mid2a)
             n.second.mid2 = oscillation_add_angle(n.second.mid2, w, amp, om, p.mid2b)
@@ -903,7 +935,7 @@ def truth_model(kind: MotionKind = GENERIC):
             amp = m.term_par[i, TERM_AMPLITUDE]
             om = m.term_par[i, TERM_OMEGA]
             w = m.term_vec[i, 1]
-            p = term_phasors(m, ship, i, t_end)
+            p = term_phasors(m, i, phasor_at_end(m, ship, i, t_end, ends))
             n.second.end = oscillation_add_linear(n.second.end, w, amp, om, p.end2)
             n.second.mid1 = oscillation_add_linear(n.second.mid1, w, amp, om, p.mid2a)
             n.second.mid2 = oscillation_add_linear(n.second.mid2, w, amp, om, p.mid2b)

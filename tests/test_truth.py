@@ -166,7 +166,22 @@ CASES = {  # scenario file, simulated duration (s)
     "seed-paper-eq4-literal": ("seed-paper-eq4-literal.toml", 60.0),
     "cruise": ("cruise-moderate-sea.toml", 20.0),
     "moored": ("moored.toml", 20.0),
+    "eleven-sinusoids": (None, 20.0),   # more terms than kernels/trajectory.py PHASOR_TERMS: its other path
 }
+
+# the seed case with ten attitude sinusoids and a surge term (terms 8-10 take each their own sin/cos in the sums)
+ELEVEN_SINUSOIDS = (SCENARIOS / "seed-paper.toml").read_text().replace(
+    'roll = [ { amplitude = "5 deg", period = "8 s", phase = "pi/3 rad" } ]',
+    'roll = [ { amplitude = "5 deg", period = "8 s", phase = "pi/3 rad" }, '
+    '{ amplitude = "1 deg", period = "5 s", phase = "0.3 rad" }, { amplitude = "0.5 deg", period = "3 s", phase = "1 rad" }, '
+    '{ amplitude = "0.2 deg", period = "11 s", phase = "2 rad" } ]').replace(
+    'pitch = [ { amplitude = "15 deg", period = "12 s", phase = "pi/7 rad" } ]',
+    'pitch = [ { amplitude = "15 deg", period = "12 s", phase = "pi/7 rad" }, '
+    '{ amplitude = "2 deg", period = "7 s", phase = "0.5 rad" }, { amplitude = "0.3 deg", period = "4 s", phase = "2.5 rad" } ]').replace(
+    'yaw = [ { amplitude = "10 deg", period = "6 s", phase = "pi/4 rad" } ]',
+    'yaw = [ { amplitude = "10 deg", period = "6 s", phase = "pi/4 rad" }, '
+    '{ amplitude = "1 deg", period = "9 s", phase = "1.5 rad" }, { amplitude = "0.4 deg", period = "5.5 s", phase = "3 rad" } ]').replace(
+    "surge = []", 'surge = [ { amplitude = "0.3 m", period = "7 s", phase = "0.7 rad" } ]')
 
 
 @pytest.fixture(scope="module", params=DEVICES)
@@ -179,7 +194,10 @@ def runs(truth_device, tmp_path_factory):
     """Perfect-IMU runs of ship 0 with recorded increments, and the independent model of the same ship."""
     out = {}
     for key, (fname, duration) in CASES.items():
-        sc = load_scenario(SCENARIOS / fname, ships=1, duration=duration)
+        if fname is None:
+            sc = parse_scenario(ELEVEN_SINUSOIDS, "eleven-sinusoids.toml", ships=1, duration=duration)
+        else:
+            sc = load_scenario(SCENARIOS / fname, ships=1, duration=duration)
         path = run_fleet(sc, tmp_path_factory.mktemp(key) / "run", device=truth_device, perfect_imu=True,
                          record_imu=(0,), progress=False)
         out[key] = (sc, load_run(path), IndependentTruth(sc))
