@@ -24,81 +24,19 @@ wp.set_module_options({"enable_backward": False})
 
 vec4u = wp.types.vector(length=4, dtype=wp.uint32)
 
-PHILOX_M0 = wp.constant(wp.uint64(int(philox.PHILOX_M0)))
-PHILOX_M1 = wp.constant(wp.uint64(int(philox.PHILOX_M1)))
-PHILOX_W0 = wp.constant(wp.uint32(int(philox.PHILOX_W0)))
-PHILOX_W1 = wp.constant(wp.uint32(int(philox.PHILOX_W1)))
+# Fragments of C++ that `_normals_cpp` composes (per lane: Philox words W0..W3 in uint64 lanes, then Box-Muller);
+# the tested entry points `philox4x32_10`, `uniform_open01`, `log_grid` and `sin_cos_turns` are the same fragments.
 
-LOW32 = wp.constant(wp.uint64(0xFFFFFFFF))
-SHIFT32 = wp.constant(wp.uint64(32))
-SHIFT12 = wp.constant(wp.uint64(12))
-TWO_POW_M52 = wp.constant(wp.float64(2.0**-52))
-@wp.func
-def mulhilo32(a: wp.uint32, m: wp.uint64) -> wp.vec2ui:
-    """Exact 32x32->64 product, returned as (lo, hi)."""
-    p = wp.uint64(a) * m
-    return wp.vec2ui(wp.uint32(p & LOW32), wp.uint32(p >> SHIFT32))
-
-
-@wp.func
-def philox_round(ctr: vec4u, key: wp.vec2ui) -> vec4u:
-    p0 = mulhilo32(ctr[0], PHILOX_M0)
-    p1 = mulhilo32(ctr[2], PHILOX_M1)
-    return vec4u(p1[1] ^ ctr[1] ^ key[0], p1[0], p0[1] ^ ctr[3] ^ key[1], p0[0])
-
-
-@wp.func
-def philox_bump_key(key: wp.vec2ui) -> wp.vec2ui:
-    return wp.vec2ui(key[0] + PHILOX_W0, key[1] + PHILOX_W1)
-
-
-@wp.func
-def philox4x32_10(ctr: vec4u, key: wp.vec2ui) -> vec4u:
-    c = ctr
-    k = key
-    for _r in range(9):
-        c = philox_round(c, k)
-        k = philox_bump_key(k)
-    return philox_round(c, k)
-
-
-@wp.func
-def uniform_open01(lo: wp.uint32, hi: wp.uint32) -> wp.float64:
-    """Uniform in (0, 1) on the grid (x + 1/2) 2^-52, x the top 52 bits of (hi, lo).
-
-    52 rather than 53 bits: (x + 1/2) 2^-53 is not representable for x >= 2^52 and the
-    largest x would round to exactly 1.0; on the 52-bit grid every value is exact and
-    the range is [2^-53, 1 - 2^-53].
-    """
-    x = ((wp.uint64(hi) << SHIFT32) | wp.uint64(lo)) >> SHIFT12
-    return (wp.float64(x) + wp.float64(0.5)) * TWO_POW_M52
-
-
-@wp.func
-def stream_id(domain: wp.uint32, draw: wp.uint32) -> wp.uint32:
-    return (domain << wp.uint32(16)) | (draw & wp.uint32(0xFFFF))
-
-
-@wp.func
-def draw_counter(ship: wp.int64, step: wp.int64, stream: wp.uint32) -> vec4u:
-    # only the low 32 bits of step are used: steps 2^32 apart share their numbers
-    return vec4u(
-        wp.uint32(step & wp.int64(0xFFFFFFFF)),
-        stream,
-        wp.uint32(ship & wp.int64(0xFFFFFFFF)),
-        wp.uint32(ship >> wp.int64(32)),
-    )
-
-
-# -------------------------------------------------------------------------------------------------------------
-# Native normals. Fragments of C++ that `_normals_cpp` composes (per lane: Philox words w0..w3 in uint64 lanes,
-# then Box-Muller); the tested entry points `log_grid` and `sin_cos_turns` are the same fragments alone.
+UNIFORM_CPP = """
+        // u = uniform_open01(lo, hi): (x + 1/2) 2^-52, x the top 52 bits of (hi, lo)
+        double u = ((double)((((hi) << 32) | (lo)) >> 12) + 0.5) * 2.220446049250313e-16;
+"""
 
 LOG_GRID_CPP = """
         // lg = log(u1), u1 = (2x + 1) 2^-53 the open-grid uniform of (hi, lo) (uniform_open01).
 #if defined(__CUDA_ARCH__)
         // CUDA: the device's log (inline code; the CPU's series below would add a double division per normal)
-        double lg = log(((double)((((hi) << 32) | (lo)) >> 12) + 0.5) * 2.220446049250313e-16);
+%(uniform)s        double lg = log(u);
 #else
         // CPU, library-free so that the lanes vectorize: n = 2x + 1 < 2^53 converts exactly; its exponent e and
         // mantissa m in [1, 2) are read from the bits, m moved into [sqrt(1/2), sqrt(2)), and log m = 2 atanh(s),
@@ -119,7 +57,7 @@ LOG_GRID_CPP = """
 """
 
 SIN_COS_TURNS_CPP = """
-        // (sin_v, cos_v) of 2 pi u, branch-free: the nearest quarter turn q is removed exactly (4u - q is exact),
+        // (sin_v, cos_v) of 2 pi u, branch-free: the nearest quarter turn q is removed exactly (4u - q exact),
         // the remainder |a| <= pi/4 goes through Taylor polynomials (truncated below 1e-19), and the quarter turns
         // come back as a swap and signs
         double x4 = 4.0 * (u);
@@ -146,6 +84,7 @@ def _horner(coefficients, x):
 
 
 _POLYS = {
+    "uniform": UNIFORM_CPP.lstrip("\n"),
     "log_poly": _horner([2.0 / (2 * k + 1) for k in range(1, 11)], "z"),
     "sin_poly": _horner([(-1.0) ** k / math.factorial(2 * k + 1) for k in range(1, 9)], "a2"),
     "cos_poly": _horner([(-1.0) ** k / math.factorial(2 * k) for k in range(1, 10)], "a2"),
@@ -166,15 +105,16 @@ _BUMP_CPP = f"""
 
 
 def _normals_cpp(lanes: int) -> str:
-    """C++ body of the normals of `lanes` consecutive streams. Philox4x32-10 with each 32-bit word in a uint64 (the products are
-    32 x 32 -> 64 bits, so the CPU's vector multiply takes them), rounds over all lanes on the CPU (word arrays,
-    the lane loop innermost, so it is vectorized), one lane at a time on CUDA (registers)."""
+    """C++ body of the normals of `lanes` consecutive streams. Philox4x32-10 with each 32-bit word in a uint64
+    (the products are 32 x 32 -> 64 bits, so the CPU's vector multiply takes them), rounds over all lanes on the CPU
+    (word arrays, the lane loop innermost, so it is vectorized), one lane at a time on CUDA (registers)."""
     box_muller = (LOG_GRID_CPP.replace("(hi)", "W1").replace("(lo)", "W0")
-                  + "        uint64_t x2 = ((W3 << 32) | W2) >> 12;\n"
-                  + "        double u2 = ((double)x2 + 0.5) * 2.220446049250313e-16;\n"
-                  + SIN_COS_TURNS_CPP.replace("(u)", "u2")
+                  + "        {   // the angle's uniform in a scope of its own (CUDA's log above declares one)\n"
+                  + UNIFORM_CPP.replace("(hi)", "W3").replace("(lo)", "W2")
+                  + SIN_COS_TURNS_CPP
                   + "        double rad = sqrt(-2.0 * lg);\n"
-                  + "        out.c[2 * j] = rad * cos_v;\n        out.c[2 * j + 1] = rad * sin_v;\n")
+                  + "        out.c[2 * j] = rad * cos_v;\n        out.c[2 * j + 1] = rad * sin_v;\n"
+                  + "        }\n")
     start = """
         uint64_t W0 = (uint64_t)step & LO;
         uint64_t W1 = (uint64_t)(uint32_t)(stream0 + (uint32_t)j);
@@ -195,7 +135,7 @@ def _normals_cpp(lanes: int) -> str:
 #if defined(__CUDA_ARCH__)
     for (int j = 0; j < N; ++j) {{{start}
         uint64_t ka = (uint64_t)key.c[0], kb = (uint64_t)key.c[1];
-        for (int r = 0; r < 10; ++r) {{{_ROUND_CPP.replace(chr(10) + "    ", chr(10))}{_BUMP_CPP.replace(chr(10), chr(10) + "    ")}
+        for (int r = 0; r < 10; ++r) {{{_ROUND_CPP}{_BUMP_CPP}
         }}
 {box_muller}    }}
 #else
@@ -234,6 +174,34 @@ def normal_pair(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint
 def normal_lanes6(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint32) -> vec12d:
     """normal_pair of the six streams stream0 .. stream0 + 5 of one (ship, step): stream0 + j's pair at components
     2 j, 2 j + 1."""
+    ...
+
+
+@wp.func_native(f"""
+    const uint64_t LO = 0xFFFFFFFFull;
+    uint64_t W0 = ctr.c[0], W1 = ctr.c[1], W2 = ctr.c[2], W3 = ctr.c[3];
+    uint64_t ka = (uint64_t)key.c[0], kb = (uint64_t)key.c[1];
+    for (int r = 0; r < 10; ++r) {{{_ROUND_CPP}{_BUMP_CPP}
+    }}
+    return wp::vec_t<4, wp::uint32>((wp::uint32)W0, (wp::uint32)W1, (wp::uint32)W2, (wp::uint32)W3);
+""")
+def philox4x32_10(ctr: vec4u, key: wp.vec2ui) -> vec4u:
+    """Philox4x32-10 of one counter (ctr[0] the lowest word) under `key`, as the normals compute it (tests)."""
+    ...
+
+
+@wp.func_native(f"""
+    uint64_t hi_ = (uint64_t)hi, lo_ = (uint64_t)lo;
+{UNIFORM_CPP.replace("(hi)", "hi_").replace("(lo)", "lo_")}
+    return u;
+""")
+def uniform_open01(lo: wp.uint32, hi: wp.uint32) -> wp.float64:
+    """Uniform in (0, 1) on the grid (x + 1/2) 2^-52, x the top 52 bits of (hi, lo), as the normals compute it.
+
+    52 rather than 53 bits: (x + 1/2) 2^-53 is not representable for x >= 2^52 and the
+    largest x would round to exactly 1.0; on the 52-bit grid every value is exact and
+    the range is [2^-53, 1 - 2^-53].
+    """
     ...
 
 
