@@ -639,9 +639,11 @@ def _fleet_advance_shared(reload_constants: bool, full: bool = False,
                 meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
             nav = hold_vertical(wp.static(update)(nav, meas, cfg.dt), cfg.vertical, truth.steps[j, 12],
                                 truth.steps[j, 13])
-            if (j + 1) % cfg.output_every == 0:
-                e = (j + 1) / cfg.output_every - 1
-                write_epoch(out.epochs, e, i, shared_truth_at_epoch(truth.epochs, e), nav)
+            to_epoch -= 1
+            if to_epoch == 0:   # as in fleet_advance
+                write_epoch(out.epochs, epoch, i, shared_truth_at_epoch(truth.epochs, epoch), nav)
+                epoch += 1
+                to_epoch = cfg.output_every
         state.nav[i] = nav
         if wp.static(full):
             state.sensor[i] = sensor

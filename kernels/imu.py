@@ -115,8 +115,6 @@ class Increments:
     dv2: wp.vec3d
 
 
-
-
 @wp.func
 def triad_draws(z: vec12d, first: wp.int32):
     """Components first .. first + 2 of six lanes of normals (three pairs: one sub-sample of a triad's noise)."""
