@@ -2,7 +2,9 @@
 # Second (and later) of the device calls: assemble Warp from the carried parts, then run the CUDA checks, the
 # benchmarks and Nsight Compute. On the device machine (repo root), after a first call that left /tmp/so_aa:
 #   STAGE=check,lean,bench bash benchmarks/device_run.sh
-# Stages, in this order: check lean bench ncu test cudatest million split variants full (STAGE=all runs every one).
+# Stages, in this order: compile check lean bench ncu test cudatest million split variants full (STAGE=all runs every
+# one). Put compile first in every first call of a machine: a cold CUDA compile of the kernels outlasts the other
+# stages' time limits (2026-12-15 15:38 UTC: check, bench and cudatest each timed out compiling, nothing measured).
 # A later call on the same warm machine needs no carry: /tmp/site and the kernel cache are still there.
 set -u
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/warpcache
@@ -32,6 +34,10 @@ stamp setup done
 nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,driver_version --format=csv | tee -a "$OUT/gpu.txt"
 python3 -c "import warp as wp; wp.init(); print('warp', wp.__version__, wp.get_cuda_devices())" | tee -a "$OUT/gpu.txt"
 run_stage() { [ "$STAGE" = all ] || [[ ",$STAGE," == *",$1,"* ]]; }
+if run_stage compile; then   # every kernel module into the cache, 8 at a time (benchmarks/gpu_precompile.py)
+  timeout ${T_COMPILE:-420} python3 benchmarks/gpu_precompile.py --jobs ${COMPILE_JOBS:-8} 2>&1 \
+    | grep -v "^Module\|^Warp\|^   " | tee "$OUT/compile.log"; stamp compile done
+fi
 if run_stage check; then   # CPU vs CUDA, chunking invariance on CUDA, kernel-only rates
   timeout ${T_CHECK:-150} python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"; stamp check done
 fi
