@@ -52,6 +52,8 @@ wp.set_module_options({"enable_backward": False})
 # stream words of the sensor-noise domain: 3 pairs of normals per sensor and update (both sub-samples)
 NOISE_STREAM_GYRO = int(stream_id(DOMAIN_SENSOR_NOISE, 0))    # streams +0..+2: gyro noise
 NOISE_STREAM_ACCEL = int(stream_id(DOMAIN_SENSOR_NOISE, 3))   # streams +0..+2: accelerometer noise
+# white_noise draws both triads' six streams in one normal_lanes6 from NOISE_STREAM_GYRO
+assert NOISE_STREAM_ACCEL == NOISE_STREAM_GYRO + 3
 # stream words of the process-noise domain: per triad 6 pairs (2 sub-samples x 3 axes, (z1, z2) each) for the
 # Gauss-Markov state from +0, 6 for the random walk from +6
 PROCESS_STREAM_GYRO = int(stream_id(DOMAIN_SENSOR_PROCESS, 0))     # +0..+11
@@ -162,7 +164,7 @@ def white_noise(imu: ImuModel, k: SensorConstants, ship_global: wp.int64, step: 
     a1 = zero
     a2 = zero
     if imu.gyro_noise_on != 0 or imu.accel_noise_on != 0:
-        # streams +0..+2 of the gyro, +3..+5 of the accelerometer (NOISE_STREAM_ACCEL = NOISE_STREAM_GYRO + 3);
+        # streams +0..+2 of the gyro, +3..+5 of the accelerometer (NOISE_STREAM_ACCEL, asserted above);
         # the pairs of a triad's three streams give sub-sample 1's x, y, z, then sub-sample 2's
         z = normal_lanes6(imu.key, ship_global, step, wp.uint32(NOISE_STREAM_GYRO))
         if imu.gyro_noise_on != 0:
