@@ -1,14 +1,14 @@
-"""Per-core rate of the damped fleet kernel (kernels/damping.py: log Schuler damping, depth vertical damping at
-1 Hz) against the free-inertial kernel on the same scenario (scenarios/cruise-log-damped.toml, per-ship truth),
-kernel only, one thread.
+"""Per-core rate of the damped fleet kernel (kernels/damping.py: log Schuler damping, depth vertical
+damping at 1 Hz) against the free-inertial kernel on the same scenario
+(scenarios/cruise-log-damped.toml, per-ship truth), kernel only, one thread.
 
     WARP_CACHE_PATH=... python benchmarks/damping_rate.py [--ships 64] [--seconds 20] [--device cpu]
 
-Prints ship-updates per second of both and their ratio for `--rounds` rounds in alternation (free, damped, free,
-damped, ...; each the best of `--repeat` launches), then the median ratio: on a shared machine the load changes
-between rounds, and the median of back-to-back pairs is the figure of merit. The free-inertial run is the same
-scenario with its [[aiding]] and [damping] tables removed (the kernel any scenario without them runs, per-ship
-truth)."""
+Prints ship-updates per second of both and their ratio for `--rounds` rounds in alternation (free,
+damped, free, damped, ...; each the best of `--repeat` launches), then the median ratio: on a shared
+machine the load changes between rounds, and the median of back-to-back pairs is the figure of
+merit. The free-inertial run is the same scenario with its [[aiding]] and [damping] tables removed
+(the kernel any scenario without them runs, per-ship truth)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,9 @@ import time
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ships", type=int, default=64)
-    ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per timed launch")
+    ap.add_argument(
+        "--seconds", type=float, default=20.0, help="simulated seconds per timed launch"
+    )
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=5)
@@ -38,9 +40,11 @@ def main() -> None:
     steps = int(round(args.seconds / damped.dt))
     fleets = {}
     for label, sc in (("free-inertial", free), ("damped", damped)):
-        fleet = Fleet(sc, 0, sc.ships, args.device, truth="per-ship", chunk_epochs=int(args.seconds) + 1)
+        fleet = Fleet(
+            sc, 0, sc.ships, args.device, truth="per-ship", chunk_epochs=int(args.seconds) + 1
+        )
         fleet.start()
-        fleet.advance(0, sc.output_every)        # compile and warm up
+        fleet.advance(0, sc.output_every)  # compile and warm up
         wp.synchronize_device(args.device)
         fleets[label] = (sc, fleet, fleet.checkpoint())
     ratios = []
@@ -55,11 +59,17 @@ def main() -> None:
                 wp.synchronize_device(args.device)
                 best = min(best, time.perf_counter() - t0)
             rates[label] = sc.ships * steps / best
-            print(f"round {round_ + 1} {label:>14}: {rates[label]:.4g} ship-updates/s ({sc.ships} ships x {steps} "
-                  f"updates in {best:.3f} s)")
+            print(
+                f"round {round_ + 1} {label:>14}: {rates[label]:.4g} ship-updates/s ({sc.ships} "
+                f"ships x {steps} "
+                f"updates in {best:.3f} s)"
+            )
         ratios.append(rates["damped"] / rates["free-inertial"])
         print(f"round {round_ + 1} damped / free-inertial: {ratios[-1]:.3f}")
-    print(f"median damped / free-inertial over {len(ratios)} rounds: {sorted(ratios)[len(ratios) // 2]:.3f}")
+    print(
+        f"median damped / free-inertial over {len(ratios)} rounds: "
+        f"{sorted(ratios)[len(ratios) // 2]:.3f}"
+    )
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
-"""Compile every kernel module a device session needs into the kernel cache, several modules at a time, before
-any timed stage: the fleet module (init, shared-truth and generic kernels) and the advance kernel of every shipped
-scenario in both truth modes (engine/fleet.py advance_kernel_for). A cold CUDA compile of one module takes tens of
-seconds, one module per process; on 2026-12-15 the first stages of a device call spent their whole time limits
-compiling (benchmarks/BENCHMARKS.md). Later stages then only load from the cache (WARP_CACHE_PATH).
+"""Compile every kernel module a device session needs into the kernel cache, several modules at a
+time, before any timed stage: the fleet module (init, shared-truth and generic kernels) and the
+advance kernel of every shipped scenario in both truth modes (engine/fleet.py advance_kernel_for). A
+cold CUDA compile of one module takes tens of seconds, one module per process; on 2026-12-15 the
+first stages of a device call spent their whole time limits compiling (benchmarks/BENCHMARKS.md).
+Later stages then only load from the cache (WARP_CACHE_PATH).
 
     python benchmarks/gpu_precompile.py [--device cuda:0] [--jobs 8]
 """
@@ -62,7 +63,9 @@ def main() -> int:
     with ProcessPoolExecutor(max_workers=a.jobs) as pool:
         for line in pool.map(build, jobs, [a.device] * len(jobs)):
             print(line, flush=True)
-    print(f"{len(jobs)} modules in {time.perf_counter() - t:.1f} s ({a.jobs} processes)", flush=True)
+    print(
+        f"{len(jobs)} modules in {time.perf_counter() - t:.1f} s ({a.jobs} processes)", flush=True
+    )
     return 0
 
 

@@ -1,14 +1,16 @@
-"""Per-ship truth split from the navigation on one GPU, kernel only: is it faster than the fused kernel?
+"""Per-ship truth split from the navigation on one GPU, kernel only: is it faster than the fused
+kernel?
 
     python benchmarks/gpu_split.py [--ships 131072] [--steps 2000] [--blocks 100,250]
 
-The fused per-ship kernel (`fleet_advance`) holds the truth and the INS of a ship in one thread at 255 registers
-with spills. The variant here splits every time block of B updates into two launches: `truth_block` (one thread
-per ship: the product's true_update for the fleet's kind of motion, writing each update's true increments, h and v_D, and the epoch
-truth, to device memory, ship the fastest index) and `nav_block` (the shared-truth kernel's body reading its
-ship's own truth). Both come from the product's @wp.funcs, so the work is the same; only registers and memory
-traffic differ. Prints one JSON line per block size: the rates of each half and of the pair, the fused kernel's
-rate from the same initial state, and the largest difference between their epoch buffers.
+The fused per-ship kernel (`fleet_advance`) holds the truth and the INS of a ship in one thread at
+255 registers with spills. The variant here splits every time block of B updates into two launches:
+`truth_block` (one thread per ship: the product's true_update for the fleet's kind of motion,
+writing each update's true increments, h and v_D, and the epoch truth, to device memory, ship the
+fastest index) and `nav_block` (the shared-truth kernel's body reading its ship's own truth). Both
+come from the product's @wp.funcs, so the work is the same; only registers and memory traffic
+differ. Prints one JSON line per block size: the rates of each half and of the pair, the fused
+kernel's rate from the same initial state, and the largest difference between their epoch buffers.
 """
 
 import argparse
@@ -24,23 +26,39 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gpu_check import ROOT, median_rate, started_fleet  # noqa: E402
 from fleetins.engine.scenario import load_scenario  # noqa: E402
 from fleetins.kernels.error import write_epoch  # noqa: E402
-from fleetins.kernels.fleet import (FleetOutput, FleetState, RunConfig, hold_vertical, measure, recording_slot,  # noqa: E402
-                                    true_update_for)
+from fleetins.kernels.fleet import (
+    FleetOutput,
+    FleetState,
+    RunConfig,
+    hold_vertical,
+    measure,
+    recording_slot,  # noqa: E402
+    true_update_for,
+)
 from fleetins.kernels.imu import ImuModel, Increments, ship_constants  # noqa: E402
 from fleetins.kernels.strapdown import two_sample_update  # noqa: E402
 from fleetins.kernels.trajectory import Motion, TruthState  # noqa: E402
 
-STEP = 14     # dtheta1, dtheta2, dv1, dv2, h, v_D
-EPOCH = 11    # lat, lon, h, sin_lat, cos_lat, vel, rpy
+STEP = 14  # dtheta1, dtheta2, dv1, dv2, h, v_D
+EPOCH = 11  # lat, lon, h, sin_lat, cos_lat, vel, rpy
 
 
 def truth_block_kernel(kind):
-    """truth_block for the fleet's MotionKind: the same truth function as the fused per-ship kernel."""
+    """truth_block for the fleet's MotionKind: the same truth function as the fused per-ship
+    kernel."""
     true_update = true_update_for(kind)
 
-    def truth_block(motion: Motion, truth_states: wp.array(dtype=TruthState), step0: wp.int64, n_steps: wp.int32,
-                    j0: wp.int32, output_every: wp.int32, hs: wp.float64,
-                    steps: wp.array3d(dtype=wp.float64), epochs: wp.array3d(dtype=wp.float64)):
+    def truth_block(
+        motion: Motion,
+        truth_states: wp.array(dtype=TruthState),
+        step0: wp.int64,
+        n_steps: wp.int32,
+        j0: wp.int32,
+        output_every: wp.int32,
+        hs: wp.float64,
+        steps: wp.array3d(dtype=wp.float64),
+        epochs: wp.array3d(dtype=wp.float64),
+    ):
         i = wp.tid()
         st = truth_states[i]
         for j in range(n_steps):
@@ -82,8 +100,17 @@ def own_truth_at_epoch(epochs: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.
 
 
 @wp.kernel(module="unique")
-def nav_block(imu: ImuModel, cfg: RunConfig, state: FleetState, step0: wp.int64, n_steps: wp.int32, j0: wp.int32,
-              steps: wp.array3d(dtype=wp.float64), epochs: wp.array3d(dtype=wp.float64), out: FleetOutput):
+def nav_block(
+    imu: ImuModel,
+    cfg: RunConfig,
+    state: FleetState,
+    step0: wp.int64,
+    n_steps: wp.int32,
+    j0: wp.int32,
+    steps: wp.array3d(dtype=wp.float64),
+    epochs: wp.array3d(dtype=wp.float64),
+    out: FleetOutput,
+):
     i = wp.tid()
     nav = state.nav[i]
     hs = cfg.dt * wp.float64(0.5)
@@ -98,7 +125,9 @@ def nav_block(imu: ImuModel, cfg: RunConfig, state: FleetState, step0: wp.int64,
         inc.dv1 = wp.vec3d(steps[j, 6, i], steps[j, 7, i], steps[j, 8, i])
         inc.dv2 = wp.vec3d(steps[j, 9, i], steps[j, 10, i], steps[j, 11, i])
         meas = measure(imu, consts, cfg, ship_global, step, inc, slot, out.record, j)
-        nav = hold_vertical(two_sample_update(nav, meas, cfg.dt), cfg.vertical, steps[j, 12, i], steps[j, 13, i])
+        nav = hold_vertical(
+            two_sample_update(nav, meas, cfg.dt), cfg.vertical, steps[j, 12, i], steps[j, 13, i]
+        )
         if (j0 + j + 1) % cfg.output_every == 0:
             e = (j0 + j + 1) / cfg.output_every - 1
             write_epoch(out.epochs, e, i, own_truth_at_epoch(epochs, e, i), nav)
@@ -118,7 +147,9 @@ def main():
     truth_block = truth_block_kernel(fleet.motion_kind)
     saved = fleet.checkpoint()
     hs = 0.5 * sc.dt
-    fused_rate = median_rate(lambda r: fleet.advance(0, steps), ships, steps, 3, lambda: fleet.restore(saved))
+    fused_rate = median_rate(
+        lambda r: fleet.advance(0, steps), ships, steps, 3, lambda: fleet.restore(saved)
+    )
     fused = fleet.output.epochs.numpy().copy()
     n_epochs = fleet.chunk_epochs
     for block in [int(b) for b in a.blocks.split(",")]:
@@ -129,21 +160,63 @@ def main():
             for j0 in range(0, steps, block):
                 n = min(block, steps - j0)
                 if which in ("truth", "both"):
-                    wp.launch(truth_block, dim=ships, block_dim=128, device=device,
-                              inputs=[fleet.motion, fleet.state.truth, j0, n, j0, sc.output_every, hs, step_buf,
-                                      epoch_buf])
+                    wp.launch(
+                        truth_block,
+                        dim=ships,
+                        block_dim=128,
+                        device=device,
+                        inputs=[
+                            fleet.motion,
+                            fleet.state.truth,
+                            j0,
+                            n,
+                            j0,
+                            sc.output_every,
+                            hs,
+                            step_buf,
+                            epoch_buf,
+                        ],
+                    )
                 if which in ("nav", "both"):
-                    wp.launch(nav_block, dim=ships, block_dim=128, device=device,
-                              inputs=[fleet.imu, fleet.config, fleet.state, j0, n, j0, step_buf, epoch_buf,
-                                      fleet.output])
+                    wp.launch(
+                        nav_block,
+                        dim=ships,
+                        block_dim=128,
+                        device=device,
+                        inputs=[
+                            fleet.imu,
+                            fleet.config,
+                            fleet.state,
+                            j0,
+                            n,
+                            j0,
+                            step_buf,
+                            epoch_buf,
+                            fleet.output,
+                        ],
+                    )
 
-        rates = {w: median_rate(lambda r, w=w: half(w), ships, steps, 3, lambda: fleet.restore(saved))
-                 for w in ("truth", "nav", "both")}
+        rates = {
+            w: median_rate(lambda r, w=w: half(w), ships, steps, 3, lambda: fleet.restore(saved))
+            for w in ("truth", "nav", "both")
+        }
         split = fleet.output.epochs.numpy()
-        print(json.dumps({"ships": ships, "steps": steps, "block": block, "fused": fused_rate,
-                          "split_truth": rates["truth"], "split_nav": rates["nav"], "split": rates["both"],
-                          "split_vs_fused_maxabs": float(np.nanmax(np.abs(split - fused))),
-                          "identical": bool(np.array_equal(split, fused))}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "ships": ships,
+                    "steps": steps,
+                    "block": block,
+                    "fused": fused_rate,
+                    "split_truth": rates["truth"],
+                    "split_nav": rates["nav"],
+                    "split": rates["both"],
+                    "split_vs_fused_maxabs": float(np.nanmax(np.abs(split - fused))),
+                    "identical": bool(np.array_equal(split, fused)),
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -1,13 +1,14 @@
-"""Register-cap / block-size / constants-reloading variants of the two fleet kernels on one GPU, kernel only.
+"""Register-cap / block-size / constants-reloading variants of the two fleet kernels on one GPU,
+kernel only.
 
     python benchmarks/gpu_variants.py [--ships 131072] [--steps 2000]
 
-Every variant comes from the cached factory `fleetins.kernels.fleet.advance_kernel` (the product kernel's body
-recompiled with a CUDA register cap, ``__maxnreg__``, and/or the per-ship constants reloaded every update) and is
-launched at several block sizes from the same initial state; the rate is ship-steps/s, median of 3 launches after
-a warm-up, and `identical_to_first` says whether it computed the same bits as the first variant of its family.
-Prints one JSON line per (kernel, cap, block).
-"""
+Every variant comes from the cached factory `fleetins.kernels.fleet.advance_kernel` (the product
+kernel's body recompiled with a CUDA register cap, ``__maxnreg__``, and/or the per-ship constants
+reloaded every update) and is launched at several block sizes from the same initial state; the rate
+is ship-steps/s, median of 3 launches after a warm-up, and `identical_to_first` says whether it
+computed the same bits as the first variant of its family. Prints one JSON line per (kernel, cap,
+block)."""
 
 import argparse
 import json
@@ -48,8 +49,11 @@ def main():
 
     def launch(kernel, shared, block, imu=None):
         f = fleets[shared]
-        inputs = ([imu or f.imu, f.config, f.state, 0, steps, truth, f.output] if shared
-                  else [f.motion, imu or f.imu, f.config, f.state, 0, steps, f.output])
+        inputs = (
+            [imu or f.imu, f.config, f.state, 0, steps, truth, f.output]
+            if shared
+            else [f.motion, imu or f.imu, f.config, f.state, 0, steps, f.output]
+        )
         wp.launch(kernel, dim=ships, block_dim=block, inputs=inputs, device=device)
 
     # cost split of the default shared kernel: without white noise (no Philox, no Box-Muller)
@@ -57,29 +61,71 @@ def main():
     quiet.gyro_noise_on = 0
     quiet.accel_noise_on = 0
     for block in (128, 256):
-        rate = median_rate(lambda r: launch(advance_kernel(True), True, block, quiet), ships, steps, 3,
-                           lambda: fleets[True].restore(saved[True]))
-        print(json.dumps({"kernel": "shared", "noise": False, "block": block, "ships": ships, "steps": steps,
-                          "ship_steps_per_s": rate}), flush=True)
+        rate = median_rate(
+            lambda r: launch(advance_kernel(True), True, block, quiet),
+            ships,
+            steps,
+            3,
+            lambda: fleets[True].restore(saved[True]),
+        )
+        print(
+            json.dumps(
+                {
+                    "kernel": "shared",
+                    "noise": False,
+                    "block": block,
+                    "ships": ships,
+                    "steps": steps,
+                    "ship_steps_per_s": rate,
+                }
+            ),
+            flush=True,
+        )
     reference = {}
-    for name, shared, reload, cap_list in (("shared", True, False, caps(a.shared_caps)),
-                                           ("shared-reload", True, True, caps(a.reload_caps)),
-                                           ("per-ship", False, False, caps(a.fused_caps))):
+    for name, shared, reload, cap_list in (
+        ("shared", True, False, caps(a.shared_caps)),
+        ("shared-reload", True, True, caps(a.reload_caps)),
+        ("per-ship", False, False, caps(a.fused_caps)),
+    ):
         for cap in cap_list:
             t = time.perf_counter()
-            k = advance_kernel(shared, reload_constants=reload, max_registers=cap, motion=fleets[shared].motion_kind)
+            k = advance_kernel(
+                shared,
+                reload_constants=reload,
+                max_registers=cap,
+                motion=fleets[shared].motion_kind,
+            )
             wp.load_module(k.module, device=device)
             compile_s = time.perf_counter() - t
             for block in blocks:
-                rate = median_rate(lambda r: launch(k, shared, block), ships, steps, 3,
-                                   lambda: fleets[shared].restore(saved[shared]))
+                rate = median_rate(
+                    lambda r: launch(k, shared, block),
+                    ships,
+                    steps,
+                    3,
+                    lambda: fleets[shared].restore(saved[shared]),
+                )
                 result = fleets[shared].output.epochs.numpy()
                 family = "shared" if shared else "per-ship"
-                same = bool(np.array_equal(result, reference[family])) if family in reference else None
+                same = (
+                    bool(np.array_equal(result, reference[family])) if family in reference else None
+                )
                 reference.setdefault(family, result)
-                print(json.dumps({"kernel": name, "max_registers": cap, "block": block, "ships": ships,
-                                  "steps": steps, "compile_s": round(compile_s, 2), "ship_steps_per_s": rate,
-                                  "identical_to_first": same}), flush=True)
+                print(
+                    json.dumps(
+                        {
+                            "kernel": name,
+                            "max_registers": cap,
+                            "block": block,
+                            "ships": ships,
+                            "steps": steps,
+                            "compile_s": round(compile_s, 2),
+                            "ship_steps_per_s": rate,
+                            "identical_to_first": same,
+                        }
+                    ),
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -1,16 +1,21 @@
 """A lean fused reference step, to state how far the product's fleet kernels are from a minimal one.
 
-One thread per ship, the time loop inside the kernel, state in registers, nothing stored but the final state:
-- truth: a moored ship (fixed position) swaying with one sinusoid on each of roll, pitch and yaw (the seed's
-  eq. 2 amplitudes and periods); body rate from the Euler-angle rates plus the earth rate, specific force
-  C_n^b (-g^n); increments by 2-point Gauss-Legendre quadrature over each 1 ms sub-interval;
+One thread per ship, the time loop inside the kernel, state in registers, nothing stored but the
+final state:
+- truth: a moored ship (fixed position) swaying with one sinusoid on each of roll, pitch and yaw
+  (the seed's
+  eq. 2 amplitudes and periods); body rate from the Euler-angle rates plus the earth rate, specific
+  force C_n^b (-g^n); increments by 2-point Gauss-Legendre quadrature over each 1 ms sub-interval;
 - IMU: error-free (no noise, no constants);
-- strapdown: the two-sample update (coning 2/3 dtheta1 x dtheta2, rotation compensation, two-sample sculling),
-  earth rate and constant gravity at the fixed latitude, navigation-frame rotation, velocity and position.
+- strapdown: the two-sample update (coning 2/3 dtheta1 x dtheta2, rotation compensation, two-sample
+  sculling),
+  earth rate and constant gravity at the fixed latitude, navigation-frame rotation, velocity and
+  position.
 
-What it leaves out against the product kernel, on purpose: the WGS-84 radii and Somigliana gravity per step,
-the transport rate, the Lobatto position truth with compensated summation, segments, Philox noise, the sensor
-model, recording and epoch output. The ratio product / lean is therefore the price of those.
+What it leaves out against the product kernel, on purpose: the WGS-84 radii and Somigliana gravity
+per step, the transport rate, the Lobatto position truth with compensated summation, segments,
+Philox noise, the sensor model, recording and epoch output. The ratio product / lean is therefore
+the price of those.
 
     python benchmarks/lean_reference.py [--device cuda:0] [--ships 131072] [--steps 2000]
 """
@@ -29,7 +34,7 @@ F64 = wp.float64
 EARTH_RATE = wp.constant(F64(7.292115e-5))
 GRAVITY = wp.constant(F64(9.7946))
 TWO_THIRDS = wp.constant(F64(2.0 / 3.0))
-GAUSS_OFFSET = wp.constant(F64(0.5 / math.sqrt(3.0)))   # 2-point Gauss nodes at 1/2 -+ 1/(2 sqrt 3)
+GAUSS_OFFSET = wp.constant(F64(0.5 / math.sqrt(3.0)))  # 2-point Gauss nodes at 1/2 -+ 1/(2 sqrt 3)
 RADIUS = wp.constant(F64(6371000.0))
 
 
@@ -47,9 +52,17 @@ def euler_dcm(r: F64, p: F64, y: F64):
     cr, sr = wp.cos(r), wp.sin(r)
     cp, sp = wp.cos(p), wp.sin(p)
     cy, sy = wp.cos(y), wp.sin(y)
-    return wp.mat33d(cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy,
-                     cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy,
-                     -sp, sr * cp, cr * cp)
+    return wp.mat33d(
+        cp * cy,
+        sr * sp * cy - cr * sy,
+        cr * sp * cy + sr * sy,
+        cp * sy,
+        sr * sp * sy + cr * cy,
+        cr * sp * sy - sr * cy,
+        -sp,
+        sr * cp,
+        cr * cp,
+    )
 
 
 @wp.func
@@ -93,8 +106,13 @@ def rotvec_quat(phi: wp.vec3d):
 
 
 @wp.kernel
-def lean_advance(states: wp.array(dtype=LeanState), phases: wp.array(dtype=F64), step0: wp.int64,
-                 n_steps: wp.int32, dt: F64):
+def lean_advance(
+    states: wp.array(dtype=LeanState),
+    phases: wp.array(dtype=F64),
+    step0: wp.int64,
+    n_steps: wp.int32,
+    dt: F64,
+):
     i = wp.tid()
     s = states[i]
     phase = phases[i]
@@ -112,7 +130,11 @@ def lean_advance(states: wp.array(dtype=LeanState), phases: wp.array(dtype=F64),
         zeta = w_ie * dt
         dv_n = wp.quat_rotate(s.q, dv_b)
         dv_n = dv_n - half * wp.cross(zeta, dv_n)
-        v_new = s.v + dv_n + (wp.vec3d(F64(0.0), F64(0.0), GRAVITY) - wp.cross(F64(2.0) * w_ie, s.v)) * dt
+        v_new = (
+            s.v
+            + dv_n
+            + (wp.vec3d(F64(0.0), F64(0.0), GRAVITY) - wp.cross(F64(2.0) * w_ie, s.v)) * dt
+        )
         s.q = wp.normalize(rotvec_quat(-zeta) * s.q * rotvec_quat(phi))
         v_avg = half * (s.v + v_new)
         s.lat = s.lat + dt * v_avg[0] / RADIUS
@@ -127,9 +149,15 @@ def initial_states(ships, phases, lat):
 
     out = {}
 
-    angles = np.stack([np.radians(5.0) * np.sin(phases), np.radians(15.0) * np.sin(phases),
-                       np.radians(10.0) * np.sin(phases)], axis=1)
-    out["q"] = Rotation.from_euler("ZYX", angles[:, ::-1]).as_quat()   # scalar last
+    angles = np.stack(
+        [
+            np.radians(5.0) * np.sin(phases),
+            np.radians(15.0) * np.sin(phases),
+            np.radians(10.0) * np.sin(phases),
+        ],
+        axis=1,
+    )
+    out["q"] = Rotation.from_euler("ZYX", angles[:, ::-1]).as_quat()  # scalar last
     out["lat"] = np.full(ships, lat)
     return out
 
@@ -158,6 +186,7 @@ def rate(device, ships, steps, repeats=3):
 
 def _states_from(flat, device):
     """LeanState array from rows (qx, qy, qz, qw, vn, ve, vd, lat, lon)."""
+
     @wp.kernel
     def fill(rows: wp.array2d(dtype=F64), out: wp.array(dtype=LeanState)):
         i = wp.tid()
@@ -169,7 +198,12 @@ def _states_from(flat, device):
         out[i] = s
 
     out = wp.empty(flat.shape[0], dtype=LeanState, device=device)
-    wp.launch(fill, dim=flat.shape[0], inputs=[wp.array(flat, dtype=F64, device=device), out], device=device)
+    wp.launch(
+        fill,
+        dim=flat.shape[0],
+        inputs=[wp.array(flat, dtype=F64, device=device), out],
+        device=device,
+    )
     return out
 
 
@@ -181,8 +215,19 @@ def main():
     a = ap.parse_args()
     for ships in (int(s) for s in a.ships.split(",")):
         r, v = rate(a.device, ships, a.steps)
-        print(json.dumps({"kernel": "lean-reference", "device": a.device, "ships": ships, "steps": a.steps,
-                          "ship_steps_per_s": r, "max_velocity_error_m_s": v}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "kernel": "lean-reference",
+                    "device": a.device,
+                    "ships": ships,
+                    "steps": a.steps,
+                    "ship_steps_per_s": r,
+                    "max_velocity_error_m_s": v,
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
-"""Single-thread CPU cost of the mean motions (issue #14, manoeuvres and tracks): one trajectory truth update
-(`truth_chunk`, ns per 2 ms update: two sub-intervals of Lobatto truth) and the fused per-ship kernel
-(ship-steps/s, 64 ships, noise on), for a scenario of each kind: the step segments of cruise-moderate-sea (STEP),
-the smooth zig-zag (SMOOTH), the logged voyage without and with its lever arm (TRACK). Timed by the process's CPU
-time (the CPU launches run in this thread), so that other jobs on a shared machine inflate it far less than the
-wall clock; `--repeats` interleaved rounds, printed: the median and the range.
+"""Single-thread CPU cost of the mean motions (issue #14, manoeuvres and tracks): one trajectory
+truth update (`truth_chunk`, ns per 2 ms update: two sub-intervals of Lobatto truth) and the fused
+per-ship kernel (ship-steps/s, 64 ships, noise on), for a scenario of each kind: the step segments
+of cruise-moderate-sea (STEP), the smooth zig-zag (SMOOTH), the logged voyage without and with its
+lever arm (TRACK). Timed by the process's CPU time (the CPU launches run in this thread), so that
+other jobs on a shared machine inflate it far less than the wall clock; `--repeats` interleaved
+rounds, printed: the median and the range.
 
     python benchmarks/motion_rates.py [--repeats 7]
 """
@@ -24,12 +25,20 @@ from fleetins.engine.scenario import load_scenario, parse_scenario  # noqa: E402
 
 
 def scenarios():
-    out = {"step (cruise-moderate-sea)": load_scenario(ROOT / "scenarios/cruise-moderate-sea.toml", duration=20)}
+    out = {
+        "step (cruise-moderate-sea)": load_scenario(
+            ROOT / "scenarios/cruise-moderate-sea.toml", duration=20
+        )
+    }
     if (ROOT / "scenarios/zigzag-manoeuvre.toml").exists():
         voyage = ROOT / "scenarios/logged-voyage.toml"
-        out["smooth (zigzag-manoeuvre)"] = load_scenario(ROOT / "scenarios/zigzag-manoeuvre.toml", duration=20)
+        out["smooth (zigzag-manoeuvre)"] = load_scenario(
+            ROOT / "scenarios/zigzag-manoeuvre.toml", duration=20
+        )
         no_lever = re.sub(r"^lever_arm = .*$", "", voyage.read_text(), flags=re.M)
-        out["track (logged-voyage, no lever arm)"] = parse_scenario(no_lever, str(voyage), duration=20)
+        out["track (logged-voyage, no lever arm)"] = parse_scenario(
+            no_lever, str(voyage), duration=20
+        )
         out["track + lever arm (logged-voyage)"] = load_scenario(voyage, duration=20)
     return out
 
@@ -64,5 +73,9 @@ if __name__ == "__main__":
             results[name][0].append(truth_ns(sc))
             results[name][1].append(fused_rate(sc))
     for name, (ns, rate) in results.items():
-        print(f"{name:<38} truth_chunk {statistics.median(ns):5.0f} ns/update ({min(ns):.0f}-{max(ns):.0f});  "
-              f"fused per-ship {statistics.median(rate):.3g} ship-steps/s ({min(rate):.3g}-{max(rate):.3g})")
+        print(
+            f"{name:<38} truth_chunk {statistics.median(ns):5.0f} ns/update "
+            f"({min(ns):.0f}-{max(ns):.0f});  "
+            f"fused per-ship {statistics.median(rate):.3g} ship-steps/s "
+            f"({min(rate):.3g}-{max(rate):.3g})"
+        )

@@ -1,6 +1,7 @@
-"""Single-thread cost of one update's white noise on the CPU: the six normal pairs (gyro and accelerometer, both
-sub-samples) drawn one stream at a time (`normal_pair` six times) against all six at once (`normal_lanes6`, whose
-lanes the compiler vectorizes). Same numbers both ways (checked here bit for bit).
+"""Single-thread cost of one update's white noise on the CPU: the six normal pairs (gyro and
+accelerometer, both sub-samples) drawn one stream at a time (`normal_pair` six times) against all
+six at once (`normal_lanes6`, whose lanes the compiler vectorizes). Same numbers both ways (checked
+here bit for bit).
 
     python benchmarks/noise_rates.py [--ships 64] [--updates 4000] [--repeats 3]
 """
@@ -16,7 +17,7 @@ wp = warp()
 
 from fleetins.kernels.rng import normal_pair  # noqa: E402
 
-try:   # a tree before the native normals (to compare): its Warp-language normal_pair alone
+try:  # a tree before the native normals (to compare): its Warp-language normal_pair alone
     from fleetins.kernels.rng import normal_lanes6
 except ImportError:
     normal_lanes6 = None
@@ -75,7 +76,10 @@ def main():
         return 0
     lanes, s2 = ns_per_update(six_lanes_kernel(), a.ships, a.updates, a.repeats)
     same = np.array_equal(s1, s2)
-    print(f"six normal pairs per update, normal_lanes6       : {lanes:.1f} ns  (same sums bit for bit: {same})")
+    print(
+        f"six normal pairs per update, normal_lanes6       : {lanes:.1f} ns  (same sums bit for "
+        f"bit: {same})"
+    )
     return 0 if same else 1
 
 

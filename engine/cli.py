@@ -1,9 +1,9 @@
 """`fleetins` command line: run, check, export-imu, report, covariance, bench.
 
-Every user error ends in one line `error: ...` naming the file, key or path, and exit status 2; no tracebacks.
-Operating-system errors (a full disk, a read-only or unwritable location, a path that is a file) are caught here
-with their path; a run they stop keeps its complete shards and says how to finish it.
-"""
+Every user error ends in one line `error: ...` naming the file, key or path, and exit status 2; no
+tracebacks. Operating-system errors (a full disk, a read-only or unwritable location, a path that is
+a file) are caught here with their path; a run they stop keeps its complete shards and says how to
+finish it."""
 
 from __future__ import annotations
 
@@ -49,7 +49,9 @@ def _sizes(text: str) -> tuple[int, ...]:
     try:
         sizes = tuple(int(s) for s in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated fleet sizes like 2,16,128, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated fleet sizes like 2,16,128, got {text!r}"
+        ) from None
     if not sizes or any(s < 1 for s in sizes):
         raise argparse.ArgumentTypeError(f"fleet sizes must be >= 1, got {text!r}")
     return sizes
@@ -73,57 +75,107 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", nargs="?", help="scenario TOML file")
     r.add_argument("--ships", type=int)
     r.add_argument("--seed", type=int)
-    r.add_argument("--duration", type=float, help="seconds (a multiple of the scenario's output interval)")
+    r.add_argument(
+        "--duration", type=float, help="seconds (a multiple of the scenario's output interval)"
+    )
     r.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:K (default auto)")
     r.add_argument("--out", help="run directory, new or empty (default runs/<scenario name>)")
     r.add_argument("--perfect-imu", action="store_true", help="zero every sensor error")
-    r.add_argument("--record-imu", type=_ship_list, default=(), metavar="SHIPS",
-                   help="store these ships' full-rate increments, e.g. 0,3")
-    r.add_argument("--shard-ships", type=int, help="ships per shard (one task and store region each)")
-    r.add_argument("--truth", default="auto", choices=("auto", "shared", "per-ship"),
-                   help="shared: one truth per trajectory read by every ship (auto when all ships share it); "
-                        "per-ship: every ship thread integrates its own truth")
-    r.add_argument("--workers", type=int, help="run shards on a local Dask cluster of N worker processes "
-                                               "(listening on 127.0.0.1 only)")
-    r.add_argument("--scheduler", help="submit shards to an existing (trusted) Dask scheduler at ADDRESS")
+    r.add_argument(
+        "--record-imu",
+        type=_ship_list,
+        default=(),
+        metavar="SHIPS",
+        help="store these ships' full-rate increments, e.g. 0,3",
+    )
+    r.add_argument(
+        "--shard-ships", type=int, help="ships per shard (one task and store region each)"
+    )
+    r.add_argument(
+        "--truth",
+        default="auto",
+        choices=("auto", "shared", "per-ship"),
+        help="shared: one truth per trajectory read by every ship (auto when all ships share it); "
+        "per-ship: every ship thread integrates its own truth",
+    )
+    r.add_argument(
+        "--workers",
+        type=int,
+        help="run shards on a local Dask cluster of N worker processes "
+        "(listening on 127.0.0.1 only)",
+    )
+    r.add_argument(
+        "--scheduler", help="submit shards to an existing (trusted) Dask scheduler at ADDRESS"
+    )
     r.add_argument("--tls-ca-file", help="CA certificate of a tls:// scheduler")
     r.add_argument("--tls-cert", help="client certificate for a tls:// scheduler")
     r.add_argument("--tls-key", help="client key for a tls:// scheduler (if not in --tls-cert)")
-    r.add_argument("--resume", metavar="DIR", help="complete an interrupted run directory (verifies its store)")
-    r.add_argument("--repair", action="store_true",
-                   help="with --resume: recompute the shards whose stored chunks are missing or damaged")
-    r.add_argument("--report", action="store_true", help="write the accuracy report when the run completes")
+    r.add_argument(
+        "--resume", metavar="DIR", help="complete an interrupted run directory (verifies its store)"
+    )
+    r.add_argument(
+        "--repair",
+        action="store_true",
+        help="with --resume: recompute the shards whose stored chunks are missing or damaged",
+    )
+    r.add_argument(
+        "--report", action="store_true", help="write the accuracy report when the run completes"
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    c = sub.add_parser("check", help="validate a scenario file; print the run's size and estimated run time")
+    c = sub.add_parser(
+        "check", help="validate a scenario file; print the run's size and estimated run time"
+    )
     c.add_argument("scenario")
-    c.add_argument("--no-estimate", action="store_true", help="validate only (no calibration launch)")
+    c.add_argument(
+        "--no-estimate", action="store_true", help="validate only (no calibration launch)"
+    )
 
     e = sub.add_parser("export-imu", help="export a recorded ship's increments to CSV or NPZ")
     e.add_argument("run_dir")
     e.add_argument("--ship", type=int, required=True)
     e.add_argument("--out", required=True, help="FILE.csv or FILE.npz")
-    e.add_argument("--truth-every", type=int, default=1, metavar="N",
-                   help="truth rows at every N-th sub-sample (default 1: the full IMU rate)")
-    e.add_argument("--layout", default="fleetins", choices=("fleetins", "pyins"),
-                   help="fleetins: increments + truth CSVs with units in the column names; pyins: its IMU "
-                        "increment and Trajectory column names and units")
+    e.add_argument(
+        "--truth-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="truth rows at every N-th sub-sample (default 1: the full IMU rate)",
+    )
+    e.add_argument(
+        "--layout",
+        default="fleetins",
+        choices=("fleetins", "pyins"),
+        help="fleetins: increments + truth CSVs with units in the column names; pyins: its IMU "
+        "increment and Trajectory column names and units",
+    )
 
     rep = sub.add_parser("report", help="accuracy report of a stored run")
     rep.add_argument("run_dir")
     rep.add_argument("--out")
-    rep.add_argument("--memory", type=int, metavar="MIB", help="memory budget of the statistics (default 512 MiB)")
+    rep.add_argument(
+        "--memory",
+        type=int,
+        metavar="MIB",
+        help="memory budget of the statistics (default 512 MiB)",
+    )
     rep.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
-    cov = sub.add_parser("covariance", help="linear covariance prediction of a scenario's error sigmas")
+    cov = sub.add_parser(
+        "covariance", help="linear covariance prediction of a scenario's error sigmas"
+    )
     cov.add_argument("scenario")
     cov.add_argument("--out", help="CSV of predicted sigma per channel and epoch")
 
-    b = sub.add_parser("bench", help="ship-steps per second of the full pipeline for several fleet sizes")
+    b = sub.add_parser(
+        "bench", help="ship-steps per second of the full pipeline for several fleet sizes"
+    )
     b.add_argument("--device", default="auto")
     b.add_argument("--json", action="store_true", help="one JSON object per line and size")
     b.add_argument("--sizes", type=_sizes, help="comma-separated fleet sizes (default per device)")
-    b.add_argument("--duration", type=_positive_seconds, help="simulated seconds per size (default per device)")
+    b.add_argument(
+        "--duration", type=_positive_seconds, help="simulated seconds per size (default per device)"
+    )
     b.add_argument("--scenario", help="scenario file (default the seed scenario)")
     b.add_argument("--truth", default="auto", choices=("auto", "shared", "per-ship"))
     return p
@@ -173,7 +225,8 @@ def scenario_path(name: str) -> Path:
 
 
 def scenario_warnings(sc) -> None:
-    """One stderr line per questionable but legal setting (e.g. filter states the aiding cannot observe)."""
+    """One stderr line per questionable but legal setting (e.g. filter states the aiding cannot
+    observe)."""
     for key, message in sc.warnings:
         print(f"warning: {sc.path}: {key}: {message}", file=sys.stderr)
 
@@ -184,26 +237,46 @@ def cmd_check(args) -> int:
     sc = load_scenario(scenario_path(args.scenario))
     scenario_warnings(sc)
     ships = f"{sc.ships} ship{'s' if sc.ships != 1 else ''}"
-    print(f"{sc.path}: ok: {sc.name}, {ships}, {sc.duration:g} s at {sc.dt * 1e3:g} ms "
-          f"({sc.steps} updates, {sc.epochs} epochs), {sc.algorithm}, vertical {sc.vertical_channel}")
+    print(
+        f"{sc.path}: ok: {sc.name}, {ships}, {sc.duration:g} s at {sc.dt * 1e3:g} ms "
+        f"({sc.steps} updates, {sc.epochs} epochs), {sc.algorithm}, vertical {sc.vertical_channel}"
+    )
     if sc.sweep is not None:
-        print(f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x {sc.sweep.ships_per_value} "
-              f"ships ({'; '.join(sc.sweep.labels)}); the estimate below runs the first value")
+        print(
+            f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x "
+            f"{sc.sweep.ships_per_value} "
+            f"ships ({'; '.join(sc.sweep.labels)}); the estimate below runs the first value"
+        )
     if not args.no_estimate:
         from .sizing import estimate_seconds, human_bytes, human_seconds, store_estimate
 
         est = estimate_seconds(sc)
-        print(f"  {float(sc.ships) * sc.steps:.3g} ship-updates; store about {human_bytes(store_estimate(sc))} "
-              f"before compression ({ships} x {sc.epochs} epochs)")
-        print(f"  run time on this machine (CPU, {est['threads']} thread{'s' if est['threads'] != 1 else ''}, truth {est['truth']}): about "
-              f"{human_seconds(est['seconds'])} of compute at {est['rate_per_thread']:.3g} ship-steps/s per "
-              f"thread (measured now on this scenario; store writes not included)")
+        print(
+            f"  {float(sc.ships) * sc.steps:.3g} ship-updates; store about "
+            f"{human_bytes(store_estimate(sc))} "
+            f"before compression ({ships} x {sc.epochs} epochs)"
+        )
+        print(
+            f"  run time on this machine (CPU, {est['threads']} "
+            f"thread{'s' if est['threads'] != 1 else ''}, truth {est['truth']}): about "
+            f"{human_seconds(est['seconds'])} of compute at {est['rate_per_thread']:.3g} "
+            "ship-steps/s per "
+            f"thread (measured now on this scenario; store writes not included)"
+        )
     return 0
 
 
-# ------------------------------------------------------------------------------------------------------ run
-_RESUME_FIXED = (("ships", "--ships"), ("seed", "--seed"), ("duration", "--duration"), ("out", "--out"),
-                 ("shard_ships", "--shard-ships"), ("record_imu", "--record-imu"), ("perfect_imu", "--perfect-imu"))
+# ------------------------------------------------------------------------------------------------------
+# run
+_RESUME_FIXED = (
+    ("ships", "--ships"),
+    ("seed", "--seed"),
+    ("duration", "--duration"),
+    ("out", "--out"),
+    ("shard_ships", "--shard-ships"),
+    ("record_imu", "--record-imu"),
+    ("perfect_imu", "--perfect-imu"),
+)
 
 
 def _dask_wanted(args) -> bool:
@@ -215,18 +288,25 @@ def _check_run_options(args) -> None:
     from .distributed import check_options, security
 
     if args.repair and args.resume is None:
-        raise CliError("--repair goes with --resume DIR (it recomputes the damaged shards of a stored run)")
+        raise CliError(
+            "--repair goes with --resume DIR (it recomputes the damaged shards of a stored run)"
+        )
     if args.resume is not None:
         if args.scenario:
             raise CliError("--resume DIR takes no scenario (it is read back from the run)")
         if not args.resume.strip():
             raise CliError("--resume: empty path")
-        given = [flag for name, flag in _RESUME_FIXED if getattr(args, name) not in (None, False, ())]
+        given = [
+            flag for name, flag in _RESUME_FIXED if getattr(args, name) not in (None, False, ())
+        ]
         if args.truth != "auto":
             given.append("--truth")
         if given:
-            raise CliError(f"--resume {args.resume}: {', '.join(given)} cannot change a stored run (its settings "
-                           "are read back from run.json); start a new run with another --out instead")
+            raise CliError(
+                f"--resume {args.resume}: {', '.join(given)} cannot change a stored run (its "
+                "settings "
+                "are read back from run.json); start a new run with another --out instead"
+            )
     elif not args.scenario:
         raise CliError("run: give a scenario file (or --resume DIR)")
     if args.out is not None and not args.out.strip():
@@ -239,8 +319,8 @@ def _check_run_options(args) -> None:
 
 
 def _check_out(run_dir: Path) -> None:
-    """Refuse an --out that cannot hold a new run before any work: a file, a run, a foreign directory, a place that
-    cannot be written."""
+    """Refuse an --out that cannot hold a new run before any work: a file, a run, a foreign
+    directory, a place that cannot be written."""
     from .store import _creation_target
 
     if run_dir.exists() and not run_dir.is_dir():
@@ -280,31 +360,54 @@ def _new_run(args) -> Path:
     from . import runner
     from .scenario import load_scenario
 
-    overrides = {k: v for k, v in (("ships", args.ships), ("seed", args.seed), ("duration", args.duration))
-                 if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("ships", args.ships), ("seed", args.seed), ("duration", args.duration))
+        if v is not None
+    }
     sc = load_scenario(scenario_path(args.scenario), **overrides)
     scenario_warnings(sc)
     run_dir = Path(args.out) if args.out is not None else Path("runs") / sc.name
     _check_out(run_dir)
-    request = runner.RunRequest(perfect_imu=args.perfect_imu, record_imu=args.record_imu, truth=args.truth,
-                                overrides={"ships": sc.ships, "seed": sc.seed, "duration": sc.duration})
-    runner.plan_run(sc, run_dir, request, device=args.device, shard_ships=args.shard_ships)  # refuse before Dask
+    request = runner.RunRequest(
+        perfect_imu=args.perfect_imu,
+        record_imu=args.record_imu,
+        truth=args.truth,
+        overrides={"ships": sc.ships, "seed": sc.seed, "duration": sc.duration},
+    )
+    runner.plan_run(
+        sc, run_dir, request, device=args.device, shard_ships=args.shard_ships
+    )  # refuse before Dask
     client, cluster = _connect(args)
     try:
         try:
-            writer = runner.create_run(sc, run_dir, request, device=args.device, shard_ships=args.shard_ships,
-                                       hold_lock=True)
+            writer = runner.create_run(
+                sc,
+                run_dir,
+                request,
+                device=args.device,
+                shard_ships=args.shard_ships,
+                hold_lock=True,
+            )
         except OSError as exc:
-            raise CliError(f"{describe_os_error(exc)} (creating the run in {run_dir}; nothing was kept)") from None
+            raise CliError(
+                f"{describe_os_error(exc)} (creating the run in {run_dir}; nothing was kept)"
+            ) from None
         with writer:
             ships = f"{sc.ships} ship{'s' if sc.ships != 1 else ''}"
-            print(f"{run_dir}: {sc.name}, {ships} x {sc.steps} updates of {sc.dt * 1e3:g} ms, seed "
-                  f"{sc.seed}, {len(writer.shards)} shard{'s' if len(writer.shards) != 1 else ''} on "
-                  f"{writer.meta['device']}, truth "
-                  f"{writer.meta['truth_mode']}", flush=True)
+            print(
+                f"{run_dir}: {sc.name}, {ships} x {sc.steps} updates of {sc.dt * 1e3:g} ms, seed "
+                f"{sc.seed}, {len(writer.shards)} shard{'s' if len(writer.shards) != 1 else ''} on "
+                f"{writer.meta['device']}, truth "
+                f"{writer.meta['truth_mode']}",
+                flush=True,
+            )
             if sc.sweep is not None:
-                print(f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x "
-                      f"{sc.sweep.ships_per_value} ships", flush=True)
+                print(
+                    f"  sweep of {' + '.join(sc.sweep.keys)}: {len(sc.sweep.labels)} values x "
+                    f"{sc.sweep.ships_per_value} ships",
+                    flush=True,
+                )
             _complete(writer, args, client, device=args.device)
     finally:
         _disconnect(client, cluster)
@@ -324,12 +427,16 @@ def _resume(args) -> Path:
                 if result["shards"] or result["created"] or result["restored"]:
                     parts = []
                     if result["restored"]:
-                        parts.append(f"array metadata restored ({', '.join(result['restored'][:4])})")
+                        parts.append(
+                            f"array metadata restored ({', '.join(result['restored'][:4])})"
+                        )
                     if result["created"]:
                         parts.append("t and the truth profile rewritten")
                     if result["shards"]:
-                        parts.append(f"shard{'s' if len(result['shards']) > 1 else ''} "
-                                     f"{', '.join(map(str, result['shards']))} to recompute")
+                        parts.append(
+                            f"shard{'s' if len(result['shards']) > 1 else ''} "
+                            f"{', '.join(map(str, result['shards']))} to recompute"
+                        )
                     print(f"{run_dir}: repairing: {'; '.join(parts)}", flush=True)
                 else:
                     print(f"{run_dir}: no storage damage found", flush=True)
@@ -337,13 +444,16 @@ def _resume(args) -> Path:
                 damage = check_store(run_dir, writer.meta, full=True)
                 if damage:
                     raise StoreDamage(run_dir, damage)
-            writer.meta = read_meta(run_dir)         # a repair marks the run incomplete
+            writer.meta = read_meta(run_dir)  # a repair marks the run incomplete
             done = len(writer.done_shards())
             if writer.meta.get("complete"):
                 if not args.repair:
                     print(f"{run_dir}: already complete ({done} shards, every chunk verified)")
                 return run_dir
-            print(f"{run_dir}: resuming, {done} of {len(writer.shards)} shards already done", flush=True)
+            print(
+                f"{run_dir}: resuming, {done} of {len(writer.shards)} shards already done",
+                flush=True,
+            )
             client, cluster = _connect(args)
             _complete(writer, args, client, device=None if args.device == "auto" else args.device)
     finally:
@@ -367,25 +477,43 @@ def _complete(writer, args, client, *, device) -> None:
         if client is not None:
             from .distributed import complete_run_dask
 
-            complete_run_dask(writer, workers=args.workers, scheduler=args.scheduler, client=client,
-                              device=None if device in (None, "auto") else device, progress=not args.quiet)
+            complete_run_dask(
+                writer,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                client=client,
+                device=None if device in (None, "auto") else device,
+                progress=not args.quiet,
+            )
         else:
             runner.complete_run(writer, device=device, progress=not args.quiet)
     except RunInterrupted as exc:
         if exc.complete:
-            print(f"\ninterrupted after the last shard completed: {run_dir} is complete", file=sys.stderr)
+            print(
+                f"\ninterrupted after the last shard completed: {run_dir} is complete",
+                file=sys.stderr,
+            )
         else:
-            print(f"\ninterrupted: {exc.done} of {exc.total} shards are complete and kept (the shards in flight "
-                  f"{exc.how}); finish with `fleetins run --resume {run_dir}`", file=sys.stderr)
+            print(
+                f"\ninterrupted: {exc.done} of {exc.total} shards are complete and kept (the "
+                "shards in flight "
+                f"{exc.how}); finish with `fleetins run --resume {run_dir}`",
+                file=sys.stderr,
+            )
         raise _Exit(EXIT_INTERRUPTED) from None
     except DomainError as exc:
         raise CliError(f"{exc} (the run stops: {_kept(writer)})") from None
     except OSError as exc:
         if exc.errno == errno.ENOSPC:
-            raise CliError(f"{describe_os_error(exc)}: the run stops and {_kept(writer)}; free some space, then "
-                           f"`fleetins run --resume {run_dir}` finishes it") from None
-        raise CliError(f"{describe_os_error(exc)}: the run stops and {_kept(writer)}; `fleetins run --resume "
-                       f"{run_dir}` finishes it") from None
+            raise CliError(
+                f"{describe_os_error(exc)}: the run stops and {_kept(writer)}; free some space, "
+                "then "
+                f"`fleetins run --resume {run_dir}` finishes it"
+            ) from None
+        raise CliError(
+            f"{describe_os_error(exc)}: the run stops and {_kept(writer)}; `fleetins run --resume "
+            f"{run_dir}` finishes it"
+        ) from None
 
 
 def _kept(writer) -> str:
@@ -397,8 +525,11 @@ def _print_summary(run_dir: Path) -> None:
     from .runner import final_error_summary
 
     summary = final_error_summary(run_dir)
-    criteria = (f"horizontal > {DIVERGED_HORIZ_M / 1e3:g} km, vertical > {DIVERGED_VERTICAL_M / 1e3:g} km or "
-                f"attitude > {DIVERGED_ATTITUDE_RAD:g} rad at the end")
+    criteria = (
+        f"horizontal > {DIVERGED_HORIZ_M / 1e3:g} km, vertical > {DIVERGED_VERTICAL_M / 1e3:g} "
+        "km or "
+        f"attitude > {DIVERGED_ATTITUDE_RAD:g} rad at the end"
+    )
     print(f"\nfinal errors ({run_dir})")
     print(f"  {'channel':<9}{'unit':>8}{'median':>14}{'p95':>14}")
     for ch, unit, med, p95 in summary["rows"]:
@@ -407,8 +538,10 @@ def _print_summary(run_dir: Path) -> None:
         print("  horiz by sweep value (m; the rows above pool every value):")
         for label, a, b, med, p95 in summary["sweep"]:
             print(f"    {label:<24} ships {a}-{b - 1}: median {med:.5g}, p95 {p95:.5g}")
-    for key, what in (("nonfinite", "with a non-finite error, left out of the median and p95"),
-                      ("diverged", f"diverged ({criteria})")):
+    for key, what in (
+        ("nonfinite", "with a non-finite error, left out of the median and p95"),
+        ("diverged", f"diverged ({criteria})"),
+    ):
         ships = summary[key]
         if ships:
             shown = ", ".join(map(str, ships[:10])) + (", ..." if len(ships) > 10 else "")
@@ -437,7 +570,9 @@ def _report(run_dir, out, memory, progress: bool = True) -> dict:
 def cmd_export_imu(args) -> int:
     from .export import export_imu
 
-    for path in export_imu(args.run_dir, args.ship, args.out, truth_every=args.truth_every, layout=args.layout):
+    for path in export_imu(
+        args.run_dir, args.ship, args.out, truth_every=args.truth_every, layout=args.layout
+    ):
         print(path)
     return 0
 
@@ -447,7 +582,12 @@ def cmd_report(args) -> int:
         raise CliError(f"--memory must be a positive number of MiB, got {args.memory}")
     if args.out is not None and not args.out.strip():
         raise CliError("--out: empty path (leave --out out for RUN_DIR/report)")
-    _report(args.run_dir, args.out, None if args.memory is None else args.memory << 20, progress=not args.quiet)
+    _report(
+        args.run_dir,
+        args.out,
+        None if args.memory is None else args.memory << 20,
+        progress=not args.quiet,
+    )
     return 0
 
 
@@ -461,12 +601,24 @@ def cmd_bench(args) -> int:
     from .bench import bench_command
 
     sizes = ",".join(map(str, args.sizes)) if args.sizes else None
-    return bench_command(device=args.device, as_json=args.json, sizes=sizes, duration=args.duration, truth=args.truth,
-                         scenario=scenario_path(args.scenario) if args.scenario else None)
+    return bench_command(
+        device=args.device,
+        as_json=args.json,
+        sizes=sizes,
+        duration=args.duration,
+        truth=args.truth,
+        scenario=scenario_path(args.scenario) if args.scenario else None,
+    )
 
 
-COMMANDS = {"run": cmd_run, "check": cmd_check, "export-imu": cmd_export_imu, "report": cmd_report,
-            "covariance": cmd_covariance, "bench": cmd_bench}
+COMMANDS = {
+    "run": cmd_run,
+    "check": cmd_check,
+    "export-imu": cmd_export_imu,
+    "report": cmd_report,
+    "covariance": cmd_covariance,
+    "bench": cmd_bench,
+}
 
 if __name__ == "__main__":
     sys.exit(main())

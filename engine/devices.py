@@ -1,8 +1,9 @@
-"""Warp start-up and device policy: which devices a run uses, how many CPU threads, kernels loaded once.
+"""Warp start-up and device policy: which devices a run uses, how many CPU threads, kernels loaded
+once.
 
-A CPU launch is a serial loop in the calling thread that releases the GIL, so a fleet uses every core by running
-shards from a thread pool (one thread per core); on GPUs, one shard stream per device.
-"""
+A CPU launch is a serial loop in the calling thread that releases the GIL, so a fleet uses every
+core by running shards from a thread pool (one thread per core); on GPUs, one shard stream per
+device."""
 
 from __future__ import annotations
 
@@ -32,8 +33,8 @@ def warp():
 
 
 def _init_without_driver_warning(wp) -> None:
-    """wp.init() from native code warns on stderr when a host has no NVIDIA driver; that is the normal CPU case,
-    so the line is dropped and anything else is passed on."""
+    """wp.init() from native code warns on stderr when a host has no NVIDIA driver; that is the
+    normal CPU case, so the line is dropped and anything else is passed on."""
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile() as captured:
@@ -68,7 +69,9 @@ def resolve_devices(device: str | None) -> list[str]:
         return cuda
     if device.startswith("cuda:"):
         if device not in cuda:
-            raise RunError(f"--device {device}: not available (CUDA devices: {', '.join(cuda) or 'none'})")
+            raise RunError(
+                f"--device {device}: not available (CUDA devices: {', '.join(cuda) or 'none'})"
+            )
         return [device]
     raise RunError(f"--device {device}: expected auto, cpu, cuda or cuda:K")
 
@@ -81,8 +84,8 @@ def cpu_threads() -> int:
 
 
 def load_kernels(devices: list[str]) -> None:
-    """Compile/load the fleet module once before threads launch it concurrently (the shared truth always runs on
-    the CPU, so the CPU is loaded too)."""
+    """Compile/load the fleet module once before threads launch it concurrently (the shared truth
+    always runs on the CPU, so the CPU is loaded too)."""
     wp = warp()
     from fleetins.kernels import fleet
 
@@ -94,8 +97,8 @@ _kernel_lock = threading.Lock()
 
 
 def load_kernel(kernel, device: str) -> None:
-    """Compile/load the module of one kernel (a variant in a module of its own) once, whichever shard thread asks
-    first; the others wait for it instead of compiling it again concurrently."""
+    """Compile/load the module of one kernel (a variant in a module of its own) once, whichever
+    shard thread asks first; the others wait for it instead of compiling it again concurrently."""
     wp = warp()
     with _kernel_lock:
         wp.load_module(kernel.module, device=device)

@@ -1,21 +1,26 @@
-"""Export a recorded ship for other tools: its measured and error-free increments and the truth trajectory at IMU
-rate, as CSV, NPZ or the pyins layout, streamed block by block (memory bounded by the block, not the run).
+"""Export a recorded ship for other tools: its measured and error-free increments and the truth
+trajectory at IMU rate, as CSV, NPZ or the pyins layout, streamed block by block (memory bounded by
+the block, not the run).
 
 Files for `--out F.csv` (layout "fleetins"):
-    F.csv          one row per sub-sample k = 1 .. 2*steps: t_s (end of the sub-interval), the measured increments
-                   dtheta_{x,y,z}_rad, dv_{x,y,z}_m_s, and the error-free ones dtheta_true_*, dv_true_* (FRD body)
-    F.truth.csv    the truth at t = 0 and at every `truth_every`-th sub-sample end: t_s, lat_rad, lon_rad, h_m,
+    F.csv          one row per sub-sample k = 1 .. 2*steps: t_s (end of the sub-interval), the
+    measured increments
+                   dtheta_{x,y,z}_rad, dv_{x,y,z}_m_s, and the error-free ones dtheta_true_*,
+                   dv_true_* (FRD body)
+    F.truth.csv    the truth at t = 0 and at every `truth_every`-th sub-sample end: t_s, lat_rad,
+    lon_rad, h_m,
                    vel_{n,e,d}_m_s, roll_rad, pitch_rad, heading_rad
-    F.csv.json     what the columns mean, units, frames, the initial state and how to replay the increments
-`--out F.npz`: the same arrays in one NumPy archive (t, dtheta, dv, dtheta_true, dv_true, truth_t, and truth:
-(samples, 9) in the column order of F.truth.csv),
-plus F.npz.json. Layout "pyins": F.csv holds `time, theta_x, theta_y, theta_z, dv_x, dv_y, dv_z` (measured
-increments, rad and m/s) and F.trajectory.csv `time, lat, lon, alt, VN, VE, VD, roll, pitch, heading` (degrees,
-m, m/s): the column names and units of pyins' IMU increments and Trajectory tables.
+    F.csv.json     what the columns mean, units, frames, the initial state and how to replay the
+    increments
+`--out F.npz`: the same arrays in one NumPy archive (t, dtheta, dv, dtheta_true, dv_true, truth_t,
+and truth: (samples, 9) in the column order of F.truth.csv), plus F.npz.json. Layout "pyins": F.csv
+holds `time, theta_x, theta_y, theta_z, dv_x, dv_y, dv_z` (measured increments, rad and m/s) and
+F.trajectory.csv `time, lat, lon, alt, VN, VE, VD, roll, pitch, heading` (degrees, m, m/s): the
+column names and units of pyins' IMU increments and Trajectory tables.
 
-Values are written with the shortest representation that round-trips float64 (0.003, not 0.0030000000000000001).
-The truth is recomputed from the stored scenario by the same trajectory kernel the run used, bit for bit.
-"""
+Values are written with the shortest representation that round-trips float64 (0.003, not
+0.0030000000000000001). The truth is recomputed from the stored scenario by the same trajectory
+kernel the run used, bit for bit."""
 
 from __future__ import annotations
 
@@ -29,19 +34,46 @@ from .physics.channels import STATE_CHANNELS
 from .store import StoreError, atomic_file, load_run
 
 LAYOUTS = ("fleetins", "pyins")
-CSV_BLOCK = 1 << 16                  # sub-samples per written block (CSV, NPZ and the truth)
+CSV_BLOCK = 1 << 16  # sub-samples per written block (CSV, NPZ and the truth)
 AXES = ("x", "y", "z")
-COLUMNS = ("t_s", *(f"dtheta_{a}_rad" for a in AXES), *(f"dv_{a}_m_s" for a in AXES),
-           *(f"dtheta_true_{a}_rad" for a in AXES), *(f"dv_true_{a}_m_s" for a in AXES))
-TRUTH_COLUMNS = ("t_s", "lat_rad", "lon_rad", "h_m", "vel_n_m_s", "vel_e_m_s", "vel_d_m_s", "roll_rad", "pitch_rad",
-                 "heading_rad")
+COLUMNS = (
+    "t_s",
+    *(f"dtheta_{a}_rad" for a in AXES),
+    *(f"dv_{a}_m_s" for a in AXES),
+    *(f"dtheta_true_{a}_rad" for a in AXES),
+    *(f"dv_true_{a}_m_s" for a in AXES),
+)
+TRUTH_COLUMNS = (
+    "t_s",
+    "lat_rad",
+    "lon_rad",
+    "h_m",
+    "vel_n_m_s",
+    "vel_e_m_s",
+    "vel_d_m_s",
+    "roll_rad",
+    "pitch_rad",
+    "heading_rad",
+)
 INCREMENT_ARRAYS = ("t", "dtheta", "dv", "dtheta_true", "dv_true")
 PYINS_IMU_COLUMNS = ("time", "theta_x", "theta_y", "theta_z", "dv_x", "dv_y", "dv_z")
-PYINS_TRAJECTORY_COLUMNS = ("time", "lat", "lon", "alt", "VN", "VE", "VD", "roll", "pitch", "heading")
+PYINS_TRAJECTORY_COLUMNS = (
+    "time",
+    "lat",
+    "lon",
+    "alt",
+    "VN",
+    "VE",
+    "VD",
+    "roll",
+    "pitch",
+    "heading",
+)
 
 
 def initial_state(run, ship: int) -> dict:
-    """Truth at t = 0 of one ship: lat, lon (rad), h (m), vel_n/e/d (m/s), roll, pitch, heading (rad)."""
+    """Truth at t = 0 of one ship: lat, lon (rad), h (m), vel_n/e/d (m/s), roll, pitch, heading
+    (rad)."""
     return {ch: float(run.read(f"truth/{ch}", (ship, 0))) for ch in STATE_CHANNELS}
 
 
@@ -55,7 +87,10 @@ def _increment_blocks(run, ship: int):
     hs = 0.5 * float(run.meta["dt"])
     for k0 in range(0, n, CSV_BLOCK):
         k1 = min(n, k0 + CSV_BLOCK)
-        measured, true = run.imu(ship, samples=slice(k0, k1)), run.imu(ship, true=True, samples=slice(k0, k1))
+        measured, true = (
+            run.imu(ship, samples=slice(k0, k1)),
+            run.imu(ship, true=True, samples=slice(k0, k1)),
+        )
         yield (np.arange(k0 + 1, k1 + 1) * hs, *measured, *true)
 
 
@@ -69,7 +104,7 @@ def _truth_blocks(run, ship: int, every: int):
 
 def _wrap_degrees(rpy: np.ndarray) -> np.ndarray:
     deg = np.degrees(rpy)
-    deg[:, 2] = np.mod(deg[:, 2], 360.0)     # pyins headings in [0, 360)
+    deg[:, 2] = np.mod(deg[:, 2], 360.0)  # pyins headings in [0, 360)
     return deg
 
 
@@ -84,14 +119,17 @@ def _write_csv(path: Path, header, blocks) -> int:
 
 
 class _NpzWriter:
-    """An .npz archive written array by array and block by block (no array is held whole in memory)."""
+    """An .npz archive written array by array and block by block (no array is held whole in
+    memory)."""
 
     def __init__(self, f):
         self.zip = zipfile.ZipFile(f, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True)
 
     def array(self, name: str, shape: tuple, blocks) -> None:
         with self.zip.open(f"{name}.npy", mode="w", force_zip64=True) as out:
-            np.lib.format.write_array_header_1_0(out, {"descr": "<f8", "fortran_order": False, "shape": shape})
+            np.lib.format.write_array_header_1_0(
+                out, {"descr": "<f8", "fortran_order": False, "shape": shape}
+            )
             for block in blocks:
                 out.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
 
@@ -99,8 +137,11 @@ class _NpzWriter:
         self.zip.close()
 
 
-def export_imu(run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "fleetins") -> list[Path]:
-    """Write the export files of one recorded ship; returns their paths (the JSON description last)."""
+def export_imu(
+    run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "fleetins"
+) -> list[Path]:
+    """Write the export files of one recorded ship; returns their paths (the JSON description
+    last)."""
     out = Path(out)
     if out.suffix not in (".csv", ".npz"):
         raise StoreError(f"{out}: --out must end in .csv or .npz")
@@ -111,12 +152,16 @@ def export_imu(run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "
     if out.is_dir():
         raise StoreError(f"{out}: --out is a directory")
     if int(truth_every) < 1:
-        raise StoreError(f"--truth-every {truth_every}: must be >= 1 (sub-samples between truth rows)")
+        raise StoreError(
+            f"--truth-every {truth_every}: must be >= 1 (sub-samples between truth rows)"
+        )
     run = load_run(run_dir)
     if ship not in run.recorded_ships:
         recorded = ",".join(map(str, run.recorded_ships)) or "none"
-        raise StoreError(f"{run_dir}: ship {ship} was not recorded (recorded: {recorded}); re-run the scenario "
-                         f"with --record-imu {ship} (same seed: the ship's numbers are the same)")
+        raise StoreError(
+            f"{run_dir}: ship {ship} was not recorded (recorded: {recorded}); re-run the scenario "
+            f"with --record-imu {ship} (same seed: the ship's numbers are the same)"
+        )
     dt = float(run.meta["dt"])
     n = int(run.root["imu/dtheta"].shape[1])
     n_truth = n // truth_every + 1
@@ -127,28 +172,50 @@ def export_imu(run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "
         with atomic_file(out, "wb") as f:
             npz = _NpzWriter(f)
             for j, name in enumerate(INCREMENT_ARRAYS):
-                npz.array(name, (n,) if name == "t" else (n, 3), (b[j] for b in _increment_blocks(run, ship)))
+                npz.array(
+                    name,
+                    (n,) if name == "t" else (n, 3),
+                    (b[j] for b in _increment_blocks(run, ship)),
+                )
             # the times are known; the truth itself is computed once, all nine channels a row
             npz.array("truth_t", (n_truth,), [np.arange(n_truth) * (truth_every * 0.5 * dt)])
-            npz.array("truth", (n_truth, len(STATE_CHANNELS)), (v for _, v in _truth_blocks(run, ship, truth_every)))
+            npz.array(
+                "truth",
+                (n_truth, len(STATE_CHANNELS)),
+                (v for _, v in _truth_blocks(run, ship, truth_every)),
+            )
             npz.array("dt", (), [np.float64(dt)])
             npz.close()
         written.append(out)
-        files = {"arrays": [*INCREMENT_ARRAYS, "truth_t", "truth", "dt"],
-                 "truth_columns": list(STATE_CHANNELS)}
+        files = {
+            "arrays": [*INCREMENT_ARRAYS, "truth_t", "truth", "dt"],
+            "truth_columns": list(STATE_CHANNELS),
+        }
     elif layout == "pyins":
         traj = out.with_name(out.stem + ".trajectory.csv")
-        _write_csv(out, PYINS_IMU_COLUMNS, (np.column_stack([t, th, v]) for t, th, v, _, _ in
-                                           _increment_blocks(run, ship)))
-        _write_csv(traj, PYINS_TRAJECTORY_COLUMNS,
-                   (np.column_stack([t, np.degrees(s[:, :2]), s[:, 2:6], _wrap_degrees(s[:, 6:9])])
-                    for t, s in _truth_blocks(run, ship, truth_every)))
+        _write_csv(
+            out,
+            PYINS_IMU_COLUMNS,
+            (np.column_stack([t, th, v]) for t, th, v, _, _ in _increment_blocks(run, ship)),
+        )
+        _write_csv(
+            traj,
+            PYINS_TRAJECTORY_COLUMNS,
+            (
+                np.column_stack([t, np.degrees(s[:, :2]), s[:, 2:6], _wrap_degrees(s[:, 6:9])])
+                for t, s in _truth_blocks(run, ship, truth_every)
+            ),
+        )
         written += [out, traj]
         files = {out.name: list(PYINS_IMU_COLUMNS), traj.name: list(PYINS_TRAJECTORY_COLUMNS)}
     else:
         truth = out.with_name(out.stem + ".truth.csv")
         _write_csv(out, COLUMNS, (np.column_stack(b) for b in _increment_blocks(run, ship)))
-        _write_csv(truth, TRUTH_COLUMNS, (np.column_stack([t, s]) for t, s in _truth_blocks(run, ship, truth_every)))
+        _write_csv(
+            truth,
+            TRUTH_COLUMNS,
+            (np.column_stack([t, s]) for t, s in _truth_blocks(run, ship, truth_every)),
+        )
         written += [out, truth]
         files = {out.name: list(COLUMNS), truth.name: list(TRUTH_COLUMNS)}
     info = describe(run, ship, layout, truth_every, n, n_truth, init, files)
@@ -161,29 +228,63 @@ def export_imu(run_dir, ship: int, out, *, truth_every: int = 1, layout: str = "
 def describe(run, ship, layout, truth_every, n, n_truth, init, files) -> dict:
     dt = float(run.meta["dt"])
     pyins = layout == "pyins"
-    own = run.meta                   # a sweep: the algorithm and vertical channel of the ship's own value
+    own = run.meta  # a sweep: the algorithm and vertical channel of the ship's own value
     sweep = run.meta.get("sweep")
     if sweep is not None:
         own = sweep["scenarios"][int(ship) // int(sweep["ships_per_value"])]
-    extra = {} if sweep is None else {"sweep_value": sweep["labels"][int(ship) // int(sweep["ships_per_value"])],
-                                      "sweep_keys": sweep["keys"]}
+    extra = (
+        {}
+        if sweep is None
+        else {
+            "sweep_value": sweep["labels"][int(ship) // int(sweep["ships_per_value"])],
+            "sweep_keys": sweep["keys"],
+        }
+    )
     return {
-        "ship": ship, "dt": dt, "sub_interval": 0.5 * dt, "sub_samples": n, "truth_every": truth_every,
-        "truth_samples": n_truth, "layout": layout, "files": files,
-        "frames": {"body": "FRD (x bow, y starboard, z down)", "navigation": "NED",
-                   "euler": "ZYX: C_b^n = Rz(heading) Ry(pitch) Rx(roll)"},
-        "units": ({"time": "s (end of each sub-interval)", "theta": "rad", "dv": "m/s", "lat/lon": "deg",
-                   "alt": "m", "VN/VE/VD": "m/s", "roll/pitch/heading": "deg, heading in [0, 360)"} if pyins else
-                  {"t_s": "s (end of each sub-interval; truth rows: at that instant)", "*_rad": "rad",
-                   "*_m_s": "m/s", "h_m": "m above the WGS-84 ellipsoid"}),
-        "increments": "measured = with this ship's sensor errors; true = error-free integrals of the truth's body "
-                      "rate and specific force over each sub-interval",
-        "initial_state": init, "algorithm": own.get("algorithm"),
-        "vertical_channel": own.get("vertical_channel"), "seed": run.meta.get("seed"), **extra,
+        "ship": ship,
+        "dt": dt,
+        "sub_interval": 0.5 * dt,
+        "sub_samples": n,
+        "truth_every": truth_every,
+        "truth_samples": n_truth,
+        "layout": layout,
+        "files": files,
+        "frames": {
+            "body": "FRD (x bow, y starboard, z down)",
+            "navigation": "NED",
+            "euler": "ZYX: C_b^n = Rz(heading) Ry(pitch) Rx(roll)",
+        },
+        "units": (
+            {
+                "time": "s (end of each sub-interval)",
+                "theta": "rad",
+                "dv": "m/s",
+                "lat/lon": "deg",
+                "alt": "m",
+                "VN/VE/VD": "m/s",
+                "roll/pitch/heading": "deg, heading in [0, 360)",
+            }
+            if pyins
+            else {
+                "t_s": "s (end of each sub-interval; truth rows: at that instant)",
+                "*_rad": "rad",
+                "*_m_s": "m/s",
+                "h_m": "m above the WGS-84 ellipsoid",
+            }
+        ),
+        "increments": "measured = with this ship's sensor errors; true = error-free integrals of "
+        "the truth's body "
+        "rate and specific force over each sub-interval",
+        "initial_state": init,
+        "algorithm": own.get("algorithm"),
+        "vertical_channel": own.get("vertical_channel"),
+        "seed": run.meta.get("seed"),
+        **extra,
         "scenario": run.meta.get("scenario", {}).get("name"),
-        "replay": "fleetins.engine.mechanize(dtheta, dv, dt, *initial lat lon h, vel, rpy, algorithm=..., "
-                  "vertical=..., decimate=output_every); for vertical 'truth' pass h_ref and vd_ref, the truth "
-                  "h and vel_d at the end of every update (truth rows 2, 4, ... with truth_every = 1)",
+        "replay": "fleetins.engine.mechanize(dtheta, dv, dt, *initial lat lon h, vel, rpy, "
+        "algorithm=..., "
+        "vertical=..., decimate=output_every); for vertical 'truth' pass h_ref and vd_ref, the "
+        "truth "
+        "h and vel_d at the end of every update (truth rows 2, 4, ... with truth_every = 1)",
         "output_every": run.meta.get("output_every"),
     }
-

@@ -1,13 +1,14 @@
-"""The Fleet: one shard's ships on one device, the object every run, benchmark, test and the truth profile use.
+"""The Fleet: one shard's ships on one device, the object every run, benchmark, test and the truth
+profile use.
 
     fleet = Fleet(sc, ship0, ship1, device, truth="per-ship", chunk_epochs=8, record_ships=(3,))
-    fleet.start()                   # t = 0: truth, the INS initialised at the truth, epoch 0 in the buffer
+    fleet.start()                   # t = 0: truth, the INS initialised at the truth, epoch 0 in the
+    buffer
     fleet.advance(step0, n_steps)   # n_steps updates from step0; epochs land in fleet.output.epochs
 
-It owns the device arrays: the model structs (Motion, ImuModel, RunConfig), the carried FleetState and the
-FleetOutput buffers, plus, in shared-truth mode, the CPU truth that every ship thread reads. Chunking the time
-loop into advances changes nothing: the state is carried bit-exactly.
-"""
+It owns the device arrays: the model structs (Motion, ImuModel, RunConfig), the carried FleetState
+and the FleetOutput buffers, plus, in shared-truth mode, the CPU truth that every ship thread reads.
+Chunking the time loop into advances changes nothing: the state is carried bit-exactly."""
 
 from __future__ import annotations
 
@@ -15,27 +16,42 @@ import numpy as np
 
 from .devices import load_kernel, warp
 from .errors import RunError
-from .parameters import (build_config, build_imu, build_motion, draw_dispersion, draw_initial_errors, draw_sensors,
-                         drawn_in_blocks, motion_kind, ship_ids)
+from .parameters import (
+    build_config,
+    build_imu,
+    build_motion,
+    draw_dispersion,
+    draw_initial_errors,
+    draw_sensors,
+    drawn_in_blocks,
+    motion_kind,
+    ship_ids,
+)
 from .physics.channels import N_OUTPUT_CHANNELS, aided_channels
 from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
 from .scenario import Scenario
 
-PROFILE_INTERVAL = 0.1          # s, truth profile of ship 0 for the covariance analysis
+PROFILE_INTERVAL = 0.1  # s, truth profile of ship 0 for the covariance analysis
 TRUTH_MODES = ("auto", "shared", "per-ship")
 
 
 def shared_trajectory(sc: Scenario) -> bool:
-    """True when every ship follows the same trajectory (no phase randomisation, no dispersion, a sea with the
-    same phases for the fleet) and no filter or damping runs (the aided and damped kernels read each ship's own
-    truth at its fixes); for
-    a sweep, when that holds within every value's block (each block then has one truth of its own)."""
+    """True when every ship follows the same trajectory (no phase randomisation, no dispersion, a
+    sea with the same phases for the fleet) and no filter or damping runs (the aided and damped
+    kernels read each ship's own truth at its fixes); for a sweep, when that holds within every
+    value's block (each block then has one truth of its own)."""
     if sc.sweep is not None:
         return all(shared_trajectory(block) for block in sc.sweep.scenarios)
     same_sea = sc.sea is None or sc.sea.phases == "fleet"
-    return sc.sway_phase == "fixed" and sc.course_sigma == 0.0 and sc.position_sigma == 0.0 and same_sea \
-        and not sc.aided and sc.damping is None
+    return (
+        sc.sway_phase == "fixed"
+        and sc.course_sigma == 0.0
+        and sc.position_sigma == 0.0
+        and same_sea
+        and not sc.aided
+        and sc.damping is None
+    )
 
 
 def truth_mode(sc: Scenario, requested: str = "auto") -> str:
@@ -44,16 +60,21 @@ def truth_mode(sc: Scenario, requested: str = "auto") -> str:
     if requested == "auto":
         return "shared" if shared_trajectory(sc) else "per-ship"
     if requested == "shared" and (sc.aided or sc.damping is not None):
-        raise RunError("--truth shared: the aided and damped kernels integrate each ship's truth (use per-ship or "
-                       "auto)")
+        raise RunError(
+            "--truth shared: the aided and damped kernels integrate each ship's truth (use "
+            "per-ship or "
+            "auto)"
+        )
     if requested == "shared" and not shared_trajectory(sc):
-        raise RunError("--truth shared: ships follow different trajectories (random phases or dispersion)")
+        raise RunError(
+            "--truth shared: ships follow different trajectories (random phases or dispersion)"
+        )
     return requested
 
 
 class SharedTruthSource:
-    """One truth for the whole shard, integrated on the CPU (so that every device sees the same truth bits) one
-    time chunk at a time and copied to the fleet's device."""
+    """One truth for the whole shard, integrated on the CPU (so that every device sees the same
+    truth bits) one time chunk at a time and copied to the fleet's device."""
 
     def __init__(self, sc: Scenario, device: str, chunk_steps: int, chunk_epochs: int):
         wp = warp()
@@ -75,16 +96,29 @@ class SharedTruthSource:
         wp = warp()
         from fleetins.kernels.fleet import truth_chunk
 
-        wp.launch(truth_chunk, dim=1, device="cpu", inputs=[self.motion, self.truth, step0, n_steps,
-                                                           self.sc.output_every, 0.5 * self.sc.dt, self.host])
+        wp.launch(
+            truth_chunk,
+            dim=1,
+            device="cpu",
+            inputs=[
+                self.motion,
+                self.truth,
+                step0,
+                n_steps,
+                self.sc.output_every,
+                0.5 * self.sc.dt,
+                self.host,
+            ],
+        )
         wp.copy(self.device.steps, self.host.steps)
         wp.copy(self.device.epochs, self.host.epochs)
         return self.device
 
 
 def advance_kernel_for(sc: Scenario, truth: str):
-    """The advance kernel of a scenario, the one place it is chosen: aided, damped or free-inertial, built for the
-    scenario's strapdown algorithm, sensor model and, with per-ship truth, its kind of motion."""
+    """The advance kernel of a scenario, the one place it is chosen: aided, damped or free-inertial,
+    built for the scenario's strapdown algorithm, sensor model and, with per-ship truth, its kind of
+    motion."""
     from fleetins.kernels.fleet import advance_kernel
 
     full = uses_full_model(sc.gyro, sc.accel)
@@ -103,8 +137,17 @@ def advance_kernel_for(sc: Scenario, truth: str):
 class Fleet:
     """Ships [ship0, ship1) of a scenario on one device (see the module docstring)."""
 
-    def __init__(self, sc: Scenario, ship0: int, ship1: int, device: str = "cpu", *, truth: str = "per-ship",
-                 chunk_epochs: int = 1, record_ships=()):
+    def __init__(
+        self,
+        sc: Scenario,
+        ship0: int,
+        ship1: int,
+        device: str = "cpu",
+        *,
+        truth: str = "per-ship",
+        chunk_epochs: int = 1,
+        record_ships=(),
+    ):
         wp = warp()
         from fleetins.kernels.fleet import FleetOutput, FleetState
         from fleetins.kernels.imu import SensorState
@@ -114,18 +157,26 @@ class Fleet:
         if truth not in ("shared", "per-ship"):
             raise RunError(f"Fleet: truth must be 'shared' or 'per-ship', got {truth!r}")
         try:
-            sc = sc.for_ships(ship0, ship1)      # a sweep: the one value's scenario these ships run
+            sc = sc.for_ships(ship0, ship1)  # a sweep: the one value's scenario these ships run
         except ValueError as exc:
             raise RunError(f"Fleet: {exc}; give one Fleet per value") from None
         if truth == "shared" and (sc.aided or sc.damping is not None):
             raise RunError("Fleet: the aided and damped kernels need per-ship truth")
-        self.sc, self.ship0, self.ship1, self.device, self.truth = sc, int(ship0), int(ship1), device, truth
+        self.sc, self.ship0, self.ship1, self.device, self.truth = (
+            sc,
+            int(ship0),
+            int(ship1),
+            device,
+            truth,
+        )
         self.ships = n = self.ship1 - self.ship0
         self.chunk_epochs = int(chunk_epochs)
         self.record_ships = tuple(int(s) for s in record_ships)
         ids = ship_ids(self.ship0, self.ship1)
         self.sensors = drawn_in_blocks(draw_sensors, sc, ids)
-        self.full_sensor_model = uses_full_model(sc.gyro, sc.accel)   # the kernels with kernels/imu.py sense_full
+        self.full_sensor_model = uses_full_model(
+            sc.gyro, sc.accel
+        )  # the kernels with kernels/imu.py sense_full
         every = sc.output_every
         with wp.ScopedDevice(device):
             self.motion = build_motion(sc, drawn_in_blocks(draw_dispersion, sc, ids), device)
@@ -139,7 +190,9 @@ class Fleet:
             for k, s in enumerate(self.record_ships):
                 slots[s - self.ship0] = k
             self.output = FleetOutput()
-            channels = N_OUTPUT_CHANNELS + (len(aided_channels(sc.filter.scale_factor_states)) if sc.aided else 0)
+            channels = N_OUTPUT_CHANNELS + (
+                len(aided_channels(sc.filter.scale_factor_states)) if sc.aided else 0
+            )
             self.output.epochs = wp.empty((channels, self.chunk_epochs, n), dtype=wp.float64)
             self.filter_model = self.filter = None
             if sc.aided:
@@ -163,58 +216,104 @@ class Fleet:
                 self.damping_state = wp.zeros(n, dtype=DampingState)
             self.output.record_slot = wp.array(slots, dtype=wp.int32)
             samples = 2 * self.chunk_epochs * every if self.record_ships else 1
-            self.output.record = wp.empty((max(1, len(self.record_ships)), samples, 12), dtype=wp.float64)
-        self.shared = (SharedTruthSource(sc, device, self.chunk_epochs * every, self.chunk_epochs)
-                       if truth == "shared" else None)
+            self.output.record = wp.empty(
+                (max(1, len(self.record_ships)), samples, 12), dtype=wp.float64
+            )
+        self.shared = (
+            SharedTruthSource(sc, device, self.chunk_epochs * every, self.chunk_epochs)
+            if truth == "shared"
+            else None
+        )
         # benchmarks may swap in a variant
         self.motion_kind = motion_kind(sc)
         self.kernel = advance_kernel_for(sc, truth)
         load_kernel(self.kernel, device)
-        self.block_dim = 128   # measured on an H100: shared kernel 8.96e9 vs 7.56e9 ship-steps/s at 256, same bits
+        # measured on an H100: shared kernel 8.96e9 vs 7.56e9 ship-steps/s at 256, same bits
+        self.block_dim = 128
 
     def start(self) -> None:
-        """Every ship at t = 0 (truth, INS at the truth); epoch 0 is written to row 0 of the epoch buffer."""
+        """Every ship at t = 0 (truth, INS at the truth); epoch 0 is written to row 0 of the epoch
+        buffer."""
         wp = warp()
         from fleetins.kernels.fleet import fleet_init
 
-        wp.launch(fleet_init, dim=self.ships, device=self.device, inputs=[self.motion, self.state, self.output])
+        wp.launch(
+            fleet_init,
+            dim=self.ships,
+            device=self.device,
+            inputs=[self.motion, self.state, self.output],
+        )
         if self.sc.initial_error is not None:
             from fleetins.kernels.fleet import apply_initial_error
 
-            errors = wp.array(draw_initial_errors(self.sc, ship_ids(self.ship0, self.ship1)), dtype=wp.float64,
-                              device=self.device)
-            wp.launch(apply_initial_error, dim=self.ships, device=self.device,
-                      inputs=[self.state, errors, self.output])
+            errors = wp.array(
+                draw_initial_errors(self.sc, ship_ids(self.ship0, self.ship1)),
+                dtype=wp.float64,
+                device=self.device,
+            )
+            wp.launch(
+                apply_initial_error,
+                dim=self.ships,
+                device=self.device,
+                inputs=[self.state, errors, self.output],
+            )
         if self.full_sensor_model:
             from fleetins.kernels.fleet import sensor_init
 
-            wp.launch(sensor_init, dim=self.ships, device=self.device, inputs=[self.imu, self.state.sensor])
+            wp.launch(
+                sensor_init,
+                dim=self.ships,
+                device=self.device,
+                inputs=[self.imu, self.state.sensor],
+            )
         if self.filter is not None:
             from fleetins.kernels.fleet import filter_init
 
-            wp.launch(filter_init, dim=self.ships, device=self.device,
-                      inputs=[self.imu, self.config, self.filter_model, self.state, self.filter, self.output])
+            wp.launch(
+                filter_init,
+                dim=self.ships,
+                device=self.device,
+                inputs=[
+                    self.imu,
+                    self.config,
+                    self.filter_model,
+                    self.state,
+                    self.filter,
+                    self.output,
+                ],
+            )
 
     def advance(self, step0: int, n_steps: int) -> None:
-        """Updates [step0, step0 + n_steps): epoch e of the launch lands in row e of the epoch buffer, the recorded
-        ships' sub-samples in `output.record` from row 0."""
+        """Updates [step0, step0 + n_steps): epoch e of the launch lands in row e of the epoch
+        buffer, the recorded ships' sub-samples in `output.record` from row 0."""
         wp = warp()
         if self.shared is not None:
-            inputs = [self.imu, self.config, self.state, step0, n_steps, self.shared.fill(step0, n_steps),
-                      self.output]
+            inputs = [
+                self.imu,
+                self.config,
+                self.state,
+                step0,
+                n_steps,
+                self.shared.fill(step0, n_steps),
+                self.output,
+            ]
         else:
             inputs = [self.motion, self.imu, self.config, self.state, step0, n_steps, self.output]
         if self.filter is not None:
             inputs += [self.filter_model, self.filter]
         if self.damping_state is not None:
             inputs += [self.damping_refs, self.damping_model, self.damping_state]
-        wp.launch(self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim)
+        wp.launch(
+            self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim
+        )
 
-    def copy_epochs(self, dest, col0: int, n_epochs: int, ship_offset: int = 0, width: int | None = None):
-        """Copy rows [0, n_epochs) of the epoch buffer into epochs [col0, col0 + n_epochs) and ships [ship_offset,
-        ship_offset + ships) of `dest`, a host array (channels, chunk_epochs, width), queued after the last launch:
-        on a GPU asynchronously into pinned memory, returning the event that marks its completion (None on the CPU,
-        where it is done on return)."""
+    def copy_epochs(
+        self, dest, col0: int, n_epochs: int, ship_offset: int = 0, width: int | None = None
+    ):
+        """Copy rows [0, n_epochs) of the epoch buffer into epochs [col0, col0 + n_epochs) and ships
+        [ship_offset, ship_offset + ships) of `dest`, a host array (channels, chunk_epochs, width),
+        queued after the last launch: on a GPU asynchronously into pinned memory, returning the
+        event that marks its completion (None on the CPU, where it is done on return)."""
         wp = warp()
         src = self.output.epochs
         width = self.ships if width is None else int(width)
@@ -224,13 +323,23 @@ class Fleet:
                 wp.copy(dest, src)
             else:
                 for c in range(src.shape[0]):
-                    wp.copy(dest, src, dest_offset=(c * rows + col0) * width, src_offset=c * rows * self.ships,
-                            count=n_epochs * self.ships)
-        else:   # a part of the shard's ships (a sweep value): one copy per channel and epoch
+                    wp.copy(
+                        dest,
+                        src,
+                        dest_offset=(c * rows + col0) * width,
+                        src_offset=c * rows * self.ships,
+                        count=n_epochs * self.ships,
+                    )
+        else:  # a part of the shard's ships (a sweep value): one copy per channel and epoch
             for c in range(src.shape[0]):
                 for k in range(n_epochs):
-                    wp.copy(dest, src, dest_offset=(c * rows + col0 + k) * width + ship_offset,
-                            src_offset=(c * rows + k) * self.ships, count=self.ships)
+                    wp.copy(
+                        dest,
+                        src,
+                        dest_offset=(c * rows + col0 + k) * width + ship_offset,
+                        src_offset=(c * rows + k) * self.ships,
+                        count=self.ships,
+                    )
         return wp.get_stream(self.device).record_event() if self.device != "cpu" else None
 
     def checkpoint(self):
@@ -255,10 +364,13 @@ class Fleet:
             wp.copy(self.damping_state, saved[-1])
 
 
-def truth_blocks(sc: Scenario, ship: int = 0, every: int = 1, block: int = 1 << 18, device: str = "cpu"):
-    """The truth of one ship at every `every`-th sub-interval boundary (sub-interval T/2) from t = 0 to the end of
-    the run, in blocks of at most `block` samples (one more when `every` and `block` are odd): yields dicts of t,
-    lat, lon, h, vel_ned, quat (x,y,z,w), f_b, omega_ib_b, rpy. Memory is bounded by the block, not by the run."""
+def truth_blocks(
+    sc: Scenario, ship: int = 0, every: int = 1, block: int = 1 << 18, device: str = "cpu"
+):
+    """The truth of one ship at every `every`-th sub-interval boundary (sub-interval T/2) from t = 0
+    to the end of the run, in blocks of at most `block` samples (one more when `every` and `block`
+    are odd): yields dicts of t, lat, lon, h, vel_ned, quat (x,y,z,w), f_b, omega_ib_b, rpy. Memory
+    is bounded by the block, not by the run."""
     wp = warp()
     from fleetins.kernels.fleet import TRUTH_SAMPLE, truth_profile as profile_kernel
 
@@ -269,22 +381,42 @@ def truth_blocks(sc: Scenario, ship: int = 0, every: int = 1, block: int = 1 << 
     fleet.start()
     samples = n_sub // every + 1
     block = max(1, int(block))
-    block += block % 2 * (every % 2)   # every block starts at an even sub-interval (the kernel steps whole updates)
+    block += (
+        block % 2 * (every % 2)
+    )  # every block starts at an even sub-interval (the kernel steps whole updates)
     out = wp.empty((1, min(block, samples), TRUTH_SAMPLE), dtype=wp.float64, device=device)
     for e0 in range(0, samples, block):
         e1 = min(samples, e0 + block)
-        sub0, sub1 = e0 * every, min(n_sub, e1 * every)   # the block ends where the next one's first sample is
+        sub0, sub1 = (
+            e0 * every,
+            min(n_sub, e1 * every),
+        )  # the block ends where the next one's first sample is
         last = int(e1 == samples)
-        wp.launch(profile_kernel, dim=1, device=device,
-                  inputs=[fleet.motion, fleet.state.truth, sub0, sub1 - sub0, every, e0, last, hs, out])
-        v = out.numpy()[0, :e1 - e0].copy()
-        yield {"t": np.arange(e0, e1) * (every * hs), "lat": v[:, 0], "lon": v[:, 1], "h": v[:, 2],
-               "vel_ned": v[:, 3:6], "quat": v[:, 6:10], "f_b": v[:, 10:13], "omega_ib_b": v[:, 13:16],
-               "rpy": v[:, 16:19]}
+        wp.launch(
+            profile_kernel,
+            dim=1,
+            device=device,
+            inputs=[fleet.motion, fleet.state.truth, sub0, sub1 - sub0, every, e0, last, hs, out],
+        )
+        v = out.numpy()[0, : e1 - e0].copy()
+        yield {
+            "t": np.arange(e0, e1) * (every * hs),
+            "lat": v[:, 0],
+            "lon": v[:, 1],
+            "h": v[:, 2],
+            "vel_ned": v[:, 3:6],
+            "quat": v[:, 6:10],
+            "f_b": v[:, 10:13],
+            "omega_ib_b": v[:, 13:16],
+            "rpy": v[:, 16:19],
+        }
 
 
-def truth_profile(sc: Scenario, interval: float = PROFILE_INTERVAL, ship: int = 0, device: str = "cpu") -> dict:
-    """Truth of one ship at a fixed interval from t = 0: t, lat, lon, h, vel_ned, quat (x,y,z,w), f_b, omega_ib_b."""
+def truth_profile(
+    sc: Scenario, interval: float = PROFILE_INTERVAL, ship: int = 0, device: str = "cpu"
+) -> dict:
+    """Truth of one ship at a fixed interval from t = 0: t, lat, lon, h, vel_ned, quat (x,y,z,w),
+    f_b, omega_ib_b."""
     every = max(1, int(round(interval / (0.5 * sc.dt))))
     blocks = list(truth_blocks(sc, ship, every, block=2 * sc.steps // every + 1, device=device))
     return {k: v for k, v in blocks[0].items() if k != "rpy"}

@@ -1,5 +1,5 @@
-"""Progress and background writing: a one-line progress bar, and store writes on a thread of their own so that
-the next time chunk computes meanwhile."""
+"""Progress and background writing: a one-line progress bar, and store writes on a thread of their
+own so that the next time chunk computes meanwhile."""
 
 from __future__ import annotations
 
@@ -14,7 +14,9 @@ class Progress:
 
     def __init__(self, total: int, enabled: bool = True, stream=None):
         self.total, self.done, self.enabled = max(1, total), 0, enabled
-        self.stream = sys.stderr if stream is None else stream      # the stderr of now, not of the import
+        self.stream = (
+            sys.stderr if stream is None else stream
+        )  # the stderr of now, not of the import
         self.start = time.perf_counter()
         self.lock = threading.Lock()
         self.last = 0.0
@@ -28,7 +30,10 @@ class Progress:
                 frac = min(1.0, self.done / self.total)
                 rate = self.done / max(now - self.start, 1e-9)
                 bar = "#" * int(30 * frac)
-                self.stream.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  {rate:.3g} ship-steps/s  {now - self.start:6.1f} s")
+                self.stream.write(
+                    f"\r[{bar:<30}] {100 * frac:5.1f}%  {rate:.3g} ship-steps/s  "
+                    f"{now - self.start:6.1f} s"
+                )
                 self.stream.flush()
 
     def close(self) -> None:
@@ -39,10 +44,10 @@ class Progress:
 
 
 class BackgroundWriter:
-    """Writes on a thread of their own, in the order submitted (a shard's recorded increments, whose launches can share
-    a Zarr chunk), so that the next chunk computes meanwhile.
-    The queue holds at most two pending chunks, which keeps memory bounded; errors surface at `close`.
-    `abandon` (a shard that stops or fails) skips what is still queued and ends the thread."""
+    """Writes on a thread of their own, in the order submitted (a shard's recorded increments, whose
+    launches can share a Zarr chunk), so that the next chunk computes meanwhile. The queue holds at
+    most two pending chunks, which keeps memory bounded; errors surface at `close`. `abandon` (a
+    shard that stops or fails) skips what is still queued and ends the thread."""
 
     def __init__(self):
         self.queue = queue.Queue(maxsize=2)
@@ -74,7 +79,8 @@ class BackgroundWriter:
             raise self.error
 
     def abandon(self):
-        """End the thread without the writes still queued (the one in progress completes) and without raising."""
+        """End the thread without the writes still queued (the one in progress completes) and
+        without raising."""
         self.abandoned = True
         self.queue.put(None)
         self.thread.join()

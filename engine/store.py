@@ -1,40 +1,51 @@
-"""The run store: one directory per run, owned by one writer at a time, that proves its own integrity.
+"""The run store: one directory per run, owned by one writer at a time, that proves its own
+integrity.
 
 Layout::
 
-    RUN_DIR/run.json             scenario, seed, versions, device, dt, epochs, shard plan, completion, checksums of
+    RUN_DIR/run.json             scenario, seed, versions, device, dt, epochs, shard plan,
+    completion, checksums of
                                  the arrays written at creation (t, profile)
-    RUN_DIR/.fleetins.lock       the run's lock: a `run` or `run --resume` holds it (flock) for its whole life
+    RUN_DIR/.fleetins.lock       the run's lock: a `run` or `run --resume` holds it (flock) for its
+    whole life
     RUN_DIR/data.zarr/           Zarr v3 group (consolidated metadata once the run is complete)
         t                        (epoch,) output times, s: the epoch coordinate
         error/<channel>          (ship, epoch) float64, solution minus truth
         truth/<channel>          (ship, epoch) float64
         nav/<channel>            (ship, epoch) float64
-        sensors/<name>           (ship, axis) float64, the sensor constants each ship drew (SI); with the full
+        sensors/<name>           (ship, axis) float64, the sensor constants each ship drew (SI);
+        with the full
                                  sensor model also the terms it uses: <s>_asymmetry (ship, axis),
-                                 <s>_misalignment, gyro_g_sensitivity (ship, axis, input_axis), <s>_gm_start
-        imu/dtheta, imu/dv       (recorded_ship, sample, axis) full-rate measured sub-sample increments (rad, m/s)
+                                 <s>_misalignment, gyro_g_sensitivity (ship, axis, input_axis),
+                                 <s>_gm_start
+        imu/dtheta, imu/dv       (recorded_ship, sample, axis) full-rate measured sub-sample
+        increments (rad, m/s)
         imu/dtheta_true, dv_true the same ships' error-free increments
-        profile/<name>           (profile_sample[, component]) truth profile of ship 0 at a fine interval
-        sweep_profile/<name>     a sweep only: (sweep_value, profile_sample[, component]) the same of each value's
-                                 first ship (run.json `sweep`: keys, values, ship ranges, each value's scenario)
-    RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically, holding the size and CRC-32 of
+        profile/<name>           (profile_sample[, component]) truth profile of ship 0 at a fine
+        interval
+        sweep_profile/<name>     a sweep only: (sweep_value, profile_sample[, component]) the same
+        of each value's
+                                 first ship (run.json `sweep`: keys, values, ship ranges, each
+                                 value's scenario)
+    RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically, holding the
+    size and CRC-32 of
                                  every chunk file the shard wrote
 
-Every array has named dimensions and `units`/`long_name` attributes, so `xarray.open_zarr(RUN_DIR / "data.zarr")`
-(or `xarray.open_datatree(..., engine="zarr")` for every group) reads a run.
+Every array has named dimensions and `units`/`long_name` attributes, so `xarray.open_zarr(RUN_DIR /
+"data.zarr")` (or `xarray.open_datatree(..., engine="zarr")` for every group) reads a run.
 
-Ownership: a run is created only in a new or empty directory (never over files the engine did not make); the
-lock refuses a second writer. Arrays are chunked (shard_ships, epoch_chunk) so that every shard writes its own
-chunks and no two writers ever touch one chunk. Every file is replaced atomically (Zarr's local store writes a
-temporary and renames it; `run.json`, markers and the engine's other files go through `atomic_file`).
+Ownership: a run is created only in a new or empty directory (never over files the engine did not
+make); the lock refuses a second writer. Arrays are chunked (shard_ships, epoch_chunk) so that every
+shard writes its own chunks and no two writers ever touch one chunk. Every file is replaced
+atomically (Zarr's local store writes a temporary and renames it; `run.json`, markers and the
+engine's other files go through `atomic_file`).
 
-Integrity: a shard counts as computed only once its marker exists, and the marker's checksums are verified
-(`check_store`): cheaply (every listed chunk present with its size) whenever a run is loaded, in full (CRC-32 of
-every chunk) on `--resume` and `report`. A missing or damaged chunk is storage damage, reported with the shard
-that wrote it (`fleetins run --resume RUN --repair` recomputes just those shards, bit-identically), never as a
-diverged ship. Unwritten cells read back as NaN and `load_run` refuses a run whose shards are not all marked
-unless asked for a partial view.
+Integrity: a shard counts as computed only once its marker exists, and the marker's checksums are
+verified (`check_store`): cheaply (every listed chunk present with its size) whenever a run is
+loaded, in full (CRC-32 of every chunk) on `--resume` and `report`. A missing or damaged chunk is
+storage damage, reported with the shard that wrote it (`fleetins run --resume RUN --repair`
+recomputes just those shards, bit-identically), never as a diverged ship. Unwritten cells read back
+as NaN and `load_run` refuses a run whose shards are not all marked unless asked for a partial view.
 """
 
 from __future__ import annotations
@@ -60,21 +71,34 @@ import numcodecs
 import numpy as np
 import zarr
 
-from .physics.channels import CHANNEL_UNITS, aided_channels, aided_group_channels, GROUP_CHANNELS, OUTPUT_CHANNELS
+from .physics.channels import (
+    CHANNEL_UNITS,
+    aided_channels,
+    aided_group_channels,
+    GROUP_CHANNELS,
+    OUTPUT_CHANNELS,
+)
 
 FORMAT = "fleetins-run/1"
 SENSOR_FIELDS = ("gyro_bias", "gyro_scale", "accel_bias", "accel_scale")
 IMU_ARRAYS = (("dtheta", "rad"), ("dv", "m/s"), ("dtheta_true", "rad"), ("dv_true", "m/s"))
 SENSOR_UNITS = {"gyro_bias": "rad/s", "gyro_scale": "1", "accel_bias": "m/s^2", "accel_scale": "1"}
-SENSOR_LONG_NAMES = {"gyro_bias": "gyro bias drawn per ship", "gyro_scale": "gyro scale-factor error drawn per ship",
-                     "accel_bias": "accelerometer bias drawn per ship",
-                     "accel_scale": "accelerometer scale-factor error drawn per ship"}
-IMU_LONG_NAMES = {"dtheta": "measured angle increment per sub-sample", "dv": "measured velocity increment per sub-sample",
-                  "dtheta_true": "error-free angle increment per sub-sample",
-                  "dv_true": "error-free velocity increment per sub-sample"}
+SENSOR_LONG_NAMES = {
+    "gyro_bias": "gyro bias drawn per ship",
+    "gyro_scale": "gyro scale-factor error drawn per ship",
+    "accel_bias": "accelerometer bias drawn per ship",
+    "accel_scale": "accelerometer scale-factor error drawn per ship",
+}
+IMU_LONG_NAMES = {
+    "dtheta": "measured angle increment per sub-sample",
+    "dv": "measured velocity increment per sub-sample",
+    "dtheta_true": "error-free angle increment per sub-sample",
+    "dv_true": "error-free velocity increment per sub-sample",
+}
 PROFILE_ATTRS = {  # name: (units, long name, component dimension or None)
     "t": ("s", "time of the truth profile sample", None),
-    "lat": ("rad", "true latitude of ship 0", None), "lon": ("rad", "true longitude of ship 0", None),
+    "lat": ("rad", "true latitude of ship 0", None),
+    "lon": ("rad", "true longitude of ship 0", None),
     "h": ("m", "true height of ship 0", None),
     "vel_ned": ("m/s", "true velocity of ship 0, north east down", "ned"),
     "quat": ("1", "true attitude quaternion of ship 0 (body to NED; x, y, z, w)", "quat"),
@@ -84,12 +108,18 @@ PROFILE_ATTRS = {  # name: (units, long name, component dimension or None)
 LONG_NAMES = {(c.group, c.name): c.long_name for c in OUTPUT_CHANNELS}
 LOCK_NAME = ".fleetins.lock"
 CREATING_NAME = ".fleetins-creating"
-ENGINE_ENTRIES = ("data.zarr", "shards", CREATING_NAME)   # what an interrupted creation may leave behind
+ENGINE_ENTRIES = (
+    "data.zarr",
+    "shards",
+    CREATING_NAME,
+)  # what an interrupted creation may leave behind
 IMU_CHUNK = 1 << 18
 T_CHUNK = 1 << 20
 PROFILE_CHUNK = 1 << 16
 REQUIRED_META = {"ships": int, "epochs": int, "shard_ships": int, "epoch_chunk": int, "shards": int}
-MAX_SHARDS = 100_000            # a shard is one task, one marker and one store region; beyond this, raise shard_ships
+MAX_SHARDS = (
+    100_000  # a shard is one task, one marker and one store region; beyond this, raise shard_ships
+)
 
 
 class StoreError(Exception):
@@ -104,7 +134,8 @@ class StoreDamage(StoreError):
         super().__init__(damage.message(run_dir))
 
 
-# ------------------------------------------------------------------------------------------- atomic files
+# ------------------------------------------------------------------------------------------- atomic
+# files
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
@@ -116,16 +147,19 @@ _FILE_MODE = 0o666 & ~_umask()
 
 @contextlib.contextmanager
 def atomic_file(path, mode: str = "wb"):
-    """A temporary file beside `path`, yielded open in `mode` ("wb" or "w"; text is UTF-8); on success it is flushed,
-    fsynced and renamed over `path`, so a reader (or a crash, or a full disk) sees the old file or the whole new one,
-    never a torn one. On any error the temporary is removed and `path` is untouched."""
+    """A temporary file beside `path`, yielded open in `mode` ("wb" or "w"; text is UTF-8); on
+    success it is flushed, fsynced and renamed over `path`, so a reader (or a crash, or a full disk)
+    sees the old file or the whole new one, never a torn one. On any error the temporary is removed
+    and `path` is untouched."""
     if mode not in ("wb", "w"):
         raise ValueError(f"atomic_file: mode must be 'wb' or 'w', got {mode!r}")
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         os.fchmod(fd, _FILE_MODE)
-        with os.fdopen(fd, mode, **({"encoding": "utf-8", "newline": ""} if mode == "w" else {})) as f:
+        with os.fdopen(
+            fd, mode, **({"encoding": "utf-8", "newline": ""} if mode == "w" else {})
+        ) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -133,7 +167,9 @@ def atomic_file(path, mode: str = "wb"):
     except OSError as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        if exc.filename is None:        # a failed write or fsync names no file: name the one being written
+        if (
+            exc.filename is None
+        ):  # a failed write or fsync names no file: name the one being written
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
     except BaseException:
@@ -162,10 +198,11 @@ def atomic_write_bytes(path, data: bytes) -> None:
         f.write(data)
 
 
-# --------------------------------------------------------------------------------------------------- lock
+# ---------------------------------------------------------------------------------------------------
+# lock
 class RunLock:
-    """Exclusive lock of a run directory (flock on RUN_DIR/.fleetins.lock), held for a run's life. Refuses a second
-    writer at once with one line; a crashed writer's lock goes with its process."""
+    """Exclusive lock of a run directory (flock on RUN_DIR/.fleetins.lock), held for a run's life.
+    Refuses a second writer at once with one line; a crashed writer's lock goes with its process."""
 
     def __init__(self, run_dir):
         self.run_dir = Path(run_dir)
@@ -180,18 +217,26 @@ class RunLock:
             except BlockingIOError:
                 holder = _lock_holder(fd)
                 os.close(fd)
-                raise StoreError(f"{self.run_dir}: another fleetins process{holder} is writing this run "
-                                 "(a run owns its directory); wait for it to end, or use another --out") from None
+                raise StoreError(
+                    f"{self.run_dir}: another fleetins process{holder} is writing this run "
+                    "(a run owns its directory); wait for it to end, or use another --out"
+                ) from None
             except BaseException:
                 os.close(fd)
                 raise
-            try:   # the file may have been removed between open and flock (a failed creation cleaning up)
+            # the file may have been removed between open and flock (a failed creation cleaning up)
+            try:
                 same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
                 same = False
             if same:
-                info = json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                   "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode()
+                info = json.dumps(
+                    {
+                        "pid": os.getpid(),
+                        "host": socket.gethostname(),
+                        "since": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                    }
+                ).encode()
                 os.ftruncate(fd, 0)
                 os.pwrite(fd, info + b"\n", 0)
                 self.fd = fd
@@ -228,7 +273,8 @@ def _lock_holder(fd: int) -> str:
         return ""
 
 
-# ---------------------------------------------------------------------------------------------- run.json
+# ----------------------------------------------------------------------------------------------
+# run.json
 def read_meta(run_dir) -> dict:
     path = Path(run_dir) / "run.json"
     try:
@@ -240,18 +286,29 @@ def read_meta(run_dir) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise StoreError(f"{path}: unreadable run metadata ({exc})") from None
     if not isinstance(meta, dict):
-        raise StoreError(f"{path}: unreadable run metadata (a JSON object expected, got {type(meta).__name__})")
+        raise StoreError(
+            f"{path}: unreadable run metadata (a JSON object expected, got {type(meta).__name__})"
+        )
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: format {meta.get('format')!r} is not {FORMAT!r}")
     for key, kind in REQUIRED_META.items():
         value = meta.get(key)
         if value is None:
             raise StoreError(f"{path}: damaged run metadata: missing key {key!r}")
-        if isinstance(value, bool) or not isinstance(value, kind) or value < 0 or (key != "epochs" and value == 0):
-            raise StoreError(f"{path}: damaged run metadata: {key} = {value!r} is not a positive integer")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, kind)
+            or value < 0
+            or (key != "epochs" and value == 0)
+        ):
+            raise StoreError(
+                f"{path}: damaged run metadata: {key} = {value!r} is not a positive integer"
+            )
     if meta["shards"] != len(shard_ranges(meta["ships"], meta["shard_ships"])):
-        raise StoreError(f"{path}: damaged run metadata: shards = {meta['shards']} does not match ships = "
-                         f"{meta['ships']} in shards of {meta['shard_ships']}")
+        raise StoreError(
+            f"{path}: damaged run metadata: shards = {meta['shards']} does not match ships = "
+            f"{meta['ships']} in shards of {meta['shard_ships']}"
+        )
     return meta
 
 
@@ -260,7 +317,9 @@ def meta_value(meta: dict, key: str, run_dir=""):
     try:
         return meta[key]
     except KeyError:
-        raise StoreError(f"{Path(run_dir) / 'run.json'}: damaged run metadata: missing key {key!r}") from None
+        raise StoreError(
+            f"{Path(run_dir) / 'run.json'}: damaged run metadata: missing key {key!r}"
+        ) from None
 
 
 def write_meta(run_dir, meta: dict) -> None:
@@ -271,7 +330,8 @@ def shard_ranges(ships: int, shard_ships: int) -> list[tuple[int, int]]:
     return [(s, min(s + shard_ships, ships)) for s in range(0, ships, shard_ships)]
 
 
-# -------------------------------------------------------------------------------------------------- layout
+# --------------------------------------------------------------------------------------------------
+# layout
 @dataclass(frozen=True)
 class ArraySpec:
     path: str
@@ -279,67 +339,146 @@ class ArraySpec:
     chunks: tuple
     dims: tuple
     attrs: dict = field(hash=False)
-    owner: str = "shard"             # "shard": written by the shards; "created": written at creation
+    owner: str = "shard"  # "shard": written by the shards; "created": written at creation
 
 
 def layout(meta: dict) -> list[ArraySpec]:
     """Every array of a run, from its run.json (also what `--repair` restores)."""
     ships, epochs = int(meta["ships"]), int(meta["epochs"])
     rows, cols = min(int(meta["shard_ships"]), ships), max(1, min(int(meta["epoch_chunk"]), epochs))
-    specs = [ArraySpec("t", (epochs,), (max(1, min(epochs, T_CHUNK)),), ("epoch",),
-                       {"units": "s", "long_name": "output time since the start of the run"}, "created")]
+    specs = [
+        ArraySpec(
+            "t",
+            (epochs,),
+            (max(1, min(epochs, T_CHUNK)),),
+            ("epoch",),
+            {"units": "s", "long_name": "output time since the start of the run"},
+            "created",
+        )
+    ]
     for group, channels in GROUP_CHANNELS.items():
         for ch in channels:
-            specs.append(ArraySpec(f"{group}/{ch}", (ships, epochs), (rows, cols), ("ship", "epoch"),
-                                   {"units": CHANNEL_UNITS[ch], "long_name": LONG_NAMES[(group, ch)],
-                                    "coordinates": "t"}))
-    if meta.get("aided"):   # the filter's estimates, sqrt(diag P) and NEES (kernels/filter.py)
+            specs.append(
+                ArraySpec(
+                    f"{group}/{ch}",
+                    (ships, epochs),
+                    (rows, cols),
+                    ("ship", "epoch"),
+                    {
+                        "units": CHANNEL_UNITS[ch],
+                        "long_name": LONG_NAMES[(group, ch)],
+                        "coordinates": "t",
+                    },
+                )
+            )
+    if meta.get("aided"):  # the filter's estimates, sqrt(diag P) and NEES (kernels/filter.py)
         for c in aided_channels(meta.get("scale_factor_states", ())):
-            specs.append(ArraySpec(f"{c.group}/{c.name}", (ships, epochs), (rows, cols), ("ship", "epoch"),
-                                   {"units": c.units, "long_name": c.long_name, "coordinates": "t"}))
+            specs.append(
+                ArraySpec(
+                    f"{c.group}/{c.name}",
+                    (ships, epochs),
+                    (rows, cols),
+                    ("ship", "epoch"),
+                    {"units": c.units, "long_name": c.long_name, "coordinates": "t"},
+                )
+            )
     for name in SENSOR_FIELDS:
-        specs.append(ArraySpec(f"sensors/{name}", (ships, 3), (rows, 3), ("ship", "axis"),
-                               {"units": SENSOR_UNITS[name], "long_name": SENSOR_LONG_NAMES[name]}))
-    for name, (shape, units) in (meta.get("sensor_terms") or {}).items():   # the full sensor model's constants
+        specs.append(
+            ArraySpec(
+                f"sensors/{name}",
+                (ships, 3),
+                (rows, 3),
+                ("ship", "axis"),
+                {"units": SENSOR_UNITS[name], "long_name": SENSOR_LONG_NAMES[name]},
+            )
+        )
+    for name, (shape, units) in (
+        meta.get("sensor_terms") or {}
+    ).items():  # the full sensor model's constants
         shape = tuple(int(n) for n in shape)
         dims = ("ship", "axis") + (("input_axis",) if len(shape) > 1 else ())
-        specs.append(ArraySpec(f"sensors/{name}", (ships, *shape), (rows, *shape), dims,
-                               {"units": units, "long_name": f"full sensor model: {name.replace('_', ' ')}"}))
+        specs.append(
+            ArraySpec(
+                f"sensors/{name}",
+                (ships, *shape),
+                (rows, *shape),
+                dims,
+                {"units": units, "long_name": f"full sensor model: {name.replace('_', ' ')}"},
+            )
+        )
     record = list(meta.get("record_imu") or [])
     samples = int(meta.get("imu_samples", 0))
     if record and samples:
         for name, units in IMU_ARRAYS:
-            specs.append(ArraySpec(f"imu/{name}", (len(record), samples, 3), (1, min(samples, IMU_CHUNK), 3),
-                                   ("recorded_ship", "sample", "axis"),
-                                   {"units": units, "long_name": IMU_LONG_NAMES[name], "ships": record}))
+            specs.append(
+                ArraySpec(
+                    f"imu/{name}",
+                    (len(record), samples, 3),
+                    (1, min(samples, IMU_CHUNK), 3),
+                    ("recorded_ship", "sample", "axis"),
+                    {"units": units, "long_name": IMU_LONG_NAMES[name], "ships": record},
+                )
+            )
     for name, shape in (meta.get("profile_shapes") or {}).items():
-        units, long_name, component = PROFILE_ATTRS.get(name, ("1", f"truth profile {name}", "component"))
+        units, long_name, component = PROFILE_ATTRS.get(
+            name, ("1", f"truth profile {name}", "component")
+        )
         shape = tuple(int(n) for n in shape)
         dims = ("profile_sample",) + ((component,) if len(shape) > 1 else ())
-        specs.append(ArraySpec(f"profile/{name}", shape, (max(1, min(shape[0], PROFILE_CHUNK)),) + shape[1:], dims,
-                               {"units": units, "long_name": long_name}, "created"))
-    for name, shape in (meta.get("sweep_profile_shapes") or {}).items():   # a sweep: each value's first ship
-        units, long_name, component = PROFILE_ATTRS.get(name, ("1", f"truth profile {name}", "component"))
+        specs.append(
+            ArraySpec(
+                f"profile/{name}",
+                shape,
+                (max(1, min(shape[0], PROFILE_CHUNK)),) + shape[1:],
+                dims,
+                {"units": units, "long_name": long_name},
+                "created",
+            )
+        )
+    for name, shape in (
+        meta.get("sweep_profile_shapes") or {}
+    ).items():  # a sweep: each value's first ship
+        units, long_name, component = PROFILE_ATTRS.get(
+            name, ("1", f"truth profile {name}", "component")
+        )
         shape = tuple(int(n) for n in shape)
         dims = ("sweep_value", "profile_sample") + ((component,) if len(shape) > 2 else ())
         long_name = long_name.replace("ship 0", "the first ship of each sweep value")
-        specs.append(ArraySpec(f"sweep_profile/{name}", shape, (1, max(1, min(shape[1], PROFILE_CHUNK))) + shape[2:],
-                               dims, {"units": units, "long_name": long_name}, "created"))
+        specs.append(
+            ArraySpec(
+                f"sweep_profile/{name}",
+                shape,
+                (1, max(1, min(shape[1], PROFILE_CHUNK))) + shape[2:],
+                dims,
+                {"units": units, "long_name": long_name},
+                "created",
+            )
+        )
     return specs
 
 
 _OPEN_LOCK = threading.Lock()
-# Blosc LZ4 with byte shuffle: on the stored float64 channels it compresses 3.5-4.7x faster than Zstd level 0
-# (zarr's default) at the same or a better ratio (BENCHMARKS.md, store codec)
-STORE_CODEC = {"name": "blosc", "configuration": {"cname": "lz4", "clevel": 5, "shuffle": "shuffle"}}
+# Blosc LZ4 with byte shuffle: on the stored float64 channels it compresses 3.5-4.7x faster than
+# Zstd level 0 (zarr's default) at the same or a better ratio (BENCHMARKS.md, store codec)
+STORE_CODEC = {
+    "name": "blosc",
+    "configuration": {"cname": "lz4", "clevel": 5, "shuffle": "shuffle"},
+}
 _CHUNK_CODEC = numcodecs.Blosc(cname="lz4", clevel=5, shuffle=numcodecs.Blosc.SHUFFLE, blocksize=0)
 
 
 def _create_array(root, spec: ArraySpec):
-    return root.create_array(spec.path, shape=spec.shape, chunks=spec.chunks, dtype="f8", fill_value=np.nan,
-                             compressors=[STORE_CODEC],
-                             dimension_names=spec.dims, attributes=dict(spec.attrs),
-                             config={"write_empty_chunks": True})
+    return root.create_array(
+        spec.path,
+        shape=spec.shape,
+        chunks=spec.chunks,
+        dtype="f8",
+        fill_value=np.nan,
+        compressors=[STORE_CODEC],
+        dimension_names=spec.dims,
+        attributes=dict(spec.attrs),
+        config={"write_empty_chunks": True},
+    )
 
 
 def _chunk_grid(spec: ArraySpec) -> list[int]:
@@ -386,8 +525,8 @@ def _crc_file(path: Path) -> tuple[int, int]:
 
 
 def checksums(zarr_dir: Path, chunks: dict[str, list[tuple]], threads: int = 4) -> dict[str, list]:
-    """{array: [[chunk key, bytes, crc32], ...]} of the chunk files that exist (a chunk never written is left out;
-    it reads back as NaN, as written)."""
+    """{array: [[chunk key, bytes, crc32], ...]} of the chunk files that exist (a chunk never
+    written is left out; it reads back as NaN, as written)."""
     jobs = [(path, chunk_key(c)) for path, coords in chunks.items() for c in coords]
 
     def one(job):
@@ -406,14 +545,17 @@ def checksums(zarr_dir: Path, chunks: dict[str, list[tuple]], threads: int = 4) 
     return out
 
 
-# ----------------------------------------------------------------------------------------------- checking
+# -----------------------------------------------------------------------------------------------
+# checking
 @dataclass
 class Damage:
     """What `check_store` found; empty when the store is intact."""
 
-    layout: list[str] = field(default_factory=list)        # groups/arrays whose metadata is missing or wrong
-    created: list[str] = field(default_factory=list)       # chunks of t/profile (written at creation)
-    shards: dict[int, list[str]] = field(default_factory=dict)   # chunk problems of completed shards
+    layout: list[str] = field(
+        default_factory=list
+    )  # groups/arrays whose metadata is missing or wrong
+    created: list[str] = field(default_factory=list)  # chunks of t/profile (written at creation)
+    shards: dict[int, list[str]] = field(default_factory=dict)  # chunk problems of completed shards
     shard_ranges: list = field(default_factory=list)
     chunks_checked: int = 0
 
@@ -423,8 +565,10 @@ class Damage:
     def message(self, run_dir) -> str:
         parts = []
         if self.layout:
-            parts.append(f"{len(self.layout)} array(s) with missing or unreadable metadata ({self.layout[0]}"
-                         f"{', ...' if len(self.layout) > 1 else ''})")
+            parts.append(
+                f"{len(self.layout)} array(s) with missing or unreadable metadata ({self.layout[0]}"
+                f"{', ...' if len(self.layout) > 1 else ''})"
+            )
         if self.created:
             parts.append(f"arrays written at creation damaged ({self.created[0]})")
         if self.shards:
@@ -432,18 +576,25 @@ class Damage:
             first = self.shards[bad[0]][0]
             a, b = self.shard_ranges[bad[0]] if bad[0] < len(self.shard_ranges) else (0, 0)
             names = ", ".join(map(str, bad[:8])) + (", ..." if len(bad) > 8 else "")
-            parts.append(f"shard{'s' if len(bad) > 1 else ''} {names} damaged (shard {bad[0]}, ships {a}-{b - 1}: "
-                         f"{first}{'; ...' if len(self.shards[bad[0]]) > 1 else ''})")
-        return (f"{run_dir}: storage damage, not physics: {'; '.join(parts)}; recompute with "
-                f"`fleetins run --resume {run_dir} --repair`")
+            parts.append(
+                f"shard{'s' if len(bad) > 1 else ''} {names} damaged (shard {bad[0]}, ships "
+                f"{a}-{b - 1}: "
+                f"{first}{'; ...' if len(self.shards[bad[0]]) > 1 else ''})"
+            )
+        return (
+            f"{run_dir}: storage damage, not physics: {'; '.join(parts)}; recompute with "
+            f"`fleetins run --resume {run_dir} --repair`"
+        )
 
 
 def _open_root(run_dir: Path, mode: str):
     try:
         return zarr.open_group(run_dir / "data.zarr", mode=mode, use_consolidated=False)
     except Exception as exc:  # zarr raises several types for a missing or damaged group
-        raise StoreError(f"{run_dir}: cannot open data.zarr ({type(exc).__name__}: {exc}); storage damage: "
-                         f"recompute with `fleetins run --resume {run_dir} --repair`") from None
+        raise StoreError(
+            f"{run_dir}: cannot open data.zarr ({type(exc).__name__}: {exc}); storage damage: "
+            f"recompute with `fleetins run --resume {run_dir} --repair`"
+        ) from None
 
 
 def _spec_problem(root, spec: ArraySpec) -> str | None:
@@ -453,9 +604,15 @@ def _spec_problem(root, spec: ArraySpec) -> str | None:
         return f"data.zarr/{spec.path} missing"
     except Exception as exc:
         return f"data.zarr/{spec.path} metadata unreadable ({type(exc).__name__})"
-    # the shards own rows of chunks, so their arrays' chunks must match the plan; t and the profile are read whole
+    # the shards own rows of chunks, so their arrays' chunks must match the plan; t and the profile
+    # are read whole
     chunks_ok = spec.owner != "shard" or tuple(arr.chunks) == spec.chunks
-    if not isinstance(arr, zarr.Array) or tuple(arr.shape) != spec.shape or not chunks_ok or arr.dtype != np.float64:
+    if (
+        not isinstance(arr, zarr.Array)
+        or tuple(arr.shape) != spec.shape
+        or not chunks_ok
+        or arr.dtype != np.float64
+    ):
         return f"data.zarr/{spec.path} has the wrong shape, chunks or type"
     return None
 
@@ -487,13 +644,17 @@ def read_marker(run_dir, shard: int) -> dict | None:
     return info if isinstance(info, dict) else None
 
 
-def _compare(zarr_dir: Path, listed: dict, full: bool,
-             expected: dict[str, list[tuple]] | None = None) -> tuple[list[str], int]:
-    """Problems of the chunks a marker lists (sizes always, CRC-32 when full), and how many were compared."""
+def _compare(
+    zarr_dir: Path, listed: dict, full: bool, expected: dict[str, list[tuple]] | None = None
+) -> tuple[list[str], int]:
+    """Problems of the chunks a marker lists (sizes always, CRC-32 when full), and how many were
+    compared."""
     problems, count = [], 0
     if not isinstance(listed, dict):
         return ["checksum list unreadable"], 0
-    allowed = None if expected is None else {p: {chunk_key(c) for c in cs} for p, cs in expected.items()}
+    allowed = (
+        None if expected is None else {p: {chunk_key(c) for c in cs} for p, cs in expected.items()}
+    )
     for path, rows in listed.items():
         for row in rows if isinstance(rows, list) else [None]:
             try:
@@ -517,9 +678,12 @@ def _compare(zarr_dir: Path, listed: dict, full: bool,
     return problems, count
 
 
-def check_store(run_dir, meta: dict | None = None, *, full: bool = True, threads: int = 4) -> Damage:
-    """Compare the store with what the run wrote: every array's metadata, the arrays written at creation, and every
-    chunk listed by the completed shards' markers (size; CRC-32 as well when `full`)."""
+def check_store(
+    run_dir, meta: dict | None = None, *, full: bool = True, threads: int = 4
+) -> Damage:
+    """Compare the store with what the run wrote: every array's metadata, the arrays written at
+    creation, and every chunk listed by the completed shards' markers (size; CRC-32 as well when
+    `full`)."""
     run_dir = Path(run_dir)
     meta = read_meta(run_dir) if meta is None else meta
     specs = layout(meta)
@@ -535,7 +699,7 @@ def check_store(run_dir, meta: dict | None = None, *, full: bool = True, threads
     if "created" in integrity:
         damage.created, damage.chunks_checked = _compare(zarr_dir, integrity["created"], full)
     done = sorted(done_shards(run_dir, len(damage.shard_ranges)))
-    if meta.get("complete"):            # a complete run has every marker
+    if meta.get("complete"):  # a complete run has every marker
         for shard in sorted(set(range(len(damage.shard_ranges))) - set(done)):
             damage.shards[shard] = ["completion marker missing"]
 
@@ -543,7 +707,7 @@ def check_store(run_dir, meta: dict | None = None, *, full: bool = True, threads
         info = read_marker(run_dir, shard)
         if info is None:
             return ["completion marker unreadable"], 0
-        if "chunks" not in info:      # a marker without checksums (an older run): nothing to compare
+        if "chunks" not in info:  # a marker without checksums (an older run): nothing to compare
             return [], 0
         return _compare(zarr_dir, info["chunks"], full, shard_chunks(meta, specs, shard))
 
@@ -555,15 +719,18 @@ def check_store(run_dir, meta: dict | None = None, *, full: bool = True, threads
     return damage
 
 
-# --------------------------------------------------------------------------------------------------- writer
+# ---------------------------------------------------------------------------------------------------
+# writer
 class RunWriter:
-    """Creates a run directory and writes shard regions into it. Safe for one writer per shard; with `lock=True`
-    (a run's lifecycle) it holds the run's lock until `close()`."""
+    """Creates a run directory and writes shard regions into it. Safe for one writer per shard; with
+    `lock=True` (a run's lifecycle) it holds the run's lock until `close()`."""
 
-    def __init__(self, run_dir, *, lock: bool = False, check: bool = True, _lock: RunLock | None = None):
+    def __init__(
+        self, run_dir, *, lock: bool = False, check: bool = True, _lock: RunLock | None = None
+    ):
         self.run_dir = Path(run_dir)
         if lock and _lock is None:
-            read_meta(self.run_dir)        # a directory that holds no run gets no lock file either
+            read_meta(self.run_dir)  # a directory that holds no run gets no lock file either
         self.lock = _lock or (RunLock(self.run_dir).acquire() if lock else None)
         try:
             self.meta = read_meta(self.run_dir)
@@ -575,11 +742,13 @@ class RunWriter:
             except StoreError:
                 if check:
                     raise
-                self.root = None             # for restore_layout (--repair)
+                self.root = None  # for restore_layout (--repair)
             if check:
                 problems = [p for p in (_spec_problem(self.root, s) for s in self.specs) if p]
                 if problems:
-                    raise StoreDamage(self.run_dir, Damage(layout=problems, shard_ranges=self.shards))
+                    raise StoreDamage(
+                        self.run_dir, Damage(layout=problems, shard_ranges=self.shards)
+                    )
         except BaseException:
             self.close()
             raise
@@ -596,42 +765,70 @@ class RunWriter:
         self.close()
 
     @classmethod
-    def create(cls, run_dir, meta: dict, *, t: np.ndarray, shard_ships: int, epoch_chunk: int,
-               record_ships=(), imu_samples: int = 0, profile: dict | None = None,
-               hold_lock: bool = False, sensor_terms: dict | None = None,
-               sweep_profiles: dict | None = None) -> "RunWriter":
-        """Create a run in `run_dir`, a new or empty directory (or one that an interrupted creation of this engine
-        left); anything else is refused, never overwritten. With `hold_lock` the writer keeps the run's lock.
-        `sensor_terms`: the full sensor model's per-ship constants, name -> (shape per ship, units); `sweep_profiles`
-        (a sweep): the truth profile of each value's first ship, name -> (values, samples[, component])."""
+    def create(
+        cls,
+        run_dir,
+        meta: dict,
+        *,
+        t: np.ndarray,
+        shard_ships: int,
+        epoch_chunk: int,
+        record_ships=(),
+        imu_samples: int = 0,
+        profile: dict | None = None,
+        hold_lock: bool = False,
+        sensor_terms: dict | None = None,
+        sweep_profiles: dict | None = None,
+    ) -> "RunWriter":
+        """Create a run in `run_dir`, a new or empty directory (or one that an interrupted creation
+        of this engine left); anything else is refused, never overwritten. With `hold_lock` the
+        writer keeps the run's lock. `sensor_terms`: the full sensor model's per-ship constants,
+        name -> (shape per ship, units); `sweep_profiles` (a sweep): the truth profile of each
+        value's first ship, name -> (values, samples[, component])."""
         run_dir = Path(run_dir)
         if run_dir.exists() and not run_dir.is_dir():
             raise StoreError(f"{run_dir}: exists and is not a directory")
         ships, epochs = int(meta["ships"]), len(t)
         shards = len(shard_ranges(ships, shard_ships))
         if shards > MAX_SHARDS:
-            raise StoreError(f"{run_dir}: {shards} shards of {shard_ships} ships is too many (at most {MAX_SHARDS}); "
-                             "give larger shards (--shard-ships)")
+            raise StoreError(
+                f"{run_dir}: {shards} shards of {shard_ships} ships is too many (at most "
+                f"{MAX_SHARDS}); "
+                "give larger shards (--shard-ships)"
+            )
         if run_dir.is_dir():
-            _creation_target(run_dir)          # refuse before writing anything (not even the lock file)
+            _creation_target(run_dir)  # refuse before writing anything (not even the lock file)
         made = _make_dirs(run_dir)
         lock = None
         created = False
         try:
             lock = RunLock(run_dir).acquire()
-            if _creation_target(run_dir):      # an interrupted creation of this engine: what it left is ours
+            if _creation_target(
+                run_dir
+            ):  # an interrupted creation of this engine: what it left is ours
                 _remove_engine_entries(run_dir)
             created = True
             atomic_write_text(run_dir / CREATING_NAME, json.dumps({"pid": os.getpid()}) + "\n")
             (run_dir / "shards").mkdir()
-            meta = dict(meta, format=FORMAT, epochs=epochs, shard_ships=int(shard_ships),
-                        epoch_chunk=int(epoch_chunk), shards=shards, record_imu=list(record_ships),
-                        imu_samples=int(imu_samples) if record_ships else 0,
-                        profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
-                        sensor_terms={k: [list(shape), units] for k, (shape, units) in (sensor_terms or {}).items()},
-                        complete=False)
+            meta = dict(
+                meta,
+                format=FORMAT,
+                epochs=epochs,
+                shard_ships=int(shard_ships),
+                epoch_chunk=int(epoch_chunk),
+                shards=shards,
+                record_imu=list(record_ships),
+                imu_samples=int(imu_samples) if record_ships else 0,
+                profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
+                sensor_terms={
+                    k: [list(shape), units] for k, (shape, units) in (sensor_terms or {}).items()
+                },
+                complete=False,
+            )
             if sweep_profiles:
-                meta["sweep_profile_shapes"] = {k: list(np.shape(v)) for k, v in sweep_profiles.items()}
+                meta["sweep_profile_shapes"] = {
+                    k: list(np.shape(v)) for k, v in sweep_profiles.items()
+                }
             specs = layout(meta)
             root = zarr.open_group(run_dir / "data.zarr", mode="w-")
             root.attrs["coordinates"] = "t"
@@ -640,16 +837,20 @@ class RunWriter:
                 if spec.path == "t":
                     arr[...] = np.asarray(t, dtype=np.float64)
                 elif spec.path.startswith("profile/"):
-                    arr[...] = np.asarray(profile[spec.path[len("profile/"):]], dtype=np.float64)
+                    arr[...] = np.asarray(profile[spec.path[len("profile/") :]], dtype=np.float64)
                 elif spec.path.startswith("sweep_profile/"):
-                    arr[...] = np.asarray(sweep_profiles[spec.path[len("sweep_profile/"):]], dtype=np.float64)
-            meta["integrity"] = {"checksum": "crc32", "created": checksums(run_dir / "data.zarr",
-                                                                           created_chunks(specs))}
+                    arr[...] = np.asarray(
+                        sweep_profiles[spec.path[len("sweep_profile/") :]], dtype=np.float64
+                    )
+            meta["integrity"] = {
+                "checksum": "crc32",
+                "created": checksums(run_dir / "data.zarr", created_chunks(specs)),
+            }
             write_meta(run_dir, meta)
             os.unlink(run_dir / CREATING_NAME)
             _fsync_dir(run_dir)
         except BaseException:
-            if created:   # only what this call made
+            if created:  # only what this call made
                 _remove_engine_entries(run_dir)
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(run_dir / "run.json")
@@ -664,7 +865,8 @@ class RunWriter:
             writer.close()
         return writer
 
-    # -- shard bookkeeping -------------------------------------------------------------------------------------
+    # -- shard bookkeeping
+    # -------------------------------------------------------------------------------------
     def marker(self, shard: int) -> Path:
         return marker_path(self.run_dir, shard)
 
@@ -672,8 +874,14 @@ class RunWriter:
         return done_shards(self.run_dir, len(self.shards))
 
     def mark_done(self, shard: int, info: dict) -> None:
-        """Mark a shard computed, with the size and CRC-32 of every chunk file it wrote (read back once)."""
-        info = dict(info, chunks=checksums(self.run_dir / "data.zarr", shard_chunks(self.meta, self.specs, shard)))
+        """Mark a shard computed, with the size and CRC-32 of every chunk file it wrote (read back
+        once)."""
+        info = dict(
+            info,
+            chunks=checksums(
+                self.run_dir / "data.zarr", shard_chunks(self.meta, self.specs, shard)
+            ),
+        )
         atomic_write_text(self.marker(shard), json.dumps(info, sort_keys=True) + "\n")
 
     def discard(self, shards) -> None:
@@ -694,26 +902,33 @@ class RunWriter:
         self.meta = dict(read_meta(self.run_dir), complete=False)
         write_meta(self.run_dir, self.meta)
 
-    # -- repair ------------------------------------------------------------------------------------------------
+    # -- repair
+    # ------------------------------------------------------------------------------------------------
     def restore_layout(self) -> list[str]:
-        """Write again the metadata of every group and array that is missing or unreadable (never their chunks);
-        returns the arrays restored."""
+        """Write again the metadata of every group and array that is missing or unreadable (never
+        their chunks); returns the arrays restored."""
         zarr_dir = self.run_dir / "data.zarr"
         restored = []
         try:
             zarr.open_group(zarr_dir, mode="r", use_consolidated=False)
         except Exception:
             zarr_dir.mkdir(exist_ok=True)
-            atomic_write_text(zarr_dir / "zarr.json", json.dumps({"zarr_format": 3, "node_type": "group",
-                                                                  "attributes": {"coordinates": "t"}}))
+            atomic_write_text(
+                zarr_dir / "zarr.json",
+                json.dumps(
+                    {"zarr_format": 3, "node_type": "group", "attributes": {"coordinates": "t"}}
+                ),
+            )
             restored.append("data.zarr")
         root = zarr.open_group(zarr_dir, mode="r+", use_consolidated=False)
         for group in {s.path.split("/")[0] for s in self.specs if "/" in s.path}:
             try:
                 root.require_group(group)
             except Exception:
-                atomic_write_text(zarr_dir / group / "zarr.json",
-                                  json.dumps({"zarr_format": 3, "node_type": "group", "attributes": {}}))
+                atomic_write_text(
+                    zarr_dir / group / "zarr.json",
+                    json.dumps({"zarr_format": 3, "node_type": "group", "attributes": {}}),
+                )
         root = zarr.open_group(zarr_dir, mode="r+", use_consolidated=False)
         for spec in self.specs:
             if _spec_problem(root, spec) is None:
@@ -726,56 +941,81 @@ class RunWriter:
         self._arrays = {}
         return restored
 
-    def rewrite_created(self, t: np.ndarray, profile: dict, sweep_profiles: dict | None = None) -> None:
+    def rewrite_created(
+        self, t: np.ndarray, profile: dict, sweep_profiles: dict | None = None
+    ) -> None:
         """Write t and the truth profile(s) again (recomputed by the caller) and their checksums."""
         for spec in self.specs:
             if spec.owner == "created":
                 group, _, name = spec.path.partition("/")
-                values = t if spec.path == "t" else (sweep_profiles if group == "sweep_profile" else profile)[name]
+                values = (
+                    t
+                    if spec.path == "t"
+                    else (sweep_profiles if group == "sweep_profile" else profile)[name]
+                )
                 self.array(spec.path)[...] = np.asarray(values, dtype=np.float64)
         meta = read_meta(self.run_dir)
-        meta["integrity"] = dict(meta.get("integrity") or {}, checksum="crc32",
-                                 created=checksums(self.run_dir / "data.zarr", created_chunks(self.specs)))
+        meta["integrity"] = dict(
+            meta.get("integrity") or {},
+            checksum="crc32",
+            created=checksums(self.run_dir / "data.zarr", created_chunks(self.specs)),
+        )
         write_meta(self.run_dir, meta)
         self.meta = meta
 
-    # -- writes ------------------------------------------------------------------------------------------------
+    # -- writes
+    # ------------------------------------------------------------------------------------------------
     def array(self, path: str):
         arr = self._arrays.get(path)
         if arr is None:
-            with _OPEN_LOCK:     # the writer pool's threads open arrays concurrently
+            with _OPEN_LOCK:  # the writer pool's threads open arrays concurrently
                 arr = self._arrays.get(path)
                 if arr is None:
-                    arr = self._arrays[path] = self.root[path].with_config({"write_empty_chunks": True})
+                    arr = self._arrays[path] = self.root[path].with_config(
+                        {"write_empty_chunks": True}
+                    )
         return arr
 
-    def write_epochs(self, ship0: int, epoch0: int, blocks: dict[str, dict[str, np.ndarray]]) -> None:
+    def write_epochs(
+        self, ship0: int, epoch0: int, blocks: dict[str, dict[str, np.ndarray]]
+    ) -> None:
         """blocks[group][channel] is (ships_in_shard, n_epochs) starting at (ship0, epoch0)."""
         for group, channels in blocks.items():
             for ch, values in channels.items():
-                self.array(f"{group}/{ch}")[ship0:ship0 + values.shape[0], epoch0:epoch0 + values.shape[1]] = values
+                self.array(f"{group}/{ch}")[
+                    ship0 : ship0 + values.shape[0], epoch0 : epoch0 + values.shape[1]
+                ] = values
 
     def write_channel(self, name: str, ship0: int, epoch0: int, values: np.ndarray) -> None:
-        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0). A block that is
-        exactly one store chunk (a shard's ships, one epoch chunk; the shards' own writes always are) is encoded
-        here and written as that chunk's file (write_chunk); any other region goes through Zarr."""
-        rows, cols = min(int(self.meta["shard_ships"]), int(self.meta["ships"])), int(self.meta["epoch_chunk"])
+        """One epoch channel `group/channel`: values (ships_in_shard, n_epochs) at (ship0, epoch0).
+        A block that is exactly one store chunk (a shard's ships, one epoch chunk; the shards' own
+        writes always are) is encoded here and written as that chunk's file (write_chunk); any other
+        region goes through Zarr."""
+        rows, cols = (
+            min(int(self.meta["shard_ships"]), int(self.meta["ships"])),
+            int(self.meta["epoch_chunk"]),
+        )
         n, m = values.shape
         epochs = int(self.meta["epochs"])
-        if (ship0 % rows == 0 and epoch0 % cols == 0 and (n == rows or ship0 + n == int(self.meta["ships"]))
-                and (m == cols or epoch0 + m == epochs)):
+        if (
+            ship0 % rows == 0
+            and epoch0 % cols == 0
+            and (n == rows or ship0 + n == int(self.meta["ships"]))
+            and (m == cols or epoch0 + m == epochs)
+        ):
             self.write_chunk(name, (ship0 // rows, epoch0 // cols), values, (rows, cols))
         else:
-            self.array(name)[ship0:ship0 + n, epoch0:epoch0 + m] = values
+            self.array(name)[ship0 : ship0 + n, epoch0 : epoch0 + m] = values
 
     def write_chunk(self, name: str, coords: tuple, values: np.ndarray, chunk_shape: tuple) -> None:
-        """One whole chunk file, encoded as Zarr would (the array's codecs: little-endian bytes, STORE_CODEC; an
-        edge chunk padded with the NaN fill value; tested byte for byte against Zarr's own write) and renamed into
-        place, so that a reader sees the old chunk or the new one. Not fsynced: a torn chunk after a crash fails
-        its shard's CRC-32 (the marker is written after the chunks are read back)."""
+        """One whole chunk file, encoded as Zarr would (the array's codecs: little-endian bytes,
+        STORE_CODEC; an edge chunk padded with the NaN fill value; tested byte for byte against
+        Zarr's own write) and renamed into place, so that a reader sees the old chunk or the new
+        one. Not fsynced: a torn chunk after a crash fails its shard's CRC-32 (the marker is written
+        after the chunks are read back)."""
         if values.shape != tuple(chunk_shape):
             padded = np.full(chunk_shape, np.nan)
-            padded[:values.shape[0], :values.shape[1]] = values
+            padded[: values.shape[0], : values.shape[1]] = values
             values = padded
         data = _CHUNK_CODEC.encode(np.ascontiguousarray(values, dtype="<f8"))
         path = self.run_dir / "data.zarr" / name / chunk_key(coords)
@@ -792,45 +1032,61 @@ class RunWriter:
 
     def write_sensors(self, ship0: int, sensors: dict[str, np.ndarray]) -> None:
         for name, values in sensors.items():
-            self.array(f"sensors/{name}")[ship0:ship0 + values.shape[0]] = values
+            self.array(f"sensors/{name}")[ship0 : ship0 + values.shape[0]] = values
 
     def write_imu(self, slot: int, sample0: int, increments: np.ndarray) -> None:
-        """increments (n, 12): measured dtheta, dv, then the true (error-free) dtheta, dv of sub-samples."""
+        """increments (n, 12): measured dtheta, dv, then the true (error-free) dtheta, dv of
+        sub-samples."""
         n = increments.shape[0]
         for k, (name, _) in enumerate(IMU_ARRAYS):
-            self.array(f"imu/{name}")[slot, sample0:sample0 + n] = increments[:, 3 * k:3 * k + 3]
+            self.array(f"imu/{name}")[slot, sample0 : sample0 + n] = increments[
+                :, 3 * k : 3 * k + 3
+            ]
 
 
 def consolidate(run_dir) -> None:
     """Consolidated metadata in data.zarr/zarr.json (one read opens every array; xarray uses it)."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")     # "consolidated metadata is not part of the Zarr v3 specification"
+        warnings.simplefilter(
+            "ignore"
+        )  # "consolidated metadata is not part of the Zarr v3 specification"
         zarr.consolidate_metadata(Path(run_dir) / "data.zarr")
 
 
 def _creation_target(run_dir: Path) -> bool:
-    """Refuse a directory that holds a run or anything the engine did not make; True when it holds what an
-    interrupted creation left (its marker says so)."""
+    """Refuse a directory that holds a run or anything the engine did not make; True when it holds
+    what an interrupted creation left (its marker says so)."""
     entries = set(os.listdir(run_dir)) - {LOCK_NAME}
     if "run.json" in entries:
-        raise StoreError(f"{run_dir}: already holds a run (use --resume {run_dir}, or another --out)")
+        raise StoreError(
+            f"{run_dir}: already holds a run (use --resume {run_dir}, or another --out)"
+        )
     temporaries = {n for n in entries if _engine_temporary(n)}
-    if entries - temporaries <= set(ENGINE_ENTRIES) and (CREATING_NAME in entries or entries == temporaries != set()):
+    if entries - temporaries <= set(ENGINE_ENTRIES) and (
+        CREATING_NAME in entries or entries == temporaries != set()
+    ):
         return True
     if entries:
         shown = ", ".join(sorted(entries)[:3]) + (", ..." if len(entries) > 3 else "")
-        raise StoreError(f"{run_dir}: not empty and not a fleetins run (holds {shown}); a run is created only in a "
-                         "new or empty directory: give another --out")
+        raise StoreError(
+            f"{run_dir}: not empty and not a fleetins run (holds {shown}); a run is created only "
+            "in a "
+            "new or empty directory: give another --out"
+        )
     return False
 
 
 def _engine_temporary(name: str) -> bool:
-    """A temporary of `atomic_file` for run.json or the creation marker (left by a kill during its write)."""
-    return name.endswith(".tmp") and any(name.startswith(f".{n}.") for n in ("run.json", CREATING_NAME))
+    """A temporary of `atomic_file` for run.json or the creation marker (left by a kill during its
+    write)."""
+    return name.endswith(".tmp") and any(
+        name.startswith(f".{n}.") for n in ("run.json", CREATING_NAME)
+    )
 
 
 def _make_dirs(path: Path) -> list[Path]:
-    """mkdir -p that returns the directories it made (outermost first), so a failed creation removes only them."""
+    """mkdir -p that returns the directories it made (outermost first), so a failed creation removes
+    only them."""
     missing = []
     p = path
     while not p.exists():
@@ -863,7 +1119,8 @@ def _remove_engine_entries(run_dir: Path) -> None:
             p.unlink()
 
 
-# -------------------------------------------------------------------------------------------------- reading
+# --------------------------------------------------------------------------------------------------
+# reading
 class _LazyGroup(Mapping):
     """Channel name -> numpy array, read from Zarr on first access."""
 
@@ -886,7 +1143,8 @@ class _LazyGroup(Mapping):
 
 @dataclass
 class Run:
-    """A stored run: `t` (epochs,), `meta` (run.json), and `error`, `truth`, `nav`, `sensors`, `profile` mappings."""
+    """A stored run: `t` (epochs,), `meta` (run.json), and `error`, `truth`, `nav`, `sensors`,
+    `profile` mappings."""
 
     path: Path
     meta: dict
@@ -897,10 +1155,12 @@ class Run:
     sensors: Mapping
     profile: Mapping
     root: object
-    sweep_profile: Mapping | None = None     # a sweep: (value, sample[, component]) truth of each value's first ship
-    estimate: Mapping | None = None      # aided runs: the filter's bias estimates
-    sigma: Mapping | None = None         # aided runs: the filter's sqrt(diag P)
-    consistency: Mapping | None = None   # aided runs: NEES
+    sweep_profile: Mapping | None = (
+        None  # a sweep: (value, sample[, component]) truth of each value's first ship
+    )
+    estimate: Mapping | None = None  # aided runs: the filter's bias estimates
+    sigma: Mapping | None = None  # aided runs: the filter's sqrt(diag P)
+    consistency: Mapping | None = None  # aided runs: NEES
 
     @property
     def ships(self) -> int:
@@ -915,8 +1175,8 @@ class Run:
         return list(self.meta.get("record_imu", []))
 
     def read(self, path: str, selection=Ellipsis) -> np.ndarray:
-        """An array (or a selection of it) as float64; a chunk that cannot be decoded is storage damage, named with
-        its shard, not a codec traceback."""
+        """An array (or a selection of it) as float64; a chunk that cannot be decoded is storage
+        damage, named with its shard, not a codec traceback."""
         try:
             return np.asarray(self.root[path][selection], dtype=np.float64)
         except (KeyError, IndexError, TypeError):
@@ -925,19 +1185,28 @@ class Run:
             damage = check_store(self.path, self.meta, full=True)
             if damage:
                 raise StoreDamage(self.path, damage) from None
-            raise StoreError(f"{self.path}: data.zarr/{path} unreadable ({type(exc).__name__}: {exc})") from None
+            raise StoreError(
+                f"{self.path}: data.zarr/{path} unreadable ({type(exc).__name__}: {exc})"
+            ) from None
 
-    def imu(self, ship: int, *, true: bool = False, samples: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
-        """Full-rate sub-sample increments (dtheta rad, dv m/s), each (2*steps, 3), of a recorded ship: as measured
-        (with the sensor errors), or with `true=True` the error-free increments of the same motion; `samples`
-        selects a range of sub-samples."""
+    def imu(
+        self, ship: int, *, true: bool = False, samples: slice = slice(None)
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Full-rate sub-sample increments (dtheta rad, dv m/s), each (2*steps, 3), of a recorded
+        ship: as measured (with the sensor errors), or with `true=True` the error-free increments of
+        the same motion; `samples` selects a range of sub-samples."""
         ships = self.recorded_ships
         if ship not in ships:
-            raise StoreError(f"{self.path}: ship {ship} was not recorded (recorded: {ships or 'none'}; "
-                             "run with --record-imu)")
+            raise StoreError(
+                f"{self.path}: ship {ship} was not recorded (recorded: {ships or 'none'}; "
+                "run with --record-imu)"
+            )
         slot = ships.index(ship)
         suffix = "_true" if true else ""
-        return (self.read(f"imu/dtheta{suffix}", (slot, samples)), self.read(f"imu/dv{suffix}", (slot, samples)))
+        return (
+            self.read(f"imu/dtheta{suffix}", (slot, samples)),
+            self.read(f"imu/dv{suffix}", (slot, samples)),
+        )
 
 
 def _names(root, group):
@@ -945,15 +1214,18 @@ def _names(root, group):
 
 
 def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> Run:
-    """Open a stored run. Raises StoreError (one line) if it is not a complete fleetins run, and StoreDamage if its
-    store does not match what the run wrote: `verify="quick"` (default) checks that every chunk the completed
-    shards wrote is there with its size, `"full"` their CRC-32 as well, `"none"` nothing."""
+    """Open a stored run. Raises StoreError (one line) if it is not a complete fleetins run, and
+    StoreDamage if its store does not match what the run wrote: `verify="quick"` (default) checks
+    that every chunk the completed shards wrote is there with its size, `"full"` their CRC-32 as
+    well, `"none"` nothing."""
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     if not meta.get("complete") and not allow_partial:
         done = len(done_shards(run_dir, int(meta["shards"])))
-        raise StoreError(f"{run_dir}: run incomplete ({done} of {meta.get('shards')} shards done); "
-                         f"complete it with `fleetins run --resume {run_dir}`")
+        raise StoreError(
+            f"{run_dir}: run incomplete ({done} of {meta.get('shards')} shards done); "
+            f"complete it with `fleetins run --resume {run_dir}`"
+        )
     if verify not in ("quick", "full", "none"):
         raise ValueError(f"load_run: verify must be 'quick', 'full' or 'none', got {verify!r}")
     if verify != "none":
@@ -966,8 +1238,17 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
             root = zarr.open_group(run_dir / "data.zarr", mode="r")
     except Exception as exc:  # zarr raises several types for a missing or damaged group
         raise StoreError(f"{run_dir}: cannot open data.zarr ({exc})") from None
-    run = Run(path=run_dir, meta=meta, t=np.empty(0), root=root, error=None, truth=None, nav=None, sensors=None,
-              profile=None)
+    run = Run(
+        path=run_dir,
+        meta=meta,
+        t=np.empty(0),
+        root=root,
+        error=None,
+        truth=None,
+        nav=None,
+        sensors=None,
+        profile=None,
+    )
     for g, ch in GROUP_CHANNELS.items():
         setattr(run, g, _LazyGroup(run, g, ch))
     if meta.get("aided"):

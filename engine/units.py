@@ -27,7 +27,14 @@ _DEG = math.pi / 180.0
 
 _UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0, "h": 3600.0},
-    "angle": {"rad": 1.0, "mrad": 1e-3, "deg": _DEG, "arcmin": _DEG / 60.0, "arcsec": _DEG / 3600.0, "urad": 1e-6},
+    "angle": {
+        "rad": 1.0,
+        "mrad": 1e-3,
+        "deg": _DEG,
+        "arcmin": _DEG / 60.0,
+        "arcsec": _DEG / 3600.0,
+        "urad": 1e-6,
+    },
     "rate": {
         "rad/s": 1.0,
         "mrad/s": 1e-3,
@@ -84,10 +91,22 @@ _UNITS: dict[str, dict[str, float]] = {
         "ug/sqrt(h)": G0 * 1e-6 / 60.0,
         "mg/sqrt(h)": G0 * 1e-3 / 60.0,
     },
-    "length_rw": {"m/sqrt(s)": 1.0, "m/sqrt(h)": 1.0 / 60.0, "m/sqrt(hr)": 1.0 / 60.0},   # position random walk
+    "length_rw": {
+        "m/sqrt(s)": 1.0,
+        "m/sqrt(h)": 1.0 / 60.0,
+        "m/sqrt(hr)": 1.0 / 60.0,
+    },  # position random walk
     "ratio": {"ppm": 1e-6, "%": 1e-2, "1": 1.0},
-    "small_angle": {"rad": 1.0, "mrad": 1e-3, "urad": 1e-6, "deg": _DEG, "arcmin": _DEG / 60.0,
-                    "arcsec": _DEG / 3600.0, "%": 1e-2, "ppm": 1e-6},
+    "small_angle": {
+        "rad": 1.0,
+        "mrad": 1e-3,
+        "urad": 1e-6,
+        "deg": _DEG,
+        "arcmin": _DEG / 60.0,
+        "arcsec": _DEG / 3600.0,
+        "%": 1e-2,
+        "ppm": 1e-6,
+    },
     "g_sensitivity": {  # gyro rate bias per specific force, rad/s per m/s^2
         "rad/s/(m/s^2)": 1.0,
         "(rad/s)/(m/s^2)": 1.0,
@@ -121,7 +140,9 @@ _EXAMPLES = {
 
 DIMENSIONS = tuple(_UNITS)
 
-_NUMBER = re.compile(r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|(pi|π)(?![A-Za-z0-9_]))")
+_NUMBER = re.compile(
+    r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|(pi|π)(?![A-Za-z0-9_]))"
+)
 _OPERATOR = re.compile(r"\s*([*/])")
 _SQRT_GROUP = re.compile(r"√\(([^()]*)\)")
 _SQRT_WORD = re.compile(r"√([A-Za-z]+)")
@@ -160,7 +181,9 @@ def _table(dimension: str) -> dict[str, float]:
     try:
         return _UNITS[dimension]
     except KeyError:
-        raise ValueError(f"unknown dimension {dimension!r}; expected one of {', '.join(DIMENSIONS)}") from None
+        raise ValueError(
+            f"unknown dimension {dimension!r}; expected one of {', '.join(DIMENSIONS)}"
+        ) from None
 
 
 def _split_number(text: str) -> tuple[float, str]:

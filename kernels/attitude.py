@@ -1,4 +1,5 @@
-"""Attitude algebra: ZYX Euler angles, direction cosines, Hamilton quaternions stored (x, y, z, w), rotation vectors.
+"""Attitude algebra: ZYX Euler angles, direction cosines, Hamilton quaternions stored (x, y, z, w),
+rotation vectors.
 
 C_b^n = Rz(heading) Ry(pitch) Rx(roll) maps FRD body vectors into NED.
 """
@@ -7,7 +8,8 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
-# Exact float64 constants: a division written inside a kernel function would be evaluated in float32.
+# Exact float64 constants: a division written inside a kernel function would be evaluated in
+# float32.
 INV_384 = wp.constant(wp.float64(1.0 / 384.0))
 INV_3840 = wp.constant(wp.float64(1.0 / 3840.0))
 INV_46080 = wp.constant(wp.float64(1.0 / 46080.0))
@@ -58,9 +60,15 @@ def dcm_from_quat(q: wp.quatd):
     one = wp.float64(1.0)
     two = wp.float64(2.0)
     return wp.mat33d(
-        one - two * (y * y + z * z), two * (x * y - w * z), two * (x * z + w * y),
-        two * (x * y + w * z), one - two * (x * x + z * z), two * (y * z - w * x),
-        two * (x * z - w * y), two * (y * z + w * x), one - two * (x * x + y * y),
+        one - two * (y * y + z * z),
+        two * (x * y - w * z),
+        two * (x * z + w * y),
+        two * (x * y + w * z),
+        one - two * (x * x + z * z),
+        two * (y * z - w * x),
+        two * (x * z - w * y),
+        two * (y * z + w * x),
+        one - two * (x * x + y * y),
     )
 
 
@@ -73,7 +81,8 @@ def euler_from_dcm(c: wp.mat33d):
 
 @wp.func
 def quat_from_rotvec(phi: wp.vec3d):
-    """exp of a rotation vector; the series in |phi|^2 avoids sqrt/sin/cos for the small per-update rotations."""
+    """exp of a rotation vector; the series in |phi|^2 avoids sqrt/sin/cos for the small per-update
+    rotations."""
     n2 = wp.dot(phi, phi)
     c = wp.float64(0.0)
     s = wp.float64(0.0)

@@ -1,8 +1,9 @@
-"""Earth model: WGS-84 ellipsoid radii, Somigliana normal gravity with the height term, earth and transport rate.
+"""Earth model: WGS-84 ellipsoid radii, Somigliana normal gravity with the height term, earth and
+transport rate.
 
-The same functions serve the trajectory truth and the mechanization, so the simulated INS and its truth live on
-one Earth; the constants are those of `fleetins.engine.physics.constants`. NED navigation frame, latitude/longitude in rad, height in m.
-"""
+The same functions serve the trajectory truth and the mechanization, so the simulated INS and its
+truth live on one Earth; the constants are those of `fleetins.engine.physics.constants`. NED
+navigation frame, latitude/longitude in rad, height in m."""
 
 import warp as wp
 
@@ -10,7 +11,8 @@ from fleetins.engine.physics import constants
 
 wp.set_module_options({"enable_backward": False})
 
-# Exact float64 constants: a division written inside a kernel function would be evaluated in float32.
+# Exact float64 constants: a division written inside a kernel function would be evaluated in
+# float32.
 INV_120 = wp.constant(wp.float64(1.0 / 120.0))
 INV_24 = wp.constant(wp.float64(1.0 / 24.0))
 INV_5040 = wp.constant(wp.float64(1.0 / 5040.0))
@@ -31,20 +33,21 @@ GRAVITY_M = wp.constant(wp.float64(constants.GRAVITY_M))
 
 @wp.struct
 class EarthPoint:
-    """Earth quantities at one position: trig of latitude, radii and their reciprocals, normal gravity.
+    """Earth quantities at one position: trig of latitude, radii and their reciprocals, normal
+    gravity.
 
-    The reciprocals are formed once per point and the rates below multiply by them: a point costs four float64
-    divisions (1/sqrt, sec, two radii) instead of one per rate component, and divisions dominate the earth
-    model on a GPU."""
+    The reciprocals are formed once per point and the rates below multiply by them: a point costs
+    four float64 divisions (1/sqrt, sec, two radii) instead of one per rate component, and divisions
+    dominate the earth model on a GPU."""
 
     sin_lat: wp.float64
     cos_lat: wp.float64
-    sec_lat: wp.float64         # 1 / cos_lat
-    r_meridian: wp.float64      # R_M + h
-    r_normal: wp.float64        # R_N + h
+    sec_lat: wp.float64  # 1 / cos_lat
+    r_meridian: wp.float64  # R_M + h
+    r_normal: wp.float64  # R_N + h
     inv_r_meridian: wp.float64
     inv_r_normal: wp.float64
-    gravity: wp.float64         # normal gravity magnitude, along +down
+    gravity: wp.float64  # normal gravity magnitude, along +down
 
 
 @wp.func
@@ -55,8 +58,11 @@ def earth_point(sin_lat: wp.float64, cos_lat: wp.float64, h: wp.float64):
     rn = WGS84_A * inv_sqrt_w
     rm = rn * ONE_MINUS_E2 * (inv_sqrt_w * inv_sqrt_w)
     g0 = GAMMA_E * (one + SOMIGLIANA_K * s2) * inv_sqrt_w
-    height_term = one - h * TWO_OVER_A * (one + WGS84_F + GRAVITY_M - wp.float64(2.0) * WGS84_F * s2) \
+    height_term = (
+        one
+        - h * TWO_OVER_A * (one + WGS84_F + GRAVITY_M - wp.float64(2.0) * WGS84_F * s2)
         + h * h * THREE_OVER_A2
+    )
     p = EarthPoint()
     p.sin_lat = sin_lat
     p.cos_lat = cos_lat
@@ -93,7 +99,8 @@ def position_rate(p: EarthPoint, v: wp.vec3d):
 
 @wp.func
 def shifted_trig(sin_a: wp.float64, cos_a: wp.float64, delta: wp.float64):
-    """sin and cos of (a + delta) for |delta| < 1e-3 from those of a: exact to rounding, no transcendental call."""
+    """sin and cos of (a + delta) for |delta| < 1e-3 from those of a: exact to rounding, no
+    transcendental call."""
     d2 = delta * delta
     cos_d = wp.float64(1.0) - d2 * (wp.float64(0.5) - d2 * (INV_24 - d2 * INV_720))
     sin_d = delta * (wp.float64(1.0) - d2 * (INV_6 - d2 * (INV_120 - d2 * INV_5040)))

@@ -1,11 +1,19 @@
-"""Navigation error = solution minus truth: small-angle attitude error, Euler differences, NED velocity and
-position errors in metres (docs/CONVENTIONS.md)."""
+"""Navigation error = solution minus truth: small-angle attitude error, Euler differences, NED
+velocity and position errors in metres (docs/CONVENTIONS.md)."""
 
 import warp as wp
 
 from fleetins.engine.physics.channels import STATE_CHANNELS, block
 
-from .attitude import dcm_from_quat, euler_from_dcm, quat_conj, quat_from_euler, quat_mul, rotvec_from_quat, wrap_angle
+from .attitude import (
+    dcm_from_quat,
+    euler_from_dcm,
+    quat_conj,
+    quat_from_euler,
+    quat_mul,
+    rotvec_from_quat,
+    wrap_angle,
+)
 from .earth import earth_point
 from .strapdown import NavState
 from .trajectory import TruthState
@@ -28,9 +36,19 @@ def attitude_error(q_nav: wp.quatd, q_true: wp.quatd):
 
 
 @wp.func
-def write_state(out: wp.array3d(dtype=wp.float64), base: wp.int32, e: wp.int32, ship: wp.int32,
-                lat: wp.float64, lon: wp.float64, h: wp.float64, v: wp.vec3d, rpy: wp.vec3d):
-    """A state block in the order of STATE_CHANNELS: lat, lon, h, vel_n, vel_e, vel_d, roll, pitch, heading."""
+def write_state(
+    out: wp.array3d(dtype=wp.float64),
+    base: wp.int32,
+    e: wp.int32,
+    ship: wp.int32,
+    lat: wp.float64,
+    lon: wp.float64,
+    h: wp.float64,
+    v: wp.vec3d,
+    rpy: wp.vec3d,
+):
+    """A state block in the order of STATE_CHANNELS: lat, lon, h, vel_n, vel_e, vel_d, roll, pitch,
+    heading."""
     out[base + 0, e, ship] = lat
     out[base + 1, e, ship] = lon
     out[base + 2, e, ship] = h
@@ -43,8 +61,11 @@ def write_state(out: wp.array3d(dtype=wp.float64), base: wp.int32, e: wp.int32, 
 
 
 @wp.func
-def write_epoch(out: wp.array3d(dtype=wp.float64), e: wp.int32, ship: wp.int32, truth: TruthState, nav: NavState):
-    """Every output channel (engine.physics.channels) at local epoch e; ship is the fastest index."""
+def write_epoch(
+    out: wp.array3d(dtype=wp.float64), e: wp.int32, ship: wp.int32, truth: TruthState, nav: NavState
+):
+    """Every output channel (engine.physics.channels) at local epoch e; ship is the fastest
+    index."""
     t_rpy = truth.node.rpy
     q_true = quat_from_euler(t_rpy[0], t_rpy[1], t_rpy[2])
     n_rpy = euler_from_dcm(dcm_from_quat(nav.q))
@@ -58,6 +79,15 @@ def write_epoch(out: wp.array3d(dtype=wp.float64), e: wp.int32, ship: wp.int32, 
     out[ROW_POSITION + 0, e, ship] = (nav.lat - truth.lat) * p.r_meridian
     out[ROW_POSITION + 1, e, ship] = (nav.lon - truth.lon) * p.r_normal * p.cos_lat
     out[ROW_POSITION + 2, e, ship] = -(nav.h - truth.h)
-    write_state(out, ROW_TRUTH, e, ship, truth.lat, truth.lon, truth.h, truth.node.vel,
-                wp.vec3d(t_rpy[0], t_rpy[1], wrap_angle(t_rpy[2])))
+    write_state(
+        out,
+        ROW_TRUTH,
+        e,
+        ship,
+        truth.lat,
+        truth.lon,
+        truth.h,
+        truth.node.vel,
+        wp.vec3d(t_rpy[0], t_rpy[1], wrap_angle(t_rpy[2])),
+    )
     write_state(out, ROW_NAV, e, ship, nav.lat, nav.lon, nav.h, nav.v, n_rpy)

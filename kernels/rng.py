@@ -1,18 +1,18 @@
 """Counter-based random numbers for Warp kernels: Philox4x32-10 (Salmon et al., SC'11; Random123).
 
-A draw is a pure function of (key, counter), so any (ship, step, stream) value can be
-recomputed anywhere, in any launch, on any device, without carried RNG state.
-The numpy twin in ``fleetins.engine.physics.philox`` (which also declares the random-number domains) is the
-reference: its Philox words and uniforms are bit-identical to these; its normals (numpy's log, sin, cos) agree with
-`normal_pair` to a few units in the last place.
+A draw is a pure function of (key, counter), so any (ship, step, stream) value can be recomputed
+anywhere, in any launch, on any device, without carried RNG state. The numpy twin in
+``fleetins.engine.physics.philox`` (which also declares the random-number domains) is the reference:
+its Philox words and uniforms are bit-identical to these; its normals (numpy's log, sin, cos) agree
+with `normal_pair` to a few units in the last place.
 
-Normals: Box-Muller, r = sqrt(-2 log u1) and the angle 2 pi u2: the angle library-free (`SIN_COS_TURNS_CPP`), the
-log library-free on the CPU and CUDA's own on a GPU (`LOG_GRID_CPP`). They are native C++ (`wp.func_native`) so
-that a sensor's several streams of one update (`normal_lanes6`) are real loops: on the CPU the compiler runs the
-Philox rounds and the Box-Muller of the lanes as SIMD instructions (the six white-noise streams of an update:
-148 -> 70 ns on the dev VM, BENCHMARKS.md); on CUDA each thread runs the lanes one after the other, as before.
-Every draw, alone (`normal_pair`) or in lanes, is the same code and the same bits on one device.
-"""
+Normals: Box-Muller, r = sqrt(-2 log u1) and the angle 2 pi u2: the angle library-free
+(`SIN_COS_TURNS_CPP`), the log library-free on the CPU and CUDA's own on a GPU (`LOG_GRID_CPP`).
+They are native C++ (`wp.func_native`) so that a sensor's several streams of one update
+(`normal_lanes6`) are real loops: on the CPU the compiler runs the Philox rounds and the Box-Muller
+of the lanes as SIMD instructions (the six white-noise streams of an update: 148 -> 70 ns on the dev
+VM, BENCHMARKS.md); on CUDA each thread runs the lanes one after the other, as before. Every draw,
+alone (`normal_pair`) or in lanes, is the same code and the same bits on one device."""
 
 import math
 
@@ -24,8 +24,9 @@ wp.set_module_options({"enable_backward": False})
 
 vec4u = wp.types.vector(length=4, dtype=wp.uint32)
 
-# Fragments of C++ that `_normals_cpp` composes (per lane: Philox words W0..W3 in uint64 lanes, then Box-Muller);
-# the tested entry points `philox4x32_10`, `uniform_open01`, `log_grid` and `sin_cos_turns` are the same fragments.
+# Fragments of C++ that `_normals_cpp` composes (per lane: Philox words W0..W3 in uint64 lanes, then
+# Box-Muller); the tested entry points `philox4x32_10`, `uniform_open01`, `log_grid` and
+# `sin_cos_turns` are the same fragments.
 
 UNIFORM_CPP = """
         // u = uniform_open01(lo, hi): (x + 1/2) 2^-52, x the top 52 bits of (hi, lo)
@@ -105,23 +106,29 @@ _BUMP_CPP = f"""
 
 
 def _normals_cpp(lanes: int) -> str:
-    """C++ body of the normals of `lanes` consecutive streams. Philox4x32-10 with each 32-bit word in a uint64
-    (the products are 32 x 32 -> 64 bits, so the CPU's vector multiply takes them), rounds over all lanes on the CPU
-    (word arrays, the lane loop innermost, so it is vectorized), one lane at a time on CUDA (registers)."""
-    box_muller = (LOG_GRID_CPP.replace("(hi)", "W1").replace("(lo)", "W0")
-                  + "        {   // the angle's uniform in a scope of its own (CUDA's log above declares one)\n"
-                  + UNIFORM_CPP.replace("(hi)", "W3").replace("(lo)", "W2")
-                  + SIN_COS_TURNS_CPP
-                  + "        double rad = sqrt(-2.0 * lg);\n"
-                  + "        out.c[2 * j] = rad * cos_v;\n        out.c[2 * j + 1] = rad * sin_v;\n"
-                  + "        }\n")
+    """C++ body of the normals of `lanes` consecutive streams. Philox4x32-10 with each 32-bit word
+    in a uint64 (the products are 32 x 32 -> 64 bits, so the CPU's vector multiply takes them),
+    rounds over all lanes on the CPU (word arrays, the lane loop innermost, so it is vectorized),
+    one lane at a time on CUDA (registers)."""
+    box_muller = (
+        LOG_GRID_CPP.replace("(hi)", "W1").replace("(lo)", "W0")
+        + "        {   // the angle's uniform in a scope of its own (CUDA's log above declares "
+        "one)\n"
+        + UNIFORM_CPP.replace("(hi)", "W3").replace("(lo)", "W2")
+        + SIN_COS_TURNS_CPP
+        + "        double rad = sqrt(-2.0 * lg);\n"
+        + "        out.c[2 * j] = rad * cos_v;\n        out.c[2 * j + 1] = rad * sin_v;\n"
+        + "        }\n"
+    )
     start = """
         uint64_t W0 = (uint64_t)step & LO;
         uint64_t W1 = (uint64_t)(uint32_t)(stream0 + (uint32_t)j);
         uint64_t W2 = (uint64_t)ship & LO;
         uint64_t W3 = ((uint64_t)ship >> 32) & LO;"""
     arrays = {f"W{i}": f"w{i}[j]" for i in range(4)}
-    padded = 1 if lanes == 1 else 4 * ((lanes + 3) // 4)   # whole 256-bit vectors of lanes (the extra ones unused)
+    padded = (
+        1 if lanes == 1 else 4 * ((lanes + 3) // 4)
+    )  # whole 256-bit vectors of lanes (the extra ones unused)
 
     def on_arrays(text):
         for a, b in arrays.items():
@@ -172,8 +179,8 @@ def normal_pair(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint
 
 @wp.func_native(_normals_cpp(6))
 def normal_lanes6(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.uint32) -> vec12d:
-    """normal_pair of the six streams stream0 .. stream0 + 5 of one (ship, step): stream0 + j's pair at components
-    2 j, 2 j + 1."""
+    """normal_pair of the six streams stream0 .. stream0 + 5 of one (ship, step): stream0 + j's pair
+    at components 2 j, 2 j + 1."""
     ...
 
 
@@ -186,7 +193,8 @@ def normal_lanes6(key: wp.vec2ui, ship: wp.int64, step: wp.int64, stream0: wp.ui
     return wp::vec_t<4, wp::uint32>((wp::uint32)W0, (wp::uint32)W1, (wp::uint32)W2, (wp::uint32)W3);
 """)
 def philox4x32_10(ctr: vec4u, key: wp.vec2ui) -> vec4u:
-    """Philox4x32-10 of one counter (ctr[0] the lowest word) under `key`, as the normals compute it (tests)."""
+    """Philox4x32-10 of one counter (ctr[0] the lowest word) under `key`, as the normals compute it
+    (tests)."""
     ...
 
 
@@ -196,7 +204,8 @@ def philox4x32_10(ctr: vec4u, key: wp.vec2ui) -> vec4u:
     return u;
 """)
 def uniform_open01(lo: wp.uint32, hi: wp.uint32) -> wp.float64:
-    """Uniform in (0, 1) on the grid (x + 1/2) 2^-52, x the top 52 bits of (hi, lo), as the normals compute it.
+    """Uniform in (0, 1) on the grid (x + 1/2) 2^-52, x the top 52 bits of (hi, lo), as the normals
+    compute it.
 
     52 rather than 53 bits: (x + 1/2) 2^-53 is not representable for x >= 2^52 and the
     largest x would round to exactly 1.0; on the 52-bit grid every value is exact and

@@ -1,37 +1,40 @@
-"""Ship trajectory generator: analytic motion truth in t, integrated position truth, exact IMU increments.
+"""Ship trajectory generator: analytic motion truth in t, integrated position truth, exact IMU
+increments.
 
-Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course; linear
-oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea (engine/physics/sea.py): its
-six channels are a C2 piecewise quintic Hermite in time through the exact sum of its wave components at knots
-every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is the truth. A knot
-interval's coefficients are a pure function of (ship, knot): each ship keeps those of its current interval in a
-cache (`sea_cache_*`, tagged with the knot) and recomputes them when the interval changes, so any chunking or
-restart gives the same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on
-the CPU for every scenario: Warp passes and returns structs by value, and TruthState goes into and out of every
-sub-interval.) Two velocity models: "body" (seed eq. 4,
-V^n = C_b^n V^b, the track swings with the attitude) and "course" (velocity along the course over ground in the
-level track frame). The mean motion (`mean_at`) is one of: a chain of segments of constant acceleration and turn
-rate (STEP, the seed's); the same segments joined by C2 transitions, speed and course polynomials in time per piece
-(SMOOTH); or a C2 cubic spline of latitude, longitude and heading in time (TRACK, imported or waypoint tracks). With
-a lever arm the truth is that of the IMU point (`lever_arm_point`): the centre of rotation's velocity plus the
-lever-arm velocity, and their exact derivative.
+Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course;
+linear oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea
+(engine/physics/sea.py): its six channels are a C2 piecewise quintic Hermite in time through the
+exact sum of its wave components at knots every `sea_knot_subs` sub-intervals (value, first and
+second derivative), and that spline is the truth. A knot interval's coefficients are a pure function
+of (ship, knot): each ship keeps those of its current interval in a cache (`sea_cache_*`, tagged
+with the knot) and recomputes them when the interval changes, so any chunking or restart gives the
+same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on the
+CPU for every scenario: Warp passes and returns structs by value, and TruthState goes into and out
+of every sub-interval.) Two velocity models: "body" (seed eq. 4, V^n = C_b^n V^b, the track swings
+with the attitude) and "course" (velocity along the course over ground in the level track frame).
+The mean motion (`mean_at`) is one of: a chain of segments of constant acceleration and turn rate
+(STEP, the seed's); the same segments joined by C2 transitions, speed and course polynomials in time
+per piece (SMOOTH); or a C2 cubic spline of latitude, longitude and heading in time (TRACK, imported
+or waypoint tracks). With a lever arm the truth is that of the IMU point (`lever_arm_point`): the
+centre of rotation's velocity plus the lever-arm velocity, and their exact derivative.
 
-Position truth integrates d(lat, lon, h)/dt with 4-point Lobatto IIIA collocation per IMU sub-interval (order 6)
-and compensated summation, so it is accurate to rounding. The IMU increments are the same quadrature of the
-analytic body rate (seed eq. 6-7) and specific force (seed eq. 10-11) over each sub-interval, so an error-free IMU
-carries no generation error. The truth advances one strapdown update (two sub-intervals, six new nodes) at a time
-(`truth_update`): the sinusoids' and the attitude's sin/cos are evaluated at the update's end only, every other node
-of the update by exact angle addition (the sinusoids, with per-term constants) or the series shift (the attitude, the
-course, sub-interval 1's end latitude) from it, re-anchored every update so rounding does not accumulate. Where
-the motion is slow enough (engine/parameters.py `truth_rule`, a bound on the rule's error; the seed's sinusoids at
-2 ms), a 5-point Lobatto IIIA rule over the whole update replaces the two 4-point ones (`collocate5`): its middle
-node is the sub-interval boundary, so four new nodes per update instead of six give both sub-intervals' increments
-(the degree-4 interpolant integrated over each half) and both end states.
+Position truth integrates d(lat, lon, h)/dt with 4-point Lobatto IIIA collocation per IMU
+sub-interval (order 6) and compensated summation, so it is accurate to rounding. The IMU increments
+are the same quadrature of the analytic body rate (seed eq. 6-7) and specific force (seed eq. 10-11)
+over each sub-interval, so an error-free IMU carries no generation error. The truth advances one
+strapdown update (two sub-intervals, six new nodes) at a time (`truth_update`): the sinusoids' and
+the attitude's sin/cos are evaluated at the update's end only, every other node of the update by
+exact angle addition (the sinusoids, with per-term constants) or the series shift (the attitude, the
+course, sub-interval 1's end latitude) from it, re-anchored every update so rounding does not
+accumulate. Where the motion is slow enough (engine/parameters.py `truth_rule`, a bound on the
+rule's error; the seed's sinusoids at 2 ms), a 5-point Lobatto IIIA rule over the whole update
+replaces the two 4-point ones (`collocate5`): its middle node is the sub-interval boundary, so four
+new nodes per update instead of six give both sub-intervals' increments (the degree-4 interpolant
+integrated over each half) and both end states.
 
-The functions that depend on the kind of motion (mean motion, velocity model, sea, lever arm) are built per
-`MotionKind` by `truth_model`: a kernel compiled for the scenario's kind holds those choices as constants; the
-generic kind reads them from the Motion struct at run time.
-"""
+The functions that depend on the kind of motion (mean motion, velocity model, sea, lever arm) are
+built per `MotionKind` by `truth_model`: a kernel compiled for the scenario's kind holds those
+choices as constants; the generic kind reads them from the Motion struct at run time."""
 
 import functools
 import math
@@ -44,20 +47,31 @@ import warp as wp
 from fleetins.engine.physics.choices import MeanMotion, TruthRule, VelocityModel
 
 from .compensated import compensated_add
-from .earth import ONE_MINUS_E2, WGS84_A, WGS84_E2, earth_point, earth_rate_ned, gravity_ned, position_rate, shifted_trig, transport_rate_ned
+from .earth import (
+    ONE_MINUS_E2,
+    WGS84_A,
+    WGS84_E2,
+    earth_point,
+    earth_rate_ned,
+    gravity_ned,
+    position_rate,
+    shifted_trig,
+    transport_rate_ned,
+)
 
 wp.set_module_options({"enable_backward": False})
 
 CHANNEL_INDEX = {"roll": 0, "pitch": 1, "yaw": 2, "surge": 3, "sway": 4, "heave": 5}
-vec6d = wp.types.vector(length=6, dtype=wp.float64)   # the six channels, in CHANNEL_INDEX order
+vec6d = wp.types.vector(length=6, dtype=wp.float64)  # the six channels, in CHANNEL_INDEX order
 
 
 def _lobatto4():
     """Nodes, weights and Lobatto IIIA matrix of the 4-point Gauss-Lobatto rule on [0, 1]."""
     r5 = math.sqrt(5.0)
     c = np.array([0.0, (5.0 - r5) / 10.0, (5.0 + r5) / 10.0, 1.0])
-    # A[i, j] = integral_0^{c_i} l_j(s) ds with l_j the Lagrange basis on the nodes (collocation condition C(4)).
-    vander = np.vander(c, 4, increasing=True)            # vander[j, k] = c_j^k
+    # A[i, j] = integral_0^{c_i} l_j(s) ds with l_j the Lagrange basis on the nodes (collocation
+    # condition C(4)).
+    vander = np.vander(c, 4, increasing=True)  # vander[j, k] = c_j^k
     powers = np.array([[ci ** (k + 1) / (k + 1) for k in range(4)] for ci in c])
     a = np.linalg.solve(vander.T, powers.T).T
     return c, a[3].copy(), a
@@ -68,8 +82,9 @@ LOBATTO_C = _C
 
 
 def _lobatto5():
-    """Nodes and Lobatto IIIA matrix of the 5-point Gauss-Lobatto rule on [0, 1]; its middle node is 1/2, so row 2
-    of the matrix holds the weights of the integral over the first half (of the degree-4 interpolant)."""
+    """Nodes and Lobatto IIIA matrix of the 5-point Gauss-Lobatto rule on [0, 1]; its middle node is
+    1/2, so row 2 of the matrix holds the weights of the integral over the first half (of the
+    degree-4 interpolant)."""
     r = math.sqrt(3.0 / 7.0)
     c = np.array([0.0, (1.0 - r) / 2.0, 0.5, (1.0 + r) / 2.0, 1.0])
     vander = np.vander(c, 5, increasing=True)
@@ -78,10 +93,13 @@ def _lobatto5():
 
 
 LOBATTO5_C, _A5 = _lobatto5()
-_W5_SECOND = _A5[4] - _A5[2]                          # weights of the second half's integral
-L5_NODE1 = wp.constant(wp.float64(2.0 * LOBATTO5_C[1]))   # interior node times, in sub-intervals from the start
+_W5_SECOND = _A5[4] - _A5[2]  # weights of the second half's integral
+L5_NODE1 = wp.constant(
+    wp.float64(2.0 * LOBATTO5_C[1])
+)  # interior node times, in sub-intervals from the start
 L5_NODE3 = wp.constant(wp.float64(2.0 * LOBATTO5_C[3]))
-# A5_ij = _A5[i, j] (i = 1..4; row 4 the full rule's weights, row 2 the first half's); W5_j the second half's
+# A5_ij = _A5[i, j] (i = 1..4; row 4 the full rule's weights, row 2 the first half's); W5_j the
+# second half's
 for _i in range(1, 5):
     for _j in range(5):
         globals()[f"A5_{_i}{_j}"] = wp.constant(wp.float64(_A5[_i, _j]))
@@ -106,19 +124,26 @@ A23 = wp.constant(wp.float64(_A[2, 3]))
 TERM_AMPLITUDE = wp.constant(0)
 TERM_OMEGA = wp.constant(1)
 TERM_PHASE = wp.constant(2)
-# cos/sin of w d for the distances d back from an update's end to its other nodes (sub-interval 2's interior
-# nodes, sub-interval 1's end and interior nodes), as fractions of the sub-interval hs
+# cos/sin of w d for the distances d back from an update's end to its other nodes (sub-interval 2's
+# interior nodes, sub-interval 1's end and interior nodes), as fractions of the sub-interval hs
 TERM_BACK2A = wp.constant(3)
 TERM_BACK2B = wp.constant(5)
 TERM_BACK1E = wp.constant(7)
 TERM_BACK1A = wp.constant(9)
 TERM_BACK1B = wp.constant(11)
-# and for the 5-point rule over the update (TruthRule.LOBATTO5): its nodes 3 and 1 (its node 2 is sub-interval 1's
-# end, TERM_BACK1E)
+# and for the 5-point rule over the update (TruthRule.LOBATTO5): its nodes 3 and 1 (its node 2 is
+# sub-interval 1's end, TERM_BACK1E)
 TERM_BACK5_3 = wp.constant(13)
 TERM_BACK5_1 = wp.constant(15)
-TERM_BACK_DISTANCES = {3: 1.0 - _C[1], 5: 1.0 - _C[2], 7: 1.0, 9: 2.0 - _C[1], 11: 2.0 - _C[2],
-                       13: 2.0 - 2.0 * LOBATTO5_C[3], 15: 2.0 - 2.0 * LOBATTO5_C[1]}
+TERM_BACK_DISTANCES = {
+    3: 1.0 - _C[1],
+    5: 1.0 - _C[2],
+    7: 1.0,
+    9: 2.0 - _C[1],
+    11: 2.0 - _C[2],
+    13: 2.0 - 2.0 * LOBATTO5_C[3],
+    15: 2.0 - 2.0 * LOBATTO5_C[1],
+}
 TERM_COLUMNS = 17
 SHIP_LAT0 = wp.constant(0)
 SHIP_LON0 = wp.constant(1)
@@ -131,56 +156,66 @@ class Motion:
     """Scenario motion shared by the fleet, plus the per-ship initial state and phase offsets."""
 
     velocity_model: wp.int32
-    truth_rule: wp.int32                     # TruthRule
+    truth_rule: wp.int32  # TruthRule
     roll_mean: wp.float64
     pitch_mean: wp.float64
     yaw_mean: wp.float64
     n_terms: wp.int32
-    n_angle_terms: wp.int32                  # terms 0 .. n_angle_terms - 1 drive roll, pitch, yaw; the rest surge,
-                                             # sway, heave
-    # Few arrays, packed: Warp passes this struct by value to every @wp.func, and each array descriptor is ~60 B
-    # (12 unused arrays more slowed the per-ship kernel by 30% on the CPU, measured)
-    term_vec: wp.array2d(dtype=wp.vec3d)     # [term, 0]: one-hot of roll, pitch, yaw it drives; [term, 1]: surge,
-                                             # sway, heave (or zero)
-    term_par: wp.array2d(dtype=wp.float64)   # [term, TERM_*]: amplitude, omega, phase, cos/sin of w d h for the
-                                             # TERM_BACK_DISTANCES d (an update's end node back to its other nodes)
+    n_angle_terms: wp.int32  # terms 0 .. n_angle_terms - 1 drive roll, pitch, yaw; the rest surge,
+    # sway, heave Few arrays, packed: Warp passes this struct by value to every @wp.func, and each
+    # array descriptor is ~60 B (12 unused arrays more slowed the per-ship kernel by 30% on the CPU,
+    # measured)
+    term_vec: wp.array2d(
+        dtype=wp.vec3d
+    )  # [term, 0]: one-hot of roll, pitch, yaw it drives; [term, 1]: surge,
+    # sway, heave (or zero)
+    term_par: wp.array2d(
+        dtype=wp.float64
+    )  # [term, TERM_*]: amplitude, omega, phase, cos/sin of w d h for the
+    # TERM_BACK_DISTANCES d (an update's end node back to its other nodes)
     n_segments: wp.int32
     seg_t0: wp.array(dtype=wp.float64)
     ship_start: wp.array2d(dtype=wp.float64)  # [launch-local ship, SHIP_*]: lat0, lon0, h0, course0
     ship_phase: wp.array2d(dtype=wp.float64)  # [ship, term] phase offset
-    mean_model: wp.int32                      # MeanMotion
-    poly_degree: wp.int32                     # highest power in seg_poly (1 STEP, 6 SMOOTH, 3 TRACK)
-    seg_poly: wp.array3d(dtype=wp.float64)    # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
-                                              # course change accumulated before the piece (STEP: start value and
-                                              # constant rate); TRACK rows latitude, longitude (offsets from
-                                              # track_lat0/lon0), heading
+    mean_model: wp.int32  # MeanMotion
+    poly_degree: wp.int32  # highest power in seg_poly (1 STEP, 6 SMOOTH, 3 TRACK)
+    seg_poly: wp.array3d(
+        dtype=wp.float64
+    )  # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
+    # course change accumulated before the piece (STEP: start value and
+    # constant rate); TRACK rows latitude, longitude (offsets from
+    # track_lat0/lon0), heading
     track_lat0: wp.float64
     track_lon0: wp.float64
-    track_h: wp.float64                       # the height the track's velocities are taken at
+    track_h: wp.float64  # the height the track's velocities are taken at
     lever_on: wp.int32
-    lever_arm: wp.vec3d                       # IMU position from the centre of rotation, body axes (m)
+    lever_arm: wp.vec3d  # IMU position from the centre of rotation, body axes (m)
     sea_on: wp.int32
-    sea_n: wp.int32                          # wave components
-    sea_knot_subs: wp.int64                  # sub-intervals per knot interval
-    sea_hs: wp.float64                       # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
-    sea_knot_dt: wp.float64                  # knot interval, s
+    sea_n: wp.int32  # wave components
+    sea_knot_subs: wp.int64  # sub-intervals per knot interval
+    sea_hs: wp.float64  # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
+    sea_knot_dt: wp.float64  # knot interval, s
     sea_inv_knot_dt: wp.float64
-    sea_omega: wp.array(dtype=wp.float64)    # encounter frequency of each component
-    sea_wave: wp.array2d(dtype=vec6d)        # [component, 0 / 1]: channel = sum [j,0] cos(arg) - [j,1] sin(arg)
+    sea_omega: wp.array(dtype=wp.float64)  # encounter frequency of each component
+    sea_wave: wp.array2d(
+        dtype=vec6d
+    )  # [component, 0 / 1]: channel = sum [j,0] cos(arg) - [j,1] sin(arg)
     sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
-    sea_cache_knot: wp.array(dtype=wp.int64)    # [ship] knot interval held in the cache (-1: none)
-    sea_cache_t0: wp.array(dtype=wp.float64)    # [ship] its start time
-    sea_cache: wp.array2d(dtype=vec6d)          # [ship, k < 6] its coefficients c_k of tau^k; [ship, 6 + 0..2]
-                                                # the exact value, rate, accel at its end knot
+    sea_cache_knot: wp.array(dtype=wp.int64)  # [ship] knot interval held in the cache (-1: none)
+    sea_cache_t0: wp.array(dtype=wp.float64)  # [ship] its start time
+    sea_cache: wp.array2d(
+        dtype=vec6d
+    )  # [ship, k < 6] its coefficients c_k of tau^k; [ship, 6 + 0..2]
+    # the exact value, rate, accel at its end knot
 
 
 @wp.struct
 class Kinematics:
-    rpy: wp.vec3d          # roll, pitch, heading (rad)
-    cbn: wp.mat33d         # C_b^n
-    w_nb_b: wp.vec3d       # body rate relative to the navigation frame (seed eq. 6)
-    vel: wp.vec3d          # NED ground velocity
-    acc: wp.vec3d          # time derivative of the NED velocity components
+    rpy: wp.vec3d  # roll, pitch, heading (rad)
+    cbn: wp.mat33d  # C_b^n
+    w_nb_b: wp.vec3d  # body rate relative to the navigation frame (seed eq. 6)
+    vel: wp.vec3d  # NED ground velocity
+    acc: wp.vec3d  # time derivative of the NED velocity components
 
 
 @wp.struct
@@ -191,9 +226,9 @@ class TruthNode:
     cos_lat: wp.float64
     h: wp.float64
     r_meridian: wp.float64  # R_M + h
-    pos_rate: wp.vec3d     # d(lat, lon, h)/dt
-    w_ib_b: wp.vec3d       # true body angular rate w.r.t. inertial space
-    f_b: wp.vec3d          # true specific force in body axes
+    pos_rate: wp.vec3d  # d(lat, lon, h)/dt
+    w_ib_b: wp.vec3d  # true body angular rate w.r.t. inertial space
+    f_b: wp.vec3d  # true specific force in body axes
     vel: wp.vec3d
     rpy: wp.vec3d
 
@@ -203,11 +238,11 @@ class TruthState:
     lat: wp.float64
     lon: wp.float64
     h: wp.float64
-    lat_c: wp.float64      # compensated-summation residues
+    lat_c: wp.float64  # compensated-summation residues
     lon_c: wp.float64
     h_c: wp.float64
     segment: wp.int32
-    node: TruthNode        # truth at the current time, start node of the next sub-interval
+    node: TruthNode  # truth at the current time, start node of the next sub-interval
 
 
 @wp.func
@@ -221,8 +256,8 @@ def segment_at(m: Motion, seg: wp.int32, t: wp.float64):
 
 @wp.struct
 class Oscillation:
-    """Sum of the sinusoids at one instant: angles (roll, pitch, yaw incl. means), their rates, linear velocity
-    and acceleration of surge, sway, heave."""
+    """Sum of the sinusoids at one instant: angles (roll, pitch, yaw incl. means), their rates,
+    linear velocity and acceleration of surge, sway, heave."""
 
     angle: wp.vec3d
     rate: wp.vec3d
@@ -242,9 +277,17 @@ def oscillation_zero(m: Motion):
 
 
 @wp.func
-def oscillation_add(o: Oscillation, w_angle: wp.vec3d, w_lin: wp.vec3d, amp: wp.float64, om: wp.float64,
-                    c: wp.float64, s: wp.float64):
-    """Add A cos(arg) (cos(arg) = c, sin(arg) = s) to the channel selected by the one-hot weights: branch-free."""
+def oscillation_add(
+    o: Oscillation,
+    w_angle: wp.vec3d,
+    w_lin: wp.vec3d,
+    amp: wp.float64,
+    om: wp.float64,
+    c: wp.float64,
+    s: wp.float64,
+):
+    """Add A cos(arg) (cos(arg) = c, sin(arg) = s) to the channel selected by the one-hot weights:
+    branch-free."""
     r = o
     r.angle = o.angle + (amp * c) * w_angle
     r.rate = o.rate - (amp * om * s) * w_angle
@@ -267,7 +310,8 @@ class SeaExact:
 
 @wp.func
 def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
-    """The exact sum of the sea's components at t: channel values and their first and second derivatives."""
+    """The exact sum of the sea's components at t: channel values and their first and second
+    derivatives."""
     e = SeaExact()
     for j in range(m.sea_n):
         om = m.sea_omega[j]
@@ -283,13 +327,16 @@ def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
 
 @wp.func
 def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
-    """The ship's cache holds knot interval `knot`: the quintic Hermite through the exact values and first and
-    second derivatives at its two ends (computed when the cache holds another interval)."""
+    """The ship's cache holds knot interval `knot`: the quintic Hermite through the exact values and
+    first and second derivatives at its two ends (computed when the cache holds another
+    interval)."""
     held = m.sea_cache_knot[ship]
     if held != knot:
         t0 = sea_knot_time(m, knot)
         a = SeaExact()
-        if held == knot - wp.int64(1) and held >= wp.int64(0):   # the same bits as sea_exact(m, ship, t0)
+        if held == knot - wp.int64(1) and held >= wp.int64(
+            0
+        ):  # the same bits as sea_exact(m, ship, t0)
             a.value = m.sea_cache[ship, 6]
             a.rate = m.sea_cache[ship, 7]
             a.accel = m.sea_cache[ship, 8]
@@ -308,20 +355,35 @@ def sea_ensure(m: Motion, ship: wp.int32, knot: wp.int64):
         m.sea_cache[ship, 0] = a.value
         m.sea_cache[ship, 1] = d0
         m.sea_cache[ship, 2] = wp.float64(0.5) * s0
-        m.sea_cache[ship, 3] = wp.float64(10.0) * dq - wp.float64(6.0) * d0 - wp.float64(4.0) * d1 \
-            - wp.float64(1.5) * s0 + wp.float64(0.5) * s1
-        m.sea_cache[ship, 4] = wp.float64(-15.0) * dq + wp.float64(8.0) * d0 + wp.float64(7.0) * d1 \
-            + wp.float64(1.5) * s0 - s1
-        m.sea_cache[ship, 5] = wp.float64(6.0) * dq - wp.float64(3.0) * d0 - wp.float64(3.0) * d1 \
-            - wp.float64(0.5) * s0 + wp.float64(0.5) * s1
+        m.sea_cache[ship, 3] = (
+            wp.float64(10.0) * dq
+            - wp.float64(6.0) * d0
+            - wp.float64(4.0) * d1
+            - wp.float64(1.5) * s0
+            + wp.float64(0.5) * s1
+        )
+        m.sea_cache[ship, 4] = (
+            wp.float64(-15.0) * dq
+            + wp.float64(8.0) * d0
+            + wp.float64(7.0) * d1
+            + wp.float64(1.5) * s0
+            - s1
+        )
+        m.sea_cache[ship, 5] = (
+            wp.float64(6.0) * dq
+            - wp.float64(3.0) * d0
+            - wp.float64(3.0) * d1
+            - wp.float64(0.5) * s0
+            + wp.float64(0.5) * s1
+        )
         m.sea_cache_t0[ship] = t0
         m.sea_cache_knot[ship] = knot
 
 
 @wp.func
 def sea_knot_at(m: Motion, t: wp.float64):
-    """Index of the knot interval that starts at or before t and ends after it (t = float64(index) * hs gives
-    the knot of sub-interval `index`, by the same float products)."""
+    """Index of the knot interval that starts at or before t and ends after it (t = float64(index) *
+    hs gives the knot of sub-interval `index`, by the same float products)."""
     j = wp.int64(t * m.sea_inv_knot_dt)
     while sea_knot_time(m, j + wp.int64(1)) <= t:
         j = j + wp.int64(1)
@@ -332,7 +394,8 @@ def sea_knot_at(m: Motion, t: wp.float64):
 
 @wp.func
 def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
-    """Add the cached spline's angles and rates (roll, pitch, yaw) and linear velocity and acceleration at t."""
+    """Add the cached spline's angles and rates (roll, pitch, yaw) and linear velocity and
+    acceleration at t."""
     tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
     c1 = m.sea_cache[ship, 1]
     c2 = m.sea_cache[ship, 2]
@@ -340,10 +403,13 @@ def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
     c4 = m.sea_cache[ship, 4]
     c5 = m.sea_cache[ship, 5]
     v = ((((c5 * tau + c4) * tau + c3) * tau + c2) * tau + c1) * tau + m.sea_cache[ship, 0]
-    d = (((wp.float64(5.0) * tau * c5 + wp.float64(4.0) * c4) * tau + wp.float64(3.0) * c3) * tau
-         + wp.float64(2.0) * c2) * tau + c1
-    dd = ((wp.float64(20.0) * tau * c5 + wp.float64(12.0) * c4) * tau + wp.float64(6.0) * c3) * tau \
+    d = (
+        ((wp.float64(5.0) * tau * c5 + wp.float64(4.0) * c4) * tau + wp.float64(3.0) * c3) * tau
         + wp.float64(2.0) * c2
+    ) * tau + c1
+    dd = (
+        (wp.float64(20.0) * tau * c5 + wp.float64(12.0) * c4) * tau + wp.float64(6.0) * c3
+    ) * tau + wp.float64(2.0) * c2
     k1 = m.sea_inv_knot_dt
     k2 = k1 * k1
     r = o
@@ -356,10 +422,14 @@ def sea_add(o: Oscillation, m: Motion, ship: wp.int32, t: wp.float64):
 
 @wp.func
 def sea_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
-    """Second derivative of the cached spline's roll, pitch and yaw at t (the lever arm's angular acceleration)."""
+    """Second derivative of the cached spline's roll, pitch and yaw at t (the lever arm's angular
+    acceleration)."""
     tau = (t - m.sea_cache_t0[ship]) * m.sea_inv_knot_dt
-    dd = ((wp.float64(20.0) * tau * m.sea_cache[ship, 5] + wp.float64(12.0) * m.sea_cache[ship, 4]) * tau
-          + wp.float64(6.0) * m.sea_cache[ship, 3]) * tau + wp.float64(2.0) * m.sea_cache[ship, 2]
+    dd = (
+        (wp.float64(20.0) * tau * m.sea_cache[ship, 5] + wp.float64(12.0) * m.sea_cache[ship, 4])
+        * tau
+        + wp.float64(6.0) * m.sea_cache[ship, 3]
+    ) * tau + wp.float64(2.0) * m.sea_cache[ship, 2]
     k2 = m.sea_inv_knot_dt * m.sea_inv_knot_dt
     return k2 * wp.vec3d(dd[0], dd[1], dd[2])
 
@@ -373,7 +443,7 @@ class OscillationNodes:
 
 @wp.struct
 class UpdateOscillation:
-    first: OscillationNodes   # sub-interval 1 of an update
+    first: OscillationNodes  # sub-interval 1 of an update
     second: OscillationNodes
 
 
@@ -381,27 +451,29 @@ class UpdateOscillation:
 class TermPhasors:
     """(cos, sin) of one sinusoid's argument at the six new nodes of an update."""
 
-    end2: wp.vec2d     # the update's end
-    mid2a: wp.vec2d    # sub-interval 2's interior nodes
+    end2: wp.vec2d  # the update's end
+    mid2a: wp.vec2d  # sub-interval 2's interior nodes
     mid2b: wp.vec2d
-    end1: wp.vec2d     # sub-interval 1's end
+    end1: wp.vec2d  # sub-interval 1's end
     mid1a: wp.vec2d
     mid1b: wp.vec2d
 
 
 @wp.struct
 class OscillationNodes5:
-    """The oscillation at the four new nodes of an update under the 5-point rule (TruthRule.LOBATTO5)."""
+    """The oscillation at the four new nodes of an update under the 5-point rule
+    (TruthRule.LOBATTO5)."""
 
     n1: Oscillation
-    n2: Oscillation    # sub-interval 1's end
+    n2: Oscillation  # sub-interval 1's end
     n3: Oscillation
     end: Oscillation
 
 
 @wp.struct
 class TermPhasors5:
-    """(cos, sin) of one sinusoid's argument at the four new nodes of an update under the 5-point rule."""
+    """(cos, sin) of one sinusoid's argument at the four new nodes of an update under the 5-point
+    rule."""
 
     end: wp.vec2d
     n3: wp.vec2d
@@ -411,29 +483,37 @@ class TermPhasors5:
 
 @wp.func
 def rotated_back(p: wp.vec2d, m: Motion, term: wp.int32, column: wp.int32):
-    """(cos, sin) of (arg - w d) from those of arg, with cos/sin(w d) for one of the TERM_BACK_DISTANCES d."""
+    """(cos, sin) of (arg - w d) from those of arg, with cos/sin(w d) for one of the
+    TERM_BACK_DISTANCES d."""
     k0 = m.term_par[term, column]
     k1 = m.term_par[term, column + 1]
     return wp.vec2d(p[0] * k0 + p[1] * k1, p[1] * k0 - p[0] * k1)
 
 
-# the update-end (cos, sin) of the first PHASOR_TERMS sinusoids are evaluated before the node sums start: a libm
-# call saves and restores every live register, and inside the sums the four or six nodes' accumulators are live
+# the update-end (cos, sin) of the first PHASOR_TERMS sinusoids are evaluated before the node sums
+# start: a libm call saves and restores every live register, and inside the sums the four or six
+# nodes' accumulators are live
 PHASOR_TERMS = 8
 vec_phasors = wp.types.vector(length=2 * PHASOR_TERMS, dtype=wp.float64)
 
 
 @wp.func
 def end_phasor(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64):
-    """(cos, sin) of one sinusoid's argument at the update's end t_end: one sin/cos per term and update, the other
-    nodes by exact angle addition from it (re-anchored every update, so rounding does not accumulate)."""
-    arg = m.term_par[term, TERM_OMEGA] * t_end + m.term_par[term, TERM_PHASE] + m.ship_phase[ship, term]
+    """(cos, sin) of one sinusoid's argument at the update's end t_end: one sin/cos per term and
+    update, the other nodes by exact angle addition from it (re-anchored every update, so rounding
+    does not accumulate)."""
+    arg = (
+        m.term_par[term, TERM_OMEGA] * t_end
+        + m.term_par[term, TERM_PHASE]
+        + m.ship_phase[ship, term]
+    )
     return wp.vec2d(wp.cos(arg), wp.sin(arg))
 
 
 @wp.func
 def end_phasors(m: Motion, ship: wp.int32, t_end: wp.float64):
-    """end_phasor of terms 0 .. min(n_terms, PHASOR_TERMS) - 1, term i at components 2 i, 2 i + 1."""
+    """end_phasor of terms 0 .. min(n_terms, PHASOR_TERMS) - 1, term i at components 2 i, 2 i +
+    1."""
     e = vec_phasors()
     for i in range(wp.min(m.n_terms, PHASOR_TERMS)):
         p = end_phasor(m, ship, i, t_end)
@@ -444,7 +524,8 @@ def end_phasors(m: Motion, ship: wp.int32, t_end: wp.float64):
 
 @wp.func
 def phasor_at_end(m: Motion, ship: wp.int32, term: wp.int32, t_end: wp.float64, ends: vec_phasors):
-    """A term's end phasor: from `ends` (end_phasors), or evaluated now beyond the first PHASOR_TERMS."""
+    """A term's end phasor: from `ends` (end_phasors), or evaluated now beyond the first
+    PHASOR_TERMS."""
     if term < PHASOR_TERMS:
         return wp.vec2d(ends[2 * term], ends[2 * term + 1])
     return end_phasor(m, ship, term, t_end)
@@ -465,7 +546,8 @@ def term_phasors(m: Motion, term: wp.int32, end: wp.vec2d):
 
 @wp.func
 def term_phasors5(m: Motion, term: wp.int32, end: wp.vec2d):
-    """term_phasors at the 5-point rule's nodes (the end and sub-interval 1's end by the same operations)."""
+    """term_phasors at the 5-point rule's nodes (the end and sub-interval 1's end by the same
+    operations)."""
     p = TermPhasors5()
     p.end = end
     p.n3 = rotated_back(p.end, m, term, TERM_BACK5_3)
@@ -475,8 +557,11 @@ def term_phasors5(m: Motion, term: wp.int32, end: wp.vec2d):
 
 
 @wp.func
-def oscillation_add_angle(o: Oscillation, w_angle: wp.vec3d, amp: wp.float64, om: wp.float64, p: wp.vec2d):
-    """oscillation_add of a term that drives roll, pitch or yaw ((cos, sin) of its argument in p)."""
+def oscillation_add_angle(
+    o: Oscillation, w_angle: wp.vec3d, amp: wp.float64, om: wp.float64, p: wp.vec2d
+):
+    """oscillation_add of a term that drives roll, pitch or yaw ((cos, sin) of its argument in
+    p)."""
     r = o
     r.angle = o.angle + (amp * p[0]) * w_angle
     r.rate = o.rate - (amp * om * p[1]) * w_angle
@@ -484,7 +569,9 @@ def oscillation_add_angle(o: Oscillation, w_angle: wp.vec3d, amp: wp.float64, om
 
 
 @wp.func
-def oscillation_add_linear(o: Oscillation, w_lin: wp.vec3d, amp: wp.float64, om: wp.float64, p: wp.vec2d):
+def oscillation_add_linear(
+    o: Oscillation, w_lin: wp.vec3d, amp: wp.float64, om: wp.float64, p: wp.vec2d
+):
     """oscillation_add of a term that drives surge, sway or heave."""
     r = o
     r.lin_vel = o.lin_vel - (amp * om * p[1]) * w_lin
@@ -517,8 +604,9 @@ def sin_cos_near(base: wp.vec2d, delta: wp.float64, a: wp.float64):
 
 @wp.struct
 class Mean:
-    """The mean motion at one instant: course (the heading the oscillation's yaw adds to) and its first two
-    derivatives; speed along it and its rate (STEP, SMOOTH); or the NED velocity and its rate (TRACK)."""
+    """The mean motion at one instant: course (the heading the oscillation's yaw adds to) and its
+    first two derivatives; speed along it and its rate (STEP, SMOOTH); or the NED velocity and its
+    rate (TRACK)."""
 
     course: wp.float64
     rate: wp.float64
@@ -545,8 +633,9 @@ def poly_at(m: Motion, seg: wp.int32, row: wp.int32, tau: wp.float64):
 
 @wp.func
 def track_velocity(m: Motion, lat: wp.vec3d, lon: wp.vec3d):
-    """NED velocity and its rate of a point following latitude and longitude in time at height track_h:
-    v_N = (R_M + h) L', v_E = (R_N + h) cos L l', with the radii's derivatives along L (WGS-84)."""
+    """NED velocity and its rate of a point following latitude and longitude in time at height
+    track_h: v_N = (R_M + h) L', v_E = (R_N + h) cos L l', with the radii's derivatives along L
+    (WGS-84)."""
     sl = wp.sin(lat[0])
     cl = wp.cos(lat[0])
     one = wp.float64(1.0)
@@ -554,18 +643,22 @@ def track_velocity(m: Motion, lat: wp.vec3d, lon: wp.vec3d):
     rn = WGS84_A / wp.sqrt(w)
     rm = rn * ONE_MINUS_E2 / w
     k = WGS84_E2 * sl * cl / w
-    drn = rn * k                      # dR_N/dL
-    drm = wp.float64(3.0) * rm * k    # dR_M/dL
+    drn = rn * k  # dR_N/dL
+    drm = wp.float64(3.0) * rm * k  # dR_M/dL
     h = m.track_h
     vel = wp.vec3d((rm + h) * lat[1], (rn + h) * cl * lon[1], wp.float64(0.0))
-    acc = wp.vec3d(drm * lat[1] * lat[1] + (rm + h) * lat[2],
-                   (drn * cl - (rn + h) * sl) * lat[1] * lon[1] + (rn + h) * cl * lon[2], wp.float64(0.0))
+    acc = wp.vec3d(
+        drm * lat[1] * lat[1] + (rm + h) * lat[2],
+        (drn * cl - (rn + h) * sl) * lat[1] * lon[1] + (rn + h) * cl * lon[2],
+        wp.float64(0.0),
+    )
     return vel, acc
 
 
 @wp.func
-def body_rate_derivative(o: Oscillation, angle_acc: wp.vec3d, tr: Trig, heading_rate: wp.float64,
-                         heading_acc: wp.float64):
+def body_rate_derivative(
+    o: Oscillation, angle_acc: wp.vec3d, tr: Trig, heading_rate: wp.float64, heading_acc: wp.float64
+):
     """d/dt of seed eq. 6's w_nb^b from the Euler angles' first and second derivatives."""
     sr = tr.roll[0]
     cr = tr.roll[1]
@@ -575,15 +668,21 @@ def body_rate_derivative(o: Oscillation, angle_acc: wp.vec3d, tr: Trig, heading_
     dp = o.rate[1]
     return wp.vec3d(
         angle_acc[0] - heading_acc * sp - heading_rate * dp * cp,
-        angle_acc[1] * cr - dp * dr * sr + heading_acc * sr * cp + heading_rate * (dr * cr * cp - dp * sr * sp),
-        -angle_acc[1] * sr - dp * dr * cr + heading_acc * cr * cp - heading_rate * (dr * sr * cp + dp * cr * sp),
+        angle_acc[1] * cr
+        - dp * dr * sr
+        + heading_acc * sr * cp
+        + heading_rate * (dr * cr * cp - dp * sr * sp),
+        -angle_acc[1] * sr
+        - dp * dr * cr
+        + heading_acc * cr * cp
+        - heading_rate * (dr * sr * cp + dp * cr * sp),
     )
 
 
 @wp.func
 def level_rotate(course: wp.vec2d, v: wp.vec3d):
-    """R_z(course) v for course = (sin, cos): the rotation about the down axis written out, so its zero and unit
-    entries cost no flops (the same bits as the 3x3 product)."""
+    """R_z(course) v for course = (sin, cos): the rotation about the down axis written out, so its
+    zero and unit entries cost no flops (the same bits as the 3x3 product)."""
     return wp.vec3d(course[1] * v[0] - course[0] * v[1], course[0] * v[0] + course[1] * v[1], v[2])
 
 
@@ -595,8 +694,9 @@ def turn_cross(rate: wp.float64, v: wp.vec3d):
 
 @wp.func
 def lever_arm_point(k: Kinematics, w_dot: wp.vec3d, lever: wp.vec3d):
-    """Kinematics of the IMU point at `lever` (body axes) from those of the centre of rotation: velocity plus
-    d/dt (C_b^n l) = C_b^n (w x l), its rate plus C_b^n (w' x l + w x (w x l)), w = w_nb^b (NED components)."""
+    """Kinematics of the IMU point at `lever` (body axes) from those of the centre of rotation:
+    velocity plus d/dt (C_b^n l) = C_b^n (w x l), its rate plus C_b^n (w' x l + w x (w x l)), w =
+    w_nb^b (NED components)."""
     r = k
     wl = wp.cross(k.w_nb_b, lever)
     r.vel = k.vel + k.cbn * wl
@@ -616,20 +716,21 @@ class KinematicsNodes5:
     """Kinematics at the four new nodes of an update under the 5-point rule."""
 
     n1: Kinematics
-    n2: Kinematics     # sub-interval 1's end
+    n2: Kinematics  # sub-interval 1's end
     n3: Kinematics
     end: Kinematics
 
 
 @wp.struct
 class UpdateKinematics:
-    first: KinematicsNodes    # sub-interval 1 of an update
+    first: KinematicsNodes  # sub-interval 1 of an update
     second: KinematicsNodes
 
 
 @wp.func
 def truth_node(k: Kinematics, sin_lat: wp.float64, cos_lat: wp.float64, h: wp.float64):
-    """IMU truth at one instant: seed eq. 7 (body rate) and eq. 10-11 (specific force by the Coriolis theorem)."""
+    """IMU truth at one instant: seed eq. 7 (body rate) and eq. 10-11 (specific force by the
+    Coriolis theorem)."""
     p = earth_point(sin_lat, cos_lat, h)
     w_ie = earth_rate_ned(p)
     w_en = transport_rate_ned(p, k.vel)
@@ -666,8 +767,8 @@ class UpdateTruth:
 
 @wp.func
 def advanced_position(st: TruthState, incr: wp.vec3d, s: wp.int32):
-    """A TruthState at st's position plus incr (d lat, d lon, d h) by compensated summation, in segment s; its node
-    is the caller's to set."""
+    """A TruthState at st's position plus incr (d lat, d lon, d h) by compensated summation, in
+    segment s; its node is the caller's to set."""
     new = TruthState()
     lat, lat_c = compensated_add(st.lat, st.lat_c, incr[0])
     lon, lon_c = compensated_add(st.lon, st.lon_c, incr[1])
@@ -683,20 +784,42 @@ def advanced_position(st: TruthState, incr: wp.vec3d, s: wp.int32):
 
 
 @wp.func
-def collocate(st: TruthState, n0: TruthNode, k1: Kinematics, k2: Kinematics, k3: Kinematics, s: wp.int32,
-              hs: wp.float64, anchor: wp.int32):
-    """One sub-interval of Lobatto IIIA collocation from state `st` (start node n0, in segment s) with the
-    kinematics at its interior nodes and end: the truth state at its end and the true increments. `anchor`:
-    sin/cos of the end latitude evaluated directly (else by the series shift from the start node's)."""
-    # collocation heights are exact (dh/dt = -v_D needs no position); latitudes use the start radii in the
-    # predictor, an error of 1e-15 rad that moves the node forces by far less than rounding
+def collocate(
+    st: TruthState,
+    n0: TruthNode,
+    k1: Kinematics,
+    k2: Kinematics,
+    k3: Kinematics,
+    s: wp.int32,
+    hs: wp.float64,
+    anchor: wp.int32,
+):
+    """One sub-interval of Lobatto IIIA collocation from state `st` (start node n0, in segment s)
+    with the kinematics at its interior nodes and end: the truth state at its end and the true
+    increments. `anchor`: sin/cos of the end latitude evaluated directly (else by the series shift
+    from the start node's)."""
+    # collocation heights are exact (dh/dt = -v_D needs no position); latitudes use the start radii
+    # in the predictor, an error of 1e-15 rad that moves the node forces by far less than rounding
     h1 = st.h - hs * (A10 * n0.vel[2] + A11 * k1.vel[2] + A12 * k2.vel[2] + A13 * k3.vel[2])
     h2 = st.h - hs * (A20 * n0.vel[2] + A21 * k1.vel[2] + A22 * k2.vel[2] + A23 * k3.vel[2])
     h3 = st.h - hs * (B0 * (n0.vel[2] + k3.vel[2]) + B1 * (k1.vel[2] + k2.vel[2]))
     rm0 = n0.r_meridian - n0.h
-    dl1 = hs * (A10 * n0.pos_rate[0] + A11 * k1.vel[0] / (rm0 + h1) + A12 * k2.vel[0] / (rm0 + h2) + A13 * k3.vel[0] / (rm0 + h3))
-    dl2 = hs * (A20 * n0.pos_rate[0] + A21 * k1.vel[0] / (rm0 + h1) + A22 * k2.vel[0] / (rm0 + h2) + A23 * k3.vel[0] / (rm0 + h3))
-    dl3 = hs * (B0 * (n0.pos_rate[0] + k3.vel[0] / (rm0 + h3)) + B1 * (k1.vel[0] / (rm0 + h1) + k2.vel[0] / (rm0 + h2)))
+    dl1 = hs * (
+        A10 * n0.pos_rate[0]
+        + A11 * k1.vel[0] / (rm0 + h1)
+        + A12 * k2.vel[0] / (rm0 + h2)
+        + A13 * k3.vel[0] / (rm0 + h3)
+    )
+    dl2 = hs * (
+        A20 * n0.pos_rate[0]
+        + A21 * k1.vel[0] / (rm0 + h1)
+        + A22 * k2.vel[0] / (rm0 + h2)
+        + A23 * k3.vel[0] / (rm0 + h3)
+    )
+    dl3 = hs * (
+        B0 * (n0.pos_rate[0] + k3.vel[0] / (rm0 + h3))
+        + B1 * (k1.vel[0] / (rm0 + h1) + k2.vel[0] / (rm0 + h2))
+    )
     t1s = shifted_trig(n0.sin_lat, n0.cos_lat, dl1)
     t2s = shifted_trig(n0.sin_lat, n0.cos_lat, dl2)
     n1 = truth_node(k1, t1s[0], t1s[1], h1)
@@ -706,7 +829,8 @@ def collocate(st: TruthState, n0: TruthNode, k1: Kinematics, k2: Kinematics, k3:
     out.dtheta = hs * (B0 * (n0.w_ib_b) + B1 * (n1.w_ib_b + n2.w_ib_b))
     out.dv = hs * (B0 * (n0.f_b) + B1 * (n1.f_b + n2.f_b))
 
-    # end node: latitude from the predictor to evaluate its rate, then the final quadrature with all exact rates
+    # end node: latitude from the predictor to evaluate its rate, then the final quadrature with all
+    # exact rates
     t3s = shifted_trig(n0.sin_lat, n0.cos_lat, dl3)
     p3 = earth_point(t3s[0], t3s[1], h3)
     rate3 = position_rate(p3, k3.vel)
@@ -715,7 +839,9 @@ def collocate(st: TruthState, n0: TruthNode, k1: Kinematics, k2: Kinematics, k3:
     lat_trig = wp.vec2d()
     if anchor != 0:
         lat_trig = sin_cos(new.lat)
-    else:   # new.lat - st.lat is exact (Sterbenz; across the equator within an ulp of ~1e-9 rad); the shift is
+    # new.lat - st.lat is exact (Sterbenz; across the equator within an ulp of ~1e-9 rad); the shift
+    # is
+    else:
         # exact to rounding
         lat_trig = shifted_trig(n0.sin_lat, n0.cos_lat, new.lat - st.lat)
     new.node = truth_node(k3, lat_trig[0], lat_trig[1], new.h)
@@ -727,11 +853,12 @@ def collocate(st: TruthState, n0: TruthNode, k1: Kinematics, k2: Kinematics, k3:
 
 @wp.func
 def collocate5(st: TruthState, n0: TruthNode, k: KinematicsNodes5, s: wp.int32, hs: wp.float64):
-    """The whole update [t0, t0 + 2 hs] (in segment s) by 5-point Lobatto IIIA collocation from state `st` (start
-    node n0) with the kinematics at its four new nodes: both sub-intervals' increments (the degree-4 interpolant of
-    the body rate and specific force integrated over each half: rows 2 and 4 - 2 of the IIIA matrix), the state at
-    sub-interval 1's end (the collocation polynomial at the middle node) and at the update's end. The predictor is
-    collocate's, over the whole update."""
+    """The whole update [t0, t0 + 2 hs] (in segment s) by 5-point Lobatto IIIA collocation from
+    state `st` (start node n0) with the kinematics at its four new nodes: both sub-intervals'
+    increments (the degree-4 interpolant of the body rate and specific force integrated over each
+    half: rows 2 and 4 - 2 of the IIIA matrix), the state at sub-interval 1's end (the collocation
+    polynomial at the middle node) and at the update's end. The predictor is collocate's, over the
+    whole update."""
     big = wp.float64(2.0) * hs
     v0 = n0.vel[2]
     v1 = k.n1.vel[2]
@@ -760,32 +887,49 @@ def collocate5(st: TruthState, n0: TruthNode, k: KinematicsNodes5, s: wp.int32, 
     n2 = truth_node(k.n2, t2s[0], t2s[1], h2)
     n3 = truth_node(k.n3, t3s[0], t3s[1], h3)
     rate4 = position_rate(earth_point(t4s[0], t4s[1], h4), k.end.vel)
-    incr_mid = big * (A5_20 * n0.pos_rate + A5_21 * n1.pos_rate + A5_22 * n2.pos_rate + A5_23 * n3.pos_rate
-                      + A5_24 * rate4)
-    incr = big * (A5_40 * (n0.pos_rate + rate4) + A5_41 * (n1.pos_rate + n3.pos_rate) + A5_42 * n2.pos_rate)
+    incr_mid = big * (
+        A5_20 * n0.pos_rate
+        + A5_21 * n1.pos_rate
+        + A5_22 * n2.pos_rate
+        + A5_23 * n3.pos_rate
+        + A5_24 * rate4
+    )
+    incr = big * (
+        A5_40 * (n0.pos_rate + rate4) + A5_41 * (n1.pos_rate + n3.pos_rate) + A5_42 * n2.pos_rate
+    )
 
     mid = advanced_position(st, incr_mid, s)
-    mid.node = n2      # its latitude the predictor's, within ~1e-15 rad of mid.lat
+    mid.node = n2  # its latitude the predictor's, within ~1e-15 rad of mid.lat
     new = advanced_position(st, incr, s)
     lat_trig = sin_cos(new.lat)
     new.node = truth_node(k.end, lat_trig[0], lat_trig[1], new.h)
     n4 = new.node
     out = UpdateTruth()
-    out.first.dtheta = big * (A5_20 * n0.w_ib_b + A5_21 * n1.w_ib_b + A5_22 * n2.w_ib_b + A5_23 * n3.w_ib_b
-                              + A5_24 * n4.w_ib_b)
-    out.first.dv = big * (A5_20 * n0.f_b + A5_21 * n1.f_b + A5_22 * n2.f_b + A5_23 * n3.f_b + A5_24 * n4.f_b)
+    out.first.dtheta = big * (
+        A5_20 * n0.w_ib_b
+        + A5_21 * n1.w_ib_b
+        + A5_22 * n2.w_ib_b
+        + A5_23 * n3.w_ib_b
+        + A5_24 * n4.w_ib_b
+    )
+    out.first.dv = big * (
+        A5_20 * n0.f_b + A5_21 * n1.f_b + A5_22 * n2.f_b + A5_23 * n3.f_b + A5_24 * n4.f_b
+    )
     out.first.state = mid
-    out.second.dtheta = big * (W5_0 * n0.w_ib_b + W5_1 * n1.w_ib_b + W5_2 * n2.w_ib_b + W5_3 * n3.w_ib_b
-                               + W5_4 * n4.w_ib_b)
-    out.second.dv = big * (W5_0 * n0.f_b + W5_1 * n1.f_b + W5_2 * n2.f_b + W5_3 * n3.f_b + W5_4 * n4.f_b)
+    out.second.dtheta = big * (
+        W5_0 * n0.w_ib_b + W5_1 * n1.w_ib_b + W5_2 * n2.w_ib_b + W5_3 * n3.w_ib_b + W5_4 * n4.w_ib_b
+    )
+    out.second.dv = big * (
+        W5_0 * n0.f_b + W5_1 * n1.f_b + W5_2 * n2.f_b + W5_3 * n3.f_b + W5_4 * n4.f_b
+    )
     out.second.state = new
     return out
 
 
 class MotionKind(NamedTuple):
-    """What a truth kernel is compiled for: each field a value fixed at compile time, or None to read it from the
-    Motion struct at run time (the generic kernels). A kernel built for the scenario's kind carries no branch on
-    these and no code of the motions it does not run."""
+    """What a truth kernel is compiled for: each field a value fixed at compile time, or None to
+    read it from the Motion struct at run time (the generic kernels). A kernel built for the
+    scenario's kind carries no branch on these and no code of the motions it does not run."""
 
     mean: MeanMotion | None = None
     velocity: VelocityModel | None = None
@@ -809,15 +953,17 @@ GENERIC = MotionKind()
 
 @functools.cache
 def truth_model(kind: MotionKind = GENERIC):
-    """The truth functions compiled for one MotionKind: `truth_start(m, ship, t, lat, h, seg)` (the truth node at
-    an instant) and `truth_update(m, ship, st, step, hs)` (the two sub-intervals of one update). The kind's
-    fixed fields are compile-time constants in the switches below (the C++ compiler drops the branches not taken),
-    so a kernel per kind computes the same bits as the generic one."""
+    """The truth functions compiled for one MotionKind: `truth_start(m, ship, t, lat, h, seg)` (the
+    truth node at an instant) and `truth_update(m, ship, st, step, hs)` (the two sub-intervals of
+    one update). The kind's fixed fields are compile-time constants in the switches below (the C++
+    compiler drops the branches not taken), so a kernel per kind computes the same bits as the
+    generic one."""
     suffix = f"_{kind.tag}" if kind.tag else ""
 
     def kind_func(f):
-        # a kind's functions in modules of their own: registering them in this file's module would change the hash
-        # of every module that uses it (the product kernels would be rebuilt for each new kind)
+        # a kind's functions in modules of their own: registering them in this file's module would
+        # change the hash of every module that uses it (the product kernels would be rebuilt for
+        # each new kind)
         return wp.func(f, name=f.__name__ + suffix, module="unique")
 
     @kind_func
@@ -888,7 +1034,9 @@ def truth_model(kind: MotionKind = GENERIC):
         return n
 
     @kind_func
-    def update5_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, index: wp.int64, hs: wp.float64):
+    def update5_kinematics(
+        m: Motion, ship: wp.int32, seg: wp.int32, index: wp.int64, hs: wp.float64
+    ):
         """update_kinematics at the 5-point rule's four new nodes (the update in one segment)."""
         t0 = wp.float64(index) * hs
         t1 = wp.float64(index + wp.int64(1)) * hs
@@ -898,17 +1046,22 @@ def truth_model(kind: MotionKind = GENERIC):
         trig_end = direct_trig(m, osc.end, course_end)
         k = KinematicsNodes5()
         k.end = kinematics_from(m, ship, seg, t_end, osc.end, trig_end, course_end)
-        k.n3 = nearby_kinematics(m, ship, seg, t0 + L5_NODE3 * hs, osc.n3, trig_end, osc.end, course_end)
+        k.n3 = nearby_kinematics(
+            m, ship, seg, t0 + L5_NODE3 * hs, osc.n3, trig_end, osc.end, course_end
+        )
         k.n2 = nearby_kinematics(m, ship, seg, t1, osc.n2, trig_end, osc.end, course_end)
-        k.n1 = nearby_kinematics(m, ship, seg, t0 + L5_NODE1 * hs, osc.n1, trig_end, osc.end, course_end)
+        k.n1 = nearby_kinematics(
+            m, ship, seg, t0 + L5_NODE1 * hs, osc.n1, trig_end, osc.end, course_end
+        )
         return k
 
     @kind_func
     def update_oscillation(m: Motion, ship: wp.int32, index: wp.int64, hs: wp.float64):
-        """Oscillation at the six new nodes of an update [t0, t0 + 2 hs] (two sub-intervals): one sin/cos per term
-        at its end, the other nodes by exact angle addition with the per-term constants cos/sin(w d) of their
-        distances d back from it (re-anchored every update, so rounding does not accumulate); the sea from its
-        spline on the current knot interval (sea_ensure'd by the caller; an update never straddles a knot)."""
+        """Oscillation at the six new nodes of an update [t0, t0 + 2 hs] (two sub-intervals): one
+        sin/cos per term at its end, the other nodes by exact angle addition with the per-term
+        constants cos/sin(w d) of their distances d back from it (re-anchored every update, so
+        rounding does not accumulate); the sea from its spline on the current knot interval
+        (sea_ensure'd by the caller; an update never straddles a knot)."""
         n = UpdateOscillation()
         n.first.mid1 = oscillation_zero(m)
         n.first.mid2 = oscillation_zero(m)
@@ -953,7 +1106,8 @@ def truth_model(kind: MotionKind = GENERIC):
 
     @kind_func
     def mean_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
-        """The SMOOTH or TRACK mean motion (STEP is evaluated inline by course_at and kinematics_from, as before)."""
+        """The SMOOTH or TRACK mean motion (STEP is evaluated inline by course_at and
+        kinematics_from, as before)."""
         zero = wp.float64(0.0)
         mean = Mean()
         mean.rate_dot = zero
@@ -986,13 +1140,18 @@ def truth_model(kind: MotionKind = GENERIC):
     @kind_func
     def course_at(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64):
         if mean_is(m, MeanMotion.STEP):
-            return m.ship_start[ship, SHIP_COURSE0] + m.seg_poly[seg, 1, 0] + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
+            return (
+                m.ship_start[ship, SHIP_COURSE0]
+                + m.seg_poly[seg, 1, 0]
+                + m.seg_poly[seg, 1, 1] * (t - m.seg_t0[seg])
+            )
         return mean_at(m, ship, seg, t).course
 
     @kind_func
     def oscillation_angle_acc(m: Motion, ship: wp.int32, t: wp.float64):
-        """Second derivative of the oscillation's roll, pitch and yaw at t (the lever arm's angular acceleration);
-        its own loop, so that runs without a lever arm carry no extra term in the oscillation sums."""
+        """Second derivative of the oscillation's roll, pitch and yaw at t (the lever arm's angular
+        acceleration); its own loop, so that runs without a lever arm carry no extra term in the
+        oscillation sums."""
         acc = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
         for i in range(m.n_terms):
             om = m.term_par[i, TERM_OMEGA]
@@ -1003,8 +1162,15 @@ def truth_model(kind: MotionKind = GENERIC):
         return acc
 
     @kind_func
-    def kinematics_from(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, tr: Trig,
-                        course: wp.float64):
+    def kinematics_from(
+        m: Motion,
+        ship: wp.int32,
+        seg: wp.int32,
+        t: wp.float64,
+        o: Oscillation,
+        tr: Trig,
+        course: wp.float64,
+    ):
         zero = wp.float64(0.0)
         accel = m.seg_poly[seg, 0, 1]
         turn_rate = m.seg_poly[seg, 1, 1]
@@ -1027,9 +1193,15 @@ def truth_model(kind: MotionKind = GENERIC):
         sy = tr.heading[0]
         cy = tr.heading[1]
         cbn = wp.mat33d(
-            cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-            -sp, cp * sr, cp * cr,
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            -sp,
+            cp * sr,
+            cp * cr,
         )
         heading_rate = turn_rate + o.rate[2]
         # seed eq. 6
@@ -1062,8 +1234,11 @@ def truth_model(kind: MotionKind = GENERIC):
         k.acc = acc
         if lever_on(m):
             angle_acc = oscillation_angle_acc(m, ship, t)
-            k = lever_arm_point(k, body_rate_derivative(o, angle_acc, tr, heading_rate, rate_dot + angle_acc[2]),
-                                m.lever_arm)
+            k = lever_arm_point(
+                k,
+                body_rate_derivative(o, angle_acc, tr, heading_rate, rate_dot + angle_acc[2]),
+                m.lever_arm,
+            )
         return k
 
     @kind_func
@@ -1073,13 +1248,21 @@ def truth_model(kind: MotionKind = GENERIC):
         tr.pitch = sin_cos(o.angle[1])
         tr.heading = sin_cos(course + o.angle[2])
         tr.course = wp.vec2d(wp.float64(0.0), wp.float64(1.0))
-        if velocity_is(m, VelocityModel.COURSE):   # only the course-over-ground model rotates by the course
+        if velocity_is(
+            m, VelocityModel.COURSE
+        ):  # only the course-over-ground model rotates by the course
             tr.course = sin_cos(course)
         return tr
 
     @kind_func
-    def nearby_trig(m: Motion, ref: Trig, ref_o: Oscillation, ref_course: wp.float64, o: Oscillation,
-                    course: wp.float64):
+    def nearby_trig(
+        m: Motion,
+        ref: Trig,
+        ref_o: Oscillation,
+        ref_course: wp.float64,
+        o: Oscillation,
+        course: wp.float64,
+    ):
         tr = Trig()
         tr.roll = sin_cos_near(ref.roll, o.angle[0] - ref_o.angle[0], o.angle[0])
         tr.pitch = sin_cos_near(ref.pitch, o.angle[1] - ref_o.angle[1], o.angle[1])
@@ -1097,8 +1280,15 @@ def truth_model(kind: MotionKind = GENERIC):
         for i in range(m.n_terms):
             om = m.term_par[i, TERM_OMEGA]
             arg = om * t + m.term_par[i, TERM_PHASE] + m.ship_phase[ship, i]
-            o = oscillation_add(o, m.term_vec[i, 0], m.term_vec[i, 1], m.term_par[i, TERM_AMPLITUDE], om, wp.cos(arg),
-                                wp.sin(arg))
+            o = oscillation_add(
+                o,
+                m.term_vec[i, 0],
+                m.term_vec[i, 1],
+                m.term_par[i, TERM_AMPLITUDE],
+                om,
+                wp.cos(arg),
+                wp.sin(arg),
+            )
         if sea_on(m):
             sea_ensure(m, ship, sea_knot_at(m, t))
             o = sea_add(o, m, ship, t)
@@ -1106,10 +1296,12 @@ def truth_model(kind: MotionKind = GENERIC):
         return kinematics_from(m, ship, seg, t, o, direct_trig(m, o, course), course)
 
     @kind_func
-    def update_kinematics(m: Motion, ship: wp.int32, seg1: wp.int32, seg2: wp.int32, index: wp.int64,
-                          hs: wp.float64):
-        """Kinematics at the six new nodes of the update [t0, t0 + 2 hs] (sub-interval 1 in segment seg1, 2 in
-        seg2): transcendental functions only at its end, every other node by exact angle shifts from it."""
+    def update_kinematics(
+        m: Motion, ship: wp.int32, seg1: wp.int32, seg2: wp.int32, index: wp.int64, hs: wp.float64
+    ):
+        """Kinematics at the six new nodes of the update [t0, t0 + 2 hs] (sub-interval 1 in segment
+        seg1, 2 in seg2): transcendental functions only at its end, every other node by exact angle
+        shifts from it."""
         t0 = wp.float64(index) * hs
         t1 = wp.float64(index + wp.int64(1)) * hs
         t_end = wp.float64(index + wp.int64(2)) * hs
@@ -1118,36 +1310,54 @@ def truth_model(kind: MotionKind = GENERIC):
         trig_end = direct_trig(m, osc.second.end, course_end)
         k = UpdateKinematics()
         k.second.end = kinematics_from(m, ship, seg2, t_end, osc.second.end, trig_end, course_end)
-        k.second.mid1 = nearby_kinematics(m, ship, seg2, t1 + C2 * hs, osc.second.mid1, trig_end, osc.second.end,
-                                          course_end)
-        k.second.mid2 = nearby_kinematics(m, ship, seg2, t1 + C3 * hs, osc.second.mid2, trig_end, osc.second.end,
-                                          course_end)
-        k.first.end = nearby_kinematics(m, ship, seg1, t1, osc.first.end, trig_end, osc.second.end, course_end)
-        k.first.mid1 = nearby_kinematics(m, ship, seg1, t0 + C2 * hs, osc.first.mid1, trig_end, osc.second.end,
-                                         course_end)
-        k.first.mid2 = nearby_kinematics(m, ship, seg1, t0 + C3 * hs, osc.first.mid2, trig_end, osc.second.end,
-                                         course_end)
+        k.second.mid1 = nearby_kinematics(
+            m, ship, seg2, t1 + C2 * hs, osc.second.mid1, trig_end, osc.second.end, course_end
+        )
+        k.second.mid2 = nearby_kinematics(
+            m, ship, seg2, t1 + C3 * hs, osc.second.mid2, trig_end, osc.second.end, course_end
+        )
+        k.first.end = nearby_kinematics(
+            m, ship, seg1, t1, osc.first.end, trig_end, osc.second.end, course_end
+        )
+        k.first.mid1 = nearby_kinematics(
+            m, ship, seg1, t0 + C2 * hs, osc.first.mid1, trig_end, osc.second.end, course_end
+        )
+        k.first.mid2 = nearby_kinematics(
+            m, ship, seg1, t0 + C3 * hs, osc.first.mid2, trig_end, osc.second.end, course_end
+        )
         return k
 
     @kind_func
-    def nearby_kinematics(m: Motion, ship: wp.int32, seg: wp.int32, t: wp.float64, o: Oscillation, ref: Trig,
-                          ref_o: Oscillation, ref_course: wp.float64):
+    def nearby_kinematics(
+        m: Motion,
+        ship: wp.int32,
+        seg: wp.int32,
+        t: wp.float64,
+        o: Oscillation,
+        ref: Trig,
+        ref_o: Oscillation,
+        ref_course: wp.float64,
+    ):
         """Kinematics at t, its sin/cos shifted from those of a nearby node."""
         course = course_at(m, ship, seg, t)
-        return kinematics_from(m, ship, seg, t, o, nearby_trig(m, ref, ref_o, ref_course, o, course), course)
+        return kinematics_from(
+            m, ship, seg, t, o, nearby_trig(m, ref, ref_o, ref_course, o, course), course
+        )
 
     @kind_func
-    def truth_start(m: Motion, ship: wp.int32, t: wp.float64, lat: wp.float64, h: wp.float64, seg: wp.int32):
+    def truth_start(
+        m: Motion, ship: wp.int32, t: wp.float64, lat: wp.float64, h: wp.float64, seg: wp.int32
+    ):
         k = ship_kinematics(m, ship, seg, t)
         return truth_node(k, wp.sin(lat), wp.cos(lat), h)
 
-
     @kind_func
     def truth_update(m: Motion, ship: wp.int32, st: TruthState, step: wp.int64, hs: wp.float64):
-        """Advance the truth over update `step` (sub-intervals 2 step and 2 step + 1, [index*hs, (index+1)*hs])
-        by Lobatto IIIA collocation: both sub-intervals' increments and end states. Under TruthRule.LOBATTO5 an
-        update inside one segment takes the 5-point rule over the whole update; one whose sub-intervals lie in
-        different segments (a jump of the turn rate or acceleration at its middle) takes the 4-point rule."""
+        """Advance the truth over update `step` (sub-intervals 2 step and 2 step + 1, [index*hs,
+        (index+1)*hs]) by Lobatto IIIA collocation: both sub-intervals' increments and end states.
+        Under TruthRule.LOBATTO5 an update inside one segment takes the 5-point rule over the whole
+        update; one whose sub-intervals lie in different segments (a jump of the turn rate or
+        acceleration at its middle) takes the 4-point rule."""
         index = wp.int64(2) * step
         t0 = wp.float64(index) * hs
         t1 = wp.float64(index + wp.int64(1)) * hs
@@ -1161,7 +1371,8 @@ def truth_model(kind: MotionKind = GENERIC):
             if s1 != st.segment:
                 n5 = truth_start(m, ship, t0, st.lat, st.h, s1)
             return collocate5(st, n5, k5, s1, hs)
-        # the 4-point rule per sub-interval (also for an update whose sub-intervals lie in different segments)
+        # the 4-point rule per sub-interval (also for an update whose sub-intervals lie in different
+        # segments)
         k = update_kinematics(m, ship, s1, s2, index, hs)
         n0 = st.node
         if s1 != st.segment:

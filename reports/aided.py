@@ -1,12 +1,17 @@
-"""Pages of an aided run (a [filter] in the scenario; kernels/filter.py): is the filter's covariance the truth?
+"""Pages of an aided run (a [filter] in the scenario; kernels/filter.py): is the filter's covariance
+the truth?
 
-* consistency: per channel, the fleet's RMS of the true estimation error (navigation error after feedback, bias
+* consistency: per channel, the fleet's RMS of the true estimation error (navigation error after
+  feedback, bias
   and scale-factor estimates minus the drawn ones) against the RMS of the filter's sigma;
-* NEES: the fleet-mean normalized estimation error squared (computed in the kernel from the full P) against the
+* NEES: the fleet-mean normalized estimation error squared (computed in the kernel from the full P)
+  against the
   chi-square 99% band of a consistent filter;
-* outages: horizontal position error through each GNSS outage against time since it began, with the free-inertial
-  prediction of linear_error.propagate started from the sample covariance of the fleet's true filter-state errors
-  at the outage start (independent of the filter's own P) and the IMU's white noise and scale factors.
+* outages: horizontal position error through each GNSS outage against time since it began, with the
+  free-inertial
+  prediction of linear_error.propagate started from the sample covariance of the fleet's true
+  filter-state errors at the outage start (independent of the filter's own P) and the IMU's white
+  noise and scale factors.
 
 Pure numpy/scipy/matplotlib over the store, channel by channel (ships x epochs at a time).
 """
@@ -24,10 +29,21 @@ from .figures import ARCSEC, paragraph, plain
 
 NAV = ("att_n", "att_e", "att_d", "vel_n", "vel_e", "vel_d", "pos_n", "pos_e", "pos_d")
 BIASES = tuple(f"{k}_bias_{a}" for k in ("gyro", "accel") for a in "xyz")
-DISPLAY = {"rad": (1.0 / ARCSEC, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m"), "rad/s": (3600.0 / ARCSEC,
-           "arcsec/h"), "m/s^2": (1e6 / 9.80665, "ug"), "1": (1e6, "ppm")}
-UNITS = {**{c: "rad" for c in NAV[:3]}, **{c: "m/s" for c in NAV[3:6]}, **{c: "m" for c in NAV[6:]},
-         **{c: "rad/s" for c in BIASES[:3]}, **{c: "m/s^2" for c in BIASES[3:]}}
+DISPLAY = {
+    "rad": (1.0 / ARCSEC, "arcsec"),
+    "m/s": (1.0, "m/s"),
+    "m": (1.0, "m"),
+    "rad/s": (3600.0 / ARCSEC, "arcsec/h"),
+    "m/s^2": (1e6 / 9.80665, "ug"),
+    "1": (1e6, "ppm"),
+}
+UNITS = {
+    **{c: "rad" for c in NAV[:3]},
+    **{c: "m/s" for c in NAV[3:6]},
+    **{c: "m" for c in NAV[6:]},
+    **{c: "rad/s" for c in BIASES[:3]},
+    **{c: "m/s^2" for c in BIASES[3:]},
+}
 
 
 def is_aided(run) -> bool:
@@ -41,33 +57,39 @@ def free_vertical(run) -> bool:
 def scale_factor_channels(run) -> tuple[str, ...]:
     """The run's scale-factor state channels ([filter] scale_factor_states), in state order."""
     states = run.meta.get("scale_factor_states") or ()
-    return tuple(name for b in SCALE_FACTOR_BLOCKS if b in states for name, _ in SCALE_FACTOR_BLOCKS[b])
+    return tuple(
+        name for b in SCALE_FACTOR_BLOCKS if b in states for name, _ in SCALE_FACTOR_BLOCKS[b]
+    )
 
 
 def filter_dof(run) -> int:
-    """States with a variance: 15, or 13 when the vertical channel is replaced by the truth, and the scale-factor
-    states."""
+    """States with a variance: 15, or 13 when the vertical channel is replaced by the truth, and the
+    scale-factor states."""
     return (15 if free_vertical(run) else 13) + len(scale_factor_channels(run))
 
 
 def drawn_log_scale(run) -> np.ndarray:
-    """Each ship's log / DVL scale-factor error, from the numpy twin of the kernel's draw (domain 7, draw 6,
-    counter 0, first normal)."""
+    """Each ship's log / DVL scale-factor error, from the numpy twin of the kernel's draw (domain 7,
+    draw 6, counter 0, first normal)."""
     sc = run.meta["scenario"]
     body = next(a for a in sc["aiding"] if a["kind"] in ("log", "dvl"))
-    z = philox.normal_pair(int(sc["seed"]), np.arange(run.ships), 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6))[0]
+    z = philox.normal_pair(
+        int(sc["seed"]), np.arange(run.ships), 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6)
+    )[0]
     return float(body["scale_factor_sigma"]) * z
 
 
 def drawn_log_misalignment(run) -> np.ndarray:
-    """(ships, 3) each ship's log / DVL misalignment, from the numpy twin of the kernel's draws (domain 7, draws 6
-    (second normal) and 7, counter 0)."""
+    """(ships, 3) each ship's log / DVL misalignment, from the numpy twin of the kernel's draws
+    (domain 7, draws 6 (second normal) and 7, counter 0)."""
     sc = run.meta["scenario"]
     body = next(a for a in sc["aiding"] if a["kind"] in ("log", "dvl"))
     ships = np.arange(run.ships)
     stream = philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6)
-    e1, e2 = philox.normal_pair(int(sc["seed"]), ships, 0, stream), philox.normal_pair(int(sc["seed"]), ships, 0,
-                                                                                         stream + 1)
+    e1, e2 = (
+        philox.normal_pair(int(sc["seed"]), ships, 0, stream),
+        philox.normal_pair(int(sc["seed"]), ships, 0, stream + 1),
+    )
     return float(body["misalignment_sigma"]) * np.stack([e1[1], e2[0], e2[1]], axis=1)
 
 
@@ -88,8 +110,11 @@ def estimation_error(run, ch: str) -> np.ndarray:
 def channel_statistics(run) -> dict:
     """{channel: (rms true error per epoch, rms filter sigma per epoch)} over the finite ships."""
     out = {}
-    channels = [c for c in NAV + BIASES + scale_factor_channels(run)
-                if free_vertical(run) or c not in ("vel_d", "pos_d")]
+    channels = [
+        c
+        for c in NAV + BIASES + scale_factor_channels(run)
+        if free_vertical(run) or c not in ("vel_d", "pos_d")
+    ]
     for ch in channels:
         err = estimation_error(run, ch)
         sig = np.asarray(run.sigma[ch][...], float)
@@ -106,29 +131,57 @@ def nees_statistics(run, level: float = 0.99) -> dict:
     n, dof = int(ok.sum()), filter_dof(run)
     tail = 0.5 * (1.0 - level)
     mean = nees[ok].mean(axis=0) if n else np.full(nees.shape[1], np.nan)
-    lo, hi = (chi2.ppf(tail, n * dof) / n, chi2.ppf(1.0 - tail, n * dof) / n) if n else (np.nan, np.nan)
+    lo, hi = (
+        (chi2.ppf(tail, n * dof) / n, chi2.ppf(1.0 - tail, n * dof) / n) if n else (np.nan, np.nan)
+    )
     inside = (mean >= lo) & (mean <= hi)
-    return {"mean": mean, "lo": lo, "hi": hi, "dof": dof, "ships": n, "inside": float(inside[1:].mean())
-            if mean.size > 1 else float(inside.mean()), "not_pd": int((~ok).sum())}
+    return {
+        "mean": mean,
+        "lo": lo,
+        "hi": hi,
+        "dof": dof,
+        "ships": n,
+        "inside": float(inside[1:].mean()) if mean.size > 1 else float(inside.mean()),
+        "not_pd": int((~ok).sum()),
+    }
 
 
 def consistency_page(fig, run, stats=None) -> bool:
     if not is_aided(run):
         return False
     st = channel_statistics(run)
-    plain(fig, 0.05, 0.962, "Aided navigation: true estimation error against the filter's sigma", fontsize=13,
-          weight="bold")
-    paragraph(fig, 0.05, 0.94, "Solid: RMS over the fleet of the true error of each filter state (navigation "
-              "errors after the closed-loop feedback; bias estimate minus the ship's drawn bias). Dashed: RMS of "
-              "the filter's reported 1-sigma (sqrt of diag P). A consistent filter has the two together; a "
-              "mis-tuned one (the scenario's [filter] keys) shows the gap.")
+    plain(
+        fig,
+        0.05,
+        0.962,
+        "Aided navigation: true estimation error against the filter's sigma",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.94,
+        "Solid: RMS over the fleet of the true error of each filter state (navigation "
+        "errors after the closed-loop feedback; bias estimate minus the ship's drawn bias). "
+        "Dashed: RMS of "
+        "the filter's reported 1-sigma (sqrt of diag P). A consistent filter has the two "
+        "together; a "
+        "mis-tuned one (the scenario's [filter] keys) shows the gap.",
+    )
     t = run.t
     names = list(st)
     cols = 3
     rows = int(np.ceil(len(names) / cols))
     for k, ch in enumerate(names):
-        ax = fig.add_axes([0.08 + (k % cols) * 0.31, 0.80 - (k // cols + 1) * (0.74 / rows), 0.24,
-                           0.74 / rows - 0.045])
+        ax = fig.add_axes(
+            [
+                0.08 + (k % cols) * 0.31,
+                0.80 - (k // cols + 1) * (0.74 / rows),
+                0.24,
+                0.74 / rows - 0.045,
+            ]
+        )
         scale, label = DISPLAY[UNITS.get(ch, "rad" if ch.startswith("log_misalignment") else "1")]
         rms, sig = st[ch]
         ax.plot(t, rms * scale, lw=1.0, label="true error RMS")
@@ -145,12 +198,27 @@ def nees_page(fig, run, stats=None) -> bool:
     if not is_aided(run):
         return False
     ns = nees_statistics(run)
-    plain(fig, 0.05, 0.962, "Aided navigation: normalized estimation error squared", fontsize=13, weight="bold")
-    paragraph(fig, 0.05, 0.94, f"NEES = e^T P^-1 e per ship and epoch over the {ns['dof']} states with a variance "
-              f"(e: the true error of the filter's states), averaged over {ns['ships']} ships. A consistent "
-              f"filter's fleet mean lies in the chi-square 99% band [{ns['lo']:.3g}, {ns['hi']:.3g}] (dof "
-              f"{ns['dof']} x ships, divided by the ships); {100 * ns['inside']:.0f}% of the epochs after t = 0 "
-              f"do. Ships whose P lost positive definiteness: {ns['not_pd']}.")
+    plain(
+        fig,
+        0.05,
+        0.962,
+        "Aided navigation: normalized estimation error squared",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.94,
+        f"NEES = e^T P^-1 e per ship and epoch over the {ns['dof']} states with a variance "
+        f"(e: the true error of the filter's states), averaged over {ns['ships']} ships. A "
+        "consistent "
+        f"filter's fleet mean lies in the chi-square 99% band [{ns['lo']:.3g}, {ns['hi']:.3g}] "
+        "(dof "
+        f"{ns['dof']} x ships, divided by the ships); {100 * ns['inside']:.0f}% of the epochs "
+        "after t = 0 "
+        f"do. Ships whose P lost positive definiteness: {ns['not_pd']}.",
+    )
     ax = fig.add_axes([0.1, 0.45, 0.85, 0.4])
     ax.plot(run.t, ns["mean"], lw=1.0, label="fleet-mean NEES")
     ax.axhline(ns["dof"], color="0.4", lw=0.8, label=f"dof = {ns['dof']}")
@@ -162,16 +230,18 @@ def nees_page(fig, run, stats=None) -> bool:
 
 
 def outages(run) -> list[dict]:
-    """The GNSS outages the navigation spends free-inertial, each {"start", "stop": its envelope (s), "starts",
-    "stops": each ship's own window (ships,)}: a fixed window is every ship's, a drawn one (start_within,
-    duration_within) each ship's draw (engine/parameters.py draw_outages from the stored scenario's seed, global
-    ship ids 0..ships-1). One that a log or DVL aids in part is left out (the free-inertial prediction does not
-    apply to it)."""
+    """The GNSS outages the navigation spends free-inertial, each {"start", "stop": its envelope
+    (s), "starts", "stops": each ship's own window (ships,)}: a fixed window is every ship's, a
+    drawn one (start_within, duration_within) each ship's draw (engine/parameters.py draw_outages
+    from the stored scenario's seed, global ship ids 0..ships-1). One that a log or DVL aids in part
+    is left out (the free-inertial prediction does not apply to it)."""
     from fleetins.engine.parameters import draw_outages
 
     sc = run.meta.get("scenario") or {}
     sources = sc.get("aiding") or []
-    velocity_aided = [(float(a["start"]), float(a["stop"])) for a in sources if a.get("kind") in ("log", "dvl")]
+    velocity_aided = [
+        (float(a["start"]), float(a["stop"])) for a in sources if a.get("kind") in ("log", "dvl")
+    ]
     out = []
     for source in sources:
         windows = source.get("outages") or []
@@ -186,41 +256,49 @@ def outages(run) -> list[dict]:
 
 
 def _per_ship(arr, k: np.ndarray, n: int = 1) -> np.ndarray:
-    """(ships, n) values of a stored (ships, epochs) array at epochs k[s] .. k[s] + n - 1 of each ship s."""
+    """(ships, n) values of a stored (ships, epochs) array at epochs k[s] .. k[s] + n - 1 of each
+    ship s."""
     k = np.asarray(k, dtype=np.int64)
     k_min = int(k.min())
-    block = np.asarray(arr[:, k_min:int(k.max()) + n], float)
+    block = np.asarray(arr[:, k_min : int(k.max()) + n], float)
     return block[np.arange(len(k))[:, None], (k - k_min)[:, None] + np.arange(n)[None, :]]
 
 
 def state_errors_at(run, k, lat: float, h: float) -> np.ndarray:
-    """(ships, 15) true errors of the filter states at epoch k (one for all ships, or each ship's own), in the
-    states of linear_error (dL, dlam, dh)."""
+    """(ships, 15) true errors of the filter states at epoch k (one for all ships, or each ship's
+    own), in the states of linear_error (dL, dlam, dh)."""
     k = np.broadcast_to(np.asarray(k, dtype=np.int64), (run.ships,))
     e = earth_model(np.asarray([lat]), np.asarray([h]))
     at = lambda arr: _per_ship(arr, k)[:, 0]  # noqa: E731
     cols = [at(run.error[c]) for c in NAV[:6]]
-    cols += [at(run.error["pos_n"]) / (e["R_M"][0] + h),
-             at(run.error["pos_e"]) / ((e["R_N"][0] + h) * np.cos(lat)),
-             -at(run.error["pos_d"])]
-    for ch in BIASES:   # residual bias = drawn bias - estimate
+    cols += [
+        at(run.error["pos_n"]) / (e["R_M"][0] + h),
+        at(run.error["pos_e"]) / ((e["R_N"][0] + h) * np.cos(lat)),
+        -at(run.error["pos_d"]),
+    ]
+    for ch in BIASES:  # residual bias = drawn bias - estimate
         kind, axis = ch.rsplit("_", 1)
-        cols.append(np.asarray(run.sensors[kind][:, "xyz".index(axis)], float) - at(run.estimate[ch]))
+        cols.append(
+            np.asarray(run.sensors[kind][:, "xyz".index(axis)], float) - at(run.estimate[ch])
+        )
     return np.stack(cols, axis=1)
 
 
 def outage_prediction(run, window: dict) -> dict | None:
-    """Through one outage, each ship from its own start (`outages`): time since it began, fleet RMS and median
-    (CEP) horizontal error over the part every ship spends in it, and the free-inertial prediction's RMS
-    horizontal sigma (and CEP ~ 0.589 (sigma_n + sigma_e), the usual approximation), started from the sample
-    covariance of the ships' true filter-state errors each at its own start, along the truth profile from the
-    median start (the motion differs little between starts on a steady course)."""
+    """Through one outage, each ship from its own start (`outages`): time since it began, fleet RMS
+    and median (CEP) horizontal error over the part every ship spends in it, and the free-inertial
+    prediction's RMS horizontal sigma (and CEP ~ 0.589 (sigma_n + sigma_e), the usual
+    approximation), started from the sample covariance of the ships' true filter-state errors each
+    at its own start, along the truth profile from the median start (the motion differs little
+    between starts on a steady course)."""
     prof = {k: np.asarray(run.profile[k]) for k in run.profile}
     if "t" not in prof or run.ships < 3:
         return None
     t = run.t
     k0 = np.searchsorted(t, np.asarray(window["starts"], float) - 1e-9)
-    k1 = np.searchsorted(t, np.asarray(window["stops"], float) - 1e-9)   # the fix at the outage end is excluded
+    k1 = np.searchsorted(
+        t, np.asarray(window["stops"], float) - 1e-9
+    )  # the fix at the outage end is excluded
     n = int((k1 - k0).min())
     if n < 2:
         return None
@@ -236,14 +314,24 @@ def outage_prediction(run, window: dict) -> dict | None:
     for s in ("gyro", "accel"):
         sensors[f"{s}_bias"] = np.zeros(3)
         sensors[f"{s}_bias_sigma"] = np.zeros(3)
-    since = t[k_mid:k_mid + n] - t[k_mid]
+    since = t[k_mid : k_mid + n] - t[k_mid]
     idx = np.rint(since / dt_prof).astype(int)
-    pred = propagate(sub, sensors, vertical_channel=run.meta.get("vertical_channel", "truth"), output_index=idx,
-                     initial_cov=P0)
+    pred = propagate(
+        sub,
+        sensors,
+        vertical_channel=run.meta.get("vertical_channel", "truth"),
+        output_index=idx,
+        initial_cov=P0,
+    )
     horiz = np.hypot(_per_ship(run.error["pos_n"], k0, n), _per_ship(run.error["pos_e"], k0, n))
     sn, se = pred["sigma"]["pos_n"], pred["sigma"]["pos_e"]
-    return {"t": since, "rms": np.sqrt(np.mean(horiz ** 2, axis=0)), "cep": np.median(horiz, axis=0),
-            "pred_rms": np.hypot(sn, se), "pred_cep": 0.589 * (sn + se)}
+    return {
+        "t": since,
+        "rms": np.sqrt(np.mean(horiz**2, axis=0)),
+        "cep": np.median(horiz, axis=0),
+        "pred_rms": np.hypot(sn, se),
+        "pred_cep": 0.589 * (sn + se),
+    }
 
 
 def outage_page(fig, run, stats=None) -> bool:
@@ -253,12 +341,27 @@ def outage_page(fig, run, stats=None) -> bool:
     results = [(w, r) for w, r in results if r is not None]
     if not results:
         return False
-    plain(fig, 0.05, 0.962, "Aided navigation: position error through the GNSS outages", fontsize=13, weight="bold")
-    paragraph(fig, 0.05, 0.94, "Horizontal position error against time since the outage began (each ship's own "
-              "start where the outage is drawn per ship): fleet RMS and median (CEP), and the free-inertial "
-              "prediction (linear_error.propagate) started from the sample covariance of the fleet's true "
-              "filter-state errors at the outage start, driven by the IMU's white noise and scale-factor errors; "
-              "predicted CEP ~ 0.589 (sigma_N + sigma_E).")
+    plain(
+        fig,
+        0.05,
+        0.962,
+        "Aided navigation: position error through the GNSS outages",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.94,
+        "Horizontal position error against time since the outage began (each ship's own "
+        "start where the outage is drawn per ship): fleet RMS and median (CEP), and the "
+        "free-inertial "
+        "prediction (linear_error.propagate) started from the sample covariance of the fleet's "
+        "true "
+        "filter-state errors at the outage start, driven by the IMU's white noise and "
+        "scale-factor errors; "
+        "predicted CEP ~ 0.589 (sigma_N + sigma_E).",
+    )
     h = 0.78 / len(results)
     for k, (w, r) in enumerate(results):
         ax = fig.add_axes([0.1, 0.84 - (k + 1) * h, 0.85, h - 0.06])
@@ -266,9 +369,14 @@ def outage_page(fig, run, stats=None) -> bool:
         ax.plot(r["t"], r["pred_rms"], "--", lw=1.0, label="predicted RMS")
         ax.plot(r["t"], r["cep"], lw=1.0, label="fleet CEP")
         ax.plot(r["t"], r["pred_cep"], ":", lw=1.0, label="predicted CEP")
-        drawn = np.ptp(w["starts"]) > 0 or np.ptp(np.asarray(w["stops"]) - np.asarray(w["starts"])) > 0
-        ax.set_title(f"outage {w['start']:g} s to {w['stop']:g} s" + (" (drawn per ship: each from its own start)"
-                                                                     if drawn else ""), fontsize=8)
+        drawn = (
+            np.ptp(w["starts"]) > 0 or np.ptp(np.asarray(w["stops"]) - np.asarray(w["starts"])) > 0
+        )
+        ax.set_title(
+            f"outage {w['start']:g} s to {w['stop']:g} s"
+            + (" (drawn per ship: each from its own start)" if drawn else ""),
+            fontsize=8,
+        )
         ax.set_xlabel("time since the outage began (s)", fontsize=7)
         ax.set_ylabel("m", fontsize=7)
         ax.legend(fontsize=6)
@@ -276,9 +384,10 @@ def outage_page(fig, run, stats=None) -> bool:
 
 
 def alignment_limits(run) -> dict | None:
-    """Per ship: the true attitude errors at the end of the fine alignment and the steady state of the phi-angle
-    error model at rest with the drawn biases in NED (mean heading course + yaw_mean, level):
-    phi_N = nabla_E / g, phi_E = -nabla_N / g, phi_D = eps_E / (W cos L) - tan L nabla_E / g."""
+    """Per ship: the true attitude errors at the end of the fine alignment and the steady state of
+    the phi-angle error model at rest with the drawn biases in NED (mean heading course + yaw_mean,
+    level): phi_N = nabla_E / g, phi_E = -nabla_N / g, phi_D = eps_E / (W cos L) - tan L nabla_E /
+    g."""
     from fleetins.engine.physics.constants import EARTH_RATE
 
     sc = run.meta.get("scenario") or {}
@@ -290,26 +399,47 @@ def alignment_limits(run) -> dict | None:
         return None
     psi = float(sc["course"]) + float(sc.get("yaw_mean", 0.0))
     lat = float(sc["latitude"])
-    Rz = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+    Rz = np.array(
+        [[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]]
+    )
     eps_n = np.asarray(run.sensors["gyro_bias"], float) @ Rz.T
     nabla_n = np.asarray(run.sensors["accel_bias"], float) @ Rz.T
     g = float(earth_model(np.asarray(lat), np.asarray(float(sc.get("height", 0.0))))["gamma"])
-    limits = {"att_n": nabla_n[:, 1] / g, "att_e": -nabla_n[:, 0] / g,
-              "att_d": eps_n[:, 1] / (EARTH_RATE * np.cos(lat)) - np.tan(lat) * nabla_n[:, 1] / g}
-    return {"t": float(run.t[k]), "limits": limits,
-            "errors": {ch: np.asarray(run.error[ch][:, k], float) for ch in limits}}
+    limits = {
+        "att_n": nabla_n[:, 1] / g,
+        "att_e": -nabla_n[:, 0] / g,
+        "att_d": eps_n[:, 1] / (EARTH_RATE * np.cos(lat)) - np.tan(lat) * nabla_n[:, 1] / g,
+    }
+    return {
+        "t": float(run.t[k]),
+        "limits": limits,
+        "errors": {ch: np.asarray(run.error[ch][:, k], float) for ch in limits},
+    }
 
 
 def alignment_page(fig, run, stats=None) -> bool:
     res = alignment_limits(run) if is_aided(run) else None
     if res is None:
         return False
-    plain(fig, 0.05, 0.962, "Alignment at the mooring: attitude error against the gyrocompass limit", fontsize=13,
-          weight="bold")
-    paragraph(fig, 0.05, 0.94, f"Each ship's true attitude error at the end of the fine alignment (t = {res['t']:g} "
-              "s) against the steady state of the error model at rest with its drawn biases in NED: heading "
-              "(phi_D) eps_E / (Omega cos L) - tan L nabla_E / g, the gyrocompass limit; level phi_N = nabla_E / g, "
-              "phi_E = -nabla_N / g. On the diagonal: the alignment reached its limit.")
+    plain(
+        fig,
+        0.05,
+        0.962,
+        "Alignment at the mooring: attitude error against the gyrocompass limit",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.94,
+        f"Each ship's true attitude error at the end of the fine alignment (t = {res['t']:g} "
+        "s) against the steady state of the error model at rest with its drawn biases in NED: "
+        "heading "
+        "(phi_D) eps_E / (Omega cos L) - tan L nabla_E / g, the gyrocompass limit; level phi_N = "
+        "nabla_E / g, "
+        "phi_E = -nabla_N / g. On the diagonal: the alignment reached its limit.",
+    )
     for k, ch in enumerate(("att_d", "att_n", "att_e")):
         ax = fig.add_axes([0.1 + k * 0.3, 0.55, 0.24, 0.3])
         x, y = res["limits"][ch] / ARCSEC, res["errors"][ch] / ARCSEC
@@ -317,7 +447,9 @@ def alignment_page(fig, run, stats=None) -> bool:
         lim = [min(x.min(), y.min()), max(x.max(), y.max())]
         ax.plot(lim, lim, "-", color="0.5", lw=0.8)
         r = np.corrcoef(x, y)[0, 1] if x.size > 2 else float("nan")
-        ax.set_title(f"{ch}: r = {r:.3f}, rms residual {np.sqrt(np.mean((y - x) ** 2)):.3g}\"", fontsize=7)
+        ax.set_title(
+            f'{ch}: r = {r:.3f}, rms residual {np.sqrt(np.mean((y - x) ** 2)):.3g}"', fontsize=7
+        )
         ax.set_xlabel("limit (arcsec)", fontsize=7)
         ax.set_ylabel("true error (arcsec)", fontsize=7)
         ax.tick_params(labelsize=6)

@@ -1,18 +1,28 @@
-"""Allan deviation of inertial-sensor streams and the white-noise density / bias recovered from it (pure numpy).
+"""Allan deviation of inertial-sensor streams and the white-noise density / bias recovered from it
+(pure numpy).
 
-For white rate noise of density N (rad/sqrt(s) or m/s/sqrt(s)) the Allan deviation is sigma(tau) = N/sqrt(tau)
-(slope -1/2); a rate random walk gives slope +1/2.  The overlapping estimator (IEEE Std 952, Riley NIST SP 1065)
+For white rate noise of density N (rad/sqrt(s) or m/s/sqrt(s)) the Allan deviation is sigma(tau) =
+N/sqrt(tau)
+(slope -1/2); a rate random walk gives slope +1/2.  The overlapping estimator (IEEE Std 952, Riley
+NIST SP 1065)
 works on the integrated stream theta_j = sum_{i<j} y_i / rate (N+1 points):
 
-    sigma^2(tau = m/rate) = sum_{j=0}^{N-2m} (theta_{j+2m} - 2 theta_{j+m} + theta_j)^2 / (2 tau^2 (N - 2m + 1)).
+    sigma^2(tau = m/rate) = sum_{j=0}^{N-2m} (theta_{j+2m} - 2 theta_{j+m} + theta_j)^2 / (2 tau^2
+    (N - 2m + 1)).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["overlapping_adev", "noise_and_bias", "octave_cluster_sizes", "noise_stream", "motion_regression",
-           "triad_analysis"]
+__all__ = [
+    "overlapping_adev",
+    "noise_and_bias",
+    "octave_cluster_sizes",
+    "noise_stream",
+    "motion_regression",
+    "triad_analysis",
+]
 
 
 def octave_cluster_sizes(n_samples: int) -> np.ndarray:
@@ -30,7 +40,8 @@ def _cluster_sizes(taus, rate_hz, n_samples):
 
 
 def integrated(samples: np.ndarray, rate_hz: float) -> np.ndarray:
-    """theta (N+1, k): theta_0 = 0, theta_j = sum_{i<j} y_i / rate of a rate stream (N,) or (N, k)."""
+    """theta (N+1, k): theta_0 = 0, theta_j = sum_{i<j} y_i / rate of a rate stream (N,) or (N,
+    k)."""
     y = np.asarray(samples, float)
     y = y[:, None] if y.ndim == 1 else y
     theta = np.empty((y.shape[0] + 1, y.shape[1]))
@@ -43,9 +54,10 @@ def integrated(samples: np.ndarray, rate_hz: float) -> np.ndarray:
 def adev_of_integrated(theta: np.ndarray, rate_hz: float, m, max_terms: int | None = None):
     """(tau, adev (len(m), k)) of the integrated stream for cluster sizes m (see overlapping_adev).
 
-    With max_terms, a tau whose second differences outnumber max_terms uses the record decimated by the largest
-    power of two D <= m that brings them near max_terms (theta at every D-th point: the estimator at every D-th
-    start), then the first max_terms of those: contiguous arrays, a few memory passes per tau."""
+    With max_terms, a tau whose second differences outnumber max_terms uses the record decimated by
+    the largest power of two D <= m that brings them near max_terms (theta at every D-th point: the
+    estimator at every D-th start), then the first max_terms of those: contiguous arrays, a few
+    memory passes per tau."""
     n = theta.shape[0] - 1
     tau = np.asarray(m, dtype=np.float64) / rate_hz
     adev = np.empty((len(m), theta.shape[1]))
@@ -65,8 +77,8 @@ def adev_of_integrated(theta: np.ndarray, rate_hz: float, m, max_terms: int | No
         terms = nn - 2 * mm + 1
         if max_terms is not None:
             terms = min(terms, int(max_terms))
-        d2 = th[2 * mm:2 * mm + terms] - th[mm:mm + terms]
-        d2 -= th[mm:mm + terms]
+        d2 = th[2 * mm : 2 * mm + terms] - th[mm : mm + terms]
+        d2 -= th[mm : mm + terms]
         d2 += th[:terms]
         adev[i] = np.sqrt(np.einsum("ij,ij->j", d2, d2) / (2.0 * tau[i] ** 2 * terms))
     return tau, adev
@@ -75,11 +87,11 @@ def adev_of_integrated(theta: np.ndarray, rate_hz: float, m, max_terms: int | No
 def overlapping_adev(samples: np.ndarray, rate_hz: float, taus=None, max_terms: int | None = None):
     """(taus, adev) of a rate stream `samples` (N,) or (N, k) sampled at `rate_hz`.
 
-    taus: wanted averaging times in s, rounded to whole samples (default octave spacing); adev has shape
-    (len(taus),) or (len(taus), k) in the units of `samples`. max_terms: if given, each tau uses at most that many
-    second differences (see adev_of_integrated; a partially overlapping estimator of the same expectation, with
-    a relative standard error of about 1/sqrt(2 max_terms) where that exceeds the full one's) - for plots.
-    """
+    taus: wanted averaging times in s, rounded to whole samples (default octave spacing); adev has
+    shape (len(taus),) or (len(taus), k) in the units of `samples`. max_terms: if given, each tau
+    uses at most that many second differences (see adev_of_integrated; a partially overlapping
+    estimator of the same expectation, with a relative standard error of about 1/sqrt(2 max_terms)
+    where that exceeds the full one's) - for plots."""
     squeeze = np.ndim(samples) == 1
     theta = integrated(samples, rate_hz)
     m = _cluster_sizes(taus, rate_hz, theta.shape[0] - 1)
@@ -87,16 +99,18 @@ def overlapping_adev(samples: np.ndarray, rate_hz: float, taus=None, max_terms: 
     return tau, (adev[:, 0] if squeeze else adev)
 
 
-def noise_and_bias(increments: np.ndarray, interval: float, theta: np.ndarray | None = None) -> dict:
-    """White-noise density and bias of a sensor from its increments (N, 3) over equal sub-intervals `interval` s.
+def noise_and_bias(
+    increments: np.ndarray, interval: float, theta: np.ndarray | None = None
+) -> dict:
+    """White-noise density and bias of a sensor from its increments (N, 3) over equal sub-intervals
+    `interval` s.
 
-    noise_density = sigma(tau) sqrt(tau) at tau = 1 s (rounded to whole sub-intervals; shorter records use the
-    longest tau with two clusters), with 1-sigma uncertainty
-    noise_density / sqrt(2 (K - 1)) for K = N // m independent clusters; bias = mean rate, with the white-noise
-    standard error noise_density / sqrt(N interval) (it ignores any bias instability).
-    Units: gyro increments rad -> density rad/sqrt(s), bias rad/s; accel m/s -> m/s/sqrt(s), m/s^2.
-    theta: the stream integrated (`integrated(increments / interval, 1 / interval)`), if already at hand.
-    """
+    noise_density = sigma(tau) sqrt(tau) at tau = 1 s (rounded to whole sub-intervals; shorter
+    records use the longest tau with two clusters), with 1-sigma uncertainty noise_density / sqrt(2
+    (K - 1)) for K = N // m independent clusters; bias = mean rate, with the white-noise standard
+    error noise_density / sqrt(N interval) (it ignores any bias instability). Units: gyro increments
+    rad -> density rad/sqrt(s), bias rad/s; accel m/s -> m/s/sqrt(s), m/s^2. theta: the stream
+    integrated (`integrated(increments / interval, 1 / interval)`), if already at hand."""
     inc = np.asarray(increments, float)
     n = inc.shape[0]
     if n < 2:
@@ -119,20 +133,22 @@ def noise_and_bias(increments: np.ndarray, interval: float, theta: np.ndarray | 
     }
 
 
-# -- sensor errors of a moving ship ----------------------------------------------------------------------------
+# -- sensor errors of a moving ship
+# ----------------------------------------------------------------------------
 def noise_stream(measured, true, interval: float, bias, scale) -> np.ndarray:
-    """The white noise n of the sensor model d~ = (I + dK)(d + b h + n) (kernels/imu.py): d~/(1 + dK) - d - b h,
-    from the measured and true increments (N, 3) and the ship's stored constants b (3,) and dK (3,). Exact up to
-    rounding: no motion term is left in it, whatever the ship does."""
+    """The white noise n of the sensor model d~ = (I + dK)(d + b h + n) (kernels/imu.py): d~/(1 +
+    dK) - d - b h, from the measured and true increments (N, 3) and the ship's stored constants b
+    (3,) and dK (3,). Exact up to rounding: no motion term is left in it, whatever the ship does."""
     measured = np.asarray(measured, float)
     true = 0.0 if true is None else np.asarray(true, float)
     return measured / (1.0 + np.asarray(scale, float)) - true - np.asarray(bias, float) * interval
 
 
 def motion_regression(errors, true, interval: float) -> dict:
-    """Least squares per axis of the rate error e/h = c0 + c1 (d/h) + white noise, e = measured - true: c0 is the
-    bias as measured, (1 + dK) b, and c1 the scale factor dK, the motion-correlated term. Standard errors from the
-    residual variance. An axis whose true rate hardly varies cannot separate the two (`separable` False)."""
+    """Least squares per axis of the rate error e/h = c0 + c1 (d/h) + white noise, e = measured -
+    true: c0 is the bias as measured, (1 + dK) b, and c1 the scale factor dK, the motion-correlated
+    term. Standard errors from the residual variance. An axis whose true rate hardly varies cannot
+    separate the two (`separable` False)."""
     e = np.asarray(errors, float) / interval
     w = np.asarray(true, float) / interval
     n, k = e.shape
@@ -146,23 +162,28 @@ def motion_regression(errors, true, interval: float) -> dict:
     s2 = np.einsum("ij,ij->j", resid, resid) / max(n - 2, 1)
     safe = np.where(separable, sxx, 1.0)
     nan = np.full(k, np.nan)
-    return {"bias": np.where(separable, c0, ym),
-            "bias_sigma": np.where(separable, np.sqrt(s2 * (1.0 / n + xm * xm / safe)), nan),
-            "scale": np.where(separable, c1, nan), "scale_sigma": np.where(separable, np.sqrt(s2 / safe), nan),
-            "separable": separable}
+    return {
+        "bias": np.where(separable, c0, ym),
+        "bias_sigma": np.where(separable, np.sqrt(s2 * (1.0 / n + xm * xm / safe)), nan),
+        "scale": np.where(separable, c1, nan),
+        "scale_sigma": np.where(separable, np.sqrt(s2 / safe), nan),
+        "separable": separable,
+    }
 
 
-CURVE_TERMS = 1 << 17     # second differences per tau of the plotted curves (partially overlapping estimator)
+CURVE_TERMS = (
+    1 << 17
+)  # second differences per tau of the plotted curves (partially overlapping estimator)
 
 
 def triad_analysis(measured, true, interval: float, bias, scale) -> dict:
     """White-noise check and motion-correlated terms of one sensor triad of a recorded ship.
 
-    noise: noise_and_bias of the noise stream (the white-noise check: its density against the configured one);
-    raw: noise_and_bias of measured - true, where scale factor x motion leaks in (shown, never used to judge the
-    noise); regression: motion_regression of measured - true (bias and scale factor against the stored ones);
-    curves: octave-spaced Allan deviations (rate units) of both streams for the plot.
-    """
+    noise: noise_and_bias of the noise stream (the white-noise check: its density against the
+    configured one); raw: noise_and_bias of measured - true, where scale factor x motion leaks in
+    (shown, never used to judge the noise); regression: motion_regression of measured - true (bias
+    and scale factor against the stored ones); curves: octave-spaced Allan deviations (rate units)
+    of both streams for the plot."""
     measured = np.asarray(measured, float)
     true = np.zeros_like(measured) if true is None else np.asarray(true, float)
     raw = measured - true
@@ -171,10 +192,14 @@ def triad_analysis(measured, true, interval: float, bias, scale) -> dict:
     for name, stream in (("noise", noise), ("raw", raw)):
         theta = integrated(stream / interval, 1.0 / interval)
         out[name] = noise_and_bias(stream, interval, theta)
-        tau, out["curve_" + name] = adev_of_integrated(theta, 1.0 / interval,
-                                                       octave_cluster_sizes(stream.shape[0]), CURVE_TERMS)
-    return {"noise": out["noise"], "raw": out["raw"],
-            "regression": motion_regression(raw, true, interval),
-            "curves": {"tau": tau, "noise": out["curve_noise"], "raw": out["curve_raw"]},
-            "expected_bias": (1.0 + np.asarray(scale, float)) * np.asarray(bias, float),
-            "expected_scale": np.asarray(scale, float)}
+        tau, out["curve_" + name] = adev_of_integrated(
+            theta, 1.0 / interval, octave_cluster_sizes(stream.shape[0]), CURVE_TERMS
+        )
+    return {
+        "noise": out["noise"],
+        "raw": out["raw"],
+        "regression": motion_regression(raw, true, interval),
+        "curves": {"tau": tau, "noise": out["curve_noise"], "raw": out["curve_raw"]},
+        "expected_bias": (1.0 + np.asarray(scale, float)) * np.asarray(bias, float),
+        "expected_scale": np.asarray(scale, float),
+    }

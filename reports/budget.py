@@ -1,11 +1,11 @@
-"""Error budget: the linear-theory contribution of each error source to the final position, velocity, heading and
-tilt error (linear_error.propagate_sources), as a table and a stacked bar.
+"""Error budget: the linear-theory contribution of each error source to the final position,
+velocity, heading and tilt error (linear_error.propagate_sources), as a table and a stacked bar.
 
-Contributions are mean squares, E[e^2] = (fixed part)^2 + (variance of the random part), so that they add: the
-random parts of independent sources add in variance exactly; the fixed parts add as signed values, and the
-cross terms between them (2 m_i . m_j, which can be negative: fixed errors can cancel) are one more row,
-"interaction of the fixed errors". The rows then add to the all-sources mean square, 100%.
-"""
+Contributions are mean squares, E[e^2] = (fixed part)^2 + (variance of the random part), so that
+they add: the random parts of independent sources add in variance exactly; the fixed parts add as
+signed values, and the cross terms between them (2 m_i . m_j, which can be negative: fixed errors
+can cancel) are one more row, "interaction of the fixed errors". The rows then add to the
+all-sources mean square, 100%."""
 
 from __future__ import annotations
 
@@ -17,14 +17,24 @@ from fleetins.engine.physics.linear_error import SOURCE_NAMES
 from .figures import display_unit, fmt, one_ship, paragraph, plain, plural, text_table, time_axis
 
 SOURCE_LABELS = {
-    "gyro_bias": "gyro bias", "gyro_scale": "gyro scale factor", "gyro_noise": "gyro white noise (ARW)",
-    "accel_bias": "accelerometer bias", "accel_scale": "accelerometer scale factor",
-    "accel_noise": "accelerometer white noise (VRW)", "vertical_hold": "held vertical channel (h = h(0))",
-    "datasheet_terms": "datasheet terms (bias instability, random walks, asymmetry, misalignment, g-sensitivity)",
+    "gyro_bias": "gyro bias",
+    "gyro_scale": "gyro scale factor",
+    "gyro_noise": "gyro white noise (ARW)",
+    "accel_bias": "accelerometer bias",
+    "accel_scale": "accelerometer scale factor",
+    "accel_noise": "accelerometer white noise (VRW)",
+    "vertical_hold": "held vertical channel (h = h(0))",
+    "datasheet_terms": "datasheet terms (bias instability, random walks, asymmetry, "
+    "misalignment, g-sensitivity)",
 }
 SOURCE_COLORS = {
-    "gyro_bias": "tab:blue", "gyro_scale": "tab:cyan", "gyro_noise": "tab:purple", "accel_bias": "tab:red",
-    "accel_scale": "tab:orange", "accel_noise": "tab:pink", "vertical_hold": "tab:brown",
+    "gyro_bias": "tab:blue",
+    "gyro_scale": "tab:cyan",
+    "gyro_noise": "tab:purple",
+    "accel_bias": "tab:red",
+    "accel_scale": "tab:orange",
+    "accel_noise": "tab:pink",
+    "vertical_hold": "tab:brown",
     "datasheet_terms": "tab:olive",
 }
 # quantity label, channels (radial for two), unit of the table
@@ -41,9 +51,9 @@ INTERACTION = "interaction of the fixed errors"
 class Budget:
     t: float
     sources: list[str]
-    ms: dict            # quantity -> {source: mean square (SI^2)}, plus INTERACTION
-    total: dict         # quantity -> all-sources mean square
-    simulated: dict     # quantity -> the run's mean square (fleet rms^2, or the one ship's square)
+    ms: dict  # quantity -> {source: mean square (SI^2)}, plus INTERACTION
+    total: dict  # quantity -> all-sources mean square
+    simulated: dict  # quantity -> the run's mean square (fleet rms^2, or the one ship's square)
 
     def share(self, quantity: str, row: str) -> float:
         total = self.total[quantity]
@@ -58,7 +68,9 @@ def quantity_moments(prediction, source, channels, index=-1):
 
 
 def error_budget(prediction, stats, index: int = -1) -> Budget:
-    sources = [s for s in SOURCE_NAMES + ("datasheet_terms", "vertical_hold") if s in prediction.sources]
+    sources = [
+        s for s in SOURCE_NAMES + ("datasheet_terms", "vertical_hold") if s in prediction.sources
+    ]
     ms, total, simulated = {}, {}, {}
     for quantity, channels in QUANTITIES:
         rows, means = {}, []
@@ -72,7 +84,9 @@ def error_budget(prediction, stats, index: int = -1) -> Budget:
         ms[quantity], total[quantity] = rows, float(mean @ mean + var)
         finite = stats.finite
         simulated[quantity] = float(sum(np.mean(stats[ch].final[finite] ** 2) for ch in channels))
-    return Budget(t=float(prediction.t[index]), sources=sources, ms=ms, total=total, simulated=simulated)
+    return Budget(
+        t=float(prediction.t[index]), sources=sources, ms=ms, total=total, simulated=simulated
+    )
 
 
 def quantity_unit(quantity: str, budget: Budget) -> tuple[str, float]:
@@ -93,18 +107,36 @@ def budget_page(fig, run, stats) -> bool:
     if pred is None:
         return False
     budget = error_budget(pred, stats)
-    if not any(budget.total[q] > 0 for q, _ in QUANTITIES):      # an error-free IMU: nothing to apportion
+    if not any(
+        budget.total[q] > 0 for q, _ in QUANTITIES
+    ):  # an error-free IMU: nothing to apportion
         return False
     units = {q: quantity_unit(q, budget) for q, _ in QUANTITIES}
     active = [s for s in budget.sources if any(budget.ms[q][s] > 0 for q, _ in QUANTITIES)]
     idle = [s for s in budget.sources if s not in active]
-    plain(fig, 0.05, 0.962, f"Error budget at t = {budget.t:g} s: what each error source contributes",
-          fontsize=13, weight="bold")
-    paragraph(fig, 0.05, 0.94, "Linear theory (linear_error.propagate_sources), one source at a time. Each cell: the "
-              "source's rms contribution sqrt(mean² + sigma²) and its share of the all-sources mean square. "
-              "Contributions add in variance: independent random parts add exactly, fixed parts add as signed "
-              "values, and their cross terms are the 'interaction' row (negative where fixed errors cancel), so "
-              "each column adds to 100%.", width=125, fontsize=7.5)
+    plain(
+        fig,
+        0.05,
+        0.962,
+        f"Error budget at t = {budget.t:g} s: what each error source contributes",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.94,
+        "Linear theory (linear_error.propagate_sources), one source at a time. Each cell: the "
+        "source's rms contribution sqrt(mean² + sigma²) and its share of the all-sources mean "
+        "square. "
+        "Contributions add in variance: independent random parts add exactly, fixed parts add as "
+        "signed "
+        "values, and their cross terms are the 'interaction' row (negative where fixed errors "
+        "cancel), so "
+        "each column adds to 100%.",
+        width=125,
+        fontsize=7.5,
+    )
     header = ["source"] + [f"{q}\n({units[q][0]})" for q, _ in QUANTITIES]
     rows = []
     for source in active + [INTERACTION]:
@@ -113,17 +145,35 @@ def budget_page(fig, run, stats) -> bool:
             value, share = budget.ms[q][source], budget.share(q, source)
             cells.append(f"{fmt(signed_root(value) / units[q][1], 3)}  ({fmt(100 * share, 3)}%)")
         rows.append(cells)
-    rows.append(["all sources (linear theory)"] + [fmt(np.sqrt(budget.total[q]) / units[q][1], 4)
-                                                   for q, _ in QUANTITIES])
-    who = (f"ship {stats.sample_ships[0]}" if one_ship(stats)
-           else f"fleet rms, {plural(stats.finite_ships, 'ship')}")
-    rows.append([f"this simulation ({who})"] + [fmt(np.sqrt(budget.simulated[q]) / units[q][1], 4)
-                                                for q, _ in QUANTITIES])
-    y = text_table(fig, 0.04, 0.875, header, rows, [0.26, 0.17, 0.17, 0.17, 0.17], fontsize=7.3,
-                   aligns="lrrrr", header_lines=2)
+    rows.append(
+        ["all sources (linear theory)"]
+        + [fmt(np.sqrt(budget.total[q]) / units[q][1], 4) for q, _ in QUANTITIES]
+    )
+    who = (
+        f"ship {stats.sample_ships[0]}"
+        if one_ship(stats)
+        else f"fleet rms, {plural(stats.finite_ships, 'ship')}"
+    )
+    rows.append(
+        [f"this simulation ({who})"]
+        + [fmt(np.sqrt(budget.simulated[q]) / units[q][1], 4) for q, _ in QUANTITIES]
+    )
+    y = text_table(
+        fig,
+        0.04,
+        0.875,
+        header,
+        rows,
+        [0.26, 0.17, 0.17, 0.17, 0.17],
+        fontsize=7.3,
+        aligns="lrrrr",
+        header_lines=2,
+    )
     notes = ["Initial navigation errors: none (the navigation starts at the truth)."]
     if idle:
-        notes.append("Not configured (zero): " + ", ".join(SOURCE_LABELS.get(s, s) for s in idle) + ".")
+        notes.append(
+            "Not configured (zero): " + ", ".join(SOURCE_LABELS.get(s, s) for s in idle) + "."
+        )
     plain(fig, 0.05, y - 0.004, " ".join(notes), fontsize=7.2, va="top", color="0.3")
     # stacked bars of the shares
     ax = fig.add_axes([0.25, y - 0.25, 0.70, 0.19])
@@ -133,14 +183,29 @@ def budget_page(fig, run, stats) -> bool:
         for source in active:
             share = 100 * budget.share(q, source)
             if share > 0:
-                ax.barh(i, share, left=left, color=SOURCE_COLORS.get(source, "0.5"), height=0.6,
-                        label=SOURCE_LABELS.get(source, source) if i == 0 else None)
+                ax.barh(
+                    i,
+                    share,
+                    left=left,
+                    color=SOURCE_COLORS.get(source, "0.5"),
+                    height=0.6,
+                    label=SOURCE_LABELS.get(source, source) if i == 0 else None,
+                )
                 left += share
         inter = 100 * budget.share(q, INTERACTION)
         if np.isfinite(inter) and inter != 0:
             start = left if inter > 0 else 0.0
-            ax.barh(i, abs(inter), left=start if inter > 0 else -abs(inter), color="white", edgecolor="0.3",
-                    hatch="///", height=0.6, lw=0.5, label=INTERACTION if i == 0 else None)
+            ax.barh(
+                i,
+                abs(inter),
+                left=start if inter > 0 else -abs(inter),
+                color="white",
+                edgecolor="0.3",
+                hatch="///",
+                height=0.6,
+                lw=0.5,
+                label=INTERACTION if i == 0 else None,
+            )
     ax.set_yticks(range(len(names)), names, fontsize=7.5)
     ax.invert_yaxis()
     ax.set_xlabel("share of the all-sources mean square (%)", fontsize=7.5)
@@ -156,9 +221,16 @@ def budget_page(fig, run, stats) -> bool:
     for source in active:
         rms = pred.radial_rms("pos", source)
         if np.any(rms > 0):
-            ax2.plot(th[1:], rms[1:] / scale, color=SOURCE_COLORS.get(source, "0.5"), lw=1.0,
-                     label=SOURCE_LABELS.get(source, source))
-    ax2.plot(th[1:], pred.radial_rms("pos")[1:] / scale, color="k", lw=0.9, ls="--", label="all sources")
+            ax2.plot(
+                th[1:],
+                rms[1:] / scale,
+                color=SOURCE_COLORS.get(source, "0.5"),
+                lw=1.0,
+                label=SOURCE_LABELS.get(source, source),
+            )
+    ax2.plot(
+        th[1:], pred.radial_rms("pos")[1:] / scale, color="k", lw=0.9, ls="--", label="all sources"
+    )
     ax2.set_yscale("log")
     from matplotlib.ticker import LogLocator, NullLocator
 
@@ -169,8 +241,11 @@ def budget_page(fig, run, stats) -> bool:
     ax2.set_ylabel(f"horizontal position\nrms ({unit})", fontsize=7.5)
     ax2.tick_params(labelsize=7)
     ax2.grid(True, lw=0.3, alpha=0.6, which="major")
-    ax2.set_title("contribution of each source to the horizontal position error against time (rms, log scale)",
-                  fontsize=7.5)
+    ax2.set_title(
+        "contribution of each source to the horizontal position error against time (rms, log "
+        "scale)",
+        fontsize=7.5,
+    )
     return True
 
 

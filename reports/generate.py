@@ -1,10 +1,12 @@
-"""`fleetins report RUN_DIR [--out DIR] [--memory MIB] [--quiet]`: epochs.csv, ships.csv, bounds.csv and report.pdf of
-a stored run (MIB bounds the memory of the statistics, see stats.py), and for a sweep sweep.csv (sweep.py).
+"""`fleetins report RUN_DIR [--out DIR] [--memory MIB] [--quiet]`: epochs.csv, ships.csv, bounds.csv
+and report.pdf of a stored run (MIB bounds the memory of the statistics, see stats.py), and for a
+sweep sweep.csv (sweep.py).
 
-CSV files have one header row of column names and SI values (rad, m/s, m, s) written with 17 significant digits
-(float64 round trip); the units of every channel are in bounds.csv (`units`) and in the PDF. Missing values are
-`nan`; ship flags are 0/1. Every file is written to a temporary file in the output directory and moved into place
-(os.replace), so a reader never sees a half-written file. Progress: one line per stage on stderr (off with
+CSV files have one header row of column names and SI values (rad, m/s, m, s) written with 17
+significant digits (float64 round trip); the units of every channel are in bounds.csv (`units`) and
+in the PDF. Missing values are `nan`; ship flags are 0/1. Every file is written to a temporary file
+in the output directory and moved into place (os.replace), so a reader never sees a half-written
+file. Progress: one line per stage on stderr (off with
 --quiet or progress=False).
 """
 
@@ -23,8 +25,15 @@ from fleetins.engine.physics.constants import SCHULER_RATE
 from fleetins.engine.store import StoreError, atomic_file, load_run
 
 from . import bounds as bounds_mod
-from .stats import (CHANNELS, CI_FIELDS, DEFAULT_MEMORY_BUDGET, EPOCH_STATS, UNITS, fleet_statistics,
-                    position_rate)
+from .stats import (
+    CHANNELS,
+    CI_FIELDS,
+    DEFAULT_MEMORY_BUDGET,
+    EPOCH_STATS,
+    UNITS,
+    fleet_statistics,
+    position_rate,
+)
 
 FLOAT = "%.17g"
 VERTICAL = ("vel_d", "pos_d")
@@ -47,10 +56,15 @@ class Progress:
 
     def done(self, words: str) -> None:
         if self.enabled:
-            print(f"report: {words} in {time.perf_counter() - self.start:.2f} s", file=self.stream, flush=True)
+            print(
+                f"report: {words} in {time.perf_counter() - self.start:.2f} s",
+                file=self.stream,
+                flush=True,
+            )
 
 
-# -- column names carry their units: <name>_<unit>, "/" written "_" (m/s -> m_s); counts and flags have none ----
+# -- column names carry their units: <name>_<unit>, "/" written "_" (m/s -> m_s); counts and flags
+# have none ----
 UNIT_SUFFIX = {"rad": "rad", "m/s": "m_s", "m": "m", "s": "s"}
 
 
@@ -71,11 +85,14 @@ def unit_names(columns: dict) -> dict:
     out = {}
     for name, values in columns.items():
         ch = channel_of(name)
-        out[with_unit(name, "s") if name == "t" else with_unit(name, UNITS[ch]) if ch else name] = values
+        out[with_unit(name, "s") if name == "t" else with_unit(name, UNITS[ch]) if ch else name] = (
+            values
+        )
     return out
 
 
-# -- epochs.csv ------------------------------------------------------------------------------------------------
+# -- epochs.csv
+# ------------------------------------------------------------------------------------------------
 def epoch_columns(stats) -> dict[str, np.ndarray]:
     columns = {"t": stats.t}
     for ch in CHANNELS:
@@ -91,24 +108,29 @@ def add_extra_columns(columns: dict, extra: dict, epochs: int) -> dict:
         if name in columns:
             raise ValueError(f"extra column {name!r} already in epochs.csv")
         if values.shape != (epochs,):
-            raise ValueError(f"extra column {name!r} has shape {values.shape}, expected ({epochs},)")
+            raise ValueError(
+                f"extra column {name!r} has shape {values.shape}, expected ({epochs},)"
+            )
         columns[name] = values
     return columns
 
 
 def write_numeric_csv(path: Path, columns: dict[str, np.ndarray], formats: list[str]) -> None:
-    """One header row, then every value as the shortest text that reads back to the same float64 (0.003, not
-    0.0030000000000000001); integer columns (formats "%d") as integers."""
+    """One header row, then every value as the shortest text that reads back to the same float64
+    (0.003, not 0.0030000000000000001); integer columns (formats "%d") as integers."""
     names = list(columns)
-    cells = [np.asarray(columns[n]).astype(np.int64 if f == "%d" else np.float64).tolist()
-             for n, f in zip(names, formats)]
+    cells = [
+        np.asarray(columns[n]).astype(np.int64 if f == "%d" else np.float64).tolist()
+        for n, f in zip(names, formats)
+    ]
     with atomic_file(path, "w") as f:
         f.write(",".join(names) + "\n")
         for row in zip(*cells):
             f.write(",".join(map(repr, row)) + "\n")
 
 
-# -- ships.csv -------------------------------------------------------------------------------------------------
+# -- ships.csv
+# -------------------------------------------------------------------------------------------------
 def ship_columns(stats) -> dict[str, np.ndarray]:
     columns = {"ship": np.arange(stats.ships)}
     for ch in CHANNELS:
@@ -124,33 +146,72 @@ def ship_formats(columns: dict) -> list[str]:
     return ["%d" if name in ("ship", "diverged", "nonfinite") else FLOAT for name in columns]
 
 
-# -- bounds.csv ------------------------------------------------------------------------------------------------
+# -- bounds.csv
+# ------------------------------------------------------------------------------------------------
 BOUND_HEADER = (
     ["channel", "units", "status", "solver", "basis"]
     + [f"c_{name}" for name in bounds_mod.BASIS_NAMES]
-    + ["coef_units", "schuler_period_s", "max_p95", "margin", "violation_solver", "lift", "violation",
-       "mean_excess", "mean_excess_rel", "excess_median_rel", "excess_max_rel", "start_rel", "fit",
-       "cep_rate_nmi_per_h", "note"]
+    + [
+        "coef_units",
+        "schuler_period_s",
+        "max_p95",
+        "margin",
+        "violation_solver",
+        "lift",
+        "violation",
+        "mean_excess",
+        "mean_excess_rel",
+        "excess_median_rel",
+        "excess_max_rel",
+        "start_rel",
+        "fit",
+        "cep_rate_nmi_per_h",
+        "note",
+    ]
 )
-BOUND_NOTE = ("b(t)=sum c_j phi_j(t) >= p95 of |error| at every epoch; c_j >= 0; min integral of (b-p95)/max(p95,"
-              f"{bounds_mod.FLOOR_REL:g}*max_p95); violation_solver=max(p95-b) of the LP solution must be <= "
-              "margin=1e-9*max_p95; the constant coefficient is lifted by `lift` so that violation=max(p95-b) <= 0 "
-              "exactly in float64; excess_*_rel: median and max of (b-p95)/p95 where p95 >= "
-              f"{bounds_mod.QUALITY_FLOOR:g}*max_p95; start_rel=b(t0)/max_p95; cep_rate over whole Schuler periods "
-              "(nan for a run shorter than one)")
+BOUND_NOTE = (
+    "b(t)=sum c_j phi_j(t) >= p95 of |error| at every epoch; c_j >= 0; min integral of "
+    "(b-p95)/max(p95,"
+    f"{bounds_mod.FLOOR_REL:g}*max_p95); violation_solver=max(p95-b) of the LP solution must be <= "
+    "margin=1e-9*max_p95; the constant coefficient is lifted by `lift` so that "
+    "violation=max(p95-b) <= 0 "
+    "exactly in float64; excess_*_rel: median and max of (b-p95)/p95 where p95 >= "
+    f"{bounds_mod.QUALITY_FLOOR:g}*max_p95; start_rel=b(t0)/max_p95; cep_rate over whole Schuler "
+    "periods "
+    "(nan for a run shorter than one)"
+)
 
 
 def bound_row(ch: str, bound, t: np.ndarray, cep: np.ndarray) -> list:
     units = UNITS[ch]
-    return ([ch, units, bound.status, bound.solver, ";".join(f for _, f, _ in bounds_mod.BASIS)]
-            + [repr(bound.coefficients[name]) for name in bounds_mod.BASIS_NAMES]
-            + [";".join(units + suffix for _, _, suffix in bounds_mod.BASIS),
-               repr(2 * np.pi / SCHULER_RATE)]
-            + [repr(float(v)) for v in (bound.max_p95, bound.margin, bound.violation_solver, bound.lift,
-                                        bound.violation, bound.mean_excess, bound.mean_excess_rel,
-                                        bound.excess_median_rel, bound.excess_max_rel, bound.start_rel)]
-            + [bound.quality() if bound.fitted else bound.status,
-               repr(position_rate(t, cep).rate_nmi_per_h if ch == "horiz" else float("nan")), BOUND_NOTE])
+    return (
+        [ch, units, bound.status, bound.solver, ";".join(f for _, f, _ in bounds_mod.BASIS)]
+        + [repr(bound.coefficients[name]) for name in bounds_mod.BASIS_NAMES]
+        + [
+            ";".join(units + suffix for _, _, suffix in bounds_mod.BASIS),
+            repr(2 * np.pi / SCHULER_RATE),
+        ]
+        + [
+            repr(float(v))
+            for v in (
+                bound.max_p95,
+                bound.margin,
+                bound.violation_solver,
+                bound.lift,
+                bound.violation,
+                bound.mean_excess,
+                bound.mean_excess_rel,
+                bound.excess_median_rel,
+                bound.excess_max_rel,
+                bound.start_rel,
+            )
+        ]
+        + [
+            bound.quality() if bound.fitted else bound.status,
+            repr(position_rate(t, cep).rate_nmi_per_h if ch == "horiz" else float("nan")),
+            BOUND_NOTE,
+        ]
+    )
 
 
 def write_bounds_csv(path: Path, stats) -> None:
@@ -161,7 +222,8 @@ def write_bounds_csv(path: Path, stats) -> None:
             writer.writerow(bound_row(ch, stats.bounds[ch], stats.t, stats["horiz"].p50))
 
 
-# -- summary ---------------------------------------------------------------------------------------------------
+# -- summary
+# ---------------------------------------------------------------------------------------------------
 def last(values: np.ndarray) -> float:
     return float(values[-1]) if values.size else float("nan")
 
@@ -192,8 +254,11 @@ def summary(stats) -> dict:
 def log_notes(stats, log) -> None:
     nonfinite = np.flatnonzero(~stats.finite)
     if nonfinite.size:
-        log(f"note: {nonfinite.size} non-finite ship(s) excluded from the statistics "
-            f"(flagged in ships.csv): {', '.join(map(str, nonfinite[:10]))}{' ...' if nonfinite.size > 10 else ''}")
+        log(
+            f"note: {nonfinite.size} non-finite ship(s) excluded from the statistics "
+            "(flagged in ships.csv): "
+            f"{', '.join(map(str, nonfinite[:10]))}{' ...' if nonfinite.size > 10 else ''}"
+        )
     if stats.diverged.any():
         log(f"note: {int(stats.diverged.sum())} diverged ship(s) flagged in ships.csv")
     for ch, bound in stats.bounds.items():
@@ -202,7 +267,8 @@ def log_notes(stats, log) -> None:
 
 
 def held_channels(run, stats) -> tuple[str, ...]:
-    """Vertical channels held at the truth reference (vertical_channel "truth"): identically zero."""
+    """Vertical channels held at the truth reference (vertical_channel "truth"): identically
+    zero."""
     if run.meta.get("vertical_channel") != "truth":
         return ()
     return tuple(ch for ch in VERTICAL if np.all(stats[ch].maxabs[stats.finite] == 0))
@@ -211,8 +277,13 @@ def held_channels(run, stats) -> tuple[str, ...]:
 def bound_skips(stats) -> dict:
     skip = {ch: HELD for ch in stats.held}
     if stats.finite_ships == 1:
-        skip.update({ch: "not fitted: one ship (a percentile of one ship is that ship)" for ch in CHANNELS
-                     if ch not in skip})
+        skip.update(
+            {
+                ch: "not fitted: one ship (a percentile of one ship is that ship)"
+                for ch in CHANNELS
+                if ch not in skip
+            }
+        )
     return skip
 
 
@@ -221,16 +292,25 @@ def timed(fn, *args):
     return fn(*args), time.perf_counter() - start
 
 
-# -- entry points ----------------------------------------------------------------------------------------------
-def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None, log=None,
-                    memory_budget=None, progress: bool = True) -> dict:
-    """Write epochs.csv, ships.csv, bounds.csv and report.pdf of a stored run; returns their paths and a summary.
+# -- entry points
+# ----------------------------------------------------------------------------------------------
+def generate_report(
+    run_dir,
+    out_dir=None,
+    *,
+    extra_pages=(),
+    extra_columns=None,
+    log=None,
+    memory_budget=None,
+    progress: bool = True,
+) -> dict:
+    """Write epochs.csv, ships.csv, bounds.csv and report.pdf of a stored run; returns their paths
+    and a summary.
 
-    extra_pages: callables page(fig, run, stats) -> bool (drawn), placed before the scenario listing.
-    extra_columns: callable(run, stats) -> {name: (epochs,) array}, appended to epochs.csv.
-    memory_budget: bytes for the statistics' block buffers (None: stats.DEFAULT_MEMORY_BUDGET).
-    log: callable for notes (default: stderr); progress: one line per stage on stderr.
-    """
+    extra_pages: callables page(fig, run, stats) -> bool (drawn), placed before the scenario
+    listing. extra_columns: callable(run, stats) -> {name: (epochs,) array}, appended to epochs.csv.
+    memory_budget: bytes for the statistics' block buffers (None: stats.DEFAULT_MEMORY_BUDGET). log:
+    callable for notes (default: stderr); progress: one line per stage on stderr."""
     from .imu import load_imu
     from .pdf import write_pdf
     from .prediction import build_prediction
@@ -243,28 +323,47 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
     out = Path(out_dir) if out_dir is not None else Path(run_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
     steps.stage(f"opened {run.path.name}: {run.ships} ship(s) x {run.epochs} epochs")
-    with ThreadPoolExecutor(2) as pool:      # linear theory and IMU analysis beside the statistics (numpy frees the GIL)
+    with ThreadPoolExecutor(
+        2
+    ) as pool:  # linear theory and IMU analysis beside the statistics (numpy frees the GIL)
         theory = pool.submit(timed, build_prediction, run)
         imu = pool.submit(timed, load_imu, run)
         stats = fleet_statistics(run, memory_budget=memory_budget)
         stats.held = held_channels(run, stats)
         steps.stage("fleet statistics")
-        stats.bounds = bounds_mod.fit_bounds(stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(stats))
+        stats.bounds = bounds_mod.fit_bounds(
+            stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(stats)
+        )
         steps.stage(f"95% bounds of {sum(b.fitted for b in stats.bounds.values())} channels")
         stats.imu, seconds = imu.result()
         if stats.imu is not None:
-            steps.stage(f"IMU record of ship {stats.imu.ship}: {stats.imu.streams['dtheta'].shape[0]} sub-samples "
-                        "analysed", seconds)
+            steps.stage(
+                f"IMU record of ship {stats.imu.ship}: {stats.imu.streams['dtheta'].shape[0]} "
+                "sub-samples "
+                "analysed",
+                seconds,
+            )
         stats.prediction, seconds = theory.result()
-        steps.stage("linear theory: " + ("not applicable" if stats.prediction is None else
-                    f"{len(stats.prediction.sources)} error sources along the truth profile"), seconds)
+        steps.stage(
+            "linear theory: "
+            + (
+                "not applicable"
+                if stats.prediction is None
+                else f"{len(stats.prediction.sources)} error sources along the truth profile"
+            ),
+            seconds,
+        )
     steps.last = time.perf_counter()
     stats.sweep = sweep_groups(run, stats)
     if stats.sweep is not None:
         steps.stage(f"sweep: {len(stats.sweep)} values, each with its own linear theory")
     log_notes(stats, log)
-    paths = {"epochs_csv": out / "epochs.csv", "ships_csv": out / "ships.csv", "bounds_csv": out / "bounds.csv",
-             "pdf": out / "report.pdf"}
+    paths = {
+        "epochs_csv": out / "epochs.csv",
+        "ships_csv": out / "ships.csv",
+        "bounds_csv": out / "bounds.csv",
+        "pdf": out / "report.pdf",
+    }
     if stats.sweep is not None:
         paths["sweep_csv"] = out / "sweep.csv"
         write_sweep_csv(paths["sweep_csv"], run, stats.sweep)
@@ -281,16 +380,27 @@ def generate_report(run_dir, out_dir=None, *, extra_pages=(), extra_columns=None
         pages = write_pdf(f, run, stats, extra_pages)
     steps.stage(f"report.pdf: {len(pages)} pages")
     steps.done(f"{paths['pdf']}")
-    return {**{k: str(v) for k, v in paths.items()},
-            "summary": dict(summary(stats), pdf_pages=len(pages), page_names=pages)}
+    return {
+        **{k: str(v) for k, v in paths.items()},
+        "summary": dict(summary(stats), pdf_pages=len(pages), page_names=pages),
+    }
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog="fleetins report", description="Accuracy report of a stored run.")
+    parser = argparse.ArgumentParser(
+        prog="fleetins report", description="Accuracy report of a stored run."
+    )
     parser.add_argument("run_dir", metavar="RUN_DIR")
-    parser.add_argument("--out", metavar="DIR", default=None, help="output directory (default RUN_DIR/report)")
-    parser.add_argument("--memory", metavar="MIB", type=mebibytes, default=None,
-                        help=f"memory budget of the statistics (default {DEFAULT_MEMORY_BUDGET >> 20} MiB)")
+    parser.add_argument(
+        "--out", metavar="DIR", default=None, help="output directory (default RUN_DIR/report)"
+    )
+    parser.add_argument(
+        "--memory",
+        metavar="MIB",
+        type=mebibytes,
+        default=None,
+        help=f"memory budget of the statistics (default {DEFAULT_MEMORY_BUDGET >> 20} MiB)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser.parse_args(argv)
 
@@ -305,8 +415,13 @@ def mebibytes(text: str) -> int:
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        result = generate_report(args.run_dir, args.out, log=lambda msg: print(msg, file=sys.stderr),
-                                 memory_budget=args.memory, progress=not args.quiet)
+        result = generate_report(
+            args.run_dir,
+            args.out,
+            log=lambda msg: print(msg, file=sys.stderr),
+            memory_budget=args.memory,
+            progress=not args.quiet,
+        )
     except (StoreError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

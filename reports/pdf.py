@@ -1,9 +1,9 @@
-"""The report PDF: pages in order, TrueType (Type 42) fonts embedded, bytes fixed by the run metadata.
+"""The report PDF: pages in order, TrueType (Type 42) fonts embedded, bytes fixed by the run
+metadata.
 
-Reproducible bytes: matplotlib writes the PDF Info dates from `metadata` (here the run's `created` time, so the
-clock and SOURCE_DATE_EPOCH do not enter), writes no /ID, and subsets fonts deterministically, so the same run
-gives the same file.
-"""
+Reproducible bytes: matplotlib writes the PDF Info dates from `metadata` (here the run's `created`
+time, so the clock and SOURCE_DATE_EPOCH do not enter), writes no /ID, and subsets fonts
+deterministically, so the same run gives the same file."""
 
 from __future__ import annotations
 
@@ -28,8 +28,8 @@ FALLBACK_DATE = datetime(1970, 1, 1, tzinfo=timezone.utc)
 
 
 def run_date(meta: dict) -> datetime:
-    """The run's creation time (ISO 8601; naive times are UTC). A run without one gets 1970-01-01, so that the
-    PDF bytes stay deterministic."""
+    """The run's creation time (ISO 8601; naive times are UTC). A run without one gets 1970-01-01,
+    so that the PDF bytes stay deterministic."""
     try:
         created = datetime.fromisoformat(str(meta["created"]))
     except (KeyError, ValueError):
@@ -39,23 +39,43 @@ def run_date(meta: dict) -> datetime:
 
 def pdf_metadata(run) -> dict:
     date = run_date(run.meta)
-    return {"Title": f"fleetins accuracy report: {figures.scenario_name(run)}",
-            "Subject": "Fleet INS error statistics, linear-theory error budget and 95% error-growth bounds",
-            "Creator": "fleetins report", "CreationDate": date, "ModDate": date}
+    return {
+        "Title": f"fleetins accuracy report: {figures.scenario_name(run)}",
+        "Subject": "Fleet INS error statistics, linear-theory error budget and 95% error-growth "
+        "bounds",
+        "Creator": "fleetins report",
+        "CreationDate": date,
+        "ModDate": date,
+    }
 
 
 def report_pages(run, extra_pages=()) -> list:
-    """(draw, landscape) in report order; a page that does not apply to the run draws nothing and is left out
-    (one-ship runs have no percentile, histogram, worst-ship or chi-square pages). Extra pages go before the
-    scenario listing."""
-    pages = [(figures.title_page, False), (motion.trajectory_page, False), (motion.sensor_page, False),
-             (figures.position_page, False), (figures.velocity_page, False), (figures.attitude_page, False),
-             (budget.budget_page, False), (validation.theory_page, False), (sweep.sweep_page, False),
-             (aided.consistency_page, False), (aided.nees_page, False), (aided.outage_page, False),
-             (aided.alignment_page, False), (figures.summary_page, False),
-             (figures.histogram_page, False), (figures.worst_ships_page, True), (validation.allan_page, False),
-             (seedpaper.seed_paper_page, False)]
-    after = pages.index((sweep.sweep_page, False)) + 1      # a sweep: each value's theory page after its table
+    """(draw, landscape) in report order; a page that does not apply to the run draws nothing and is
+    left out (one-ship runs have no percentile, histogram, worst-ship or chi-square pages). Extra
+    pages go before the scenario listing."""
+    pages = [
+        (figures.title_page, False),
+        (motion.trajectory_page, False),
+        (motion.sensor_page, False),
+        (figures.position_page, False),
+        (figures.velocity_page, False),
+        (figures.attitude_page, False),
+        (budget.budget_page, False),
+        (validation.theory_page, False),
+        (sweep.sweep_page, False),
+        (aided.consistency_page, False),
+        (aided.nees_page, False),
+        (aided.outage_page, False),
+        (aided.alignment_page, False),
+        (figures.summary_page, False),
+        (figures.histogram_page, False),
+        (figures.worst_ships_page, True),
+        (validation.allan_page, False),
+        (seedpaper.seed_paper_page, False),
+    ]
+    after = (
+        pages.index((sweep.sweep_page, False)) + 1
+    )  # a sweep: each value's theory page after its table
     pages[after:after] = [(page, False) for page in sweep.theory_pages(run)]
     pages += [(page, False) for page in extra_pages]
     pages += [(page, False) for page in figures.scenario_pages(run)]
@@ -63,12 +83,21 @@ def report_pages(run, extra_pages=()) -> list:
 
 
 def footer(fig, run, number: int) -> None:
-    figures.plain(fig, 0.5, 0.008, f"fleetins accuracy report · {figures.scenario_name(run)} · "
-                  f"seed {run.meta.get('seed', 'n/a')} · page {number}", ha="center", fontsize=7, color="0.4")
+    figures.plain(
+        fig,
+        0.5,
+        0.008,
+        f"fleetins accuracy report · {figures.scenario_name(run)} · "
+        f"seed {run.meta.get('seed', 'n/a')} · page {number}",
+        ha="center",
+        fontsize=7,
+        color="0.4",
+    )
 
 
 def write_pdf(f, run, stats, extra_pages=()) -> list[str]:
-    """Write the report into the binary file object `f`; returns the names of the pages drawn, in order."""
+    """Write the report into the binary file object `f`; returns the names of the pages drawn, in
+    order."""
     drawn = []
     with matplotlib.rc_context(RC), PdfPages(f, metadata=pdf_metadata(run)) as pdf:
         for draw, landscape in report_pages(run, extra_pages):

@@ -1,38 +1,42 @@
 """Fleet accuracy statistics of a stored run: per output epoch (over the finite ships) and per ship.
 
-A ship is *finite* when every error channel of it is finite at every epoch; only finite ships enter the epoch
-statistics. Non-finite ships are kept in the per-ship table and flagged, never dropped silently.
+A ship is *finite* when every error channel of it is finite at every epoch; only finite ships enter
+the epoch statistics. Non-finite ships are kept in the per-ship table and flagged, never dropped
+silently.
 
 Epoch statistics per channel (SI units of the channel, `UNITS`):
   mean, std    of the signed error (std with ddof=1; 0 for a single ship)
   rms          sqrt(mean(error^2))
   p50/p95/p99  numpy percentiles (method "linear") of |error|
   max          max |error|
-`horiz` = sqrt(pos_n^2 + pos_e^2) is the horizontal radial error: its p50 is the CEP, its p95 the R95.
+`horiz` = sqrt(pos_n^2 + pos_e^2) is the horizontal radial error: its p50 is the CEP, its p95 the
+R95.
 
-Confidence intervals (CI_FIELDS, per epoch): the distribution-free order-statistic interval [X_(l), X_(u)] of the
-sorted |error| of the n ships that holds the true p50 (p95) of the population the ships are drawn from with
-probability >= CI_LEVEL (equal tails; `order_statistic_ranks`). Where n is too small for a rank on one side that
-limit is NaN: the upper limit of p95 needs n >= 72 ships at 95%, any limit of p50 n >= 6.
+Confidence intervals (CI_FIELDS, per epoch): the distribution-free order-statistic interval [X_(l),
+X_(u)] of the sorted |error| of the n ships that holds the true p50 (p95) of the population the
+ships are drawn from with probability >= CI_LEVEL (equal tails; `order_statistic_ranks`). Where n is
+too small for a rank on one side that limit is NaN: the upper limit of p95 needs n >= 72 ships at
+95%, any limit of p50 n >= 6.
 
-A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond every threshold), one of
-  horiz > DIVERGED_HORIZ_FACTOR x the median final horiz of the finite ships (only if that median is > 0),
-  horiz > DIVERGED_HORIZ_M,
+A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond every threshold), one
+of
+  horiz > DIVERGED_HORIZ_FACTOR x the median final horiz of the finite ships (only if that median is
+  > 0), horiz > DIVERGED_HORIZ_M,
   |pos_d| > DIVERGED_VERTICAL_M (a free vertical channel run away),
   |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD.
 Diverged ships that are finite stay in the statistics (their errors are real results of the run).
 
-Memory: the error channels are streamed in read blocks of epochs (every ship; a multiple of the store's epoch
-chunk where one fits, so that every chunk is decoded once), each reduced in compute blocks of at most
-COMPUTE_BLOCK epochs. The widths keep the (ships, block) float64 buffers of all worker threads together within
-`memory_budget` (DEFAULT_MEMORY_BUDGET bytes) for any ships x epochs, unless even blocks of MIN_BLOCK epochs do
-not fit; Zarr's decoded chunks in flight and the O(ships + epochs) results come on top. Epoch statistics are
-columnwise, so each block gives its epochs' final values; the per-ship values (finite flag, max |error|, final
-error, sample-ship histories) accumulate over the blocks. The first pass takes every ship as finite. Only if some
-ship turns out non-finite does a second pass read the run again and redo the epoch statistics and sample
-histories of every channel over the finite ships (an excluded ship changes every channel at every epoch). The
-numbers are bit-identical to numpy's reductions over whole (ships, epochs) arrays.
-"""
+Memory: the error channels are streamed in read blocks of epochs (every ship; a multiple of the
+store's epoch chunk where one fits, so that every chunk is decoded once), each reduced in compute
+blocks of at most COMPUTE_BLOCK epochs. The widths keep the (ships, block) float64 buffers of all
+worker threads together within `memory_budget` (DEFAULT_MEMORY_BUDGET bytes) for any ships x epochs,
+unless even blocks of MIN_BLOCK epochs do not fit; Zarr's decoded chunks in flight and the O(ships +
+epochs) results come on top. Epoch statistics are columnwise, so each block gives its epochs' final
+values; the per-ship values (finite flag, max |error|, final error, sample-ship histories)
+accumulate over the blocks. The first pass takes every ship as finite. Only if some ship turns out
+non-finite does a second pass read the run again and redo the epoch statistics and sample histories
+of every channel over the finite ships (an excluded ship changes every channel at every epoch). The
+numbers are bit-identical to numpy's reductions over whole (ships, epochs) arrays."""
 
 from __future__ import annotations
 
@@ -44,8 +48,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleetins.engine.physics.channels import (CHANNEL_UNITS, DIVERGED_ATTITUDE_RAD, DIVERGED_HORIZ_M,
-                                              DIVERGED_VERTICAL_M, ERROR_CHANNELS)
+from fleetins.engine.physics.channels import (
+    CHANNEL_UNITS,
+    DIVERGED_ATTITUDE_RAD,
+    DIVERGED_HORIZ_M,
+    DIVERGED_VERTICAL_M,
+    ERROR_CHANNELS,
+)
 from fleetins.engine.physics.constants import G0, SCHULER_RATE
 from fleetins.engine.store import SENSOR_FIELDS, StoreError
 
@@ -55,13 +64,20 @@ ATTITUDE_CHANNELS = ("att_n", "att_e", "att_d", "roll", "pitch", "heading")
 EPOCH_STATS = ("mean", "std", "rms", "p50", "p95", "p99", "max")
 PERCENTILES = (50.0, 95.0, 99.0)
 CI_LEVEL = 0.95
-CI_FIELDS = ("p50_lo", "p50_hi", "p95_lo", "p95_hi")     # order-statistic confidence limits, see the docstring
+CI_FIELDS = (
+    "p50_lo",
+    "p50_hi",
+    "p95_lo",
+    "p95_hi",
+)  # order-statistic confidence limits, see the docstring
 SAMPLE_SHIPS = 5
 MAX_WORKERS = 2
 DEFAULT_MEMORY_BUDGET = 512 << 20
-COMPUTE_BLOCK = 16   # epochs reduced at a time: narrow blocks transpose and sort in cache
-COMPUTE_BUFFERS = 2  # per worker, (ships, compute block) each: a contiguous copy of the block and the scratch
-MIN_BLOCK = 2        # epochs; see epoch_blocks
+COMPUTE_BLOCK = 16  # epochs reduced at a time: narrow blocks transpose and sort in cache
+COMPUTE_BUFFERS = (
+    2  # per worker, (ships, compute block) each: a contiguous copy of the block and the scratch
+)
+MIN_BLOCK = 2  # epochs; see epoch_blocks
 
 DIVERGED_HORIZ_FACTOR = 1000.0
 
@@ -77,7 +93,8 @@ SENSOR_COLUMNS = {
 
 @dataclass
 class ChannelStats:
-    """Statistics of one channel: epoch arrays (epochs,), per-ship arrays (ships,), sample ship histories."""
+    """Statistics of one channel: epoch arrays (epochs,), per-ship arrays (ships,), sample ship
+    histories."""
 
     mean: np.ndarray
     std: np.ndarray
@@ -86,10 +103,12 @@ class ChannelStats:
     p95: np.ndarray
     p99: np.ndarray
     max: np.ndarray
-    final: np.ndarray          # signed error of every ship at the last epoch
-    maxabs: np.ndarray         # max |error| of every ship over the run, non-finite values ignored
-    samples: np.ndarray        # (len(FleetStats.sample_ships), epochs) signed error of the sample ships
-    p50_lo: np.ndarray = None  # CI_LEVEL confidence limits of p50 and p95 (epochs,), NaN where n is too small
+    final: np.ndarray  # signed error of every ship at the last epoch
+    maxabs: np.ndarray  # max |error| of every ship over the run, non-finite values ignored
+    samples: np.ndarray  # (len(FleetStats.sample_ships), epochs) signed error of the sample ships
+    p50_lo: np.ndarray = (
+        None  # CI_LEVEL confidence limits of p50 and p95 (epochs,), NaN where n is too small
+    )
     p50_hi: np.ndarray = None
     p95_lo: np.ndarray = None
     p95_hi: np.ndarray = None
@@ -104,15 +123,15 @@ class FleetStats:
 
     t: np.ndarray
     channels: dict[str, ChannelStats]
-    finite: np.ndarray                 # (ships,) bool
-    diverged: np.ndarray               # (ships,) bool
-    sample_ships: np.ndarray           # ids of the up to SAMPLE_SHIPS lowest-id finite ships
-    sensors: dict[str, np.ndarray]     # column name -> (ships,) in report units (deg/h, ppm, ug)
-    bounds: dict = field(default_factory=dict)   # channel -> bounds.Bound, filled by the generator
-    prediction: object = None                    # prediction.Prediction (linear theory), filled by the generator
-    held: tuple = ()                             # channels held at the truth reference (identically zero)
-    imu: object = None                           # imu.ImuRecord of the first recorded ship, filled by the generator
-    sweep: list | None = None                    # sweep.Group per swept value (a sweep), filled by the generator
+    finite: np.ndarray  # (ships,) bool
+    diverged: np.ndarray  # (ships,) bool
+    sample_ships: np.ndarray  # ids of the up to SAMPLE_SHIPS lowest-id finite ships
+    sensors: dict[str, np.ndarray]  # column name -> (ships,) in report units (deg/h, ppm, ug)
+    bounds: dict = field(default_factory=dict)  # channel -> bounds.Bound, filled by the generator
+    prediction: object = None  # prediction.Prediction (linear theory), filled by the generator
+    held: tuple = ()  # channels held at the truth reference (identically zero)
+    imu: object = None  # imu.ImuRecord of the first recorded ship, filled by the generator
+    sweep: list | None = None  # sweep.Group per swept value (a sweep), filled by the generator
 
     def __getitem__(self, ch: str) -> ChannelStats:
         return self.channels[ch]
@@ -126,24 +145,30 @@ class FleetStats:
         return int(self.finite.sum())
 
 
-# -- blocks of epochs ------------------------------------------------------------------------------------------
+# -- blocks of epochs
+# ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Blocks:
-    """Epoch blocks: `read` from Zarr into (ships, read block) buffers, each reduced in compute blocks of at most
-    `compute` epochs."""
+    """Epoch blocks: `read` from Zarr into (ships, read block) buffers, each reduced in compute
+    blocks of at most `compute` epochs."""
 
     read: list[slice]
     compute: int
 
     def parts(self, cols: slice) -> list[tuple[slice, slice]]:
         """(columns of the read buffer, epochs) of the compute blocks of the read block `cols`."""
-        return [(part, slice(cols.start + part.start, cols.start + part.stop))
-                for part in epoch_blocks(cols.stop - cols.start, self.compute)]
+        return [
+            (part, slice(cols.start + part.start, cols.start + part.stop))
+            for part in epoch_blocks(cols.stop - cols.start, self.compute)
+        ]
 
 
 def read_groups() -> list[tuple[str, ...]]:
-    """Channels read and reduced together: pos_n and pos_e also give horiz. Largest group first (load balance)."""
-    return [("pos_n", "pos_e", "horiz")] + [(ch,) for ch in ERROR_CHANNELS if ch not in ("pos_n", "pos_e")]
+    """Channels read and reduced together: pos_n and pos_e also give horiz. Largest group first
+    (load balance)."""
+    return [("pos_n", "pos_e", "horiz")] + [
+        (ch,) for ch in ERROR_CHANNELS if ch not in ("pos_n", "pos_e")
+    ]
 
 
 def read_buffers(group: tuple[str, ...]) -> int:
@@ -151,10 +176,12 @@ def read_buffers(group: tuple[str, ...]) -> int:
     return sum(ch != "horiz" for ch in group)
 
 
-def block_widths(ships: int, epochs: int, chunk: int, budget: int, reads: int, computes: int) -> tuple[int, int]:
-    """(read, compute) epochs per block such that `reads` (ships, read) and `computes` (ships, compute) float64
-    buffers fit in `budget` bytes. A read block is a multiple of the epoch chunk where one chunk fits (every
-    chunk is then decoded once), else as wide as fits."""
+def block_widths(
+    ships: int, epochs: int, chunk: int, budget: int, reads: int, computes: int
+) -> tuple[int, int]:
+    """(read, compute) epochs per block such that `reads` (ships, read) and `computes` (ships,
+    compute) float64 buffers fit in `budget` bytes. A read block is a multiple of the epoch chunk
+    where one chunk fits (every chunk is then decoded once), else as wide as fits."""
     column = 8 * max(ships, 1)
     compute = max(MIN_BLOCK, min(COMPUTE_BLOCK, budget // (column * (reads + computes))))
     fit = (budget - column * computes * compute) // (column * reads)
@@ -163,9 +190,9 @@ def block_widths(ships: int, epochs: int, chunk: int, budget: int, reads: int, c
 
 
 def epoch_blocks(epochs: int, width: int) -> list[slice]:
-    """Consecutive blocks of `width` epochs. A last block of one epoch is widened back to MIN_BLOCK (one epoch is
-    computed twice): numpy sums a single column pairwise but the columns of a wider array row by row, so a
-    one-column block would change the last bits of its sums."""
+    """Consecutive blocks of `width` epochs. A last block of one epoch is widened back to MIN_BLOCK
+    (one epoch is computed twice): numpy sums a single column pairwise but the columns of a wider
+    array row by row, so a one-column block would change the last bits of its sums."""
     blocks = [slice(a, min(a + width, epochs)) for a in range(0, epochs, width)]
     if len(blocks) > 1 and blocks[-1].stop - blocks[-1].start == 1:
         blocks[-1] = slice(epochs - MIN_BLOCK, epochs)
@@ -173,18 +200,22 @@ def epoch_blocks(epochs: int, width: int) -> list[slice]:
 
 
 def plan_blocks(run, budget: int, workers: int) -> Blocks:
-    """Blocks such that the buffers of the `workers` most demanding read groups, held at once, fit the budget."""
+    """Blocks such that the buffers of the `workers` most demanding read groups, held at once, fit
+    the budget."""
     reads = sum(sorted(map(read_buffers, read_groups()), reverse=True)[:workers])
     arr = error_array(run, ERROR_CHANNELS[0])
     ships, epochs = arr.shape
-    read, compute = block_widths(ships, epochs, arr.chunks[1], budget, reads, COMPUTE_BUFFERS * workers)
+    read, compute = block_widths(
+        ships, epochs, arr.chunks[1], budget, reads, COMPUTE_BUFFERS * workers
+    )
     return Blocks(epoch_blocks(epochs, read), compute)
 
 
-# -- reading ---------------------------------------------------------------------------------------------------
+# -- reading
+# ---------------------------------------------------------------------------------------------------
 class Workspace:
-    """Reusable float64 buffers of one worker thread: a fresh array per block costs more in page faults than the
-    arithmetic done on it."""
+    """Reusable float64 buffers of one worker thread: a fresh array per block costs more in page
+    faults than the arithmetic done on it."""
 
     def __init__(self):
         self._flat = {}
@@ -198,7 +229,8 @@ class Workspace:
 
 
 def error_array(run, ch: str):
-    """The Zarr array of one error channel, read directly (not through `run.error`, which caches whole channels)."""
+    """The Zarr array of one error channel, read directly (not through `run.error`, which caches
+    whole channels)."""
     try:
         return run.root[f"error/{ch}"]
     except KeyError:
@@ -206,32 +238,39 @@ def error_array(run, ch: str):
 
 
 def read_columns(arr, cols: slice, out: np.ndarray) -> np.ndarray:
-    """Epochs `cols` of an error channel's Zarr array, every ship, into the (ships, block) float64 array `out`."""
+    """Epochs `cols` of an error channel's Zarr array, every ship, into the (ships, block) float64
+    array `out`."""
     selection = (slice(None), cols)
     if arr.dtype == np.float64:
         try:
             from zarr.core.buffer import cpu
+
             arr.get_basic_selection(selection, out=cpu.NDBuffer.from_numpy_array(out))
             return out
-        except (ImportError, AttributeError, TypeError):       # a zarr without the out= buffer API
+        except (ImportError, AttributeError, TypeError):  # a zarr without the out= buffer API
             pass
     out[...] = arr[selection]
     return out
 
 
-def horizontal_error(pos_n: np.ndarray, pos_e: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def horizontal_error(
+    pos_n: np.ndarray, pos_e: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
     return np.hypot(pos_n, pos_e, out=out)
 
 
 def group_arrays(run, group: tuple[str, ...]) -> dict:
-    """The Zarr arrays of the channels read for a group, opened once per pass (each opening reads metadata)."""
+    """The Zarr arrays of the channels read for a group, opened once per pass (each opening reads
+    metadata)."""
     return {ch: error_array(run, ch) for ch in group if ch != "horiz"}
 
 
-def group_columns(group: tuple[str, ...], arrays: dict, cols: slice,
-                  work: Workspace) -> Iterator[tuple[str, np.ndarray]]:
-    """(channel, (ships, block) error in a workspace buffer) of each channel of a read group over the epochs
-    `cols`; horiz overwrites pos_n's buffer, so pos_n must be used up before the next item is asked for."""
+def group_columns(
+    group: tuple[str, ...], arrays: dict, cols: slice, work: Workspace
+) -> Iterator[tuple[str, np.ndarray]]:
+    """(channel, (ships, block) error in a workspace buffer) of each channel of a read group over
+    the epochs `cols`; horiz overwrites pos_n's buffer, so pos_n must be used up before the next
+    item is asked for."""
     read = {}
     for ch in group:
         if ch == "horiz":
@@ -242,13 +281,13 @@ def group_columns(group: tuple[str, ...], arrays: dict, cols: slice,
         yield ch, x
 
 
-# -- statistics ------------------------------------------------------------------------------------------------
+# -- statistics
+# ------------------------------------------------------------------------------------------------
 def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, np.ndarray]:
     """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array.
 
-    The operations are numpy's own (std as np.std(ddof=1), rms as np.mean(x**2)) written out to run in one
-    reused buffer; results are bit-identical to the plain numpy calls.
-    """
+    The operations are numpy's own (std as np.std(ddof=1), rms as np.mean(x**2)) written out to run
+    in one reused buffer; results are bit-identical to the plain numpy calls."""
     n, epochs = x.shape
     if n == 0:
         return {name: np.full(epochs, np.nan) for name in EPOCH_STATS + CI_FIELDS}
@@ -262,16 +301,17 @@ def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, 
         result["std"] = np.sqrt(w.sum(axis=0) / (n - 1)) if n > 1 else np.zeros(epochs)
         np.square(x, out=w)
         result["rms"] = np.sqrt(w.mean(axis=0))
-        # Sort |error| per epoch in a contiguous (epochs, ships) view of the same buffer before np.percentile:
-        # numpy's SIMD sort is several times faster than the partition inside np.percentile, and percentiles
-        # of the sorted rows are the same numbers.
+        # Sort |error| per epoch in a contiguous (epochs, ships) view of the same buffer before
+        # np.percentile: numpy's SIMD sort is several times faster than the partition inside
+        # np.percentile, and percentiles of the sorted rows are the same numbers.
         s = np.abs(x.T, out=work.array("scratch", (epochs, n)))
         s.sort(axis=1)
         result["max"] = s[:, -1].copy()
         for name, ranks in zip(CI_FIELDS, confidence_ranks(n)):
             result[name] = s[:, ranks - 1].copy() if ranks else np.full(epochs, np.nan)
-        result["p50"], result["p95"], result["p99"] = np.percentile(s, PERCENTILES, axis=1, method="linear",
-                                                                    overwrite_input=True)
+        result["p50"], result["p95"], result["p99"] = np.percentile(
+            s, PERCENTILES, axis=1, method="linear", overwrite_input=True
+        )
     return {name: result[name] for name in EPOCH_STATS + CI_FIELDS}
 
 
@@ -282,25 +322,37 @@ def store_columns(stats: ChannelStats, cols: slice, values: dict[str, np.ndarray
 
 def empty_channel(ships: int, epochs: int, samples: int) -> ChannelStats:
     """A ChannelStats to fill block by block (max |error| starts all-NaN, which np.fmax ignores)."""
-    return ChannelStats(**{name: np.full(epochs, np.nan) for name in EPOCH_STATS + CI_FIELDS},
-                        final=np.full(ships, np.nan),
-                        maxabs=np.full(ships, np.nan), samples=np.full((samples, epochs), np.nan))
+    return ChannelStats(
+        **{name: np.full(epochs, np.nan) for name in EPOCH_STATS + CI_FIELDS},
+        final=np.full(ships, np.nan),
+        maxabs=np.full(ships, np.nan),
+        samples=np.full((samples, epochs), np.nan),
+    )
 
 
 def accumulate(stats: ChannelStats, finite: np.ndarray, x: np.ndarray) -> None:
-    """Max |error| and finite flag of every ship over one read block of a channel, into its ChannelStats and its
-    own finite-ship mask, by row reductions of the block itself (no |error| buffer)."""
+    """Max |error| and finite flag of every ship over one read block of a channel, into its
+    ChannelStats and its own finite-ship mask, by row reductions of the block itself (no |error|
+    buffer)."""
     low = np.fmin.reduce(x, axis=1)
-    # max |x| = max(max x, -min x) with NaN ignored; np.abs turns -0.0 and -NaN into the +0.0 and +NaN of |x|
+    # max |x| = max(max x, -min x) with NaN ignored; np.abs turns -0.0 and -NaN into the +0.0 and
+    # +NaN of |x|
     np.fmax(stats.maxabs, np.abs(np.fmax(np.fmax.reduce(x, axis=1), -low)), out=stats.maxabs)
     # np.maximum propagates NaN and shows +inf; np.fmin shows -inf
     finite &= np.isfinite(np.maximum.reduce(x, axis=1)) & np.isfinite(low)
 
 
-def reduce_epochs(stats: ChannelStats, blocks: Blocks, cols: slice, x: np.ndarray, finite: np.ndarray | None,
-                  work: Workspace) -> None:
-    """Epoch statistics of the read block `cols` of a channel over every ship (finite None) or the finite ones,
-    each compute block copied to a contiguous buffer first: numpy reduces a strided view several times slower."""
+def reduce_epochs(
+    stats: ChannelStats,
+    blocks: Blocks,
+    cols: slice,
+    x: np.ndarray,
+    finite: np.ndarray | None,
+    work: Workspace,
+) -> None:
+    """Epoch statistics of the read block `cols` of a channel over every ship (finite None) or the
+    finite ones, each compute block copied to a contiguous buffer first: numpy reduces a strided
+    view several times slower."""
     rows = x.shape[0] if finite is None else int(finite.sum())
     for part, span in blocks.parts(cols):
         block = work.array("block", (rows, part.stop - part.start))
@@ -311,16 +363,23 @@ def reduce_epochs(stats: ChannelStats, blocks: Blocks, cols: slice, x: np.ndarra
         store_columns(stats, span, epoch_statistics(block, work))
 
 
-def first_pass(group: tuple[str, ...], work: Workspace, run, blocks: Blocks, channels: dict[str, ChannelStats],
-               masks: dict[str, np.ndarray], nonfinite: threading.Event) -> None:
-    """Per-ship values of the channels of a read group (sample histories of the lowest ids, the sample ships
-    when every ship is finite), and their epoch statistics over every ship until some ship of any channel turns
-    out non-finite (from then on they are left to the second pass)."""
+def first_pass(
+    group: tuple[str, ...],
+    work: Workspace,
+    run,
+    blocks: Blocks,
+    channels: dict[str, ChannelStats],
+    masks: dict[str, np.ndarray],
+    nonfinite: threading.Event,
+) -> None:
+    """Per-ship values of the channels of a read group (sample histories of the lowest ids, the
+    sample ships when every ship is finite), and their epoch statistics over every ship until some
+    ship of any channel turns out non-finite (from then on they are left to the second pass)."""
     arrays = group_arrays(run, group)
     for cols in blocks.read:
         for ch, x in group_columns(group, arrays, cols, work):
             stats = channels[ch]
-            stats.samples[:, cols] = x[:len(stats.samples)]
+            stats.samples[:, cols] = x[: len(stats.samples)]
             if cols.stop == stats.mean.size:
                 stats.final[:] = x[:, -1]
             accumulate(stats, masks[ch], x)
@@ -330,9 +389,17 @@ def first_pass(group: tuple[str, ...], work: Workspace, run, blocks: Blocks, cha
                 reduce_epochs(stats, blocks, cols, x, None, work)
 
 
-def second_pass(group: tuple[str, ...], work: Workspace, run, blocks: Blocks, channels: dict[str, ChannelStats],
-                finite: np.ndarray, sample_ships: np.ndarray) -> None:
-    """Epoch statistics over the finite ships and the sample ships' histories of the channels of a read group."""
+def second_pass(
+    group: tuple[str, ...],
+    work: Workspace,
+    run,
+    blocks: Blocks,
+    channels: dict[str, ChannelStats],
+    finite: np.ndarray,
+    sample_ships: np.ndarray,
+) -> None:
+    """Epoch statistics over the finite ships and the sample ships' histories of the channels of a
+    read group."""
     arrays = group_arrays(run, group)
     for cols in blocks.read:
         for ch, x in group_columns(group, arrays, cols, work):
@@ -345,8 +412,9 @@ def lowest_ids(finite: np.ndarray, count: int = SAMPLE_SHIPS) -> np.ndarray:
 
 
 def for_each_group(workers: int, task, *args) -> None:
-    """task(group, workspace, *args) for every read group in `workers` threads, a workspace each (Zarr decoding
-    and numpy's reductions and sorts release the GIL); the workspaces go with the threads."""
+    """task(group, workspace, *args) for every read group in `workers` threads, a workspace each
+    (Zarr decoding and numpy's reductions and sorts release the GIL); the workspaces go with the
+    threads."""
     local = threading.local()
 
     def run_task(group):
@@ -358,9 +426,12 @@ def for_each_group(workers: int, task, *args) -> None:
         list(pool.map(run_task, read_groups()))
 
 
-def fleet_statistics(run, workers: int | None = None, memory_budget: int | None = None) -> FleetStats:
-    """Stream every error channel once (twice if some ship is non-finite), groups of channels in parallel threads,
-    the block buffers of each pass within `memory_budget` bytes (default DEFAULT_MEMORY_BUDGET)."""
+def fleet_statistics(
+    run, workers: int | None = None, memory_budget: int | None = None
+) -> FleetStats:
+    """Stream every error channel once (twice if some ship is non-finite), groups of channels in
+    parallel threads, the block buffers of each pass within `memory_budget` bytes (default
+    DEFAULT_MEMORY_BUDGET)."""
     workers = workers or min(MAX_WORKERS, os.cpu_count() or 1)
     budget = DEFAULT_MEMORY_BUDGET if memory_budget is None else int(memory_budget)
     if budget <= 0:
@@ -376,9 +447,14 @@ def fleet_statistics(run, workers: int | None = None, memory_budget: int | None 
         for stats in channels.values():
             stats.samples = np.empty((samples.size, epochs))
         for_each_group(workers, second_pass, run, blocks, channels, finite, samples)
-    return FleetStats(t=np.asarray(run.t, dtype=np.float64), channels=channels, finite=finite,
-                      diverged=diverged_ships(channels, finite), sample_ships=samples,
-                      sensors=sensor_columns(run, finite.size))
+    return FleetStats(
+        t=np.asarray(run.t, dtype=np.float64),
+        channels=channels,
+        finite=finite,
+        diverged=diverged_ships(channels, finite),
+        sample_ships=samples,
+        sensors=sensor_columns(run, finite.size),
+    )
 
 
 def diverged_ships(channels: dict[str, ChannelStats], finite: np.ndarray) -> np.ndarray:
@@ -386,7 +462,9 @@ def diverged_ships(channels: dict[str, ChannelStats], finite: np.ndarray) -> np.
     final = horiz.final[finite]
     median_final = float(np.median(final)) if final.size else np.nan
     with np.errstate(invalid="ignore"):
-        diverged = (horiz.maxabs > DIVERGED_HORIZ_M) | (channels["pos_d"].maxabs > DIVERGED_VERTICAL_M)
+        diverged = (horiz.maxabs > DIVERGED_HORIZ_M) | (
+            channels["pos_d"].maxabs > DIVERGED_VERTICAL_M
+        )
         if median_final > 0:
             diverged |= horiz.maxabs > DIVERGED_HORIZ_FACTOR * median_final
         for ch in ATTITUDE_CHANNELS:
@@ -399,39 +477,46 @@ def sensor_columns(run, ships: int) -> dict[str, np.ndarray]:
     columns = {}
     for name in SENSOR_FIELDS:
         suffix, factor = SENSOR_COLUMNS[name]
-        values = (np.asarray(run.sensors[name], dtype=np.float64) if name in run.sensors
-                  else np.full((ships, 3), np.nan))
+        values = (
+            np.asarray(run.sensors[name], dtype=np.float64)
+            if name in run.sensors
+            else np.full((ships, 3), np.nan)
+        )
         for axis, label in enumerate("xyz"):
             columns[f"{name}_{label}_{suffix}"] = values[:, axis] * factor
     return columns
 
 
-# -- confidence intervals of percentiles -----------------------------------------------------------------------
-def order_statistic_ranks(n: int, q: float, level: float = CI_LEVEL) -> tuple[int | None, int | None]:
-    """1-based ranks (l, u) of the distribution-free interval [X_(l), X_(u)] of n sorted values that holds the
-    population q-quantile with probability >= level, (1 - level)/2 in each tail.
+# -- confidence intervals of percentiles
+# -----------------------------------------------------------------------
+def order_statistic_ranks(
+    n: int, q: float, level: float = CI_LEVEL
+) -> tuple[int | None, int | None]:
+    """1-based ranks (l, u) of the distribution-free interval [X_(l), X_(u)] of n sorted values that
+    holds the population q-quantile with probability >= level, (1 - level)/2 in each tail.
 
-    With B ~ Binomial(n, q) the number of values below the quantile, X_(l) lies above it when B < l and X_(u)
-    below it when B >= u: l is the largest rank with P(B < l) <= (1 - level)/2, u the smallest with
-    P(B >= u) <= (1 - level)/2. None on a side where no rank qualifies (n too small for that limit).
-    """
+    With B ~ Binomial(n, q) the number of values below the quantile, X_(l) lies above it when B < l
+    and X_(u) below it when B >= u: l is the largest rank with P(B < l) <= (1 - level)/2, u the
+    smallest with P(B >= u) <= (1 - level)/2. None on a side where no rank qualifies (n too small
+    for that limit)."""
     from scipy.special import bdtr
 
     tail = 0.5 * (1.0 - level)
     k = np.arange(n + 1)
-    below = bdtr(k, n, q)                       # P(B <= k), k = 0..n
-    lower = np.flatnonzero(below[:n] <= tail)   # P(B < l) = P(B <= l - 1) for l = 1..n
-    upper = np.flatnonzero(1.0 - below[:n] <= tail)   # P(B >= u) = 1 - P(B <= u - 1) for u = 1..n
+    below = bdtr(k, n, q)  # P(B <= k), k = 0..n
+    lower = np.flatnonzero(below[:n] <= tail)  # P(B < l) = P(B <= l - 1) for l = 1..n
+    upper = np.flatnonzero(1.0 - below[:n] <= tail)  # P(B >= u) = 1 - P(B <= u - 1) for u = 1..n
     return (int(lower[-1]) + 1 if lower.size else None, int(upper[0]) + 1 if upper.size else None)
 
 
 def order_statistic_coverage(n: int, q: float, ranks: tuple[int | None, int | None]) -> float:
-    """Exact probability that [X_(l), X_(u)] holds the q-quantile (a missing side counts as unbounded)."""
+    """Exact probability that [X_(l), X_(u)] holds the q-quantile (a missing side counts as
+    unbounded)."""
     from scipy.special import bdtr
 
-    l, u = ranks
-    below_u = 1.0 if u is None else float(bdtr(u - 1, n, q))
-    below_l = 0.0 if l is None else float(bdtr(l - 1, n, q))
+    lo, up = ranks
+    below_u = 1.0 if up is None else float(bdtr(up - 1, n, q))
+    below_l = 0.0 if lo is None else float(bdtr(lo - 1, n, q))
     return below_u - below_l
 
 
@@ -447,22 +532,25 @@ def confidence_ranks(n: int) -> tuple:
 
 
 def min_ships_for_p95_upper_limit(level: float = CI_LEVEL) -> int:
-    """Smallest fleet whose p95 has an upper order-statistic confidence limit: 0.95^n <= (1 - level)/2."""
+    """Smallest fleet whose p95 has an upper order-statistic confidence limit: 0.95^n <= (1 -
+    level)/2."""
     return int(np.ceil(np.log(0.5 * (1.0 - level)) / np.log(0.95)))
 
 
-# -- position-error rate ---------------------------------------------------------------------------------------
-SCHULER_PERIOD_S = 2.0 * np.pi / SCHULER_RATE      # 84.4 min
+# -- position-error rate
+# ---------------------------------------------------------------------------------------
+SCHULER_PERIOD_S = 2.0 * np.pi / SCHULER_RATE  # 84.4 min
 NMI = 1852.0
 
 
 @dataclass(frozen=True)
 class PositionRate:
-    """CEP growth rate over whole Schuler periods: CEP(n T_s) / (n T_s) in nmi/h, n = whole periods in the run.
+    """CEP growth rate over whole Schuler periods: CEP(n T_s) / (n T_s) in nmi/h, n = whole periods
+    in the run.
 
-    A marine INS's position error oscillates with the Schuler period on top of its growth; a rate taken over part
-    of a period depends on where in the oscillation the run ends, so none is given for a run shorter than one
-    period (`rate` NaN, `reason` says why)."""
+    A marine INS's position error oscillates with the Schuler period on top of its growth; a rate
+    taken over part of a period depends on where in the oscillation the run ends, so none is given
+    for a run shorter than one period (`rate` NaN, `reason` says why)."""
 
     rate_nmi_per_h: float
     periods: int
@@ -475,19 +563,28 @@ def position_rate(t: np.ndarray, cep: np.ndarray) -> PositionRate:
     span = float(t[-1]) if t.size else 0.0
     periods = int(span // SCHULER_PERIOD_S)
     if periods < 1:
-        return PositionRate(float("nan"), 0, span,
-                            f"not meaningful: the run ({span / 60:.1f} min) is shorter than one Schuler period "
-                            f"({SCHULER_PERIOD_S / 60:.1f} min)")
+        return PositionRate(
+            float("nan"),
+            0,
+            span,
+            f"not meaningful: the run ({span / 60:.1f} min) is shorter than one Schuler period "
+            f"({SCHULER_PERIOD_S / 60:.1f} min)",
+        )
     end = periods * SCHULER_PERIOD_S
     ok = np.isfinite(cep)
     if ok.sum() < 2:
         return PositionRate(float("nan"), periods, end, "not available: no finite CEP")
     value = float(np.interp(end, t[ok], cep[ok]))
-    return PositionRate(value / end * 3600.0 / NMI, periods, end,
-                        f"CEP after {periods} whole Schuler period{'s' if periods > 1 else ''} "
-                        f"({end / 60:.1f} min) / elapsed time")
+    return PositionRate(
+        value / end * 3600.0 / NMI,
+        periods,
+        end,
+        f"CEP after {periods} whole Schuler period{'s' if periods > 1 else ''} "
+        f"({end / 60:.1f} min) / elapsed time",
+    )
 
 
 def cep_rate_nmi_per_h(t: np.ndarray, cep: np.ndarray) -> float:
-    """CEP growth rate over whole Schuler periods in nmi/h; NaN for a run shorter than one (see PositionRate)."""
+    """CEP growth rate over whole Schuler periods in nmi/h; NaN for a run shorter than one (see
+    PositionRate)."""
     return position_rate(t, cep).rate_nmi_per_h

@@ -1,16 +1,18 @@
-"""Shared fixtures: every device test runs on the CPU, and on the first CUDA device when one is present.
+"""Shared fixtures: every device test runs on the CPU, and on the first CUDA device when one is
+present.
 
-`DEVICES` is the one device list of the suite; `device` parametrises a test over it, `cuda_device` skips without
-CUDA. Tests import the independent textbook references from tests/reference.py.
-"""
+`DEVICES` is the one device list of the suite; `device` parametrises a test over it, `cuda_device`
+skips without CUDA. Tests import the independent textbook references from tests/reference.py."""
 
 import os
 import sys
 
 import pytest
 
-os.environ.setdefault("WARP_CACHE_PATH", os.path.join(os.path.dirname(__file__), "..", ".warp-cache"))
-sys.path.insert(0, os.path.dirname(__file__))   # `import reference` from any test module
+os.environ.setdefault(
+    "WARP_CACHE_PATH", os.path.join(os.path.dirname(__file__), "..", ".warp-cache")
+)
+sys.path.insert(0, os.path.dirname(__file__))  # `import reference` from any test module
 
 
 def _devices():

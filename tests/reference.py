@@ -1,29 +1,33 @@
-"""Independent textbook references for the tests, written once and sharing nothing with the product code.
+"""Independent textbook references for the tests, written once and sharing nothing with the product
+code.
 
-WGS-84 from NIMA TR8350.2 (a, 1/f, omega), Somigliana normal gravity with the second-order height term
-(docs/CONVENTIONS.md), Hamilton quaternions stored (x, y, z, w). Every function broadcasts over leading axes and is
-complex-step safe (no casts to float), so tests can differentiate through it.
+WGS-84 from NIMA TR8350.2 (a, 1/f, omega), Somigliana normal gravity with the second-order height
+term (docs/CONVENTIONS.md), Hamilton quaternions stored (x, y, z, w). Every function broadcasts over
+leading axes and is complex-step safe (no casts to float), so tests can differentiate through it.
 """
 
 import numpy as np
 
-A_WGS = 6378137.0                  # m
+A_WGS = 6378137.0  # m
 F_WGS = 1.0 / 298.257223563
 E2 = F_WGS * (2.0 - F_WGS)
-OMEGA_E = 7.292115e-5              # rad/s
-GM_RATIO = 0.00344978650684        # m = omega^2 a^2 b / GM
-GAMMA_EQUATOR = 9.7803253359       # m/s^2
+OMEGA_E = 7.292115e-5  # rad/s
+GM_RATIO = 0.00344978650684  # m = omega^2 a^2 b / GM
+GAMMA_EQUATOR = 9.7803253359  # m/s^2
 K_SOMIGLIANA = 0.00193185265241
 
 
-# ------------------------------------------------------------------------------------------ quaternions
+# ------------------------------------------------------------------------------------------
+# quaternions
 def qmul(a, b):
     """Hamilton product a (x) b."""
     a, b = np.asarray(a), np.asarray(b)
     av, aw = a[..., :3], a[..., 3:]
     bv, bw = b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)],
-                          axis=-1)
+    return np.concatenate(
+        [aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, axis=-1, keepdims=True)],
+        axis=-1,
+    )
 
 
 def qconj(q):
@@ -79,25 +83,35 @@ def quat_from_rpy(roll, pitch, heading):
 
 def rpy_dcm(roll, pitch, heading):
     """Rz(heading) Ry(pitch) Rx(roll) from the elementary rotation matrices."""
-    cr, sr, cp, sp, ch, sh = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(heading), np.sin(heading)
+    cr, sr, cp, sp, ch, sh = (
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(heading),
+        np.sin(heading),
+    )
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     rz = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
     return rz @ ry @ rx
 
 
-# ------------------------------------------------------------------------------------------ the Earth
+# ------------------------------------------------------------------------------------------ the
+# Earth
 def radii(lat, h):
     """(R_M + h, R_N + h): meridian and normal radii of curvature plus height."""
     w = 1.0 - E2 * np.sin(lat) ** 2
-    return A_WGS * (1.0 - E2) / w ** 1.5 + h, A_WGS / np.sqrt(w) + h
+    return A_WGS * (1.0 - E2) / w**1.5 + h, A_WGS / np.sqrt(w) + h
 
 
 def gamma(lat, h):
     """Somigliana normal gravity with the second-order height term."""
     s2 = np.sin(lat) ** 2
     g0 = GAMMA_EQUATOR * (1.0 + K_SOMIGLIANA * s2) / np.sqrt(1.0 - E2 * s2)
-    return g0 * (1.0 - 2.0 * h / A_WGS * (1.0 + F_WGS + GM_RATIO - 2.0 * F_WGS * s2) + 3.0 * h * h / A_WGS ** 2)
+    return g0 * (
+        1.0 - 2.0 * h / A_WGS * (1.0 + F_WGS + GM_RATIO - 2.0 * F_WGS * s2) + 3.0 * h * h / A_WGS**2
+    )
 
 
 def earth_rate(lat):

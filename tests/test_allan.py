@@ -32,10 +32,14 @@ def test_white_noise_density_and_bias_recovered():
 
 
 def test_stated_density_uncertainty_is_honest():
-    """Over repeated streams the density scatter is not larger than the stated 1-sigma (independent clusters)."""
+    """Over repeated streams the density scatter is not larger than the stated 1-sigma (independent
+    clusters)."""
     rng = np.random.default_rng(5)
     interval = 1.0 / RATE
-    est = [noise_and_bias(white_stream(rng, np.full(3, 1e-3), 0.0, 20_000, interval), interval) for _ in range(60)]
+    est = [
+        noise_and_bias(white_stream(rng, np.full(3, 1e-3), 0.0, 20_000, interval), interval)
+        for _ in range(60)
+    ]
     scatter = np.std([e["noise_density"] for e in est], axis=0, ddof=1)
     stated = np.mean([e["noise_density_sigma"] for e in est], axis=0)
     assert np.all(scatter < 1.2 * stated)
@@ -69,13 +73,14 @@ def test_overlapping_estimator_matches_direct_definition():
     y = rng.standard_normal((257, 2))
     tau, adev = overlapping_adev(y, 10.0, taus=[0.3])
     m = 3
-    avg = np.array([y[j:j + m].mean(axis=0) for j in range(257 - m + 1)])
+    avg = np.array([y[j : j + m].mean(axis=0) for j in range(257 - m + 1)])
     direct = np.sqrt(0.5 * np.mean((avg[m:] - avg[:-m]) ** 2, axis=0))
     np.testing.assert_allclose(adev[0], direct, rtol=1e-12)
     assert tau[0] == 0.3
 
 
-# -- chi-square band of the Monte-Carlo sample sigma -----------------------------------------------------------------
+# -- chi-square band of the Monte-Carlo sample sigma
+# -----------------------------------------------------------------
 def test_chi2_band_coverage_by_simulation():
     rng = np.random.default_rng(11)
     trials, sigma = 20_000, 2.5
@@ -83,7 +88,11 @@ def test_chi2_band_coverage_by_simulation():
         lo, hi = chi2_band(n, np.array(sigma), level)
         s = rng.normal(0.0, sigma, size=(trials, n)).std(axis=1, ddof=1)
         coverage = np.mean((s >= lo) & (s <= hi))
-        assert abs(coverage - level) < 4 * np.sqrt(level * (1 - level) / trials), (n, level, coverage)
+        assert abs(coverage - level) < 4 * np.sqrt(level * (1 - level) / trials), (
+            n,
+            level,
+            coverage,
+        )
 
 
 def test_chi2_band_values_and_compare():
@@ -95,8 +104,12 @@ def test_chi2_band_values_and_compare():
     n, epochs = 200, 300
     pred = np.linspace(0.0, 3.0, epochs)
     runs = pred * rng.standard_normal((n, epochs))
-    got = compare({"vel_n": runs.std(axis=0, ddof=1), "vel_d": np.zeros(epochs)},
-                  {"vel_n": pred, "vel_d": np.zeros(epochs)}, n, level=0.99)
+    got = compare(
+        {"vel_n": runs.std(axis=0, ddof=1), "vel_d": np.zeros(epochs)},
+        {"vel_n": pred, "vel_d": np.zeros(epochs)},
+        n,
+        level=0.99,
+    )
     assert got["vel_n"]["fraction_inside"] > 0.96 and got["vel_n"]["epochs"] == epochs - 1
     assert abs(got["vel_n"]["final_ratio"] - 1) < 0.2
     assert np.isnan(got["vel_d"]["fraction_inside"]) and got["vel_d"]["inside_at_final"]
@@ -109,12 +122,21 @@ def test_pages_draw():
     sample = {k: v * (1 + 0.05 * rng.standard_normal(t.size)) for k, v in pred.items()}
     fig = draw_theory_page(Figure(figsize=(11, 8.5)), t, sample, pred, 100, channels=tuple(pred))
     titles = [ax.get_title() for ax in fig.axes]
-    assert any("arcsec" in ax.get_ylabel() for ax in fig.axes) and all("inside" in s for s in titles if s)
+    assert any("arcsec" in ax.get_ylabel() for ax in fig.axes) and all(
+        "inside" in s for s in titles if s
+    )
     interval = 0.01
-    streams = {"dtheta": white_stream(rng, np.full(3, 1e-5), 1e-6, 20_000, interval),
-               "dv": white_stream(rng, np.full(3, 1e-4), 1e-4, 20_000, interval), "interval": interval}
-    configured = {"gyro_noise": np.full(3, 1e-5), "accel_noise": np.full(3, 1e-4),
-                  "gyro_bias": np.full(3, 1e-6), "accel_bias": np.full(3, 1e-4)}
+    streams = {
+        "dtheta": white_stream(rng, np.full(3, 1e-5), 1e-6, 20_000, interval),
+        "dv": white_stream(rng, np.full(3, 1e-4), 1e-4, 20_000, interval),
+        "interval": interval,
+    }
+    configured = {
+        "gyro_noise": np.full(3, 1e-5),
+        "accel_noise": np.full(3, 1e-4),
+        "gyro_bias": np.full(3, 1e-6),
+        "accel_bias": np.full(3, 1e-4),
+    }
     fig = draw_allan_page(Figure(figsize=(11, 8.5)), streams, configured)
     fig.canvas.draw()
     assert len(fig.axes) >= 2

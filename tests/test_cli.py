@@ -1,5 +1,6 @@
-"""The `fleetins` command line: every bad input is exit status 2 and one `error:` line on stderr naming the file and
-the key (never a traceback); a short run of the seed scenario prints the summary and writes a loadable store."""
+"""The `fleetins` command line: every bad input is exit status 2 and one `error:` line on stderr
+naming the file and the key (never a traceback); a short run of the seed scenario prints the summary
+and writes a loadable store."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ def _replace(old: str, new: str):
     def make(text: str) -> str:
         assert old in text, old
         return text.replace(old, new, 1)
+
     return make
 
 
@@ -33,7 +35,7 @@ def _write(tmp_path: Path, name: str, content) -> Path:
     if isinstance(content, bytes):
         path.write_bytes(content)
     elif content is None:
-        pass                       # missing file
+        pass  # missing file
     elif content == "<dir>":
         path.mkdir()
     else:
@@ -41,29 +43,60 @@ def _write(tmp_path: Path, name: str, content) -> Path:
     return path
 
 
-# id: (file content: str | bytes | None (missing) | "<dir>" | transform of the seed text, expected key or None,
-#      a word of the expected message)
+# id: (file content: str | bytes | None (missing) | "<dir>" | transform of the seed text, expected
+# key or None, a word of the expected message)
 FILE_CASES = {
     "missing-file": (None, None, "cannot read"),
     "directory": ("<dir>", None, "cannot read"),
     "not-utf8": (b"\x80\x81\xfe binary \x00", None, "UTF-8"),
     "not-toml": ("this is not = = toml [\n", None, "invalid TOML"),
-    "unknown-key": (_replace("seed = 20140313", "seed = 20140313\nsheeps = 3"), "fleet.sheeps", "unknown key"),
-    "unknown-key-misspelt": (_replace('bias = "0.01 deg/h"', 'biass = "0.01 deg/h"'), "imu.gyro.biass", "bias"),
+    "unknown-key": (
+        _replace("seed = 20140313", "seed = 20140313\nsheeps = 3"),
+        "fleet.sheeps",
+        "unknown key",
+    ),
+    "unknown-key-misspelt": (
+        _replace('bias = "0.01 deg/h"', 'biass = "0.01 deg/h"'),
+        "imu.gyro.biass",
+        "bias",
+    ),
     "unknown-table": (_replace("[fleet]", "[flet]"), "flet", "unknown key"),
-    "wrong-type-string-for-int": (_replace("ships = 1\n", 'ships = "1"\n'), "fleet.ships", "integer"),
+    "wrong-type-string-for-int": (
+        _replace("ships = 1\n", 'ships = "1"\n'),
+        "fleet.ships",
+        "integer",
+    ),
     "wrong-type-bare-number": (_replace('dt = "2 ms"', "dt = 0.002"), "run.dt", "unit"),
-    "wrong-type-table": (_replace('latitude = "36 deg"', "latitude = { deg = 36 }"), "initial.latitude", None),
+    "wrong-type-table": (
+        _replace('latitude = "36 deg"', "latitude = { deg = 36 }"),
+        "initial.latitude",
+        None,
+    ),
     "wrong-unit": (_replace('dt = "2 ms"', 'dt = "2 m"'), "run.dt", "unit"),
-    "wrong-unit-dimension": (_replace('bias = "0.01 deg/h"', 'bias = "0.01 m/s"'), "imu.gyro.bias", "unit"),
-    "latitude-above-90": (_replace('latitude = "36 deg"', 'latitude = "91 deg"'), "initial.latitude", "range"),
-    "latitude-below-90": (_replace('latitude = "36 deg"', 'latitude = "-90.5 deg"'), "initial.latitude", "range"),
+    "wrong-unit-dimension": (
+        _replace('bias = "0.01 deg/h"', 'bias = "0.01 m/s"'),
+        "imu.gyro.bias",
+        "unit",
+    ),
+    "latitude-above-90": (
+        _replace('latitude = "36 deg"', 'latitude = "91 deg"'),
+        "initial.latitude",
+        "range",
+    ),
+    "latitude-below-90": (
+        _replace('latitude = "36 deg"', 'latitude = "-90.5 deg"'),
+        "initial.latitude",
+        "range",
+    ),
     "dt-zero": (_replace('dt = "2 ms"', 'dt = "0 ms"'), "run.dt", "> 0"),
     "dt-negative": (_replace('dt = "2 ms"', 'dt = "-2 ms"'), "run.dt", "> 0"),
     "ships-zero-in-file": (_replace("ships = 1\n", "ships = 0\n"), "fleet.ships", "between 1"),
     "ships-negative-in-file": (_replace("ships = 1\n", "ships = -4\n"), "fleet.ships", "between 1"),
-    "duration-not-multiple-in-file": (_replace('duration = "1450 s"', 'duration = "1.0001 s"'), "run.duration",
-                                      "multiple"),
+    "duration-not-multiple-in-file": (
+        _replace('duration = "1450 s"', 'duration = "1.0001 s"'),
+        "run.duration",
+        "multiple",
+    ),
     "missing-required": (_replace('latitude = "36 deg"\n', ""), "initial.latitude", "missing"),
 }
 # command-line overrides (only `run` takes them): args, key, word
@@ -103,11 +136,13 @@ def _bad_file(tmp_path: Path, case: str) -> tuple[Path, str | None, str | None]:
 def test_bad_scenario_file(command, case, tmp_path, capsys):
     path, key, word = _bad_file(tmp_path, case)
     out_dir = tmp_path / "out"
-    argv = [command, str(path)] + (["--out", str(out_dir), "--device", "cpu", "--quiet"] if command == "run" else [])
+    argv = [command, str(path)] + (
+        ["--out", str(out_dir), "--device", "cpu", "--quiet"] if command == "run" else []
+    )
     assert main(argv) == 2
     line = assert_one_error_line(capsys, str(path), *([key] if key else []), word=word)
     if key:
-        assert f": {key}: " in line           # the key as a key, not as a word of the message
+        assert f": {key}: " in line  # the key as a key, not as a word of the message
     assert not (out_dir / "run.json").exists()
 
 
@@ -120,45 +155,97 @@ def test_bad_run_override(case, tmp_path, capsys):
     assert not out_dir.exists()
 
 
-@pytest.mark.parametrize("cmd, names", [
-    (["check", "{bad}"], ["{bad}", "imu.gyro.biass"]),
-    (["run", "{bad}", "--out", "{tmp}/out"], ["{bad}", "imu.gyro.biass"]),
-    (["run", str(SEED), "--ships", "0", "--out", "{tmp}/out"], [str(SEED), "--ships"]),
-    (["run", str(SEED), "--duration", "1.0001", "--out", "{tmp}/out"], [str(SEED), "--duration"]),
-    (["run", "--resume", "{tmp}"], ["{tmp}", "run.json"]),
-    (["report", "{tmp}/nothing-here"], ["{tmp}/nothing-here"]),
-], ids=["check", "run", "run-ships", "run-duration", "resume", "report"])
+@pytest.mark.parametrize(
+    "cmd, names",
+    [
+        (["check", "{bad}"], ["{bad}", "imu.gyro.biass"]),
+        (["run", "{bad}", "--out", "{tmp}/out"], ["{bad}", "imu.gyro.biass"]),
+        (["run", str(SEED), "--ships", "0", "--out", "{tmp}/out"], [str(SEED), "--ships"]),
+        (
+            ["run", str(SEED), "--duration", "1.0001", "--out", "{tmp}/out"],
+            [str(SEED), "--duration"],
+        ),
+        (["run", "--resume", "{tmp}"], ["{tmp}", "run.json"]),
+        (["report", "{tmp}/nothing-here"], ["{tmp}/nothing-here"]),
+    ],
+    ids=["check", "run", "run-ships", "run-duration", "resume", "report"],
+)
 def test_errors_through_a_real_process_have_no_traceback(cmd, names, tmp_path):
     bad, _, _ = _bad_file(tmp_path, "unknown-key-misspelt")
     argv = [a.format(bad=bad, tmp=tmp_path) for a in cmd]
-    proc = subprocess.run([sys.executable, "-m", "fleetins.engine.cli", *argv], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleetins.engine.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2, proc.stderr
-    assert_one_error_line((proc.stdout, proc.stderr), *[n.format(bad=bad, tmp=tmp_path) for n in names])
+    assert_one_error_line(
+        (proc.stdout, proc.stderr), *[n.format(bad=bad, tmp=tmp_path) for n in names]
+    )
     assert proc.stdout == ""
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("args, word", [(["--record-imu", "3"], "--record-imu"), (["--device", "tpu"], "--device"),
-                                        (["--shard-ships", "-1"], "--shard-ships")])
+@pytest.mark.parametrize(
+    "args, word",
+    [
+        (["--record-imu", "3"], "--record-imu"),
+        (["--device", "tpu"], "--device"),
+        (["--shard-ships", "-1"], "--shard-ships"),
+    ],
+)
 def test_run_option_errors_after_warp_starts_are_one_line(args, word, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "fleetins.engine.cli", "run", str(SEED), "--duration", "2",
-                           "--out", str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fleetins.engine.cli",
+            "run",
+            str(SEED),
+            "--duration",
+            "2",
+            "--out",
+            str(tmp_path / "out"),
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert_one_error_line((proc.stdout, proc.stderr), word)
 
 
 def test_run_option_errors_in_process(tmp_path, capsys):
-    for args, word in ((["--record-imu", "3"], "ship 3"), (["--device", "tpu"], "--device"),
-                       (["--shard-ships", "-1"], "--shard-ships")):
-        assert main(["run", str(SEED), "--duration", "2", "--out", str(tmp_path / "out"), *args]) == 2
+    for args, word in (
+        (["--record-imu", "3"], "ship 3"),
+        (["--device", "tpu"], "--device"),
+        (["--shard-ships", "-1"], "--shard-ships"),
+    ):
+        assert (
+            main(["run", str(SEED), "--duration", "2", "--out", str(tmp_path / "out"), *args]) == 2
+        )
         assert_one_error_line(capsys, word)
         assert not (tmp_path / "out" / "run.json").exists()
 
 
 def test_shard_ships_zero_is_an_error(tmp_path, capsys):
-    rc = main(["run", str(SEED), "--duration", "1", "--shard-ships", "0", "--device", "cpu", "--quiet",
-               "--out", str(tmp_path / "out")])
+    rc = main(
+        [
+            "run",
+            str(SEED),
+            "--duration",
+            "1",
+            "--shard-ships",
+            "0",
+            "--device",
+            "cpu",
+            "--quiet",
+            "--out",
+            str(tmp_path / "out"),
+        ]
+    )
     captured = capsys.readouterr()
     assert rc == 2
     assert_one_error_line(("", captured.err), "--shard-ships")
@@ -171,7 +258,9 @@ def test_resume_of_a_non_run_directory(tmp_path, capsys):
     for d in (empty, tmp_path / "missing"):
         assert main(["run", "--resume", str(d), "--quiet"]) == 2
         assert_one_error_line(capsys, str(d), word="run.json")
-    assert not (empty / "shards").exists() and sorted(p.name for p in empty.iterdir()) == ["notes.txt"]
+    assert not (empty / "shards").exists() and sorted(p.name for p in empty.iterdir()) == [
+        "notes.txt"
+    ]
     # a foreign run.json
     (empty / "run.json").write_text('{"format": "something-else/9"}')
     assert main(["run", "--resume", str(empty)]) == 2
@@ -196,20 +285,34 @@ def test_check_seed_scenario(capsys):
     out = capsys.readouterr().out
     assert "ok" in out and "seed-paper" in out and "1 ship," in out and "725000 updates" in out
     assert "store about 2.11 MiB before compression" in out and "run time on this machine" in out
-    assert main(["check", "seed-paper"]) == 0          # a shipped scenario by name
+    assert main(["check", "seed-paper"]) == 0  # a shipped scenario by name
     assert "seed-paper" in capsys.readouterr().out
 
 
 @pytest.fixture(scope="module")
 def seed_run(tmp_path_factory):
-    """`fleetins run seed-paper --duration 10` (recording ship 0), in-process; returns (run dir, rc, stdout)."""
+    """`fleetins run seed-paper --duration 10` (recording ship 0), in-process; returns (run dir, rc,
+    stdout)."""
     import contextlib
     import io
 
     out_dir = tmp_path_factory.mktemp("seed") / "run"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        rc = main(["run", str(SEED), "--duration", "10", "--device", "cpu", "--record-imu", "0", "--out", str(out_dir)])
+        rc = main(
+            [
+                "run",
+                str(SEED),
+                "--duration",
+                "10",
+                "--device",
+                "cpu",
+                "--record-imu",
+                "0",
+                "--out",
+                str(out_dir),
+            ]
+        )
     return out_dir, rc, stdout.getvalue(), stderr.getvalue()
 
 
@@ -217,11 +320,12 @@ def test_seed_run_prints_the_summary_and_writes_the_store(seed_run):
     out_dir, rc, out, err = seed_run
     assert rc == 0, err
     assert "Traceback" not in out + err
-    # summary table: a header with median and p95, one row per error channel and the horizontal error
+    # summary table: a header with median and p95, one row per error channel and the horizontal
+    # error
     lines = out.splitlines()
     header = next(i for i, line in enumerate(lines) if "median" in line)
     assert lines[header].split() == ["channel", "unit", "median", "p95"]
-    rows = {line.split()[0]: line.split() for line in lines[header + 1:] if line.strip()}
+    rows = {line.split()[0]: line.split() for line in lines[header + 1 :] if line.strip()}
     assert list(rows) == [*ERROR_CHANNELS, "horiz"]
     run = load_run(out_dir)
     arcsec = 180 / math.pi * 3600
@@ -232,10 +336,12 @@ def test_seed_run_prints_the_summary_and_writes_the_store(seed_run):
             final = math.hypot(run.error["pos_n"][0, -1], run.error["pos_e"][0, -1])
         else:
             final = abs(run.error[ch][0, -1]) * (arcsec if unit == "arcsec" else 1.0)
-        assert med == pytest.approx(final, rel=1e-4, abs=1e-12), ch    # one ship: median = p95 = its value
+        assert med == pytest.approx(final, rel=1e-4, abs=1e-12), (
+            ch
+        )  # one ship: median = p95 = its value
         assert p95 == pytest.approx(final, rel=1e-4, abs=1e-12), ch
     assert rows["pos_n"][1] == "m" and rows["att_n"][1] == "arcsec" and rows["vel_n"][1] == "m/s"
-    assert float(rows["horiz"][2]) > 0          # the seed IMU has a bias: the error has grown
+    assert float(rows["horiz"][2]) > 0  # the seed IMU has a bias: the error has grown
 
     meta = json.loads((out_dir / "run.json").read_text())
     for key in ("scenario", "seed", "versions", "device", "dt", "epochs"):
@@ -258,12 +364,29 @@ def test_export_imu_errors(seed_run, tmp_path, capsys):
     out_dir, rc, _, _ = seed_run
     assert rc == 0
     for ship in (1, 7, -1):
-        assert main(["export-imu", str(out_dir), "--ship", str(ship), "--out", str(tmp_path / "f.csv")]) == 2
+        assert (
+            main(
+                ["export-imu", str(out_dir), "--ship", str(ship), "--out", str(tmp_path / "f.csv")]
+            )
+            == 2
+        )
         assert_one_error_line(capsys, str(out_dir), f"ship {ship}", word="not recorded")
         assert not (tmp_path / "f.csv").exists()
     assert main(["export-imu", str(out_dir), "--ship", "0", "--out", str(tmp_path / "f.txt")]) == 2
     assert_one_error_line(capsys, "f.txt", word=".csv")
-    assert main(["export-imu", str(tmp_path / "nothing"), "--ship", "0", "--out", str(tmp_path / "f.csv")]) == 2
+    assert (
+        main(
+            [
+                "export-imu",
+                str(tmp_path / "nothing"),
+                "--ship",
+                "0",
+                "--out",
+                str(tmp_path / "f.csv"),
+            ]
+        )
+        == 2
+    )
     assert_one_error_line(capsys, str(tmp_path / "nothing"))
     # and the recorded ship exports
     assert main(["export-imu", str(out_dir), "--ship", "0", "--out", str(tmp_path / "f.csv")]) == 0

@@ -1,4 +1,5 @@
-"""Linear error model (engine/physics/linear_error.py) against closed forms and a nonlinear numpy mechanization."""
+"""Linear error model (engine/physics/linear_error.py) against closed forms and a nonlinear numpy
+mechanization."""
 
 import time
 
@@ -8,7 +9,12 @@ from scipy.linalg import expm
 
 from reference import OMEGA_E, gamma, qmul, radii, rpy_dcm, transport_rate
 
-from fleetins.engine.physics.attitude import dcm_from_quat, euler_error_jacobian, euler_from_dcm, skew
+from fleetins.engine.physics.attitude import (
+    dcm_from_quat,
+    euler_error_jacobian,
+    euler_from_dcm,
+    skew,
+)
 from fleetins.engine.physics.linear_error import CHANNELS, expm_batched, propagate
 
 W_IE = OMEGA_E
@@ -20,14 +26,22 @@ def zeros3():
 
 
 def stationary_profile(duration, dt, *, lat=LAT0, h=0.0, earth_rate=0.0):
-    """Level ship at rest, heading north: v = 0, f_b = C_n^b (0,0,-gamma), omega_ib_b = C_n^b w_ie^n."""
+    """Level ship at rest, heading north: v = 0, f_b = C_n^b (0,0,-gamma), omega_ib_b = C_n^b
+    w_ie^n."""
     t = np.arange(int(round(duration / dt)) + 1) * dt
     K = t.size
     g = gamma(lat, h)
     w_ie = earth_rate * np.array([np.cos(lat), 0.0, -np.sin(lat)])
-    return {"t": t, "lat": np.full(K, lat), "lon": np.zeros(K), "h": np.full(K, h), "vel_ned": np.zeros((K, 3)),
-            "quat": np.tile([0.0, 0.0, 0.0, 1.0], (K, 1)), "f_b": np.tile([0.0, 0.0, -g], (K, 1)),
-            "omega_ib_b": np.tile(w_ie, (K, 1))}
+    return {
+        "t": t,
+        "lat": np.full(K, lat),
+        "lon": np.zeros(K),
+        "h": np.full(K, h),
+        "vel_ned": np.zeros((K, 3)),
+        "quat": np.tile([0.0, 0.0, 0.0, 1.0], (K, 1)),
+        "f_b": np.tile([0.0, 0.0, -g], (K, 1)),
+        "omega_ib_b": np.tile(w_ie, (K, 1)),
+    }
 
 
 def dgamma_dh(lat):
@@ -46,31 +60,44 @@ def assert_curve(actual, expected, rtol=1e-3):
     np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * scale)
 
 
-# -- closed-form single-channel Schuler ---------------------------------------------------------------------------
+# -- closed-form single-channel Schuler
+# ---------------------------------------------------------------------------
 def test_north_accel_bias_schuler():
     prof = stationary_profile(6000.0, 2.0)
     g, R, ws = schuler(prof)
     sa = 1e-3
-    out = propagate(prof, {"accel_bias_sigma": np.array([sa, 0, 0]), "accel_bias": np.array([sa, 0, 0])},
-                    earth_rate=0.0)
+    out = propagate(
+        prof,
+        {"accel_bias_sigma": np.array([sa, 0, 0]), "accel_bias": np.array([sa, 0, 0])},
+        earth_rate=0.0,
+    )
     t = out["t"]
     assert_curve(out["sigma"]["vel_n"], sa * np.abs(np.sin(ws * t)) / ws)
     assert_curve(out["sigma"]["pos_n"], sa * (1 - np.cos(ws * t)) / ws**2)
     assert_curve(out["sigma"]["att_e"], sa * (1 - np.cos(ws * t)) / g)
     assert_curve(out["mean"]["vel_n"], sa * np.sin(ws * t) / ws)
     assert_curve(out["mean"]["pos_n"], sa * (1 - np.cos(ws * t)) / ws**2)
-    assert_curve(out["mean"]["att_e"], -sa * (1 - np.cos(ws * t)) / g)  # tilt that cancels the bias on average
-    assert_curve(out["mean"]["pitch"], sa * (1 - np.cos(ws * t)) / g)  # heading north: d pitch = -phi_E
+    assert_curve(
+        out["mean"]["att_e"], -sa * (1 - np.cos(ws * t)) / g
+    )  # tilt that cancels the bias on average
+    assert_curve(
+        out["mean"]["pitch"], sa * (1 - np.cos(ws * t)) / g
+    )  # heading north: d pitch = -phi_E
     for ch in ("vel_e", "pos_e", "att_n", "vel_d", "pos_d"):
-        assert np.max(np.abs(out["mean"][ch])) < 1e-12 * max(1.0, np.max(np.abs(out["mean"]["pos_n"])))
+        assert np.max(np.abs(out["mean"][ch])) < 1e-12 * max(
+            1.0, np.max(np.abs(out["mean"]["pos_n"]))
+        )
 
 
 def test_east_gyro_bias_schuler():
     prof = stationary_profile(6000.0, 2.0)
     g, R, ws = schuler(prof)
     eps = np.radians(0.01) / 3600.0
-    out = propagate(prof, {"gyro_bias_sigma": np.array([0, eps, 0]), "gyro_bias": np.array([0, eps, 0])},
-                    earth_rate=0.0)
+    out = propagate(
+        prof,
+        {"gyro_bias_sigma": np.array([0, eps, 0]), "gyro_bias": np.array([0, eps, 0])},
+        earth_rate=0.0,
+    )
     t = out["t"]
     assert_curve(out["mean"]["att_e"], -eps * np.sin(ws * t) / ws)
     assert_curve(out["mean"]["vel_n"], -eps * R * (1 - np.cos(ws * t)))
@@ -81,7 +108,8 @@ def test_east_gyro_bias_schuler():
 
 
 def test_gyro_white_noise_random_walk():
-    """t << Schuler period: the tilt feedback through dv lowers sigma by (w_s t)^2/6 (2.3e-4 at 30 s)."""
+    """t << Schuler period: the tilt feedback through dv lowers sigma by (w_s t)^2/6 (2.3e-4 at 30
+    s)."""
     prof = stationary_profile(30.0, 0.1)
     N = np.radians(0.005) / 60.0  # 0.005 deg/sqrt(h)
     out = propagate(prof, {"gyro_noise": np.full(3, N)}, earth_rate=0.0)
@@ -92,7 +120,8 @@ def test_gyro_white_noise_random_walk():
 
 
 def test_gyro_white_noise_schuler_modulated():
-    """Over a Schuler period: var phi_E = N^2 (t/2 + sin(2 ws t)/(4 ws)), var dv_N = (g N/ws)^2 (t/2 - sin(2 ws t)/(4 ws))."""
+    """Over a Schuler period: var phi_E = N^2 (t/2 + sin(2 ws t)/(4 ws)), var dv_N = (g N/ws)^2 (t/2
+    - sin(2 ws t)/(4 ws))."""
     prof = stationary_profile(5000.0, 1.0)
     g, R, ws = schuler(prof)
     N = np.radians(0.005) / 60.0
@@ -103,7 +132,8 @@ def test_gyro_white_noise_schuler_modulated():
 
 
 def test_accel_white_noise_velocity_random_walk():
-    """Short time: horizontal dv ~ N sqrt(t); free vertical: var dv_D = N^2 (t/2 + sinh(2kt)/(4k)), k^2 = -dgamma/dh."""
+    """Short time: horizontal dv ~ N sqrt(t); free vertical: var dv_D = N^2 (t/2 + sinh(2kt)/(4k)),
+    k^2 = -dgamma/dh."""
     prof = stationary_profile(60.0, 0.1)
     N = 1e-4
     out = propagate(prof, {"accel_noise": np.full(3, N)}, earth_rate=0.0, vertical_channel="free")
@@ -111,21 +141,30 @@ def test_accel_white_noise_velocity_random_walk():
     k = np.sqrt(-dgamma_dh(LAT0))
     for ch in ("vel_n", "vel_e"):
         assert_curve(out["sigma"][ch], N * np.sqrt(t))
-    assert_curve(out["sigma"]["vel_d"], N * np.sqrt(t / 2 + np.sinh(2 * k * t) / (4 * k)), rtol=1e-6)
+    assert_curve(
+        out["sigma"]["vel_d"], N * np.sqrt(t / 2 + np.sinh(2 * k * t) / (4 * k)), rtol=1e-6
+    )
 
 
 def test_sigma_of_single_constant_equals_mean_response():
-    """A lone random constant with sigma s gives sigma(t) = |response to a fixed error of size s|."""
+    """A lone random constant with sigma s gives sigma(t) = |response to a fixed error of size
+    s|."""
     prof = moving_profile(300.0, 0.4)
-    for axis, (name, value) in enumerate((("gyro_bias", 1e-7), ("accel_bias", 2e-4), ("gyro_scale", 3e-4),
-                                          ("accel_scale", 1e-4))):
+    for axis, (name, value) in enumerate(
+        (("gyro_bias", 1e-7), ("accel_bias", 2e-4), ("gyro_scale", 3e-4), ("accel_scale", 1e-4))
+    ):
         v = np.zeros(3)
         v[(axis + 1) % 3] = value
         out = propagate(prof, {name: v, name + "_sigma": v}, vertical_channel="free")
         for ch in CHANNELS:
-            # sqrt of a variance near a zero crossing amplifies float64 rounding to ~1e-8 of the peak
-            np.testing.assert_allclose(out["sigma"][ch], np.abs(out["mean"][ch]), rtol=1e-6,
-                                       atol=1e-7 * np.max(np.abs(out["mean"][ch])) + 1e-300)
+            # sqrt of a variance near a zero crossing amplifies float64 rounding to ~1e-8 of the
+            # peak
+            np.testing.assert_allclose(
+                out["sigma"][ch],
+                np.abs(out["mean"][ch]),
+                rtol=1e-6,
+                atol=1e-7 * np.max(np.abs(out["mean"][ch])) + 1e-300,
+            )
 
 
 def test_vertical_modes():
@@ -136,13 +175,19 @@ def test_vertical_modes():
     hold = propagate(prof, sens, vertical_channel="hold", earth_rate=W_IE)
     for out in (truth, hold):
         assert np.all(out["sigma"]["vel_d"] == 0) and np.all(out["sigma"]["pos_d"] == 0)
-    # unstable vertical: dh'' = (2 gamma/R) dh + nabla_D grows faster than the t^2/2 of a pure double integrator
+    # unstable vertical: dh'' = (2 gamma/R) dh + nabla_D grows faster than the t^2/2 of a pure
+    # double integrator
     t = free["t"]
     assert free["sigma"]["pos_d"][-1] > 1.05 * 1e-4 * t[-1] ** 2 / 2
     k = np.sqrt(-dgamma_dh(LAT0))
-    np.testing.assert_allclose(free["sigma"]["pos_d"][-1],
-                               np.hypot(1e-4 * (np.cosh(k * t[-1]) - 1) / k**2,
-                                        1e-4 * np.sqrt((np.sinh(2 * k * t[-1]) / (2 * k) - t[-1]) / 2) / k), rtol=1e-3)
+    np.testing.assert_allclose(
+        free["sigma"]["pos_d"][-1],
+        np.hypot(
+            1e-4 * (np.cosh(k * t[-1]) - 1) / k**2,
+            1e-4 * np.sqrt((np.sinh(2 * k * t[-1]) / (2 * k) - t[-1]) / 2) / k,
+        ),
+        rtol=1e-3,
+    )
     np.testing.assert_allclose(truth["sigma"]["vel_n"], hold["sigma"]["vel_n"], rtol=1e-12)
 
 
@@ -163,7 +208,8 @@ def test_expm_batched_matches_scipy():
         np.testing.assert_allclose(expm_batched(A), ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
 
 
-# -- Euler-angle linearization -------------------------------------------------------------------------------------
+# -- Euler-angle linearization
+# -------------------------------------------------------------------------------------
 def rotation(r):
     """Rodrigues: exp([r x])."""
     angle = np.linalg.norm(r)
@@ -195,7 +241,8 @@ def test_quaternion_convention():
     np.testing.assert_allclose(dcm_from_quat(q), C, atol=1e-14)
 
 
-# -- nonlinear reference mechanization -----------------------------------------------------------------------------
+# -- nonlinear reference mechanization
+# -----------------------------------------------------------------------------
 def nav_rates(lat, h, v, earth_rate):
     """Gravity, radii, w_ie and w_en from the independent references (tests/reference.py)."""
     rm, rn = radii(lat, h)
@@ -204,7 +251,8 @@ def nav_rates(lat, h, v, earth_rate):
 
 
 def design_inputs(t, earth_rate):
-    """f_b, omega_ib_b of a ship at 10 m/s turning by 90 deg, rolling and pitching and heaving (design trajectory)."""
+    """f_b, omega_ib_b of a ship at 10 m/s turning by 90 deg, rolling and pitching and heaving
+    (design trajectory)."""
     U, turn = 10.0, np.radians(90.0) / 300.0
     heading = np.radians(30.0) + turn * np.clip(t - 150.0, 0.0, 300.0)
     heading_rate = np.where((t > 150.0) & (t < 450.0), turn, 0.0)
@@ -213,29 +261,48 @@ def design_inputs(t, earth_rate):
     pitch, pitch_rate = np.radians(2) * np.sin(wp * t), np.radians(2) * wp * np.cos(wp * t)
     h = 1.0 * np.sin(wh * t)
     v = np.stack([U * np.cos(heading), U * np.sin(heading), -1.0 * wh * np.cos(wh * t)], -1)
-    vdot = np.stack([-U * np.sin(heading) * heading_rate, U * np.cos(heading) * heading_rate,
-                     1.0 * wh**2 * np.sin(wh * t)], -1)
-    lat = LAT0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:, 0] + v[:-1, 0]) * np.diff(t))]) / 6.37e6
+    vdot = np.stack(
+        [
+            -U * np.sin(heading) * heading_rate,
+            U * np.cos(heading) * heading_rate,
+            1.0 * wh**2 * np.sin(wh * t),
+        ],
+        -1,
+    )
+    lat = (
+        LAT0
+        + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:, 0] + v[:-1, 0]) * np.diff(t))]) / 6.37e6
+    )
     e, rm, rn, w_ie, w_en = nav_rates(lat, h, v, earth_rate)
     f_n = vdot + np.cross(2 * w_ie + w_en, v) - np.stack([0 * t, 0 * t, e["gamma"]], -1)
     C = np.stack([rpy_dcm(*a) for a in np.stack([roll, pitch, heading], -1)])
     sr, cr, st, ct = np.sin(roll), np.cos(roll), np.sin(pitch), np.cos(pitch)
-    w_nb = np.stack([roll_rate - heading_rate * st, pitch_rate * cr + heading_rate * ct * sr,
-                     -pitch_rate * sr + heading_rate * ct * cr], -1)
+    w_nb = np.stack(
+        [
+            roll_rate - heading_rate * st,
+            pitch_rate * cr + heading_rate * ct * sr,
+            -pitch_rate * sr + heading_rate * ct * cr,
+        ],
+        -1,
+    )
     f_b = np.einsum("kji,kj->ki", C, f_n)
     w_b = w_nb + np.einsum("kji,kj->ki", C, w_ie + w_en)
-    q0 = qmul(qmul(np.array([0, 0, np.sin(heading[0] / 2), np.cos(heading[0] / 2)]),
-                   np.array([0, np.sin(pitch[0] / 2), 0, np.cos(pitch[0] / 2)])),
-              np.array([np.sin(roll[0] / 2), 0, 0, np.cos(roll[0] / 2)]))
+    q0 = qmul(
+        qmul(
+            np.array([0, 0, np.sin(heading[0] / 2), np.cos(heading[0] / 2)]),
+            np.array([0, np.sin(pitch[0] / 2), 0, np.cos(pitch[0] / 2)]),
+        ),
+        np.array([np.sin(roll[0] / 2), 0, 0, np.cos(roll[0] / 2)]),
+    )
     return f_b, w_b, {"q": q0, "v": v[0], "lat": lat[0], "h": h[0]}
 
 
 def mechanization_rates(state, f_b, w_b, earth_rate, modes):
-    """d/dt of (q, v, lat, lon, h) for a batch of mechanizations; row 0 is the error-free truth (free vertical).
+    """d/dt of (q, v, lat, lon, h) for a batch of mechanizations; row 0 is the error-free truth
+    (free vertical).
 
-    modes[i] is the vertical channel of row i: "truth" rows take h and v_D (and their rates) from row 0,
-    "hold" rows keep h and v_D = 0 fixed.
-    """
+    modes[i] is the vertical channel of row i: "truth" rows take h and v_D (and their rates) from
+    row 0, "hold" rows keep h and v_D = 0 fixed."""
     q, v, lat, lon, h = (x.copy() for x in state)
     aided = np.array([m == "truth" for m in modes])
     held = np.array([m == "hold" for m in modes])
@@ -244,7 +311,9 @@ def mechanization_rates(state, f_b, w_b, earth_rate, modes):
     C = dcm_from_quat(q)
     w_in = w_ie + w_en
     zero = np.zeros((q.shape[0], 1))
-    qdot = 0.5 * (qmul(q, np.concatenate([w_b, zero], -1)) - qmul(np.concatenate([w_in, zero], -1), q))
+    qdot = 0.5 * (
+        qmul(q, np.concatenate([w_b, zero], -1)) - qmul(np.concatenate([w_in, zero], -1), q)
+    )
     vdot = np.einsum("kij,kj->ki", C, f_b) - np.cross(2 * w_ie + w_en, v)
     vdot[:, 2] += e["gamma"]
     hdot = -v[:, 2]
@@ -267,8 +336,13 @@ def rk4_fleet(t, f_b, w_b, errors, modes, earth_rate, start):
     modes = ["free"] + list(modes)
     n = len(modes)
     fb, wb = sensed(f_b, w_b, errors)
-    state = [np.tile(start["q"], (n, 1)), np.tile(start["v"], (n, 1)), np.full(n, start["lat"]), np.zeros(n),
-             np.full(n, start["h"])]
+    state = [
+        np.tile(start["q"], (n, 1)),
+        np.tile(start["v"], (n, 1)),
+        np.full(n, start["lat"]),
+        np.zeros(n),
+        np.full(n, start["h"]),
+    ]
     state[1][[m == "hold" for m in modes], 2] = 0.0
     out = [[x] for x in state]
     for k in range(t.size - 1):
@@ -276,10 +350,17 @@ def rk4_fleet(t, f_b, w_b, errors, modes, earth_rate, start):
         a, b = (fb[k], wb[k]), (fb[k + 1], wb[k + 1])
         m = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
         k1 = mechanization_rates(state, *a, earth_rate, modes)
-        k2 = mechanization_rates([x + 0.5 * dt * d for x, d in zip(state, k1)], *m, earth_rate, modes)
-        k3 = mechanization_rates([x + 0.5 * dt * d for x, d in zip(state, k2)], *m, earth_rate, modes)
+        k2 = mechanization_rates(
+            [x + 0.5 * dt * d for x, d in zip(state, k1)], *m, earth_rate, modes
+        )
+        k3 = mechanization_rates(
+            [x + 0.5 * dt * d for x, d in zip(state, k2)], *m, earth_rate, modes
+        )
         k4 = mechanization_rates([x + dt * d for x, d in zip(state, k3)], *b, earth_rate, modes)
-        state = [x + dt / 6 * (d1 + 2 * d2 + 2 * d3 + d4) for x, d1, d2, d3, d4 in zip(state, k1, k2, k3, k4)]
+        state = [
+            x + dt / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
+            for x, d1, d2, d3, d4 in zip(state, k1, k2, k3, k4)
+        ]
         state[0] = state[0] / np.linalg.norm(state[0], axis=-1, keepdims=True)
         for o, x in zip(out, state):
             o.append(x)
@@ -296,44 +377,70 @@ def errors_from_states(states, i):
     rpy_t, rpy_n = euler_from_dcm(C_t), euler_from_dcm(C_n)
     drpy = (rpy_n - rpy_t + np.pi) % (2 * np.pi) - np.pi
     dv = v[:, i] - v[:, 0]
-    out = {"att_n": phi[:, 0], "att_e": phi[:, 1], "att_d": phi[:, 2],
-           "roll": drpy[:, 0], "pitch": drpy[:, 1], "heading": drpy[:, 2],
-           "vel_n": dv[:, 0], "vel_e": dv[:, 1], "vel_d": dv[:, 2],
-           "pos_n": (lat[:, i] - lat[:, 0]) * rm,
-           "pos_e": (lon[:, i] - lon[:, 0]) * rn * np.cos(lat[:, 0]),
-           "pos_d": -(h[:, i] - h[:, 0])}
+    out = {
+        "att_n": phi[:, 0],
+        "att_e": phi[:, 1],
+        "att_d": phi[:, 2],
+        "roll": drpy[:, 0],
+        "pitch": drpy[:, 1],
+        "heading": drpy[:, 2],
+        "vel_n": dv[:, 0],
+        "vel_e": dv[:, 1],
+        "vel_d": dv[:, 2],
+        "pos_n": (lat[:, i] - lat[:, 0]) * rm,
+        "pos_e": (lon[:, i] - lon[:, 0]) * rn * np.cos(lat[:, 0]),
+        "pos_d": -(h[:, i] - h[:, 0]),
+    }
     return out
 
 
 def truth_profile(t, states, f_b, w_b):
     q, v, lat, lon, h = states
-    return {"t": t, "lat": lat[:, 0], "lon": lon[:, 0], "h": h[:, 0], "vel_ned": v[:, 0], "quat": q[:, 0],
-            "f_b": f_b, "omega_ib_b": w_b}
+    return {
+        "t": t,
+        "lat": lat[:, 0],
+        "lon": lon[:, 0],
+        "h": h[:, 0],
+        "vel_ned": v[:, 0],
+        "quat": q[:, 0],
+        "f_b": f_b,
+        "omega_ib_b": w_b,
+    }
 
 
 VERTICAL = ("truth", "hold", "free")
 MC_SHIPS = 100
-MC_SIGMAS = {"gyro_bias_sigma": np.radians([0.02, 0.02, 0.03]) / 3600.0,
-             "accel_bias_sigma": 9.80665e-6 * np.array([50.0, 50.0, 80.0]),
-             "gyro_scale_sigma": np.full(3, 100e-6), "accel_scale_sigma": np.full(3, 100e-6)}
+MC_SIGMAS = {
+    "gyro_bias_sigma": np.radians([0.02, 0.02, 0.03]) / 3600.0,
+    "accel_bias_sigma": 9.80665e-6 * np.array([50.0, 50.0, 80.0]),
+    "gyro_scale_sigma": np.full(3, 100e-6),
+    "accel_scale_sigma": np.full(3, 100e-6),
+}
 _MOVING = {}
 
 
 def moving_run(duration=600.0, dt=0.2):
-    """Truth profile, the nonlinear errors of FIXED_ERRORS under each vertical channel and of a small fleet of
-    ships drawing MC_SIGMAS (truth vertical channel), all integrated in one batch (cached)."""
+    """Truth profile, the nonlinear errors of FIXED_ERRORS under each vertical channel and of a
+    small fleet of ships drawing MC_SIGMAS (truth vertical channel), all integrated in one batch
+    (cached)."""
     if not _MOVING:
         t = np.arange(int(round(duration / dt)) + 1) * dt
         f_b, w_b, start = design_inputs(t, W_IE)
         rng = np.random.default_rng(20240611)
-        fleet = [{k.removesuffix("_sigma"): v * rng.standard_normal(3) for k, v in MC_SIGMAS.items()}
-                 for _ in range(MC_SHIPS)]
-        states = rk4_fleet(t, f_b, w_b, [FIXED_ERRORS] * 3 + fleet, VERTICAL + ("truth",) * MC_SHIPS, W_IE, start)
+        fleet = [
+            {k.removesuffix("_sigma"): v * rng.standard_normal(3) for k, v in MC_SIGMAS.items()}
+            for _ in range(MC_SHIPS)
+        ]
+        states = rk4_fleet(
+            t, f_b, w_b, [FIXED_ERRORS] * 3 + fleet, VERTICAL + ("truth",) * MC_SHIPS, W_IE, start
+        )
         _MOVING["profile"] = truth_profile(t, states, f_b, w_b)
         for i, mode in enumerate(VERTICAL, 1):
             _MOVING[mode] = errors_from_states(states, i)
         ships = [errors_from_states(states, i) for i in range(4, 4 + MC_SHIPS)]
-        _MOVING["fleet_sigma"] = {ch: np.std([e[ch] for e in ships], axis=0, ddof=1) for ch in CHANNELS}
+        _MOVING["fleet_sigma"] = {
+            ch: np.std([e[ch] for e in ships], axis=0, ddof=1) for ch in CHANNELS
+        }
     return _MOVING
 
 
@@ -354,7 +461,8 @@ FIXED_ERRORS = {
 
 @pytest.mark.parametrize("vertical", VERTICAL)
 def test_mean_matches_nonlinear_mechanization(vertical):
-    """Error of a nonlinear mechanization fed the fixed sensor errors on a turning, rolling, heaving ship."""
+    """Error of a nonlinear mechanization fed the fixed sensor errors on a turning, rolling, heaving
+    ship."""
     run = moving_run()
     prof, nonlinear = run["profile"], run[vertical]
     linear = propagate(prof, FIXED_ERRORS, vertical_channel=vertical, earth_rate=W_IE)["mean"]
@@ -364,11 +472,16 @@ def test_mean_matches_nonlinear_mechanization(vertical):
             assert scale < 1e-9 and np.max(np.abs(linear[ch])) == 0.0
             continue
         worst = np.max(np.abs(linear[ch] - nonlinear[ch])) / scale
-        assert worst < 2e-3, (ch, worst, scale)  # residual is second order: it halves with the errors
+        assert worst < 2e-3, (
+            ch,
+            worst,
+            scale,
+        )  # residual is second order: it halves with the errors
 
 
 def test_fleet_sample_sigma_inside_chi2_band():
-    """Nonlinear Monte Carlo of 100 ships with random biases and scale factors against the propagated sigma."""
+    """Nonlinear Monte Carlo of 100 ships with random biases and scale factors against the
+    propagated sigma."""
     from fleetins.reports.theory import compare
 
     run = moving_run()
@@ -387,11 +500,29 @@ def test_runtime_14500_intervals():
     t = np.arange(14501) * 0.1
     rng = np.random.default_rng(1)
     K = t.size
-    prof = {"t": t, "lat": LAT0 + 1e-6 * t, "lon": 1e-6 * t, "h": np.sin(t), "vel_ned": rng.normal(size=(K, 3)),
-            "quat": np.tile([0.01, 0.02, 0.3, 0.95], (K, 1)), "f_b": rng.normal(size=(K, 3)) + [0, 0, -9.8],
-            "omega_ib_b": 0.01 * rng.normal(size=(K, 3))}
-    sens = {k: np.full(3, 1e-5) for k in ("gyro_bias_sigma", "gyro_scale_sigma", "gyro_noise", "accel_bias_sigma",
-                                          "accel_scale_sigma", "accel_noise", "gyro_bias", "accel_bias")}
+    prof = {
+        "t": t,
+        "lat": LAT0 + 1e-6 * t,
+        "lon": 1e-6 * t,
+        "h": np.sin(t),
+        "vel_ned": rng.normal(size=(K, 3)),
+        "quat": np.tile([0.01, 0.02, 0.3, 0.95], (K, 1)),
+        "f_b": rng.normal(size=(K, 3)) + [0, 0, -9.8],
+        "omega_ib_b": 0.01 * rng.normal(size=(K, 3)),
+    }
+    sens = {
+        k: np.full(3, 1e-5)
+        for k in (
+            "gyro_bias_sigma",
+            "gyro_scale_sigma",
+            "gyro_noise",
+            "accel_bias_sigma",
+            "accel_scale_sigma",
+            "accel_noise",
+            "gyro_bias",
+            "accel_bias",
+        )
+    }
     t0 = time.perf_counter()
     out = propagate(prof, sens, vertical_channel="free", output_index=slice(None, None, 10))
     elapsed = time.perf_counter() - t0

@@ -1,12 +1,12 @@
-"""Every shipped scenario on CUDA against the CPU: the same store layout and the same numbers to rounding level.
+"""Every shipped scenario on CUDA against the CPU: the same store layout and the same numbers to
+rounding level.
 
-tests/test_engine.py explains why CPU and CUDA are not bit-identical (host libm against CUDA's libdevice, FMA
-contraction; integer Philox words identical) and checks the cruise scenario channel by channel. Here each shipped
-scenario runs a short stretch on both devices: the sea state's spline truth, manoeuvres and tracks, the lever arm,
-sweeps, the datasheet sensor model, and the aided kernels with their Kalman filter. The aided scenarios are cut to
-60 s by moving their outage and alignment phase inside it (the text edits are listed in `SHORTENED`). Skipped
-without CUDA.
-"""
+tests/test_engine.py explains why CPU and CUDA are not bit-identical (host libm against CUDA's
+libdevice, FMA contraction; integer Philox words identical) and checks the cruise scenario channel
+by channel. Here each shipped scenario runs a short stretch on both devices: the sea state's spline
+truth, manoeuvres and tracks, the lever arm, sweeps, the datasheet sensor model, and the aided
+kernels with their Kalman filter. The aided scenarios are cut to 60 s by moving their outage and
+alignment phase inside it (the text edits are listed in `SHORTENED`). Skipped without CUDA."""
 
 from __future__ import annotations
 
@@ -27,17 +27,32 @@ SHIPS = 3
 
 # scenario -> (pattern, replacement) edits that fit its timed events into DURATION
 SHORTENED = {
-    "cruise-gnss-aided.toml": [(r'outage = \[ \{ start = "2400 s", duration = "300 s" \} \]',
-                                'outage = [ { start = "30 s", duration = "15 s" } ]')],
-    "cruise-dvl-aided.toml": [(r'outage = \[ \{ start = "1200 s", duration = "1200 s" \} \]',
-                               'outage = [ { start = "20 s", duration = "30 s" } ]')],
-    "cruise-log-damped.toml": [(r'horizontal_off = \[ \{ start = "1800 s", duration = "180 s" \} \]',
-                                'horizontal_off = [ { start = "20 s", duration = "20 s" } ]')],
-    "moored-alignment.toml": [(r'(\[alignment\]\nduration = )"900 s"\ncoarse = "60 s"', r'\1"40 s"\ncoarse = "10 s"')],
+    "cruise-gnss-aided.toml": [
+        (
+            r'outage = \[ \{ start = "2400 s", duration = "300 s" \} \]',
+            'outage = [ { start = "30 s", duration = "15 s" } ]',
+        )
+    ],
+    "cruise-dvl-aided.toml": [
+        (
+            r'outage = \[ \{ start = "1200 s", duration = "1200 s" \} \]',
+            'outage = [ { start = "20 s", duration = "30 s" } ]',
+        )
+    ],
+    "cruise-log-damped.toml": [
+        (
+            r'horizontal_off = \[ \{ start = "1800 s", duration = "180 s" \} \]',
+            'horizontal_off = [ { start = "20 s", duration = "20 s" } ]',
+        )
+    ],
+    "moored-alignment.toml": [
+        (r'(\[alignment\]\nduration = )"900 s"\ncoarse = "60 s"', r'\1"40 s"\ncoarse = "10 s"')
+    ],
 }
 
-# Bound on |cpu - cuda| per store group and channel kind after DURATION s; each well above the measured difference
-# (printed with -s) and far below any physical signal. Filter channels (estimate, sigma, NEES) are relative.
+# Bound on |cpu - cuda| per store group and channel kind after DURATION s; each well above the
+# measured difference (printed with -s) and far below any physical signal. Filter channels
+# (estimate, sigma, NEES) are relative.
 ABS_TOLERANCE = {"pos": 1e-6, "vel": 1e-8, "att": 1e-11}
 REL_TOLERANCE = 1e-6
 
@@ -55,7 +70,11 @@ def scenario(name: str):
 
 def stored_arrays(run_dir: Path) -> dict[str, np.ndarray]:
     root = zarr.open_group(run_dir / "data.zarr", mode="r")
-    return {name: np.asarray(a[...]) for name, a in root.members(max_depth=None) if isinstance(a, zarr.Array)}
+    return {
+        name: np.asarray(a[...])
+        for name, a in root.members(max_depth=None)
+        if isinstance(a, zarr.Array)
+    }
 
 
 def kind(name: str) -> str:
@@ -94,7 +113,7 @@ def test_shipped_scenario_on_cuda_matches_cpu(name, cuda_device, tmp_path):
         if key.split("/")[-1] in ("roll", "pitch", "heading", "lon"):
             diff = np.minimum(diff, 2 * np.pi - diff)
         if key.split("/")[-1] in ("lat", "lon"):
-            diff = diff * 6.4e6                       # rad -> m, a tolerance-sized Earth radius
+            diff = diff * 6.4e6  # rad -> m, a tolerance-sized Earth radius
         if k == "rel":
             scale = np.maximum(np.abs(a[fin]), np.abs(b[fin]))
             rel = diff / np.where(scale > 0, scale, 1.0)
@@ -104,4 +123,7 @@ def test_shipped_scenario_on_cuda_matches_cpu(name, cuda_device, tmp_path):
             worst[key] = float(diff.max())
             assert diff.max() <= ABS_TOLERANCE[k], f"{key}: CPU/CUDA differ by {diff.max():.3g}"
     top = sorted(worst.items(), key=lambda kv: -kv[1])[:5]
-    print(f"{name}: largest |cpu - cuda| after {DURATION} s:", ", ".join(f"{k} {v:.2g}" for k, v in top))
+    print(
+        f"{name}: largest |cpu - cuda| after {DURATION} s:",
+        ", ".join(f"{k} {v:.2g}" for k, v in top),
+    )

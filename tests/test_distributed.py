@@ -1,5 +1,5 @@
-"""Dask shards: a local cluster gives the store a single process gives, bit for bit, and a worker killed mid-run
-costs a retry, not data."""
+"""Dask shards: a local cluster gives the store a single process gives, bit for bit, and a worker
+killed mid-run costs a retry, not data."""
 
 import os
 import signal
@@ -21,7 +21,9 @@ distributed = pytest.importorskip("dask.distributed")
 
 
 def scenario(ships=6, duration=10.0):
-    return load_scenario(ROOT / "scenarios" / "cruise-moderate-sea.toml", ships=ships, duration=duration)
+    return load_scenario(
+        ROOT / "scenarios" / "cruise-moderate-sea.toml", ships=ships, duration=duration
+    )
 
 
 def stores_equal(a, b):
@@ -38,9 +40,13 @@ def stores_equal(a, b):
 def test_local_cluster_matches_single_process(tmp_path):
     sc = scenario()
     single = runner.run_fleet(sc, tmp_path / "single", device="cpu", progress=False)
-    writer = runner.create_run(sc, tmp_path / "dask", runner.RunRequest(overrides={"ships": 6, "duration": 10.0,
-                                                                                  "seed": sc.seed}),
-                               device="cpu", shard_ships=2)
+    writer = runner.create_run(
+        sc,
+        tmp_path / "dask",
+        runner.RunRequest(overrides={"ships": 6, "duration": 10.0, "seed": sc.seed}),
+        device="cpu",
+        shard_ships=2,
+    )
     complete_run_dask(writer.run_dir, workers=2, progress=False)
     meta = load_run(tmp_path / "dask").meta
     assert meta["executor"] == "dask" and meta["shards"] == 3
@@ -50,12 +56,19 @@ def test_local_cluster_matches_single_process(tmp_path):
 def test_killed_worker_shard_is_retried(tmp_path):
     sc = scenario(ships=8, duration=300.0)
     reference = runner.run_fleet(sc, tmp_path / "ref", device="cpu", progress=False)
-    writer = runner.create_run(sc, tmp_path / "run", runner.RunRequest(overrides={"ships": 8, "duration": 300.0,
-                                                                                 "seed": sc.seed}),
-                               device="cpu", shard_ships=1)
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    writer = runner.create_run(
+        sc,
+        tmp_path / "run",
+        runner.RunRequest(overrides={"ships": 8, "duration": 300.0, "seed": sc.seed}),
+        device="cpu",
+        shard_ships=1,
+    )
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     killed = []
     try:
+
         def kill_one_worker_mid_run():
             markers = writer.run_dir / "shards"
             deadline = time.time() + 120

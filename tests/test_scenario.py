@@ -19,7 +19,8 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 DEG = math.pi / 180.0
 
 
-# --- units -------------------------------------------------------------------------------------------------
+# --- units
+# -------------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -84,7 +85,8 @@ def test_parse_quantity_errors(value, dimension, fragment):
     assert fragment in str(info.value)
 
 
-# --- shipped scenarios -------------------------------------------------------------------------------------
+# --- shipped scenarios
+# -------------------------------------------------------------------------------------
 
 
 def test_seed_paper():
@@ -93,17 +95,30 @@ def test_seed_paper():
     assert s.path == str(SCENARIOS / "seed-paper.toml")
     assert (s.latitude, s.longitude, s.height) == pytest.approx((36 * DEG, 120 * DEG, 0.0))
     assert (s.course, s.speed) == pytest.approx((90 * DEG, 10.0))
-    assert s.velocity_model == "course" and s.algorithm == "two-sample" and s.ships == 1   # the straight line
+    assert (
+        s.velocity_model == "course" and s.algorithm == "two-sample" and s.ships == 1
+    )  # the straight line
     assert (s.dt, s.duration, s.output_interval) == pytest.approx((0.002, 1450.0, 1.0))
     assert (s.steps, s.output_every, s.epochs) == (725000, 500, 1451)
     assert len(s.segments) == 1
     seg = s.segments[0]
-    assert (seg.kind, seg.duration, seg.acceleration, seg.turn_rate) == ("accelerate", 1450.0, 1.5, 0.0)
+    assert (seg.kind, seg.duration, seg.acceleration, seg.turn_rate) == (
+        "accelerate",
+        1450.0,
+        1.5,
+        0.0,
+    )
     assert s.roll_mean == pytest.approx(30 * DEG) and s.pitch_mean == 0.0 and s.yaw_mean == 0.0
     (yaw,), (pitch,), (roll,) = s.yaw, s.pitch, s.roll
-    assert (yaw.amplitude, yaw.omega, yaw.phase) == pytest.approx((10 * DEG, math.pi / 3, math.pi / 4))
-    assert (pitch.amplitude, pitch.omega, pitch.phase) == pytest.approx((15 * DEG, math.pi / 6, math.pi / 7))
-    assert (roll.amplitude, roll.omega, roll.phase) == pytest.approx((5 * DEG, math.pi / 4, math.pi / 3))
+    assert (yaw.amplitude, yaw.omega, yaw.phase) == pytest.approx(
+        (10 * DEG, math.pi / 3, math.pi / 4)
+    )
+    assert (pitch.amplitude, pitch.omega, pitch.phase) == pytest.approx(
+        (15 * DEG, math.pi / 6, math.pi / 7)
+    )
+    assert (roll.amplitude, roll.omega, roll.phase) == pytest.approx(
+        (5 * DEG, math.pi / 4, math.pi / 3)
+    )
     assert s.surge == s.sway == s.heave == ()
     assert s.gyro.bias == pytest.approx((4.8481368e-8,) * 3)
     assert s.gyro.noise_density == pytest.approx((2.9088821e-7,) * 3)
@@ -115,19 +130,45 @@ def test_seed_paper():
 
 
 def test_seed_paper_eq4_literal_is_the_seed_case_with_the_body_velocity_model():
-    """The literal reading of eq. 4: the same case in every key but the velocity model (and name/description)."""
+    """The literal reading of eq. 4: the same case in every key but the velocity model (and
+    name/description)."""
     lit = load_scenario(SCENARIOS / "seed-paper-eq4-literal.toml")
     seed = load_scenario(SCENARIOS / "seed-paper.toml")
     assert lit.name == "seed-paper-eq4-literal" and lit.velocity_model == "body"
-    same = ("dt", "duration", "output_interval", "algorithm", "vertical_channel", "ships", "seed", "latitude",
-            "longitude", "height", "course", "speed", "segments", "roll_mean", "pitch_mean", "yaw_mean", "roll",
-            "pitch", "yaw", "surge", "sway", "heave", "gyro", "accel")
+    same = (
+        "dt",
+        "duration",
+        "output_interval",
+        "algorithm",
+        "vertical_channel",
+        "ships",
+        "seed",
+        "latitude",
+        "longitude",
+        "height",
+        "course",
+        "speed",
+        "segments",
+        "roll_mean",
+        "pitch_mean",
+        "yaw_mean",
+        "roll",
+        "pitch",
+        "yaw",
+        "surge",
+        "sway",
+        "heave",
+        "gyro",
+        "accel",
+    )
     for key in same:
         assert getattr(lit, key) == getattr(seed, key), key
 
 
-@pytest.mark.parametrize("name,expected", [("high-order", "high-order"), ("three-sample", "high-order"),
-                                           ("two-sample", "two-sample")])
+@pytest.mark.parametrize(
+    "name,expected",
+    [("high-order", "high-order"), ("three-sample", "high-order"), ("two-sample", "two-sample")],
+)
 def test_algorithm_names_and_the_three_sample_alias(name, expected):
     s = parse_scenario(BASE.replace("[run]", f'[run]\nalgorithm = "{name}"', 1), "base.toml")
     assert s.algorithm == expected
@@ -159,7 +200,8 @@ def test_moored():
     assert min(s.gyro.noise_density) > 0 and min(s.accel.noise_density) > 0
 
 
-# --- API ---------------------------------------------------------------------------------------------------
+# --- API
+# ---------------------------------------------------------------------------------------------------
 
 BASE = """\
 [run]
@@ -196,13 +238,23 @@ noise = "1e-5 g*sqrt(s)"
 def test_defaults_and_api():
     s = parse_scenario(BASE, "base.toml")
     assert s.name == "base" and s.description == "" and s.text == BASE
-    assert (s.algorithm, s.vertical_channel, s.velocity_model, s.sway_phase) == ("two-sample", "truth", "course",
-                                                                                   "fixed")
+    assert (s.algorithm, s.vertical_channel, s.velocity_model, s.sway_phase) == (
+        "two-sample",
+        "truth",
+        "course",
+        "fixed",
+    )
     assert (s.steps, s.output_every, s.epochs) == (6000, 100, 61)
     assert s.height == 0.0 and s.course == 0.0 and s.course_sigma == 0.0 and s.position_sigma == 0.0
 
     short = s.with_overrides(ships=10, seed=2**64 - 1, duration="30 s")
-    assert (short.ships, short.seed, short.duration, short.steps, short.epochs) == (10, 2**64 - 1, 30.0, 3000, 31)
+    assert (short.ships, short.seed, short.duration, short.steps, short.epochs) == (
+        10,
+        2**64 - 1,
+        30.0,
+        3000,
+        31,
+    )
     assert s.with_overrides(duration=20).steps == 2000
     assert s.with_overrides() == s
 
@@ -238,7 +290,8 @@ def test_triad_array_and_turn_rate():
     assert s.segments[0].turn_rate == pytest.approx(0.5 * DEG) and s.segments[0].acceleration == 0.1
 
 
-# --- bad inputs: one case per rule -------------------------------------------------------------------------
+# --- bad inputs: one case per rule
+# -------------------------------------------------------------------------
 
 SEG = 'kind = "straight"\nduration = "10 s"'
 ROLL = 'roll = [ { amplitude = "5 deg", period = "8 s" } ]'
@@ -253,31 +306,58 @@ BAD = {
     "toml-syntax": ([("[run]", "[run")], ""),
     "unknown-table": ([("[fleet]", "[extra]\nx = 1\n[fleet]")], "extra"),
     "unknown-key": ([("[run]", '[run]\ndurration = "1 s"')], "run.durration"),
-    "unknown-key-term": ([('period = "8 s" }', 'period = "8 s", phse = "0 rad" }')], "oscillation.roll[0].phse"),
+    "unknown-key-term": (
+        [('period = "8 s" }', 'period = "8 s", phse = "0 rad" }')],
+        "oscillation.roll[0].phse",
+    ),
     "unknown-key-segment": ([(SEG, SEG + '\nspeed = "1 m/s"')], "motion.segment[0].speed"),
-    "unknown-key-imu": ([("[imu.accel]", '[imu.accel]\nbias_stability = "1 ug"')], "imu.accel.bias_stability"),
+    "unknown-key-imu": (
+        [("[imu.accel]", '[imu.accel]\nbias_stability = "1 ug"')],
+        "imu.accel.bias_stability",
+    ),
     "string-expected": ([("[run]", "[run]\nname = 3")], "run.name"),
     "string-expected-enum": ([("[run]", "[run]\nalgorithm = 2")], "run.algorithm"),
     "integer-expected": ([("ships = 4", 'ships = "4"')], "fleet.ships"),
     "integer-float": ([("ships = 4", "ships = 4.0")], "fleet.ships"),
     "boolean-not-integer": ([("ships = 4", "ships = true")], "fleet.ships"),
-    "table-expected": ([("[fleet]\nships = 4\nseed = 7\n", ""), ("[run]", "fleet = 3\n[run]")], "fleet"),
-    "array-of-tables-expected": ([(ROLL, 'roll = { amplitude = "5 deg", period = "8 s" }')], "oscillation.roll"),
+    "table-expected": (
+        [("[fleet]\nships = 4\nseed = 7\n", ""), ("[run]", "fleet = 3\n[run]")],
+        "fleet",
+    ),
+    "array-of-tables-expected": (
+        [(ROLL, 'roll = { amplitude = "5 deg", period = "8 s" }')],
+        "oscillation.roll",
+    ),
     "term-table-expected": ([(ROLL, 'roll = [ "5 deg" ]')], "oscillation.roll[0]"),
-    "array-of-3-expected": ([('bias = "0.01 deg/h"', 'bias = ["1 deg/h", "2 deg/h"]')], "imu.gyro.bias"),
-    "array-element-unit": ([('bias = "0.01 deg/h"', 'bias = ["1 deg/h", "2 deg/h", "3 m"]')], "imu.gyro.bias[2]"),
+    "array-of-3-expected": (
+        [('bias = "0.01 deg/h"', 'bias = ["1 deg/h", "2 deg/h"]')],
+        "imu.gyro.bias",
+    ),
+    "array-element-unit": (
+        [('bias = "0.01 deg/h"', 'bias = ["1 deg/h", "2 deg/h", "3 m"]')],
+        "imu.gyro.bias[2]",
+    ),
     "bare-number": ([('latitude = "36 deg"', "latitude = 36")], "initial.latitude"),
     "boolean-quantity": ([('duration = "60 s"', "duration = true")], "run.duration"),
     "unknown-unit": ([('latitude = "36 deg"', 'latitude = "36 degrees"')], "initial.latitude"),
     "wrong-dimension": ([('latitude = "36 deg"', 'latitude = "36 m"')], "initial.latitude"),
-    "bad-number": ([('period = "8 s" }', 'period = "8 s", phase = "2pi rad" }')], "oscillation.roll[0].phase"),
+    "bad-number": (
+        [('period = "8 s" }', 'period = "8 s", phase = "2pi rad" }')],
+        "oscillation.roll[0].phase",
+    ),
     "missing-duration": ([('duration = "60 s"\n', "")], "run.duration"),
     "missing-latitude": ([('latitude = "36 deg"\n', "")], "initial.latitude"),
     "missing-longitude": ([('longitude = "120 deg"\n', "")], "initial.longitude"),
-    "missing-run": ([('[run]\nduration = "60 s"\ndt = "10 ms"\noutput_interval = "1 s"\n', "")], "run.duration"),
+    "missing-run": (
+        [('[run]\nduration = "60 s"\ndt = "10 ms"\noutput_interval = "1 s"\n', "")],
+        "run.duration",
+    ),
     "latitude-range": ([('latitude = "36 deg"', 'latitude = "91 deg"')], "initial.latitude"),
     "latitude-pole": ([('latitude = "36 deg"', 'latitude = "89.5 deg"')], "initial.latitude"),
-    "latitude-pole-south": ([('latitude = "36 deg"', 'latitude = "-89.5 deg"')], "initial.latitude"),
+    "latitude-pole-south": (
+        [('latitude = "36 deg"', 'latitude = "-89.5 deg"')],
+        "initial.latitude",
+    ),
     "longitude-high": ([('longitude = "120 deg"', 'longitude = "361 deg"')], "initial.longitude"),
     "longitude-low": ([('longitude = "120 deg"', 'longitude = "-181 deg"')], "initial.longitude"),
     "height-range": ([('speed = "5 m/s"', 'speed = "5 m/s"\nheight = "11 km"')], "initial.height"),
@@ -286,61 +366,142 @@ BAD = {
     "dt-too-large": ([('dt = "10 ms"', 'dt = "0.2 s"')], "run.dt"),
     "duration-zero": ([('duration = "60 s"', 'duration = "0 s"')], "run.duration"),
     "duration-negative": ([('duration = "60 s"', 'duration = "-60 s"')], "run.duration"),
-    "output-interval-zero": ([('output_interval = "1 s"', 'output_interval = "0 s"')], "run.output_interval"),
-    "duration-not-multiple-of-dt": ([('duration = "60 s"', 'duration = "60.005 s"')], "run.duration"),
-    "output-not-multiple-of-dt": ([('output_interval = "1 s"', 'output_interval = "1.005 s"')],
-                                  "run.output_interval"),
-    "duration-not-multiple-of-output": ([('duration = "60 s"', 'duration = "60.5 s"')], "run.duration"),
-    "segment-not-multiple-of-dt": ([(SEG, 'kind = "straight"\nduration = "10.005 s"')],
-                                   "motion.segment[0].duration"),
+    "output-interval-zero": (
+        [('output_interval = "1 s"', 'output_interval = "0 s"')],
+        "run.output_interval",
+    ),
+    "duration-not-multiple-of-dt": (
+        [('duration = "60 s"', 'duration = "60.005 s"')],
+        "run.duration",
+    ),
+    "output-not-multiple-of-dt": (
+        [('output_interval = "1 s"', 'output_interval = "1.005 s"')],
+        "run.output_interval",
+    ),
+    "duration-not-multiple-of-output": (
+        [('duration = "60 s"', 'duration = "60.5 s"')],
+        "run.duration",
+    ),
+    "segment-not-multiple-of-dt": (
+        [(SEG, 'kind = "straight"\nduration = "10.005 s"')],
+        "motion.segment[0].duration",
+    ),
     "too-many-steps": ([('duration = "60 s"', 'duration = "5e7 s"')], "run.duration"),
     "ships-zero": ([("ships = 4", "ships = 0")], "fleet.ships"),
     "ships-too-many": ([("ships = 4", f"ships = {2**31}")], "fleet.ships"),
     "seed-negative": ([("seed = 7", "seed = -1")], "fleet.seed"),
-    "course-sigma-negative": ([("seed = 7", 'seed = 7\ncourse_sigma = "-1 deg"')], "fleet.course_sigma"),
-    "position-sigma-negative": ([("seed = 7", 'seed = 7\nposition_sigma = "-1 m"')], "fleet.position_sigma"),
-    "bias-sigma-negative": ([('bias_sigma = "0.01 deg/h"', 'bias_sigma = "-0.01 deg/h"')], "imu.gyro.bias_sigma"),
-    "scale-sigma-negative": ([("[imu.accel]", '[imu.accel]\nscale_factor_sigma = ["1 ppm", "-1 ppm", "1 ppm"]')],
-                             "imu.accel.scale_factor_sigma[1]"),
-    "noise-negative": ([('noise = "1e-5 g*sqrt(s)"', 'noise = "-1e-5 g*sqrt(s)"')], "imu.accel.noise"),
-    "noise-wrong-dimension": ([('noise = "1e-5 g*sqrt(s)"', 'noise = "1e-5 g"')], "imu.accel.noise"),
-    "amplitude-negative": ([('amplitude = "5 deg"', 'amplitude = "-5 deg"')], "oscillation.roll[0].amplitude"),
+    "course-sigma-negative": (
+        [("seed = 7", 'seed = 7\ncourse_sigma = "-1 deg"')],
+        "fleet.course_sigma",
+    ),
+    "position-sigma-negative": (
+        [("seed = 7", 'seed = 7\nposition_sigma = "-1 m"')],
+        "fleet.position_sigma",
+    ),
+    "bias-sigma-negative": (
+        [('bias_sigma = "0.01 deg/h"', 'bias_sigma = "-0.01 deg/h"')],
+        "imu.gyro.bias_sigma",
+    ),
+    "scale-sigma-negative": (
+        [("[imu.accel]", '[imu.accel]\nscale_factor_sigma = ["1 ppm", "-1 ppm", "1 ppm"]')],
+        "imu.accel.scale_factor_sigma[1]",
+    ),
+    "noise-negative": (
+        [('noise = "1e-5 g*sqrt(s)"', 'noise = "-1e-5 g*sqrt(s)"')],
+        "imu.accel.noise",
+    ),
+    "noise-wrong-dimension": (
+        [('noise = "1e-5 g*sqrt(s)"', 'noise = "1e-5 g"')],
+        "imu.accel.noise",
+    ),
+    "amplitude-negative": (
+        [('amplitude = "5 deg"', 'amplitude = "-5 deg"')],
+        "oscillation.roll[0].amplitude",
+    ),
     "amplitude-missing": ([('amplitude = "5 deg", ', "")], "oscillation.roll[0].amplitude"),
-    "linear-amplitude-unit": ([(ROLL, ROLL + '\nheave = [ { amplitude = "1 deg", period = "8 s" } ]')],
-                              "oscillation.heave[0].amplitude"),
+    "linear-amplitude-unit": (
+        [(ROLL, ROLL + '\nheave = [ { amplitude = "1 deg", period = "8 s" } ]')],
+        "oscillation.heave[0].amplitude",
+    ),
     "period-zero": ([('period = "8 s"', 'period = "0 s"')], "oscillation.roll[0].period"),
     "frequency-zero": ([('period = "8 s"', 'frequency = "0 Hz"')], "oscillation.roll[0].frequency"),
-    "period-and-frequency": ([('period = "8 s"', 'period = "8 s", frequency = "0.125 Hz"')],
-                             "oscillation.roll[0].frequency"),
+    "period-and-frequency": (
+        [('period = "8 s"', 'period = "8 s", frequency = "0.125 Hz"')],
+        "oscillation.roll[0].frequency",
+    ),
     "period-missing": ([(', period = "8 s"', "")], "oscillation.roll[0].period"),
-    "too-many-terms": ([(ROLL, "roll = [" + ", ".join(['{ amplitude = "1 deg", period = "8 s" }'] * (MAX_TERMS + 1))
-                         + "]")], "oscillation.roll"),
-    "pitch-singularity": ([("[oscillation]", '[oscillation]\npitch_mean = "89 deg"')], "oscillation.pitch"),
+    "too-many-terms": (
+        [
+            (
+                ROLL,
+                "roll = ["
+                + ", ".join(['{ amplitude = "1 deg", period = "8 s" }'] * (MAX_TERMS + 1))
+                + "]",
+            )
+        ],
+        "oscillation.roll",
+    ),
+    "pitch-singularity": (
+        [("[oscillation]", '[oscillation]\npitch_mean = "89 deg"')],
+        "oscillation.pitch",
+    ),
     "speed-negative": ([('speed = "5 m/s"', 'speed = "-5 m/s"')], "initial.speed"),
-    "speed-goes-negative": ([(SEG, SEG + "\n" + segments('kind = "accelerate"\nduration = "10 s"\n'
-                                                       'acceleration = "-0.6 m/s^2"'))],
-                            "motion.segment[1].acceleration"),
-    "moored-while-moving": ([(SEG, 'kind = "moored"\nduration = "10 s"')], "motion.segment[0].kind"),
-    "moored-acceleration": ([('speed = "5 m/s"', 'speed = "0 m/s"'),
-                             (SEG, 'kind = "moored"\nduration = "10 s"\nacceleration = "1 m/s^2"')],
-                            "motion.segment[0].acceleration"),
+    "speed-goes-negative": (
+        [
+            (
+                SEG,
+                SEG
+                + "\n"
+                + segments('kind = "accelerate"\nduration = "10 s"\nacceleration = "-0.6 m/s^2"'),
+            )
+        ],
+        "motion.segment[1].acceleration",
+    ),
+    "moored-while-moving": (
+        [(SEG, 'kind = "moored"\nduration = "10 s"')],
+        "motion.segment[0].kind",
+    ),
+    "moored-acceleration": (
+        [
+            ('speed = "5 m/s"', 'speed = "0 m/s"'),
+            (SEG, 'kind = "moored"\nduration = "10 s"\nacceleration = "1 m/s^2"'),
+        ],
+        "motion.segment[0].acceleration",
+    ),
     "segment-kind": ([(SEG, 'kind = "drift"\nduration = "10 s"')], "motion.segment[0].kind"),
     "segment-kind-missing": ([(SEG, 'duration = "10 s"')], "motion.segment[0].kind"),
     "segment-duration-missing": ([(SEG, 'kind = "straight"')], "motion.segment[0].duration"),
-    "segment-duration-zero": ([(SEG, 'kind = "straight"\nduration = "0 s"')], "motion.segment[0].duration"),
-    "accelerate-needs-acceleration": ([(SEG, 'kind = "accelerate"\nduration = "10 s"')],
-                                      "motion.segment[0].acceleration"),
+    "segment-duration-zero": (
+        [(SEG, 'kind = "straight"\nduration = "0 s"')],
+        "motion.segment[0].duration",
+    ),
+    "accelerate-needs-acceleration": (
+        [(SEG, 'kind = "accelerate"\nduration = "10 s"')],
+        "motion.segment[0].acceleration",
+    ),
     "turn-needs-rate": ([(SEG, 'kind = "turn"\nduration = "10 s"')], "motion.segment[0].turn_rate"),
-    "turn-rate-and-turn": ([(SEG, 'kind = "turn"\nduration = "10 s"\nturn_rate = "1 deg/s"\nturn = "10 deg"')],
-                           "motion.segment[0].turn"),
-    "turn-rate-on-straight": ([(SEG, SEG + '\nturn_rate = "1 deg/s"')], "motion.segment[0].turn_rate"),
-    "turn-rate-unit": ([(SEG, 'kind = "turn"\nduration = "10 s"\nturn_rate = "1 deg"')],
-                       "motion.segment[0].turn_rate"),
-    "too-many-segments": ([(f"[[motion.segment]]\n{SEG}", segments(*[SEG] * (MAX_SEGMENTS + 1)))],
-                          "motion.segment"),
+    "turn-rate-and-turn": (
+        [(SEG, 'kind = "turn"\nduration = "10 s"\nturn_rate = "1 deg/s"\nturn = "10 deg"')],
+        "motion.segment[0].turn",
+    ),
+    "turn-rate-on-straight": (
+        [(SEG, SEG + '\nturn_rate = "1 deg/s"')],
+        "motion.segment[0].turn_rate",
+    ),
+    "turn-rate-unit": (
+        [(SEG, 'kind = "turn"\nduration = "10 s"\nturn_rate = "1 deg"')],
+        "motion.segment[0].turn_rate",
+    ),
+    "too-many-segments": (
+        [(f"[[motion.segment]]\n{SEG}", segments(*[SEG] * (MAX_SEGMENTS + 1)))],
+        "motion.segment",
+    ),
     "algorithm": ([("[run]", '[run]\nalgorithm = "four-sample"')], "run.algorithm"),
     "vertical-channel": ([("[run]", '[run]\nvertical_channel = "baro"')], "run.vertical_channel"),
-    "velocity-model": ([("[motion]", '[motion]\nvelocity_model = "ground"')], "motion.velocity_model"),
+    "velocity-model": (
+        [("[motion]", '[motion]\nvelocity_model = "ground"')],
+        "motion.velocity_model",
+    ),
     "sway-phase": ([("seed = 7", 'seed = 7\nsway_phase = "chaotic"')], "fleet.sway_phase"),
 }
 

@@ -1,7 +1,8 @@
-"""The store proves its integrity: every completed shard's marker holds the size and CRC-32 of the chunks it wrote;
-a missing, truncated or damaged chunk, a damaged marker or deleted array metadata is named as storage damage of its
-shard (never reported as physics) by `load_run`, `report` and `--resume`, and `--resume --repair` recomputes just
-those shards, bit-identically. The store reads with xarray (named dimensions, units, consolidated metadata)."""
+"""The store proves its integrity: every completed shard's marker holds the size and CRC-32 of the
+chunks it wrote; a missing, truncated or damaged chunk, a damaged marker or deleted array metadata
+is named as storage damage of its shard (never reported as physics) by `load_run`, `report` and
+`--resume`, and `--resume --repair` recomputes just those shards, bit-identically. The store reads
+with xarray (named dimensions, units, consolidated metadata)."""
 
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ RUN = ["--device", "cpu", "--quiet"]
 
 
 def file_hashes(run_dir: Path) -> dict:
-    """sha256 of every chunk file and of every marker's checksum list (what a repair must reproduce)."""
+    """sha256 of every chunk file and of every marker's checksum list (what a repair must
+    reproduce)."""
     out = {}
     for p in sorted((run_dir / "data.zarr").rglob("*")):
         if p.is_file() and "/c/" in str(p.relative_to(run_dir)).replace("\\", "/") + "/":
@@ -38,8 +40,26 @@ def file_hashes(run_dir: Path) -> dict:
 def reference(tmp_path_factory):
     """A 3-shard cruise run with a recorded ship in shard 1."""
     out = tmp_path_factory.mktemp("integrity") / "run"
-    assert main(["run", str(CRUISE), "--ships", "5", "--duration", "12", "--shard-ships", "2", "--record-imu", "3",
-                 "--out", str(out), *RUN]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(CRUISE),
+                "--ships",
+                "5",
+                "--duration",
+                "12",
+                "--shard-ships",
+                "2",
+                "--record-imu",
+                "3",
+                "--out",
+                str(out),
+                *RUN,
+            ]
+        )
+        == 0
+    )
     return out, file_hashes(out)
 
 
@@ -67,10 +87,15 @@ def flip_byte(path: Path, offset: int = -5) -> None:
 
 
 def assert_repaired(run_dir: Path, reference, capsys, shard_word: str) -> None:
-    """Damage named by load_run, report and --resume; --repair recomputes it to the original bytes."""
+    """Damage named by load_run, report and --resume; --repair recomputes it to the original
+    bytes."""
     with pytest.raises(StoreDamage) as info:
         load_run(run_dir, verify="full")
-    assert shard_word in str(info.value) and "--repair" in str(info.value) and "not physics" in str(info.value)
+    assert (
+        shard_word in str(info.value)
+        and "--repair" in str(info.value)
+        and "not physics" in str(info.value)
+    )
     for argv in (["report", str(run_dir)], ["run", "--resume", str(run_dir), *RUN]):
         assert main(argv) == 2
         line = one_line(capsys)
@@ -91,8 +116,10 @@ def test_markers_hold_checksums_of_every_chunk(reference):
     for shard in range(3):
         info = json.loads((run_dir / "shards" / f"{shard:06d}.done").read_text())
         arrays = info["chunks"]
-        assert len([a for a in arrays if a.split("/")[0] in ("error", "truth", "nav")]) == len(OUTPUT_CHANNELS)
-        assert ("imu/dtheta" in arrays) == (shard == 1)          # ship 3 is recorded, in shard 1
+        assert len([a for a in arrays if a.split("/")[0] in ("error", "truth", "nav")]) == len(
+            OUTPUT_CHANNELS
+        )
+        assert ("imu/dtheta" in arrays) == (shard == 1)  # ship 3 is recorded, in shard 1
         for rows in arrays.values():
             for key, size, crc in rows:
                 assert key.startswith("c/") and size > 0 and 0 <= crc < 2**32
@@ -102,13 +129,13 @@ def test_markers_hold_checksums_of_every_chunk(reference):
 def test_deleted_chunk_is_storage_damage_not_physics(run_copy, reference, capsys):
     chunk(run_copy, "error/pos_n", 1, 0).unlink()
     with pytest.raises(StoreDamage, match="shard 1 damaged"):
-        load_run(run_copy)                         # the quick check (sizes) already sees it
+        load_run(run_copy)  # the quick check (sizes) already sees it
     assert_repaired(run_copy, reference, capsys, "shard 1")
 
 
 def test_damaged_chunk_is_found_by_its_checksum(run_copy, reference, capsys):
     flip_byte(chunk(run_copy, "truth/lat", 2, 0))
-    load_run(run_copy)                             # the same size: only the CRC tells
+    load_run(run_copy)  # the same size: only the CRC tells
     assert_repaired(run_copy, reference, capsys, "shard 2")
 
 
@@ -153,10 +180,11 @@ def test_resume_of_an_incomplete_run_verifies_the_done_shards(run_copy, capsys):
     flip_byte(chunk(run_copy, "error/vel_n", 0, 0))
     assert main(["run", "--resume", str(run_copy), *RUN]) == 2
     assert "shard 0" in one_line(capsys)
-    assert not (run_copy / "shards" / "000002.done").exists()      # nothing computed on a damaged store
+    assert not (run_copy / "shards" / "000002.done").exists()  # nothing computed on a damaged store
 
 
-# ------------------------------------------------------------------------------------------------ xarray
+# ------------------------------------------------------------------------------------------------
+# xarray
 def test_xarray_round_trip(reference):
     xr = pytest.importorskip("xarray")
     run_dir = reference[0]
@@ -182,7 +210,7 @@ def test_xarray_round_trip(reference):
         da = tree[f"profile/{name}"]
         assert da.dims[0] == "profile_sample" and da.attrs["units"] and da.attrs["long_name"]
         assert np.array_equal(da.values, run.profile[name])
-    for spec in layout(run.meta):                  # every array: named dimensions, units and a long name
+    for spec in layout(run.meta):  # every array: named dimensions, units and a long name
         da = tree[spec.path]
         assert da.dims == spec.dims and da.attrs["units"] and da.attrs["long_name"], spec.path
 
@@ -198,7 +226,8 @@ def test_xarray_reads_a_repaired_run(run_copy, reference, capsys):
 
 
 def test_deleted_store_and_markers_are_repaired(run_copy, reference, capsys):
-    """A complete run without its markers is damaged (not complete); one without data.zarr is rebuilt whole."""
+    """A complete run without its markers is damaged (not complete); one without data.zarr is
+    rebuilt whole."""
     for p in (run_copy / "shards").glob("*.done"):
         p.unlink()
     assert main(["run", "--resume", str(run_copy), *RUN]) == 2
@@ -212,8 +241,9 @@ def test_deleted_store_and_markers_are_repaired(run_copy, reference, capsys):
 
 
 def test_direct_chunk_writes_equal_zarr_writes(reference, tmp_path):
-    """The shards write whole chunks themselves (RunWriter.write_chunk); each file must be byte for byte what Zarr
-    writes for the same values with the array's codecs, full and edge chunks alike, and read back through Zarr."""
+    """The shards write whole chunks themselves (RunWriter.write_chunk); each file must be byte for
+    byte what Zarr writes for the same values with the array's codecs, full and edge chunks alike,
+    and read back through Zarr."""
     import zarr
 
     from fleetins.engine.store import STORE_CODEC, RunWriter
@@ -222,20 +252,23 @@ def test_direct_chunk_writes_equal_zarr_writes(reference, tmp_path):
     values = rng.standard_normal((7, 5))
     values[1, 2] = np.nan
     root = zarr.open_group(tmp_path / "z", mode="w")
-    arr = root.create_array("x", shape=(7, 5), chunks=(4, 3), dtype="f8", fill_value=np.nan,
-                            compressors=[STORE_CODEC])
+    arr = root.create_array(
+        "x", shape=(7, 5), chunks=(4, 3), dtype="f8", fill_value=np.nan, compressors=[STORE_CODEC]
+    )
     arr[:] = values
     writer = RunWriter(reference[0])
     try:
         for i, j in ((0, 0), (1, 1), (1, 0), (0, 1)):
-            block = values[4 * i:4 * i + 4, 3 * j:3 * j + 3]
+            block = values[4 * i : 4 * i + 4, 3 * j : 3 * j + 3]
             target = tmp_path / "run"
-            writer.run_dir = target    # write into a scratch tree laid out like data.zarr
+            writer.run_dir = target  # write into a scratch tree laid out like data.zarr
             (target / "data.zarr" / "x").mkdir(parents=True, exist_ok=True)
             writer.write_chunk("x", (i, j), block, (4, 3))
             ours = (target / "data.zarr" / "x" / "c" / str(i) / str(j)).read_bytes()
             assert ours == (tmp_path / "z" / "x" / "c" / str(i) / str(j)).read_bytes(), (i, j)
     finally:
         writer.close()
-    shutil.copytree(tmp_path / "run" / "data.zarr" / "x" / "c", tmp_path / "z" / "x" / "c", dirs_exist_ok=True)
+    shutil.copytree(
+        tmp_path / "run" / "data.zarr" / "x" / "c", tmp_path / "z" / "x" / "c", dirs_exist_ok=True
+    )
     np.testing.assert_array_equal(zarr.open_array(tmp_path / "z" / "x", mode="r")[:], values)

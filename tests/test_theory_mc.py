@@ -1,9 +1,9 @@
-"""Monte Carlo against the linear SINS error theory: a moored fleet with random-constant biases and white noise.
+"""Monte Carlo against the linear SINS error theory: a moored fleet with random-constant biases and
+white noise.
 
-The fused kernels and the covariance propagator share no code (Warp mechanization vs numpy phi-angle model), so
-agreement of the fleet's sample sigma with the predicted sigma, within the chi-square band of the fleet size,
-checks both.
-"""
+The fused kernels and the covariance propagator share no code (Warp mechanization vs numpy phi-angle
+model), so agreement of the fleet's sample sigma with the predicted sigma, within the chi-square
+band of the fleet size, checks both."""
 
 import numpy as np
 import pytest
@@ -65,8 +65,9 @@ def test_final_sample_sigma_inside_chi2_band(moored_run):
 
 
 def test_sigma_history_follows_theory(moored_run):
-    """Over the whole run (t > 20 s), at least 90% of the epochs lie inside the 99% band per channel (epochs are
-    correlated, so this is a loose but honest check of the shape, not only the end point)."""
+    """Over the whole run (t > 20 s), at least 90% of the epochs lie inside the 99% band per channel
+    (epochs are correlated, so this is a loose but honest check of the shape, not only the end
+    point)."""
     pred = predicted(moored_run)
     sample = sample_sigma(moored_run)
     t = moored_run.t
@@ -78,15 +79,20 @@ def test_sigma_history_follows_theory(moored_run):
 
 
 def test_allan_recovers_configured_noise_and_drawn_bias(moored_run):
-    """Overlapping Allan deviation of ship 0's recorded sensor errors (measured minus true increments)."""
+    """Overlapping Allan deviation of ship 0's recorded sensor errors (measured minus true
+    increments)."""
     from fleetins.reports.allan import noise_and_bias
 
     sc = moored_run.meta["scenario"]
     hs = 0.5 * moored_run.meta["dt"]
-    for sensor, (meas, true) in (("gyro", (moored_run.imu(0)[0], moored_run.imu(0, true=True)[0])),
-                                 ("accel", (moored_run.imu(0)[1], moored_run.imu(0, true=True)[1]))):
+    for sensor, (meas, true) in (
+        ("gyro", (moored_run.imu(0)[0], moored_run.imu(0, true=True)[0])),
+        ("accel", (moored_run.imu(0)[1], moored_run.imu(0, true=True)[1])),
+    ):
         est = noise_and_bias(meas - true, hs)
         density = np.asarray(sc[sensor]["noise_density"])
         bias = np.asarray(moored_run.sensors[f"{sensor}_bias"][0])
-        assert np.all(np.abs(est["noise_density"] - density) <= 3 * est["noise_density_sigma"]), sensor
+        assert np.all(np.abs(est["noise_density"] - density) <= 3 * est["noise_density_sigma"]), (
+            sensor
+        )
         assert np.all(np.abs(est["bias"] - bias) <= 3 * est["bias_sigma"]), sensor

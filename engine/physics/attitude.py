@@ -1,7 +1,8 @@
-"""Attitude algebra in numpy: the host twin of `kernels/attitude.py` (docs/CONVENTIONS.md is binding).
+"""Attitude algebra in numpy: the host twin of `kernels/attitude.py` (docs/CONVENTIONS.md is
+binding).
 
-C_b^n = Rz(heading) Ry(pitch) Rx(roll) maps FRD body vectors into NED; Hamilton quaternions stored (x, y, z, w).
-"""
+C_b^n = Rz(heading) Ry(pitch) Rx(roll) maps FRD body vectors into NED; Hamilton quaternions stored
+(x, y, z, w)."""
 
 from __future__ import annotations
 
@@ -22,11 +23,14 @@ def dcm_from_quat(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def euler_from_dcm(C: np.ndarray) -> np.ndarray:
@@ -38,16 +42,20 @@ def euler_from_dcm(C: np.ndarray) -> np.ndarray:
 
 
 def euler_error_jacobian(pitch, heading) -> np.ndarray:
-    """J = -M (..., 3, 3) with d(roll, pitch, heading) = J phi for the phi of docs/CONVENTIONS.md."""
+    """J = -M (..., 3, 3) with d(roll, pitch, heading) = J phi for the phi of
+    docs/CONVENTIONS.md."""
     pitch, heading = np.asarray(pitch, float), np.asarray(heading, float)
     cp, sp = np.cos(heading), np.sin(heading)
     ct, tt = np.cos(pitch), np.tan(pitch)
     zero, one = np.zeros_like(cp), np.ones_like(cp)
-    M = np.stack([
-        np.stack([cp / ct, sp / ct, zero], -1),
-        np.stack([-sp, cp, zero], -1),
-        np.stack([cp * tt, sp * tt, one], -1),
-    ], -2)
+    M = np.stack(
+        [
+            np.stack([cp / ct, sp / ct, zero], -1),
+            np.stack([-sp, cp, zero], -1),
+            np.stack([cp * tt, sp * tt, one], -1),
+        ],
+        -2,
+    )
     return -M
 
 
@@ -56,5 +64,12 @@ def quat_from_euler(rpy: np.ndarray) -> np.ndarray:
     rpy = np.asarray(rpy, float)
     r, p, y = (0.5 * rpy[..., k] for k in range(3))
     sr, cr, sp, cp, sy, cy = np.sin(r), np.cos(r), np.sin(p), np.cos(p), np.sin(y), np.cos(y)
-    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], axis=-1)
+    return np.stack(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
+        axis=-1,
+    )

@@ -1,7 +1,7 @@
 """The output channel table: one row per channel of a fleet kernel's epoch buffer, in buffer order.
 
-The kernels take their buffer rows from it (`block`), the store its group and array names, units and long names,
-the reports their units. Error channels are solution minus truth (docs/CONVENTIONS.md).
+The kernels take their buffer rows from it (`block`), the store its group and array names, units and
+long names, the reports their units. Error channels are solution minus truth (docs/CONVENTIONS.md).
 """
 
 from __future__ import annotations
@@ -11,22 +11,24 @@ from typing import NamedTuple
 
 
 class Channel(NamedTuple):
-    group: str        # store group: error, truth or nav
-    name: str         # array name in the group
-    units: str        # SI
+    group: str  # store group: error, truth or nav
+    name: str  # array name in the group
+    units: str  # SI
     long_name: str
 
 
 def _state(group: str, whose: str) -> tuple[Channel, ...]:
-    return (Channel(group, "lat", "rad", f"{whose} latitude"),
-            Channel(group, "lon", "rad", f"{whose} longitude"),
-            Channel(group, "h", "m", f"{whose} height above the ellipsoid"),
-            Channel(group, "vel_n", "m/s", f"{whose} north velocity"),
-            Channel(group, "vel_e", "m/s", f"{whose} east velocity"),
-            Channel(group, "vel_d", "m/s", f"{whose} down velocity"),
-            Channel(group, "roll", "rad", f"{whose} roll"),
-            Channel(group, "pitch", "rad", f"{whose} pitch"),
-            Channel(group, "heading", "rad", f"{whose} heading"))
+    return (
+        Channel(group, "lat", "rad", f"{whose} latitude"),
+        Channel(group, "lon", "rad", f"{whose} longitude"),
+        Channel(group, "h", "m", f"{whose} height above the ellipsoid"),
+        Channel(group, "vel_n", "m/s", f"{whose} north velocity"),
+        Channel(group, "vel_e", "m/s", f"{whose} east velocity"),
+        Channel(group, "vel_d", "m/s", f"{whose} down velocity"),
+        Channel(group, "roll", "rad", f"{whose} roll"),
+        Channel(group, "pitch", "rad", f"{whose} pitch"),
+        Channel(group, "heading", "rad", f"{whose} heading"),
+    )
 
 
 OUTPUT_CHANNELS = (
@@ -46,57 +48,100 @@ OUTPUT_CHANNELS = (
     *_state("nav", "navigated"),
 )
 N_OUTPUT_CHANNELS = len(OUTPUT_CHANNELS)
-GROUP_CHANNELS = {g: tuple(c.name for c in OUTPUT_CHANNELS if c.group == g) for g in ("error", "truth", "nav")}
+GROUP_CHANNELS = {
+    g: tuple(c.name for c in OUTPUT_CHANNELS if c.group == g) for g in ("error", "truth", "nav")
+}
 ERROR_CHANNELS = GROUP_CHANNELS["error"]
 STATE_CHANNELS = GROUP_CHANNELS["truth"]
 CHANNEL_UNITS = {c.name: c.units for c in OUTPUT_CHANNELS}
-# a ship whose error passes one of these has diverged (engine summary and report alike): no navigation is left
-DIVERGED_HORIZ_M = 1e7             # horizontal position error, m
-DIVERGED_VERTICAL_M = 10e3         # vertical position error, m: the validated height range
-DIVERGED_ATTITUDE_RAD = 0.1        # attitude error (phi, roll, pitch, heading), rad
-DISPLAY_UNITS = {"rad": (180 / math.pi * 3600, "arcsec"), "m/s": (1.0, "m/s"), "m": (1.0, "m")}  # factor, label
+# a ship whose error passes one of these has diverged (engine summary and report alike): no
+# navigation is left
+DIVERGED_HORIZ_M = 1e7  # horizontal position error, m
+DIVERGED_VERTICAL_M = 10e3  # vertical position error, m: the validated height range
+DIVERGED_ATTITUDE_RAD = 0.1  # attitude error (phi, roll, pitch, heading), rad
+DISPLAY_UNITS = {
+    "rad": (180 / math.pi * 3600, "arcsec"),
+    "m/s": (1.0, "m/s"),
+    "m": (1.0, "m"),
+}  # factor, label
 
 
-# The aided kernels (kernels/filter.py) write these rows after the free-inertial ones: the filter's bias estimates,
-# the square roots of the diagonal of its P (position in metres N, E, D) and its NEES against the true errors.
+# The aided kernels (kernels/filter.py) write these rows after the free-inertial ones: the filter's
+# bias estimates, the square roots of the diagonal of its P (position in metres N, E, D) and its
+# NEES against the true errors.
 _AXES = ("x", "y", "z")
-_FILTER_STATES = (("att_n", "rad", "phi about north"), ("att_e", "rad", "phi about east"),
-                  ("att_d", "rad", "phi about down"), ("vel_n", "m/s", "north velocity error"),
-                  ("vel_e", "m/s", "east velocity error"), ("vel_d", "m/s", "down velocity error"),
-                  ("pos_n", "m", "north position error"), ("pos_e", "m", "east position error"),
-                  ("pos_d", "m", "down position error"),
-                  *((f"gyro_bias_{a}", "rad/s", f"gyro bias {a}") for a in _AXES),
-                  *((f"accel_bias_{a}", "m/s^2", f"accelerometer bias {a}") for a in _AXES))
+_FILTER_STATES = (
+    ("att_n", "rad", "phi about north"),
+    ("att_e", "rad", "phi about east"),
+    ("att_d", "rad", "phi about down"),
+    ("vel_n", "m/s", "north velocity error"),
+    ("vel_e", "m/s", "east velocity error"),
+    ("vel_d", "m/s", "down velocity error"),
+    ("pos_n", "m", "north position error"),
+    ("pos_e", "m", "east position error"),
+    ("pos_d", "m", "down position error"),
+    *((f"gyro_bias_{a}", "rad/s", f"gyro bias {a}") for a in _AXES),
+    *((f"accel_bias_{a}", "m/s^2", f"accelerometer bias {a}") for a in _AXES),
+)
 AIDED_CHANNELS = (
-    *(Channel("estimate", f"gyro_bias_{a}", "rad/s", f"filter's gyro bias estimate, {a} axis") for a in _AXES),
-    *(Channel("estimate", f"accel_bias_{a}", "m/s^2", f"filter's accelerometer bias estimate, {a} axis")
-      for a in _AXES),
-    *(Channel("sigma", name, units, f"filter's 1-sigma of the {what}") for name, units, what in _FILTER_STATES),
-    Channel("consistency", "nees", "1", "normalized estimation error squared over the filter's states"),
+    *(
+        Channel("estimate", f"gyro_bias_{a}", "rad/s", f"filter's gyro bias estimate, {a} axis")
+        for a in _AXES
+    ),
+    *(
+        Channel(
+            "estimate",
+            f"accel_bias_{a}",
+            "m/s^2",
+            f"filter's accelerometer bias estimate, {a} axis",
+        )
+        for a in _AXES
+    ),
+    *(
+        Channel("sigma", name, units, f"filter's 1-sigma of the {what}")
+        for name, units, what in _FILTER_STATES
+    ),
+    Channel(
+        "consistency", "nees", "1", "normalized estimation error squared over the filter's states"
+    ),
 )
 N_AIDED_CHANNELS = len(AIDED_CHANNELS)
-AIDED_GROUP_CHANNELS = {g: tuple(c.name for c in AIDED_CHANNELS if c.group == g)
-                        for g in ("estimate", "sigma", "consistency")}
+AIDED_GROUP_CHANNELS = {
+    g: tuple(c.name for c in AIDED_CHANNELS if c.group == g)
+    for g in ("estimate", "sigma", "consistency")
+}
 AIDED_UNITS = {(c.group, c.name): c.units for c in AIDED_CHANNELS}
 
 
-# Optional scale-factor states of the filter ([filter] scale_factor_states), in their state order after the 15: each
-# block's estimate rows, then their sigma rows, appended after AIDED_CHANNELS only when the block is a state.
+# Optional scale-factor states of the filter ([filter] scale_factor_states), in their state order
+# after the 15: each block's estimate rows, then their sigma rows, appended after AIDED_CHANNELS
+# only when the block is a state.
 SCALE_FACTOR_BLOCKS = {
     "gyro": tuple((f"gyro_scale_{a}", f"gyro scale-factor error, {a} axis") for a in _AXES),
-    "accel": tuple((f"accel_scale_{a}", f"accelerometer scale-factor error, {a} axis") for a in _AXES),
+    "accel": tuple(
+        (f"accel_scale_{a}", f"accelerometer scale-factor error, {a} axis") for a in _AXES
+    ),
     "log": (("log_scale", "log / DVL scale-factor error"),),
-    "log_misalignment": tuple((f"log_misalignment_{a}", f"log / DVL misalignment about the {a} axis") for a in _AXES),
+    "log_misalignment": tuple(
+        (f"log_misalignment_{a}", f"log / DVL misalignment about the {a} axis") for a in _AXES
+    ),
 }
-SCALE_FACTOR_UNITS = {"log_misalignment": "rad"}   # the others are ratios ("1")
+SCALE_FACTOR_UNITS = {"log_misalignment": "rad"}  # the others are ratios ("1")
 
 
 def scale_factor_channels(states) -> tuple[Channel, ...]:
-    """The estimate and sigma channels of the enabled blocks (state order: gyro, accel, log, log_misalignment)."""
-    names = [(c, SCALE_FACTOR_UNITS.get(b, "1")) for b in SCALE_FACTOR_BLOCKS if b in tuple(states)
-             for c in SCALE_FACTOR_BLOCKS[b]]
-    return (*(Channel("estimate", n, u, f"filter's {what} estimate") for (n, what), u in names),
-            *(Channel("sigma", n, u, f"filter's 1-sigma of the {what}") for (n, what), u in names))
+    """The estimate and sigma channels of the enabled blocks (state order: gyro, accel, log,
+    log_misalignment)."""
+    names = [
+        (c, SCALE_FACTOR_UNITS.get(b, "1"))
+        for b in SCALE_FACTOR_BLOCKS
+        if b in tuple(states)
+        for c in SCALE_FACTOR_BLOCKS[b]
+    ]
+    return (
+        *(Channel("estimate", n, u, f"filter's {what} estimate") for (n, what), u in names),
+        *(Channel("sigma", n, u, f"filter's 1-sigma of the {what}") for (n, what), u in names),
+    )
 
 
 def aided_channels(scale_factor_states=()) -> tuple[Channel, ...]:
@@ -106,13 +151,21 @@ def aided_channels(scale_factor_states=()) -> tuple[Channel, ...]:
 
 def aided_group_channels(scale_factor_states=()) -> dict[str, tuple[str, ...]]:
     chans = aided_channels(scale_factor_states)
-    return {g: tuple(c.name for c in chans if c.group == g) for g in ("estimate", "sigma", "consistency")}
+    return {
+        g: tuple(c.name for c in chans if c.group == g)
+        for g in ("estimate", "sigma", "consistency")
+    }
 
 
 def aided_block(group: str, names: tuple[str, ...]) -> int:
-    """First buffer row (after the N_OUTPUT_CHANNELS free-inertial rows) of contiguous aided channels."""
-    rows = [N_OUTPUT_CHANNELS + k for n in names for k, c in enumerate(AIDED_CHANNELS)
-            if c.group == group and c.name == n]
+    """First buffer row (after the N_OUTPUT_CHANNELS free-inertial rows) of contiguous aided
+    channels."""
+    rows = [
+        N_OUTPUT_CHANNELS + k
+        for n in names
+        for k, c in enumerate(AIDED_CHANNELS)
+        if c.group == group and c.name == n
+    ]
     if rows != list(range(rows[0], rows[0] + len(names))):
         raise AssertionError(f"aided channels {group}/{names} are not contiguous")
     return rows[0]
@@ -127,7 +180,8 @@ def row(group: str, name: str) -> int:
 
 
 def block(group: str, names: tuple[str, ...]) -> int:
-    """First buffer row of channels that the kernels write as one contiguous block, checked to be contiguous."""
+    """First buffer row of channels that the kernels write as one contiguous block, checked to be
+    contiguous."""
     first = row(group, names[0])
     if tuple(row(group, n) for n in names) != tuple(range(first, first + len(names))):
         raise AssertionError(f"channels {group}/{names} are not contiguous in the output table")

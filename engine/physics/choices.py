@@ -1,5 +1,6 @@
-"""The closed choices of a scenario as IntEnums, declared once: scenario validation reads their labels, the
-kernels compare against the members (Warp folds IntEnum members to integer constants), replay uses both."""
+"""The closed choices of a scenario as IntEnums, declared once: scenario validation reads their
+labels, the kernels compare against the members (Warp folds IntEnum members to integer constants),
+replay uses both."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from enum import IntEnum
 
 
 class Choice(IntEnum):
-    """An IntEnum whose members are written in scenarios as lower-case labels with dashes ("two-sample")."""
+    """An IntEnum whose members are written in scenarios as lower-case labels with dashes
+    ("two-sample")."""
 
     @property
     def label(self) -> str:
@@ -39,41 +41,50 @@ class Choice(IntEnum):
 class Algorithm(Choice):
     """Strapdown update (kernels/strapdown.py)."""
 
-    TWO_SAMPLE = 0      # the seed's two-sample coning and sculling
-    HIGH_ORDER = 1      # fourth order: previous-sample coning/sculling and Simpson-class navigation-frame terms
+    TWO_SAMPLE = 0  # the seed's two-sample coning and sculling
+    HIGH_ORDER = (
+        1  # fourth order: previous-sample coning/sculling and Simpson-class navigation-frame terms
+    )
 
     @classmethod
     def aliases(cls) -> dict[str, str]:
-        return {"three-sample": "high-order"}   # the option's name before its navigation-frame terms were raised
+        return {
+            "three-sample": "high-order"
+        }  # the option's name before its navigation-frame terms were raised
 
 
 class VerticalChannel(Choice):
     """How the mechanization's height and vertical velocity are kept."""
 
-    TRUTH = 0    # replaced by the truth at every update (an external height reference)
-    FREE = 1     # pure inertial (unstable)
-    HOLD = 2     # held at the initial height, v_D = 0
+    TRUTH = 0  # replaced by the truth at every update (an external height reference)
+    FREE = 1  # pure inertial (unstable)
+    HOLD = 2  # held at the initial height, v_D = 0
 
 
 class VelocityModel(Choice):
     """Ground velocity of the trajectory (kernels/trajectory.py)."""
 
-    BODY = 0     # seed eq. 4: V^n = C_b^n V^b, the track swings with the attitude
-    COURSE = 1   # along the course over ground in the level track frame
+    BODY = 0  # seed eq. 4: V^n = C_b^n V^b, the track swings with the attitude
+    COURSE = 1  # along the course over ground in the level track frame
 
 
 class TruthRule(Choice):
-    """Quadrature of the per-ship truth over one strapdown update (kernels/trajectory.py `truth_update`), chosen
-    from the scenario by engine/parameters.py `truth_rule`."""
+    """Quadrature of the per-ship truth over one strapdown update (kernels/trajectory.py
+    `truth_update`), chosen from the scenario by engine/parameters.py `truth_rule`."""
 
-    LOBATTO4_PAIR = 0   # 4-point Lobatto IIIA per sub-interval: six new nodes per update (any motion)
-    LOBATTO5 = 1        # 5-point Lobatto IIIA over the update, its midpoint on the sub-interval boundary: four new
-                        # nodes; exact to rounding only for slow enough motion
+    LOBATTO4_PAIR = (
+        0  # 4-point Lobatto IIIA per sub-interval: six new nodes per update (any motion)
+    )
+    # 5-point Lobatto IIIA over the update, its midpoint on the sub-interval boundary: four new
+    LOBATTO5 = 1
+    # nodes; exact to rounding only for slow enough motion
 
 
 class MeanMotion(Choice):
-    """How the mean motion (speed and course, or the track) is evaluated (kernels/trajectory.py `mean_at`)."""
+    """How the mean motion (speed and course, or the track) is evaluated (kernels/trajectory.py
+    `mean_at`)."""
 
-    STEP = 0      # segments of constant acceleration and turn rate (jumps at the boundaries)
-    SMOOTH = 1    # segments joined by C2 transitions: speed and course polynomials in time per piece
-    TRACK = 2     # a C2 cubic spline of latitude, longitude and heading in time (imported or waypoint track)
+    STEP = 0  # segments of constant acceleration and turn rate (jumps at the boundaries)
+    SMOOTH = 1  # segments joined by C2 transitions: speed and course polynomials in time per piece
+    # a C2 cubic spline of latitude, longitude and heading in time (imported or waypoint track)
+    TRACK = 2

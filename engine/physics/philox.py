@@ -21,19 +21,22 @@ DOMAIN_SENSOR_NOISE = 0
 DOMAIN_SHIP_CONSTANTS = 1
 DOMAIN_FLEET_DISPERSION = 2
 DOMAIN_OSCILLATION_PHASE = 3
-DOMAIN_SENSOR_TERMS = 4      # per-ship constants of the datasheet terms (asymmetry, misalignment, g-sensitivity,
-#                              Gauss-Markov start), step 0 (layout: engine/parameters.py SENSOR_TERM_DRAWS)
-DOMAIN_SENSOR_PROCESS = 5    # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
-DOMAIN_SEA_PHASE = 6         # phases of the [sea] wave components, per (ship, component), step 0
+DOMAIN_SENSOR_TERMS = (
+    4  # per-ship constants of the datasheet terms (asymmetry, misalignment, g-sensitivity,
+)
+# Gauss-Markov start), step 0 (layout: engine/parameters.py SENSOR_TERM_DRAWS)
+DOMAIN_SENSOR_PROCESS = (
+    5  # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
+)
+DOMAIN_SEA_PHASE = 6  # phases of the [sea] wave components, per (ship, component), step 0
 #                              (engine/physics/sea.py `phases`)
-DOMAIN_AIDING_NOISE = 7      # measurement noise of the aiding sources, by (ship, update of the fix)
-#                              draws 0-2 GNSS, 3-4 log / DVL, 5 depth; 6-7 the per-ship log / DVL scale
-#                              factor and misalignment at step 0 (kernels/filter.py); 8-9 the GNSS position
-#                              bias at t = 0 (step 0), 10-11 its driving noise (step: the update of each fix
-#                              slot); 12 the heading reference's white noise (step: the fix's update), 13 its
-#                              per-ship bias (step 0); 16 + o the start and duration of drawn GNSS outage o
-#                              (step 0, two uniforms; engine/parameters.py draw_outages)
-DOMAIN_INITIAL_ERROR = 9     # per-ship initial attitude, velocity, position errors of the INS, step 0
+DOMAIN_AIDING_NOISE = 7  # measurement noise of the aiding sources, by (ship, update of the fix)
+# draws 0-2 GNSS, 3-4 log / DVL, 5 depth; 6-7 the per-ship log / DVL scale factor and misalignment
+# at step 0 (kernels/filter.py); 8-9 the GNSS position bias at t = 0 (step 0), 10-11 its driving
+# noise (step: the update of each fix slot); 12 the heading reference's white noise (step: the fix's
+# update), 13 its per-ship bias (step 0); 16 + o the start and duration of drawn GNSS outage o (step
+# 0, two uniforms; engine/parameters.py draw_outages)
+DOMAIN_INITIAL_ERROR = 9  # per-ship initial attitude, velocity, position errors of the INS, step 0
 DRAWS_PER_DOMAIN = 1 << 16
 
 
@@ -94,7 +97,9 @@ def stream_id(domain, draw):
     """Stream word: high 16 bits the domain, low 16 bits the draw index."""
     domain = np.asarray(domain, dtype=np.int64)
     draw = np.asarray(draw, dtype=np.int64)
-    if np.any((domain < 0) | (domain >= 1 << 16)) or np.any((draw < 0) | (draw >= DRAWS_PER_DOMAIN)):
+    if np.any((domain < 0) | (domain >= 1 << 16)) or np.any(
+        (draw < 0) | (draw >= DRAWS_PER_DOMAIN)
+    ):
         raise ValueError("domain and draw index must each fit in 16 bits")
     return ((domain << 16) | draw).astype(np.uint32)
 
@@ -105,7 +110,9 @@ def draw_counter(ship, step, stream) -> np.ndarray:
     Only the low 32 bits of step are used: steps 2^32 apart share their numbers.
     """
     ship, step, stream = np.broadcast_arrays(
-        np.asarray(ship, dtype=np.int64), np.asarray(step, dtype=np.int64), np.asarray(stream, dtype=np.uint32)
+        np.asarray(ship, dtype=np.int64),
+        np.asarray(step, dtype=np.int64),
+        np.asarray(stream, dtype=np.uint32),
     )
     low = np.int64(0xFFFFFFFF)
     return np.stack(
@@ -120,7 +127,8 @@ def draw_counter(ship, step, stream) -> np.ndarray:
 
 
 def uniform_pair(seed: int, ship, step, stream) -> tuple[np.ndarray, np.ndarray]:
-    """Two independent U(0, 1) arrays for broadcast (ship, step, stream): the words of one Philox draw."""
+    """Two independent U(0, 1) arrays for broadcast (ship, step, stream): the words of one Philox
+    draw."""
     w = philox4x32_10(draw_counter(ship, step, stream), seed_key(seed))
     return uniform_open01(w[..., 0], w[..., 1]), uniform_open01(w[..., 2], w[..., 3])
 
@@ -132,8 +140,9 @@ def box_muller(u1: np.ndarray, u2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def normal_pair(seed: int, ship, step, stream) -> tuple[np.ndarray, np.ndarray]:
-    """Two independent N(0,1) arrays for broadcast (ship, step, stream): the Warp kernels' normals (kernels/rng.py, a
-    library-free log and angle) to a few units in the last place (numpy's log, cos and sin here)."""
+    """Two independent N(0,1) arrays for broadcast (ship, step, stream): the Warp kernels' normals
+    (kernels/rng.py, a library-free log and angle) to a few units in the last place (numpy's log,
+    cos and sin here)."""
     w = philox4x32_10(draw_counter(ship, step, stream), seed_key(seed))
     return box_muller(uniform_open01(w[..., 0], w[..., 1]), uniform_open01(w[..., 2], w[..., 3]))
 

@@ -1,86 +1,108 @@
-"""Irregular seas and a ship's response to them, host side (numpy): spectra, sea-state codes, response amplitude
-operators (RAOs), and the sum of sinusoids a ship's motion is realised as.
+"""Irregular seas and a ship's response to them, host side (numpy): spectra, sea-state codes,
+response amplitude operators (RAOs), and the sum of sinusoids a ship's motion is realised as.
 
 Conventions
 -----------
 - Wave frequency omega (rad/s) in deep water, wave number k = omega^2 / g (g = standard gravity).
-- Relative heading beta: the angle from the ship's bow to the direction the waves travel *towards*, positive to
-  starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the port beam), 180 deg
-  head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2011, ch. 8).
-- Encounter frequency (Fossen 2011, ch. 8; Lloyd, Seakeeping: Ship Behaviour in Rough Weather, 1989):
-  omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a following
-  sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored, which the formulas below
-  carry by the sign sigma = sign(omega_e).
-- Wave elevation at the ship's reference point, component j of ship s: zeta_j(t) = a_j cos(Omega_j t + phi_sj),
-  Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE). One phase per
-  (ship, wave component): the six degrees of freedom respond coherently to the same waves.
-- The motion channels are those of the scenario's [oscillation]: roll, pitch, yaw (rad; FRD body axes, roll
-  positive starboard down, pitch bow up, yaw bow to starboard) and surge, sway, heave (m; forward, starboard,
-  down).
+- Relative heading beta: the angle from the ship's bow to the direction the waves travel *towards*,
+  positive to
+  starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the port beam),
+  180 deg head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics and Motion
+  Control, 2011, ch. 8).
+- Encounter frequency (Fossen 2011, ch. 8; Lloyd, Seakeeping: Ship Behaviour in Rough Weather,
+  1989):
+  omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a
+  following sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored,
+  which the formulas below carry by the sign sigma = sign(omega_e).
+- Wave elevation at the ship's reference point, component j of ship s: zeta_j(t) = a_j cos(Omega_j t
+  + phi_sj),
+  Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE).
+  One phase per (ship, wave component): the six degrees of freedom respond coherently to the same
+  waves.
+- The motion channels are those of the scenario's [oscillation]: roll, pitch, yaw (rad; FRD body
+  axes, roll
+  positive starboard down, pitch bow up, yaw bow to starboard) and surge, sway, heave (m; forward,
+  starboard, down).
 
 Spectra (single-sided, in omega)
 --------------------------------
-- "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010) sec. 3.5.5:
-  S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is Hs^2 / 16 exactly.
-- "jonswap": DNV-RP-C205 (2010) sec. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2)), sigma
-  0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP value). A is
-  computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is within 1 % of it).
-Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond, 1.25 (1/50)^4
-= 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each component at its bin's
-energy centroid (the first spectral moment of the bin over its m0), amplitude a = sqrt(2 m0 / N).
+- "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010)
+  sec. 3.5.5:
+  S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is Hs^2 / 16
+  exactly.
+- "jonswap": DNV-RP-C205 (2010) sec. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2
+  wp^2)), sigma
+  0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP
+  value). A is computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is
+  within 1 % of it).
+Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond,
+1.25 (1/50)^4 = 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each
+component at its bin's energy centroid (the first spectral moment of the bin over its m0), amplitude
+a = sqrt(2 m0 / N).
 
-A sea steeper than DNV-RP-C205's limiting average steepness (`steepness_limit`) is refused: it would break.
+A sea steeper than DNV-RP-C205's limiting average steepness (`steepness_limit`) is refused: it would
+break.
 
-Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC; the cos^n spreading
-of DNV-RP-C205 sec. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s
-given. Component j travels in beta + theta_j, theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first
-integer >= 0.618 N coprime with N: every direction stratum once, decorrelated from the frequency order (a rank-1
-lattice over frequency and direction). One direction per frequency is a coarse quadrature of the directional
-integral: a long-crested sea's channel variances are within 6 % of the spectrum-times-RAO integral at 32
-components, a spread sea's need more (a near-head cos2 sea: roll at 0.37 of it with 32, 0.95 with 128, within
-3.5 % for every channel with 512; tests/test_sea.py).
+Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC; the
+cos^n spreading of DNV-RP-C205 sec. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to
+cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s given. Component j travels in beta + theta_j,
+theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first integer >= 0.618 N coprime with N:
+every direction stratum once, decorrelated from the frequency order (a rank-1 lattice over frequency
+and direction). One direction per frequency is a coarse quadrature of the directional integral: a
+long-crested sea's channel variances are within 6 % of the spectrum-times-RAO integral at 32
+components, a spread sea's need more (a near-head cos2 sea: roll at 0.37 of it with 32, 0.95 with
+128, within 3.5 % for every channel with 512; tests/test_sea.py).
 
 Sea-state codes
----------------
-WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs ranges: 0 calm glassy 0 m,
-1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate 1.25-2.5, 5 rough 2.5-4, 6 very rough 4-6,
-7 high 6-9, 8 very high 9-14. A code is read as Hs = the middle of its range (codes 1-8), and for codes 2-8 the
-"most probable" modal period Tp of the open-ocean North Atlantic sea-state table (Bales, Lee & Voelker 1981,
-"Standardized wave and wind environments for NATO operational areas", DTNSRDC/SPD-0919-01, the table NATO
-STANAG 4194 uses; Hs 0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s for codes
-2-8, its Hs the same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
-Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (U the wind speed at 19.5 m; Pierson & Moskowitz 1964), i.e. Tp = 2 pi / 0.877 sqrt(Hs /
-(0.21 g)) = 1.12 s at 0.05 m; code 0 is a calm sea (no motion).
+--------------- WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs
+ranges: 0 calm glassy 0 m, 1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate
+1.25-2.5, 5 rough 2.5-4, 6 very rough 4-6, 7 high 6-9, 8 very high 9-14. A code is read as Hs = the
+middle of its range (codes 1-8), and for codes 2-8 the "most probable" modal period Tp of the
+open-ocean North Atlantic sea-state table (Bales, Lee & Voelker 1981, "Standardized wave and wind
+environments for NATO operational areas", DTNSRDC/SPD-0919-01, the table NATO STANAG 4194 uses; Hs
+0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s for codes 2-8, its Hs the
+same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
+Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (U the wind speed at 19.5 m; Pierson &
+Moskowitz 1964), i.e. Tp = 2 pi / 0.877 sqrt(Hs / (0.21 g)) = 1.12 s at 0.05 m; code 0 is a calm sea
+(no motion).
 
 Ship response (RAOs)
---------------------
-A wall-sided box-shaped hull of length L, beam B and draft T in a long-crested wave, the quasi-static (Froude-
-Krylov) limit of Jensen, Mansour & Olsen (2004), "Estimation of ship motions using closed-form expressions",
-Ocean Engineering 31, 61-85: the hull follows the wave surface averaged over its waterplane, the pressure taken
-at the draft (Smith factor kappa = exp(-k T)). With k_x = k cos(beta), k_y = k sin(beta), q = k_x L / 2,
-H(q) = sin(q) / q (mean of the wave over the length) and P(q) = 3 (sin q - q cos q) / q^3 (the least-squares
-slope of the wave over the length, over its long-wave value; H(0) = P(0) = 1):
+-------------------- A wall-sided box-shaped hull of length L, beam B and draft T in a long-crested
+wave, the quasi-static (Froude- Krylov) limit of Jensen, Mansour & Olsen (2004), "Estimation of ship
+motions using closed-form expressions", Ocean Engineering 31, 61-85: the hull follows the wave
+surface averaged over its waterplane, the pressure taken at the draft (Smith factor kappa = exp(-k
+T)). With k_x = k cos(beta), k_y = k sin(beta), q = k_x L / 2, H(q) = sin(q) / q (mean of the wave
+over the length) and P(q) = 3 (sin q - q cos q) / q^3 (the least-squares slope of the wave over the
+length, over its long-wave value; H(0) = P(0) = 1):
 - heave (down):  -kappa H(q) a cos(Omega t + phi)
 - pitch:          sigma kappa k_x P(q) a sin(Omega t + phi)
-- surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...) (the water-particle
-                  displacement of the wave, a sin along its travel, averaged over the length; a body small against
-                  the wavelength follows the particles)
-- yaw:           -kappa k_x P(q) sin(beta) a cos(Omega t + phi) (the same length fit applied to the sway
+- surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...) (the
+water-particle
+                  displacement of the wave, a sin along its travel, averaged over the length; a body
+                  small against the wavelength follows the particles)
+- yaw:           -kappa k_x P(q) sin(beta) a cos(Omega t + phi) (the same length fit applied to the
+sway
                   displacement along the hull)
-- roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989, ch. 10;
-  Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma kappa k_y P(k_y B/2)
-  a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope coefficient 1), so
-  H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega), w_n = 2 pi / roll_period.
-Heave and pitch carry no resonance here: their natural periods (about 5-6 s for a 120 m hull) lie below the
-wave periods of the sea states that move a ship, where heave and pitch follow the quasi-static operators.
+- roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989, ch.
+  10;
+  Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma kappa
+  k_y P(k_y B/2) a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope
+  coefficient 1), so H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega), w_n = 2 pi /
+  roll_period.
+Heave and pitch carry no resonance here: their natural periods (about 5-6 s for a 120 m hull) lie
+below the wave periods of the sea states that move a ship, where heave and pitch follow the
+quasi-static operators.
 
 Ship presets (generic hulls of the stated size; not a particular ship):
-- "frigate": L 120 m, B 14 m, T 4.5 m, GM 1.2 m (L/B 8.6 and B/T 3.1, the proportions of frigates of this length);
+- "frigate": L 120 m, B 14 m, T 4.5 m, GM 1.2 m (L/B 8.6 and B/T 3.1, the proportions of frigates of
+  this length);
 - "small":   L 30 m,  B 7 m,  T 2.2 m, GM 0.9 m (a patrol-boat/work-boat hull).
 Natural roll period by the IMO 2008 Intact Stability Code, Part A 2.3.4 (weather criterion):
 T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/T - 0.043 L/100 (frigate 10.5 s, small ship 6.4 s).
-Roll damping ratio zeta = 0.1 for both: a chosen typical value for a hull with bilge keels and no active
-stabilisation (equivalent linear damping ratios of 0.05 to 0.15 are the usual range; Himeno 1981, "Prediction of
+Roll damping ratio zeta = 0.1 for both: a chosen typical value for a hull with bilge keels and no
+active
+stabilisation (equivalent linear damping ratios of 0.05 to 0.15 are the usual range; Himeno 1981,
+"Prediction of
 ship roll damping - state of the art", Univ. of Michigan report 239).
 """
 
@@ -100,28 +122,39 @@ SPECTRA = ("jonswap", "pierson-moskowitz")
 SPREADINGS = ("none", "cos2", "cos-2s")
 DEFAULT_COMPONENTS = 32
 DEFAULT_GAMMA = 3.3
-SPECTRUM_EXTENT = 50.0      # the spectrum is integrated to this multiple of the peak frequency
+SPECTRUM_EXTENT = 50.0  # the spectrum is integrated to this multiple of the peak frequency
 GRID_POINTS = 200_001
 
 # WMO code 3700 Hs ranges (m)
-WMO_HS_RANGE = {0: (0.0, 0.0), 1: (0.0, 0.1), 2: (0.1, 0.5), 3: (0.5, 1.25), 4: (1.25, 2.5), 5: (2.5, 4.0),
-                6: (4.0, 6.0), 7: (6.0, 9.0), 8: (9.0, 14.0)}
-# most probable modal periods (s) of the NATO open-ocean North Atlantic table (Bales, Lee & Voelker 1981), codes 2-8
+WMO_HS_RANGE = {
+    0: (0.0, 0.0),
+    1: (0.0, 0.1),
+    2: (0.1, 0.5),
+    3: (0.5, 1.25),
+    4: (1.25, 2.5),
+    5: (2.5, 4.0),
+    6: (4.0, 6.0),
+    7: (6.0, 9.0),
+    8: (9.0, 14.0),
+}
+# most probable modal periods (s) of the NATO open-ocean North Atlantic table (Bales, Lee & Voelker
+# 1981), codes 2-8
 MODAL_PERIOD = {2: 7.5, 3: 7.5, 4: 8.8, 5: 9.7, 6: 12.4, 7: 15.0, 8: 16.4}
 
 
 @dataclass(frozen=True)
 class Ship:
-    length: float        # m
-    beam: float          # m
-    draft: float         # m
-    gm: float            # m, metacentric height
+    length: float  # m
+    beam: float  # m
+    draft: float  # m
+    gm: float  # m, metacentric height
     roll_damping: float  # damping ratio zeta
-    roll_period: float   # s, natural roll period
+    roll_period: float  # s, natural roll period
 
 
 def imo_roll_period(length: float, beam: float, draft: float, gm: float) -> float:
-    """IMO 2008 IS Code Part A 2.3.4: T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/d - 0.043 L/100."""
+    """IMO 2008 IS Code Part A 2.3.4: T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/d - 0.043
+    L/100."""
     c = 0.373 + 0.023 * beam / draft - 0.043 * length / 100.0
     return 2.0 * c * beam / math.sqrt(gm)
 
@@ -134,8 +167,8 @@ SHIPS = tuple(SHIP_DIMENSIONS)
 
 
 def ship_preset(name: str, **overrides) -> Ship:
-    """The preset hull with any of length, beam, draft, gm, roll_damping, roll_period replaced; the roll period
-    follows the IMO formula from the (overridden) dimensions unless given."""
+    """The preset hull with any of length, beam, draft, gm, roll_damping, roll_period replaced; the
+    roll period follows the IMO formula from the (overridden) dimensions unless given."""
     length, beam, draft, gm, zeta = SHIP_DIMENSIONS[name]
     d = {"length": length, "beam": beam, "draft": draft, "gm": gm, "roll_damping": zeta}
     d.update({k: v for k, v in overrides.items() if v is not None and k != "roll_period"})
@@ -150,7 +183,7 @@ def sea_state(code: int) -> tuple[float, float]:
     lo, hi = WMO_HS_RANGE[code]
     hs = 0.5 * (lo + hi)
     if code == 0:
-        return 0.0, MODAL_PERIOD[2]       # no waves; the period is irrelevant
+        return 0.0, MODAL_PERIOD[2]  # no waves; the period is irrelevant
     if code == 1:
         u = math.sqrt(hs * G0 / 0.21)
         return hs, 2.0 * math.pi * u / (0.877 * G0)
@@ -158,8 +191,9 @@ def sea_state(code: int) -> tuple[float, float]:
 
 
 def steepness_limit(tp: float) -> float:
-    """Largest average steepness S_p = 2 pi Hs / (g Tp^2) of a sea, DNV-RP-C205 (2010) sec. 3.5.5 (limiting
-    steepness of a wind sea): 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear in between."""
+    """Largest average steepness S_p = 2 pi Hs / (g Tp^2) of a sea, DNV-RP-C205 (2010) sec. 3.5.5
+    (limiting steepness of a wind sea): 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear in
+    between."""
     if tp <= 8.0:
         return 1.0 / 15.0
     if tp >= 15.0:
@@ -194,7 +228,11 @@ def jonswap_normalisation(tp: float, gamma: float) -> float:
 
 
 def jonswap(omega, hs: float, tp: float, gamma: float = DEFAULT_GAMMA):
-    return jonswap_normalisation(tp, gamma) * pierson_moskowitz(omega, hs, tp) * _jonswap_shape(omega, tp, gamma)
+    return (
+        jonswap_normalisation(tp, gamma)
+        * pierson_moskowitz(omega, hs, tp)
+        * _jonswap_shape(omega, tp, gamma)
+    )
 
 
 def spectrum(name: str, omega, hs: float, tp: float, gamma: float = DEFAULT_GAMMA):
@@ -259,21 +297,22 @@ class SeaSpec:
     hs: float = 0.0
     tp: float = 9.7
     gamma: float = DEFAULT_GAMMA
-    relative_heading: float = math.pi          # rad
+    relative_heading: float = math.pi  # rad
     spreading: str = "none"
     spreading_s: float = 1.0
     components: int = DEFAULT_COMPONENTS
-    speed: float = 0.0                         # m/s, the ship's speed through the waves
+    speed: float = 0.0  # m/s, the ship's speed through the waves
     ship: Ship = ship_preset("frigate")
-    phases: str = "per-ship"                   # "fleet": every ship takes ship 0's phases
-    knot_interval: float = 0.1                 # s, knot spacing of the kernels' spline truth
+    phases: str = "per-ship"  # "fleet": every ship takes ship 0's phases
+    knot_interval: float = 0.1  # s, knot spacing of the kernels' spline truth
 
 
 @dataclass(frozen=True)
 class SeaComponents:
-    """The realised sea of every ship: channel c = sum_j C[c, j] cos(Omega_j t + phi_j) - S[c, j] sin(...)."""
+    """The realised sea of every ship: channel c = sum_j C[c, j] cos(Omega_j t + phi_j) - S[c, j]
+    sin(...)."""
 
-    omega: np.ndarray     # (n,) wave frequency
+    omega: np.ndarray  # (n,) wave frequency
     encounter: np.ndarray  # (n,) Omega = |omega_e|
     direction: np.ndarray  # (n,) beta + theta_j
     wave_amplitude: float
@@ -307,8 +346,8 @@ def _p(q):
 
 
 def response_coefficients(omega, direction, speed: float, ship: Ship):
-    """Per component: Omega = |omega_e| and the complex response c_d of each channel to a unit wave, such that the
-    channel is Re(c_d exp(i (Omega t + phi)))."""
+    """Per component: Omega = |omega_e| and the complex response c_d of each channel to a unit wave,
+    such that the channel is Re(c_d exp(i (Omega t + phi)))."""
     w = np.asarray(omega, dtype=np.float64)
     beta = np.asarray(direction, dtype=np.float64)
     k = w**2 / G0
@@ -318,7 +357,7 @@ def response_coefficients(omega, direction, speed: float, ship: Ship):
     kappa = np.exp(-k * ship.draft)
     kx, ky = k * np.cos(beta), k * np.sin(beta)
     hq, pq = _h(0.5 * kx * ship.length), _p(0.5 * kx * ship.length)
-    sin_ = -1j     # Re(-i e^{i x}) = sin x
+    sin_ = -1j  # Re(-i e^{i x}) = sin x
     heave = -kappa * hq + 0j
     pitch = sigma * kappa * kx * pq * sin_
     surge = sigma * kappa * hq * np.cos(beta) * sin_
@@ -333,19 +372,26 @@ def response_coefficients(omega, direction, speed: float, ship: Ship):
 def components(spec: SeaSpec) -> SeaComponents:
     """The sea's components (computed once per spec: every shard's Fleet asks for them)."""
     omega, a, _ = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
-    direction = spec.relative_heading + spreading_angles(spec.spreading, spec.components, spec.spreading_s)
+    direction = spec.relative_heading + spreading_angles(
+        spec.spreading, spec.components, spec.spreading_s
+    )
     big_omega, c = response_coefficients(omega, direction, spec.speed, spec.ship)
     c = a * c
-    return SeaComponents(omega, big_omega, direction, a, np.ascontiguousarray(c.real),
-                         np.ascontiguousarray(c.imag))
+    return SeaComponents(
+        omega, big_omega, direction, a, np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
+    )
 
 
 def phases(seed: int, ships, n: int) -> np.ndarray:
-    """Uniform phases in (0, 2 pi) per (ship, component), keyed by global ship id: shape (len(ships), n)."""
+    """Uniform phases in (0, 2 pi) per (ship, component), keyed by global ship id: shape
+    (len(ships), n)."""
     ships = np.asarray(ships, dtype=np.int64).reshape(-1)
     draw = np.arange(n, dtype=np.int64)
-    ctr = philox.draw_counter(ships[:, None], np.zeros((1, 1), dtype=np.int64),
-                              philox.stream_id(philox.DOMAIN_SEA_PHASE, draw)[None, :])
+    ctr = philox.draw_counter(
+        ships[:, None],
+        np.zeros((1, 1), dtype=np.int64),
+        philox.stream_id(philox.DOMAIN_SEA_PHASE, draw)[None, :],
+    )
     w = philox.philox4x32_10(ctr, philox.seed_key(seed))
     return 2.0 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
 
@@ -362,9 +408,10 @@ def realise(comp: SeaComponents, phase, t):
 
 
 def channel_variance(spec: SeaSpec, points: int = 20_001, directions: int = 181) -> np.ndarray:
-    """Variance of each channel, the integral of S(omega) |RAO|^2 over omega (and over the spreading function's
-    directions): the continuous-spectrum value a realisation is compared with. Trapezoidal on `points` to
-    SPECTRUM_EXTENT wp (the roll resonance, half-width zeta w_n, spans >= 8 points at the presets)."""
+    """Variance of each channel, the integral of S(omega) |RAO|^2 over omega (and over the spreading
+    function's directions): the continuous-spectrum value a realisation is compared with.
+    Trapezoidal on `points` to SPECTRUM_EXTENT wp (the roll resonance, half-width zeta w_n, spans >=
+    8 points at the presets)."""
     w = np.linspace(0.0, SPECTRUM_EXTENT * 2.0 * math.pi / spec.tp, points)[1:]
     s = spectrum(spec.spectrum, w, spec.hs, spec.tp, spec.gamma)
     if spec.spreading == "none":
@@ -378,18 +425,22 @@ def channel_variance(spec: SeaSpec, points: int = 20_001, directions: int = 181)
         dirs, weights = theta[d > 0], (d / d.sum())[d > 0]
     out = np.zeros(6)
     for theta_j, wt in zip(dirs, weights):
-        _, c = response_coefficients(w, np.full_like(w, spec.relative_heading + theta_j), spec.speed, spec.ship)
+        _, c = response_coefficients(
+            w, np.full_like(w, spec.relative_heading + theta_j), spec.speed, spec.ship
+        )
         out += wt * np.array([_trapezoid(s * np.abs(c[d]) ** 2, w) for d in range(6)])
     return out
 
 
 def hermite_error_bound(comp: SeaComponents, knot_interval: float) -> np.ndarray:
-    """Bound of |quintic Hermite - exact sum| per channel, for the value, first and second derivative: (3, 6).
+    """Bound of |quintic Hermite - exact sum| per channel, for the value, first and second
+    derivative: (3, 6).
 
-    The quintic through value, slope and curvature at both ends of [0, h] leaves e = f - p with zeros of order 3
-    at both ends, so |e| <= M6 |t (t - h)|^3 / 6! <= M6 (h/2)^6 / 720; by Rolle e' vanishes at 5 points of
-    [0, h] (counted with multiplicity) and e'' at 4, and p^(6) = 0, so |e'| <= M6 h^5 / 5! and |e''| <= M6 h^4 / 4!
-    (the interpolation-error bound for that many nodes). M6 = max |f^(6)| <= sum_j A_j Omega_j^6."""
+    The quintic through value, slope and curvature at both ends of [0, h] leaves e = f - p with
+    zeros of order 3 at both ends, so |e| <= M6 |t (t - h)|^3 / 6! <= M6 (h/2)^6 / 720; by Rolle e'
+    vanishes at 5 points of [0, h] (counted with multiplicity) and e'' at 4, and p^(6) = 0, so |e'|
+    <= M6 h^5 / 5! and |e''| <= M6 h^4 / 4! (the interpolation-error bound for that many nodes). M6
+    = max |f^(6)| <= sum_j A_j Omega_j^6."""
     a = comp.amplitude
     m6 = (a * comp.encounter[None, :] ** 6).sum(axis=1)
     h = knot_interval
@@ -397,12 +448,19 @@ def hermite_error_bound(comp: SeaComponents, knot_interval: float) -> np.ndarray
 
 
 def hermite_coefficients(q0, d0, s0, q1, d1, s1, h: float):
-    """Coefficients c0..c5 (in tau = (t - t0) / h) of the quintic with value q, first derivative d and second
-    derivative s (per unit time) at tau = 0 and 1: the kernels' spline, written once more for the tests."""
+    """Coefficients c0..c5 (in tau = (t - t0) / h) of the quintic with value q, first derivative d
+    and second derivative s (per unit time) at tau = 0 and 1: the kernels' spline, written once more
+    for the tests."""
     dq = q1 - q0
     a0, a1 = d0 * h, d1 * h
     b0, b1 = s0 * h * h, s1 * h * h
-    return np.stack([q0, a0, 0.5 * b0,
-                     10.0 * dq - 6.0 * a0 - 4.0 * a1 - 1.5 * b0 + 0.5 * b1,
-                     -15.0 * dq + 8.0 * a0 + 7.0 * a1 + 1.5 * b0 - b1,
-                     6.0 * dq - 3.0 * a0 - 3.0 * a1 - 0.5 * b0 + 0.5 * b1])
+    return np.stack(
+        [
+            q0,
+            a0,
+            0.5 * b0,
+            10.0 * dq - 6.0 * a0 - 4.0 * a1 - 1.5 * b0 + 0.5 * b1,
+            -15.0 * dq + 8.0 * a0 + 7.0 * a1 + 1.5 * b0 - b1,
+            6.0 * dq - 3.0 * a0 - 3.0 * a1 - 0.5 * b0 + 0.5 * b1,
+        ]
+    )

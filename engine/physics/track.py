@@ -1,19 +1,20 @@
-"""Tracks: a logged voyage (CSV of time, latitude, longitude, optionally speed and heading) or a list of
-waypoints, made into a smooth analytic track.
+"""Tracks: a logged voyage (CSV of time, latitude, longitude, optionally speed and heading) or a
+list of waypoints, made into a smooth analytic track.
 
-The truth follows a C2 cubic spline in time (not-a-knot) of the latitude and of the longitude (radians, as offsets
-from the first point), through every point at its time. The kernel's velocity is its exact time derivative on the
-WGS-84 ellipsoid at the scenario's height, v_N = (R_M + h) L', v_E = (R_N + h) cos L l' (kernels/trajectory.py
-`track_velocity`), so the integrated truth position is the spline itself to quadrature accuracy and passes through
-the file's points (tests/test_track.py measures how closely). The hull heading is a second cubic spline through
-the file's heading column where there is one, else through the course over ground of the position spline at the
-points (so the hull points along the track, without the spline's small crab between them).
+The truth follows a C2 cubic spline in time (not-a-knot) of the latitude and of the longitude
+(radians, as offsets from the first point), through every point at its time. The kernel's velocity
+is its exact time derivative on the WGS-84 ellipsoid at the scenario's height, v_N = (R_M + h) L',
+v_E = (R_N + h) cos L l' (kernels/trajectory.py `track_velocity`), so the integrated truth position
+is the spline itself to quadrature accuracy and passes through the file's points
+(tests/test_track.py measures how closely). The hull heading is a second cubic spline through the
+file's heading column where there is one, else through the course over ground of the position spline
+at the points (so the hull points along the track, without the spline's small crab between them).
 
-Times are shifted so that the first point is t = 0 and rounded to whole multiples of run.dt (at most dt / 2 moved,
-1 cm at 20 m/s for the default 2 ms), so that the spline's knots, where the jerk jumps, fall on the truth
-quadrature's sub-interval boundaries. A speed column is read and checked for numbers, and not used: the velocity is
-the position spline's derivative and cannot be imposed as well.
-"""
+Times are shifted so that the first point is t = 0 and rounded to whole multiples of run.dt (at most
+dt / 2 moved, 1 cm at 20 m/s for the default 2 ms), so that the spline's knots, where the jerk
+jumps, fall on the truth quadrature's sub-interval boundaries. A speed column is read and checked
+for numbers, and not used: the velocity is the position spline's derivative and cannot be imposed as
+well."""
 
 from __future__ import annotations
 
@@ -23,13 +24,23 @@ import numpy as np
 
 from .constants import WGS84_A, WGS84_E2
 
-TIME, LAT, LON, SPEED, HEADING = "time_s", "latitude_deg", "longitude_deg", "speed_m_s", "heading_deg"
+TIME, LAT, LON, SPEED, HEADING = (
+    "time_s",
+    "latitude_deg",
+    "longitude_deg",
+    "speed_m_s",
+    "heading_deg",
+)
 REQUIRED_COLUMNS = (TIME, LAT, LON)
 OPTIONAL_COLUMNS = (SPEED, HEADING)
 MAX_TRACK_BYTES = 64 << 20
-MAX_TRACK_POINTS = 200_000         # the points are kept in the run's metadata (run.json): 2 days of 1 s fixes
-MIN_COURSE_SPEED = 0.05           # m/s: below it the course over ground is undefined (give a heading column)
-WAYPOINT_KNOT_INTERVAL = 30.0     # s: knots along a waypoint leg, so the track is straight between the corners
+MAX_TRACK_POINTS = (
+    200_000  # the points are kept in the run's metadata (run.json): 2 days of 1 s fixes
+)
+MIN_COURSE_SPEED = 0.05  # m/s: below it the course over ground is undefined (give a heading column)
+WAYPOINT_KNOT_INTERVAL = (
+    30.0  # s: knots along a waypoint leg, so the track is straight between the corners
+)
 
 
 class TrackError(Exception):
@@ -51,28 +62,42 @@ def read_track_csv(text: str, max_speed: float) -> dict[str, np.ndarray]:
     names = [c.strip() for c in header.split(",")]
     for name in names:
         if name not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
-            raise TrackError(f"line {header_line}", f"unknown column {name!r}; columns: "
-                                                    f"{', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+            raise TrackError(
+                f"line {header_line}",
+                f"unknown column {name!r}; columns: "
+                f"{', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}",
+            )
     for name in REQUIRED_COLUMNS:
         if name not in names:
-            raise TrackError(f"line {header_line}", f"missing column {name!r} (required: {', '.join(REQUIRED_COLUMNS)})")
+            raise TrackError(
+                f"line {header_line}",
+                f"missing column {name!r} (required: {', '.join(REQUIRED_COLUMNS)})",
+            )
     if len(set(names)) != len(names):
         raise TrackError(f"line {header_line}", "a column is named twice")
     rows = lines[1:]
     if len(rows) < 4:
-        raise TrackError(f"line {header_line}", f"{len(rows)} points: a track needs at least 4 (a cubic spline)")
+        raise TrackError(
+            f"line {header_line}", f"{len(rows)} points: a track needs at least 4 (a cubic spline)"
+        )
     if len(rows) > MAX_TRACK_POINTS:
-        raise TrackError(f"line {rows[MAX_TRACK_POINTS][0]}", f"more than {MAX_TRACK_POINTS} points")
+        raise TrackError(
+            f"line {rows[MAX_TRACK_POINTS][0]}", f"more than {MAX_TRACK_POINTS} points"
+        )
     values = np.empty((len(rows), len(names)))
     for i, (n, line) in enumerate(rows):
         cells = line.split(",")
         if len(cells) != len(names):
-            raise TrackError(f"line {n}", f"{len(cells)} values, the header has {len(names)} columns")
+            raise TrackError(
+                f"line {n}", f"{len(cells)} values, the header has {len(names)} columns"
+            )
         for j, cell in enumerate(cells):
             try:
                 v = float(cell)
             except ValueError:
-                raise TrackError(f"line {n}", f"{names[j]}: {cell.strip()!r} is not a number") from None
+                raise TrackError(
+                    f"line {n}", f"{names[j]}: {cell.strip()!r} is not a number"
+                ) from None
             if not math.isfinite(v):
                 raise TrackError(f"line {n}", f"{names[j]}: {cell.strip()} is not a finite number")
             values[i, j] = v
@@ -80,10 +105,14 @@ def read_track_csv(text: str, max_speed: float) -> dict[str, np.ndarray]:
     line_of = [n for n, _ in rows]
     for i in range(len(rows)):
         if abs(col[LAT][i]) > 90.0 or not -180.0 <= col[LON][i] <= 360.0:
-            raise TrackError(f"line {line_of[i]}", "latitude beyond +-90 deg or longitude beyond [-180, 360] deg")
+            raise TrackError(
+                f"line {line_of[i]}", "latitude beyond +-90 deg or longitude beyond [-180, 360] deg"
+            )
         if i and not col[TIME][i] > col[TIME][i - 1]:
-            raise TrackError(f"line {line_of[i]}", f"time {col[TIME][i]:g} s does not increase "
-                                                   f"(previous row {col[TIME][i - 1]:g} s)")
+            raise TrackError(
+                f"line {line_of[i]}",
+                f"time {col[TIME][i]:g} s does not increase (previous row {col[TIME][i - 1]:g} s)",
+            )
         if SPEED in col and col[SPEED][i] < 0.0:
             raise TrackError(f"line {line_of[i]}", "speed_m_s must be >= 0")
     lat, lon = np.radians(col[LAT]), np.unwrap(np.radians(col[LON]))
@@ -91,8 +120,11 @@ def read_track_csv(text: str, max_speed: float) -> dict[str, np.ndarray]:
         dist = rhumb_distance(lat[i - 1], lon[i - 1], lat[i], lon[i])
         dt = col[TIME][i] - col[TIME][i - 1]
         if dist > max_speed * dt:
-            raise TrackError(f"line {line_of[i]}", f"a jump of {dist / 1e3:.4g} km in {dt:g} s from the previous row "
-                                                   f"({dist / dt:.4g} m/s, beyond any vessel: <= {max_speed:g} m/s)")
+            raise TrackError(
+                f"line {line_of[i]}",
+                f"a jump of {dist / 1e3:.4g} km in {dt:g} s from the previous row "
+                f"({dist / dt:.4g} m/s, beyond any vessel: <= {max_speed:g} m/s)",
+            )
     out = {"t": col[TIME], "lat": lat, "lon": lon, "line": np.asarray(line_of)}
     if HEADING in col:
         out["heading"] = np.unwrap(np.radians(col[HEADING]))
@@ -100,24 +132,28 @@ def read_track_csv(text: str, max_speed: float) -> dict[str, np.ndarray]:
 
 
 def rhumb_distance(lat0, lon0, lat1, lon1) -> float:
-    """Distance (m) along the rhumb line on a sphere of the WGS-84 semi-major axis: a plausibility measure."""
+    """Distance (m) along the rhumb line on a sphere of the WGS-84 semi-major axis: a plausibility
+    measure."""
     dlat = lat1 - lat0
     mean_cos = math.cos(0.5 * (lat0 + lat1))
     return WGS84_A * math.hypot(dlat, mean_cos * (lon1 - lon0))
 
 
 def waypoint_points(lat, lon, speed, turn_rate: float) -> dict[str, np.ndarray]:
-    """Points of a waypoint track: straight (rhumb) legs at the legs' speeds (speed[i] is the speed of the leg
-    arriving at waypoint i), each corner rounded by a circular arc tangent to both legs, of radius
-    (mean speed of the two legs) / turn_rate, flown with the speed changing linearly from one leg's to the next's;
-    knots every WAYPOINT_KNOT_INTERVAL along the legs and at least 8 per arc (at most 5 s apart). The track passes
-    the first and the last waypoint, and each corner at r (1 / cos(theta / 2) - 1) inside it (theta the course
-    change). Raises TrackError(waypoint index, ...) where a corner's arc needs more than half of a leg."""
+    """Points of a waypoint track: straight (rhumb) legs at the legs' speeds (speed[i] is the speed
+    of the leg arriving at waypoint i), each corner rounded by a circular arc tangent to both legs,
+    of radius (mean speed of the two legs) / turn_rate, flown with the speed changing linearly from
+    one leg's to the next's; knots every WAYPOINT_KNOT_INTERVAL along the legs and at least 8 per
+    arc (at most 5 s apart). The track passes the first and the last waypoint, and each corner at r
+    (1 / cos(theta / 2) - 1) inside it (theta the course change). Raises TrackError(waypoint index,
+    ...) where a corner's arc needs more than half of a leg."""
     n = len(lat)
     corners = {}
     for i in range(1, n - 1):
         rm, rn = _radii(lat[i])
-        local = lambda j: np.array([(lat[j] - lat[i]) * rm, (lon[j] - lon[i]) * rn * math.cos(lat[i])])  # noqa: E731
+        local = lambda j: np.array(
+            [(lat[j] - lat[i]) * rm, (lon[j] - lon[i]) * rn * math.cos(lat[i])]
+        )  # noqa: E731
         back, ahead = -local(i - 1), local(i + 1)
         d_in, d_out = back / np.linalg.norm(back), ahead / np.linalg.norm(ahead)
         theta = math.atan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], float(d_in @ d_out))
@@ -126,8 +162,11 @@ def waypoint_points(lat, lon, speed, turn_rate: float) -> dict[str, np.ndarray]:
         r = 0.5 * (speed[i] + speed[i + 1]) / turn_rate
         tangent = r * math.tan(0.5 * abs(theta))
         if tangent > 0.5 * min(np.linalg.norm(back), np.linalg.norm(ahead)):
-            raise TrackError(str(i), f"the {math.degrees(abs(theta)):.3g} deg corner needs {tangent:.4g} m of each "
-                                     f"leg at this speed and turn rate (radius {r:.4g} m), more than half a leg")
+            raise TrackError(
+                str(i),
+                f"the {math.degrees(abs(theta)):.3g} deg corner needs {tangent:.4g} m of each "
+                f"leg at this speed and turn rate (radius {r:.4g} m), more than half a leg",
+            )
         corners[i] = (d_in, d_out, theta, r, tangent, rm, rn)
 
     def geo(i, x):
@@ -178,8 +217,9 @@ def snap_times(t: np.ndarray, dt: float) -> np.ndarray:
 
 
 def splines(t, lat, lon, heading=None):
-    """The track's cubic splines (scipy CubicSpline, not-a-knot): latitude and longitude offsets from the first
-    point, and the heading (the given one, or the course over ground of the position spline at the points)."""
+    """The track's cubic splines (scipy CubicSpline, not-a-knot): latitude and longitude offsets
+    from the first point, and the heading (the given one, or the course over ground of the position
+    spline at the points)."""
     from scipy.interpolate import CubicSpline
 
     s_lat = CubicSpline(t, lat - lat[0])
@@ -203,7 +243,8 @@ def ned_velocity(s_lat, s_lon, lat0: float, t, h: float = 0.0):
 
 
 def piece_coefficients(spline) -> np.ndarray:
-    """(pieces, 7) ascending coefficients in t - t_knot of a scipy cubic spline (zero-padded to degree 6)."""
+    """(pieces, 7) ascending coefficients in t - t_knot of a scipy cubic spline (zero-padded to
+    degree 6)."""
     c = np.zeros((spline.c.shape[1], 7))
     c[:, :4] = spline.c[::-1].T
     return c
