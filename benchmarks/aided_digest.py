@@ -3,8 +3,8 @@ scenarios, 2 ships: the before/after check for changes that touch the aided kern
 covers the free-inertial scenarios). Each array is hashed as the Python API reads it and as the Zarr
 store holds it.
 
-    python benchmarks/aided_digest.py > before.txt   # ... change ...
-    python benchmarks/aided_digest.py | diff before.txt -
+    python benchmarks/aided_digest.py > before.txt   # ... change ... python
+                                                     benchmarks/aided_digest.py | diff before.txt -
 """
 
 import hashlib

@@ -3,14 +3,13 @@
 One thread per ship, the time loop inside the kernel, state in registers, nothing stored but the
 final state:
 - truth: a moored ship (fixed position) swaying with one sinusoid on each of roll, pitch and yaw
-  (the seed's
-  eq. 2 amplitudes and periods); body rate from the Euler-angle rates plus the earth rate, specific
-  force C_n^b (-g^n); increments by 2-point Gauss-Legendre quadrature over each 1 ms sub-interval;
+  (the seed's eq. 2 amplitudes and periods); body rate from the Euler-angle rates plus the earth
+  rate, specific force C_n^b (-g^n); increments by 2-point Gauss-Legendre quadrature over each 1 ms
+  sub-interval;
 - IMU: error-free (no noise, no constants);
 - strapdown: the two-sample update (coning 2/3 dtheta1 x dtheta2, rotation compensation, two-sample
-  sculling),
-  earth rate and constant gravity at the fixed latitude, navigation-frame rotation, velocity and
-  position.
+  sculling), earth rate and constant gravity at the fixed latitude, navigation-frame rotation,
+  velocity and position.
 
 What it leaves out against the product kernel, on purpose: the WGS-84 radii and Somigliana gravity
 per step, the transport rate, the Lobatto position truth with compensated summation, segments,

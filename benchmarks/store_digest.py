@@ -1,8 +1,8 @@
 """sha256 of every stored array of short runs of every shipped scenario: the before/after check that
 a change leaves stored results bit-identical.
 
-    python benchmarks/store_digest.py > before.txt   # ... change ...
-    python benchmarks/store_digest.py | diff before.txt -
+    python benchmarks/store_digest.py > before.txt   # ... change ... python
+                                                     benchmarks/store_digest.py | diff before.txt -
 
 Each case hashes the arrays as the Python API reads them (`store_arrays`) and, independently of that
 API, every array of the Zarr store walked group by group, so a restructuring of the reader cannot

@@ -4,14 +4,12 @@ the block, not the run).
 
 Files for `--out F.csv` (layout "fleetins"):
     F.csv          one row per sub-sample k = 1 .. 2*steps: t_s (end of the sub-interval), the
-    measured increments
-                   dtheta_{x,y,z}_rad, dv_{x,y,z}_m_s, and the error-free ones dtheta_true_*,
-                   dv_true_* (FRD body)
+                   measured increments dtheta_{x,y,z}_rad, dv_{x,y,z}_m_s, and the error-free ones
+                   dtheta_true_*, dv_true_* (FRD body)
     F.truth.csv    the truth at t = 0 and at every `truth_every`-th sub-sample end: t_s, lat_rad,
-    lon_rad, h_m,
-                   vel_{n,e,d}_m_s, roll_rad, pitch_rad, heading_rad
+                   lon_rad, h_m, vel_{n,e,d}_m_s, roll_rad, pitch_rad, heading_rad
     F.csv.json     what the columns mean, units, frames, the initial state and how to replay the
-    increments
+                   increments
 `--out F.npz`: the same arrays in one NumPy archive (t, dtheta, dv, dtheta_true, dv_true, truth_t,
 and truth: (samples, 9) in the column order of F.truth.csv), plus F.npz.json. Layout "pyins": F.csv
 holds `time, theta_x, theta_y, theta_z, dv_x, dv_y, dv_z` (measured increments, rad and m/s) and

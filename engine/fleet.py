@@ -3,7 +3,7 @@ profile use.
 
     fleet = Fleet(sc, ship0, ship1, device, truth="per-ship", chunk_epochs=8, record_ships=(3,))
     fleet.start()                   # t = 0: truth, the INS initialised at the truth, epoch 0 in the
-    buffer
+                                    buffer
     fleet.advance(step0, n_steps)   # n_steps updates from step0; epochs land in fleet.output.epochs
 
 It owns the device arrays: the model structs (Motion, ImuModel, RunConfig), the carried FleetState

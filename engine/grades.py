@@ -17,30 +17,25 @@ by that factor.
 
 Sources
   [ES20] N. El-Sheimy, A. Youssef, "Inertial sensors technologies for navigation applications: state
-  of the art
-         and future trends", Satellite Navigation 1:2 (2020), Table 1 (IMU grades: strategic,
-         navigation, tactical, commercial; gyro drift, gyro random walk, accelerometer bias).
+         of the art and future trends", Satellite Navigation 1:2 (2020), Table 1 (IMU grades:
+         strategic, navigation, tactical, commercial; gyro drift, gyro random walk, accelerometer
+         bias).
   [G13]  P. D. Groves, "Principles of GNSS, Inertial, and Multisensor Integrated Navigation
-  Systems", 2nd ed.,
-         Artech House 2013, ch. 4.4 (error characteristics of the IMU grades: marine, aviation,
-         intermediate, tactical, consumer); cited for the classes only, no value below is taken from
-         it.
+         Systems", 2nd ed., Artech House 2013, ch. 4.4 (error characteristics of the IMU grades:
+         marine, aviation, intermediate, tactical, consumer); cited for the classes only, no value
+         below is taken from it.
   [HG9900] Honeywell HG9900 IMU brochure N61-1638-000-000 (navigation-grade RLG): gyro bias 0.0035
-  deg/h,
-         ARW 0.002 deg/sqrt(h), gyro scale factor 5 ppm, accelerometer bias 25 ug, scale factor 100
-         ppm (1 sigma); no VRW listed.
+         deg/h, ARW 0.002 deg/sqrt(h), gyro scale factor 5 ppm, accelerometer bias 25 ug, scale
+         factor 100 ppm (1 sigma); no VRW listed.
   [STIM300] Safran Sensonor STIM300 datasheet (tactical-grade MEMS IMU, 10 g accelerometers): gyro
-  bias instability
-         0.5 deg/h, ARW 0.15 deg/sqrt(h), scale factor 500 ppm, misalignment 1 mrad, g-sensitivity 1
-         deg/h/g (g-compensated); accelerometer bias instability 0.05 mg, VRW 0.06 m/s/sqrt(h),
-         on/off bias 0.75 mg, scale factor 300 ppm, misalignment 1 mrad.
+         bias instability 0.5 deg/h, ARW 0.15 deg/sqrt(h), scale factor 500 ppm, misalignment 1
+         mrad, g-sensitivity 1 deg/h/g (g-compensated); accelerometer bias instability 0.05 mg, VRW
+         0.06 m/s/sqrt(h), on/off bias 0.75 mg, scale factor 300 ppm, misalignment 1 mrad.
   [HG1700] Honeywell HG1700 IMU brochure N61-1619-000-001 (tactical RLG): gyro bias 1 deg/h, ARW
-  0.125
-         deg/sqrt(h), accelerometer bias 1 mg.
+         0.125 deg/sqrt(h), accelerometer bias 1 mg.
   [MTi1] Xsens MTi-1 datasheet (industrial MEMS module): gyro in-run bias stability 10 deg/h, noise
-  density
-         0.007 deg/s/sqrt(Hz); accelerometer in-run bias stability 0.03 mg, noise density 120
-         ug/sqrt(Hz).
+         density 0.007 deg/s/sqrt(Hz); accelerometer in-run bias stability 0.03 mg, noise density
+         120 ug/sqrt(Hz).
 (The HG9900, HG1700 and STIM300 figures as tabulated with their datasheet links in NavToolkit's
 `hg9900_model`, `hg1700_model` and `stim300_model`; the MTi-1 figures as tabulated in Transactions
 on Aerospace Research, doi:10.2478/tar-2023-0022.)"""

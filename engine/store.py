@@ -4,32 +4,29 @@ integrity.
 Layout::
 
     RUN_DIR/run.json             scenario, seed, versions, device, dt, epochs, shard plan,
-    completion, checksums of
-                                 the arrays written at creation (t, profile)
+                                 completion, checksums of the arrays written at creation (t,
+                                 profile)
     RUN_DIR/.fleetins.lock       the run's lock: a `run` or `run --resume` holds it (flock) for its
-    whole life
+                                 whole life
     RUN_DIR/data.zarr/           Zarr v3 group (consolidated metadata once the run is complete)
         t                        (epoch,) output times, s: the epoch coordinate
         error/<channel>          (ship, epoch) float64, solution minus truth
         truth/<channel>          (ship, epoch) float64
         nav/<channel>            (ship, epoch) float64
         sensors/<name>           (ship, axis) float64, the sensor constants each ship drew (SI);
-        with the full
-                                 sensor model also the terms it uses: <s>_asymmetry (ship, axis),
-                                 <s>_misalignment, gyro_g_sensitivity (ship, axis, input_axis),
-                                 <s>_gm_start
+                                 with the full sensor model also the terms it uses: <s>_asymmetry
+                                 (ship, axis), <s>_misalignment, gyro_g_sensitivity (ship, axis,
+                                 input_axis), <s>_gm_start
         imu/dtheta, imu/dv       (recorded_ship, sample, axis) full-rate measured sub-sample
-        increments (rad, m/s)
+                                 increments (rad, m/s)
         imu/dtheta_true, dv_true the same ships' error-free increments
         profile/<name>           (profile_sample[, component]) truth profile of ship 0 at a fine
-        interval
+                                 interval
         sweep_profile/<name>     a sweep only: (sweep_value, profile_sample[, component]) the same
-        of each value's
-                                 first ship (run.json `sweep`: keys, values, ship ranges, each
-                                 value's scenario)
+                                 of each value's first ship (run.json `sweep`: keys, values, ship
+                                 ranges, each value's scenario)
     RUN_DIR/shards/NNNNNN.done   one marker per completed shard, created atomically, holding the
-    size and CRC-32 of
-                                 every chunk file the shard wrote
+                                 size and CRC-32 of every chunk file the shard wrote
 
 Every array has named dimensions and `units`/`long_name` attributes, so `xarray.open_zarr(RUN_DIR /
 "data.zarr")` (or `xarray.open_datatree(..., engine="zarr")` for every group) reads a run.
@@ -134,8 +131,7 @@ class StoreDamage(StoreError):
         super().__init__(damage.message(run_dir))
 
 
-# ------------------------------------------------------------------------------------------- atomic
-# files
+# ------------------------------------------------------------------------------------- atomic files
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)

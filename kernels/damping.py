@@ -53,8 +53,8 @@ e = h_ins - h_ref of a baro-inertial or depth-aided channel (Widnall & Sinha, "O
 of the baro-inertial vertical channel", IEEE Trans. Aerospace and Electronic Systems AES-16, 1980;
 Savage, Strapdown Analytics, 2nd ed., 2000, sec. 4.4, vertical channel control):
 
-    dh/dt = v_U - k1 e,   d(v_U)/dt = ... - k2 e - a,   da/dt = k3 e      (a: the up-acceleration
-    error estimate)
+    dh/dt = v_U - k1 e,   d(v_U)/dt = ... - k2 e - a, da/dt = k3 e (a: the up-acceleration error
+                          estimate)
 
 whose error equations d(dh)/dt = dv_U - k1 dh, d(dv_U)/dt = w_v^2 dh - k2 dh - a + nabla_U (w_v^2 =
 -d(gamma)/dh ~ 2 g / R, the unstable gravity feedback) close as s^3 + k1 s^2 + (k2 - w_v^2) s + k3 =

@@ -28,18 +28,15 @@ restarts at zero, so only P is carried between fixes.
 Covariance (float64, per ship in a global slice [N_MAX * N_MAX, ship] so that a GPU warp reads it
 coalesced):
 * propagation every `prop_every` updates (the sub-rate, 10 Hz by default) with F evaluated at the
-  navigation
-  solution (lat, h, v, C_b^n) and the mean specific force of the interval (sum of the corrected dv
-  over it), by the discrete transition Phi = I + F T + (F T)^2 / 2 and the trapezoidal process noise
-  P <- Phi (P + Qc T/2) Phi^T + Qc T/2, Qc = blockdiag(C N_g^2 C^T, C N_a^2 C^T, Q_eps, Q_nabla, 0)
-  from the IMU model the filter assumes (the mean body rate of the interval, from the corrected
-  angle increments, enters the gyro scale-factor columns);
+  navigation solution (lat, h, v, C_b^n) and the mean specific force of the interval (sum of the
+  corrected dv over it), by the discrete transition Phi = I + F T + (F T)^2 / 2 and the trapezoidal
+  process noise P <- Phi (P + Qc T/2) Phi^T + Qc T/2, Qc = blockdiag(C N_g^2 C^T, C N_a^2 C^T,
+  Q_eps, Q_nabla, 0) from the IMU model the filter assumes (the mean body rate of the interval, from
+  the corrected angle increments, enters the gyro scale-factor columns);
 * measurement updates one scalar at a time in Joseph form, P <- (I - K H) P (I - K H)^T + K R K^T,
-  symmetrised
-  after each fix: P stays symmetric positive semi-definite however the gains round;
+  symmetrised after each fix: P stays symmetric positive semi-definite however the gains round;
 * a vertical channel replaced by the truth ("truth") keeps no dv_D, dh uncertainty: their rows and
-  columns of F
-  and P are zero, as in linear_error.
+  columns of F and P are zero, as in linear_error.
 
 GNSS fixes are the truth plus white noise from the counter RNG (DOMAIN_AIDING_NOISE, streams 0..2 at
 the fix's update index), so a ship's fixes do not depend on its shard or launch. A log (forward

@@ -3,25 +3,23 @@ noise per axis, and the datasheet terms of a full triad model.
 
 Measured increment over a sub-interval h (the default model, `sense`):
 
-    d~ = (I + dK) (d + b h + n),  n ~ N(0, N^2 h) per axis, with N the white-noise density (angle /
-    velocity random
-    walk). Noise is Philox4x32-10 keyed by (run seed) and counted by (global ship, step, stream), so
-    every value is
-    reproducible in any launch order, chunking or sharding.
+    d~ = (I + dK) (d + b h + n),  n ~ N(0, N^2 h) per axis,
+
+with N the white-noise density (angle / velocity random walk). Noise is Philox4x32-10 keyed by (run
+seed) and counted by (global ship, step, stream), so every value is reproducible in any launch
+order, chunking or sharding.
 
 The full model (`sense_full`, used when a scenario sets any term beyond those; `sense` is then not
 compiled into the kernel that runs, and the default kernels are unchanged), per triad and
 sub-interval [t_k, t_k + h]:
 
     raw  = (I + M) d + b h + n  [+ G dv, gyros]  + int b_GM dt + int b_RW dt
-    out  = (1 + dK) raw + (a / 2) |raw|           (per axis: scale 1 + dK + a/2 for positive, 1 + dK
-    - a/2 for
-                                                   negative input; a = (K+ - K-) / K, the
-                                                   scale-factor asymmetry)
-    y    = LSB round((out + r) / LSB),  r <- out + r - y   (quantized output; the residual r below
-    one LSB is
-                                                            carried, so sum y tracks sum out within
-                                                            LSB / 2)
+    out  = (1 + dK) raw + (a / 2) |raw|
+    y    = LSB round((out + r) / LSB),  r <- out + r - y
+
+out: per axis, scale 1 + dK + a/2 for positive and 1 + dK - a/2 for negative input; a = (K+ - K-) / K
+is the scale-factor asymmetry. y: the quantized output; the residual r below one LSB is carried, so
+sum y tracks sum out within LSB / 2.
 
 M: small-angle misalignment / non-orthogonality (row: sensor axis, column: body axis), G: gyro
 g-sensitivity (rad/s per m/s^2) applied to the true velocity increment dv = int f^b dt of the same

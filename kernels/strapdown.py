@@ -17,37 +17,31 @@ terms alike to fourth order (the error falls 16x when T halves), with t measured
 sub-samples dtheta0 (the previous update's second), dtheta1, dtheta2 and dv0, dv1, dv2 over [-T/2,
 0], [0, T/2], [T/2, T]:
   * body rotation: Ignagni's coning 7/10 dtheta1 x dtheta2 + 1/30 dtheta0 x (dtheta1 - dtheta2)
-    (classical-coning
-    drift Omega sin^2(a) (Omega T)^6 / 17920 instead of (Omega T)^4 / 960); for smooth motion it
-    equals the exact rotation vector (Bortz equation) through T^4 per update;
+    (classical-coning drift Omega sin^2(a) (Omega T)^6 / 17920 instead of (Omega T)^4 / 960); for
+    smooth motion it equals the exact rotation vector (Bortz equation) through T^4 per update;
   * body velocity increment: rotation compensation, Ignagni's sculling (same coefficients), the
-    second-order term
-    1/6 dtheta x (dtheta x dv) and the T^4 terms of the exact series int C_b(t)^b(0) f dt for a rate
-    a + b t and a specific force F + G t, T^4/24 [a x (a x G) - b x (a x F) - |a|^2 a x F],
-    estimated from the sub-samples as 1/6 dtheta x (dtheta x (dv2 - dv1)) - 1/6 (dtheta2 - dtheta1)
-    x (dtheta x dv) - 1/24 |dtheta|^2 dtheta x dv: exact through T^4 per update;
+    second-order term 1/6 dtheta x (dtheta x dv) and the T^4 terms of the exact series int
+    C_b(t)^b(0) f dt for a rate a + b t and a specific force F + G t, T^4/24 [a x (a x G) - b x (a x
+    F) - |a|^2 a x F], estimated from the sub-samples as 1/6 dtheta x (dtheta x (dv2 - dv1)) - 1/6
+    (dtheta2 - dtheta1) x (dtheta x dv) - 1/24 |dtheta|^2 dtheta x dv: exact through T^4 per update;
   * mid-interval velocity from the first sub-sample, no extrapolation: v + C (dv1 + 1/2 dtheta1 x
-    dv1 +
-    1/12 (dtheta1 x dv2 + dv1 x dtheta2) + 1/6 dtheta1 x (dtheta1 x dv1) + the T^4 terms of the half
-    interval)
-    - 1/4 T w_in x (...) + trapezoid of gravity and Coriolis over the half interval; the body part
-      is exact through T^4 (the curvature terms use the previous sub-sample);
+    dv1 + 1/12 (dtheta1 x dv2 + dv1 x dtheta2) + 1/6 dtheta1 x (dtheta1 x dv1) + the T^4 terms of
+    the half interval) - 1/4 T w_in x (...) + trapezoid of gravity and Coriolis over the half
+    interval; the body part is exact through T^4 (the curvature terms use the previous sub-sample);
   * navigation frame over [t_{k-1}, t_k] by Simpson's rule on start, mid-interval and a predicted
-    end point:
-    gravity and Coriolis; the frame rotation zeta = Simpson(w_in) + T^2/12 w_in0 x w_in1 (its Bortz
-    term); the position; and the coupling of the rotating frame with the body increment, by parts,
-    -int zeta(t) x dv(t) dt = -(T/6) (w_in0 + 4 w_inm) x dv_T + (2T/3) w_inm x dv_half, plus its
-    second-order part 1/6 zeta x (zeta x dv_T) (the rectified Earth-rate term that the two-sample
-    update leaves as a bias of ~2e-14 m/s^2 at rest);
+    end point: gravity and Coriolis; the frame rotation zeta = Simpson(w_in) + T^2/12 w_in0 x w_in1
+    (its Bortz term); the position; and the coupling of the rotating frame with the body increment,
+    by parts, -int zeta(t) x dv(t) dt = -(T/6) (w_in0 + 4 w_inm) x dv_T + (2T/3) w_inm x dv_half,
+    plus its second-order part 1/6 zeta x (zeta x dv_T) (the rectified Earth-rate term that the
+    two-sample update leaves as a bias of ~2e-14 m/s^2 at rest);
   * quaternion, velocity, latitude, longitude and height carried with Kahan-compensated summation of
-    their small
-    per-update changes (as the truth carries its position): q_k = q + (a q + q b + a q b) with a =
-    q(-zeta) - 1, b = q(phi) - 1 computed without cancellation, pulled back to unit norm to first
-    order, never rounded as a whole; so the per-update rounding of a state that hardly changes does
-    not accumulate (the two-sample attitude drifts by 2e-14 rad/s of rounding at rest), and position
-    increments far below an ulp of the latitude (a 1e-8 m/s velocity moves it by 3e-18 rad per 2 ms
-    update) reach the stored position. A vertical channel that replaces h and v_D voids their
-    residues.
+    their small per-update changes (as the truth carries its position): q_k = q + (a q + q b + a q
+    b) with a = q(-zeta) - 1, b = q(phi) - 1 computed without cancellation, pulled back to unit norm
+    to first order, never rounded as a whole; so the per-update rounding of a state that hardly
+    changes does not accumulate (the two-sample attitude drifts by 2e-14 rad/s of rounding at rest),
+    and position increments far below an ulp of the latitude (a 1e-8 m/s velocity moves it by 3e-18
+    rad per 2 ms update) reach the stored position. A vertical channel that replaces h and v_D voids
+    their residues.
 Its first update, having no previous sample, uses the two-sample coning and sculling and leaves out
 the curvature terms of the mid-interval velocity."""
 
@@ -134,8 +128,7 @@ def without_residues(nav: NavState):
     return out
 
 
-# -------------------------------------------------------------------------------------- two-sample
-# (the seed)
+# ---------------------------------------------------------------------------- two-sample (the seed)
 @wp.func(inline=True)
 def two_sample_update(nav: NavState, inc: Increments, T: wp.float64):
     """The seed's algorithm, unchanged (its results are bit-identical to every earlier version)."""

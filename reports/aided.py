@@ -2,16 +2,14 @@
 the truth?
 
 * consistency: per channel, the fleet's RMS of the true estimation error (navigation error after
-  feedback, bias
-  and scale-factor estimates minus the drawn ones) against the RMS of the filter's sigma;
+  feedback, bias and scale-factor estimates minus the drawn ones) against the RMS of the filter's
+  sigma;
 * NEES: the fleet-mean normalized estimation error squared (computed in the kernel from the full P)
-  against the
-  chi-square 99% band of a consistent filter;
+  against the chi-square 99% band of a consistent filter;
 * outages: horizontal position error through each GNSS outage against time since it began, with the
-  free-inertial
-  prediction of linear_error.propagate started from the sample covariance of the fleet's true
-  filter-state errors at the outage start (independent of the filter's own P) and the IMU's white
-  noise and scale factors.
+  free-inertial prediction of linear_error.propagate started from the sample covariance of the
+  fleet's true filter-state errors at the outage start (independent of the filter's own P) and the
+  IMU's white noise and scale factors.
 
 Pure numpy/scipy/matplotlib over the store, channel by channel (ships x epochs at a time).
 """

@@ -4,7 +4,7 @@
 For white rate noise of density N (rad/sqrt(s) or m/s/sqrt(s)) the Allan deviation is sigma(tau) =
 N/sqrt(tau)
 (slope -1/2); a rate random walk gives slope +1/2.  The overlapping estimator (IEEE Std 952, Riley
-NIST SP 1065)
+                                                    NIST SP 1065)
 works on the integrated stream theta_j = sum_{i<j} y_i / rate (N+1 points):
 
     sigma^2(tau = m/rate) = sum_{j=0}^{N-2m} (theta_{j+2m} - 2 theta_{j+m} + theta_j)^2 / (2 tau^2

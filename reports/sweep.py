@@ -7,7 +7,7 @@ value's scenario summary) keeps every ship's statistics in ships.csv; here they 
 value. Per value, over its finite ships (the report's finite mask: finite at every epoch) at the
 last epoch:
   CEP, R95        p50 and p95 of the radial position error sqrt(pos_n^2 + pos_e^2), with the
-  order-statistic CI
+                  order-statistic CI
   2DRMS           2 sqrt(mean radial^2)
   vel p50/p95     of the horizontal velocity error sqrt(vel_n^2 + vel_e^2)
   heading p50/p95 of |heading error|

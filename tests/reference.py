@@ -97,8 +97,7 @@ def rpy_dcm(roll, pitch, heading):
     return rz @ ry @ rx
 
 
-# ------------------------------------------------------------------------------------------ the
-# Earth
+# ---------------------------------------------------------------------------------------- the Earth
 def radii(lat, h):
     """(R_M + h, R_N + h): meridian and normal radii of curvature plus height."""
     w = 1.0 - E2 * np.sin(lat) ** 2

@@ -204,21 +204,18 @@ def test_gnss_bias_enters_the_fixes_and_inflated_r_is_inconsistent_when_correlat
     """A per-ship Gauss-Markov GNSS position bias (sigma 3 m, the filter told R = 2^2 + 3^2 m^2 per
     axis, white), 100 ships, 300 s:
     * correlation time 0.2 s (five times shorter than the 1 s fix interval: the fixes' errors are
-      independent, the
-      inflated R is the truth): the fleet NEES lies in the chi-square 99% band at >= 90% of the
-      epochs (measured 31 of 31, NEES / dof 0.96..1.02);
+      independent, the inflated R is the truth): the fleet NEES lies in the chi-square 99% band at
+      >= 90% of the epochs (measured 31 of 31, NEES / dof 0.96..1.02);
     * correlation time 3000 s (ten times the run): the bias is a near-constant per ship that no
-      averaging of fixes
-      removes, but the filter's position sigma shrinks as if it did: the NEES is above the band's
-      top (1.10 dof) at every epoch after the first minute (measured 7.6..20 x dof), and each ship's
-      horizontal position error at the end follows its own bias as the numpy twin of the Philox
-      draws gives it, averaged over the last 100 fixes (a velocity-aided filter averages the fixes,
-      recent ones weighted more): regression slope within 0.85..1.15 and correlation > 0.95
-      (whole-run mean, measured: 0.98 / 0.99 N, 1.01 / 0.99 E);
+      averaging of fixes removes, but the filter's position sigma shrinks as if it did: the NEES is
+      above the band's top (1.10 dof) at every epoch after the first minute (measured 7.6..20 x
+      dof), and each ship's horizontal position error at the end follows its own bias as the numpy
+      twin of the Philox draws gives it, averaged over the last 100 fixes (a velocity-aided filter
+      averages the fixes, recent ones weighted more): regression slope within 0.85..1.15 and
+      correlation > 0.95 (whole-run mean, measured: 0.98 / 0.99 N, 1.01 / 0.99 E);
     * a random walk (correlation time "inf", 0.1 m/sqrt(s) from a 1 m start) through the same twin
-      (a = 1):
-      the same (measured 1.01 / 0.99 N and E; against the whole-run mean 1.15 / 0.92: the walk moves
-      within the run and the filter forgets the early fixes); NEES 3.4..13 x dof."""
+      (a = 1): the same (measured 1.01 / 0.99 N and E; against the whole-run mean 1.15 / 0.92: the
+      walk moves within the run and the filter forgets the early fixes); NEES 3.4..13 x dof."""
     source = 'position_bias_sigma = ["3 m", "3 m", "3 m"]\nposition_bias_correlation_time = "{tau}"'
     white = gnss_cruise(source.format(tau="0.2 s"), ships=100, duration="300 s", output="10 s")
     assert white.filter.position_noise == pytest.approx((np.hypot(2, 3),) * 3)

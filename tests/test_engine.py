@@ -109,8 +109,7 @@ def shard_chunks_mtimes(run_dir, ship0: int, ship1: int) -> dict:
     }
 
 
-# ------------------------------------------------------------------------------------------- 1.
-# determinism
+# ----------------------------------------------------------------------------------- 1. determinism
 VARIANTS = {
     # name: run_fleet keyword arguments (the reference is the default plan)
     "repeat": {},
@@ -204,8 +203,8 @@ def test_different_seeds_differ(reference, det_device, tmp_path):
     assert np.array_equal(other["t"], ref["t"])
 
 
-# ------------------------------------------------------------------------------------------ 2. CPU
-# vs CUDA Tolerances after 20 s of the cruise scenario (6 ships); the test prints the measured worst
+# ----------------------------------------------------------------------------------- 2. CPU vs CUDA
+# Tolerances after 20 s of the cruise scenario (6 ships); the test prints the measured worst
 # differences (-s). Not bit-identical: the counter-based Philox words are integer arithmetic and
 # identical, but every transcendental (Box-Muller log/sqrt/sin/cos of the noise, the trajectory's
 # sin/cos, atan2/asin of the Euler angles) comes from the host libm on the CPU and from CUDA's
@@ -266,8 +265,7 @@ def test_cpu_and_cuda_agree(cuda_device, tmp_path):
         assert np.all(np.abs(cpu[name] - gpu[name]) <= 1e-12 * scale), name
 
 
-# ------------------------------------------------------------------------------- 3. fleet sensor
-# statistics
+# ----------------------------------------------------------------------- 3. fleet sensor statistics
 SENSOR_TOML = """
 [run]
 duration = "2 s"
@@ -458,8 +456,7 @@ def test_recorded_increments_apply_the_stored_constants(tmp_path):
             )
 
 
-# ----------------------------------------------------------------------------- 4. record / export
-# round trip
+# -------------------------------------------------------------------- 4. record / export round trip
 REPLAY_TOML = """
 [run]
 name = "replay-{vertical}"

@@ -6,13 +6,11 @@ force (tests/test_truth.py checks them against an independent model to 1e-12), s
 the algorithm:
 
 * `two-sample` (the seed's algorithm, unchanged): on the straight seed case its floor is the linear
-  SINS error
-  model driven by the one term of the exact body-frame velocity increment it omits (closed-loop
-  theory, below); on every track it is O(T^2).
+  SINS error model driven by the one term of the exact body-frame velocity increment it omits
+  (closed-loop theory, below); on every track it is O(T^2).
 * `high-order`: O(T^4) when dt halves (measured 16.0x), and at 2 ms it sits on the rounding floor of
-  the truth
-  itself on both seed cases, far below the targets of issue #11 (1e-10 rad, 1e-7 m/s, 1e-4 m after
-  1450 s).
+  the truth itself on both seed cases, far below the targets of issue #11 (1e-10 rad, 1e-7 m/s, 1e-4
+  m after 1450 s).
 
 The shipped seed case `seed-paper` is the paper's straight line (velocity along the course over
 ground); the literal reading of eq. 4, `seed-paper-eq4-literal`, swings the track with the hull
@@ -63,8 +61,7 @@ def error_free_errors(sc, path):
     )
 
 
-# ------------------------------------------------------------------------ 1. two-sample:
-# closed-loop theory
+# ---------------------------------------------------------------- 1. two-sample: closed-loop theory
 def two_sample_theory(sc, step=0.05):
     """Final horizontal position, velocity and attitude error of the two-sample algorithm predicted
     by theory.
@@ -144,20 +141,15 @@ def test_two_sample_straight_seed_floor_is_its_closed_loop_theory(tmp_path, dura
     assert np.all(np.abs(measured / np.array(theory) - 1.0) < 0.05), (measured, theory)
 
 
-# ------------------------------------------------------------------------------------------ 2.
-# high-order
+# ------------------------------------------------------------------------------------ 2. high-order
 # Halving dt from 20 to 10 ms divides the error by 16 (fourth order: the body-frame increments are
-# exact through
-# T^4 per update, the navigation-frame terms by Simpson's rule). Measured (CPU), ratio 20 ms / 10 ms
-# of the final
-# horizontal position, velocity and attitude error:
-#   300 s:  seed-paper 15.96, 15.99, 16.01;  seed-paper-eq4-literal 16.04, 15.99, 16.01
-#   1450 s: seed-paper 15.99, 15.98, 15.95;  seed-paper-eq4-literal 15.93, 15.95, 15.96  (40 -> 20
-# ms: 15.85-15.92)
-# (300 s at 20 ms: 2.4e-6 m, 1.7e-8 m/s, 2.1e-11 rad on both cases.) At 2 ms the truncation is below
-# the
-# rounding floor of the truth (next test), so the order is measured where the truncation dominates.
-# Asserted: 12x.
+# exact through T^4 per update, the navigation-frame terms by Simpson's rule). Measured (CPU), ratio
+# 20 ms / 10 ms of the final horizontal position, velocity and attitude error:   300 s:  seed-paper
+# 15.96, 15.99, 16.01;  seed-paper-eq4-literal 16.04, 15.99, 16.01   1450 s: seed-paper 15.99,
+# 15.98, 15.95;  seed-paper-eq4-literal 15.93, 15.95, 15.96  (40 -> 20 ms: 15.85-15.92) (300 s at 20
+# ms: 2.4e-6 m, 1.7e-8 m/s, 2.1e-11 rad on both cases.) At 2 ms the truncation is below the rounding
+# floor of the truth (next test), so the order is measured where the truncation dominates. Asserted:
+# 12x.
 @pytest.mark.parametrize("name", SEED_CASES)
 @pytest.mark.parametrize("duration", [300.0, pytest.param(1450.0, marks=pytest.mark.slow)])
 def test_high_order_error_falls_sixteenfold_when_dt_halves(tmp_path, name, duration):
@@ -243,8 +235,7 @@ def test_high_order_two_sample_floor_ratio_on_the_seed_case(tmp_path):
     assert two[0] > 1e5 * high[0] and two[1] > 1e5 * high[1] and two[2] > 1e4 * high[2], (two, high)
 
 
-# ---------------------------------------------------------------------------- 3. a turn and a
-# moored ship
+# ---------------------------------------------------------------------- 3. a turn and a moored ship
 TURN = (
     (SCENARIOS / "cruise-moderate-sea.toml")
     .read_text()
@@ -300,11 +291,11 @@ def test_turn_and_moored_floors(tmp_path, name, algorithm):
     )
 
 
-# --------------------------------------------------------------------------- 4. the high-order
-# state is exact The compensated-summation residues are part of the carried state: a high-order run
-# is bit-identical whatever the time chunking, shard size and thread count, and between the shared
-# and per-ship truth modes (on the CPU), as the two-sample runs are (tests/test_engine.py). Noisy
-# IMU (cruise, 6 ships, random phases; seed, 4 ships, shared).
+# ----------------------------------------------------------------- 4. the high-order state is exact
+# The compensated-summation residues are part of the carried state: a high-order run is
+# bit-identical whatever the time chunking, shard size and thread count, and between the shared and
+# per-ship truth modes (on the CPU), as the two-sample runs are (tests/test_engine.py). Noisy IMU
+# (cruise, 6 ships, random phases; seed, 4 ships, shared).
 @pytest.mark.parametrize(
     "variant", [{"epoch_chunk": 7}, {"epoch_chunk": 1, "shard_ships": 1, "threads": 1}]
 )

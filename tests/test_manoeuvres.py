@@ -143,8 +143,7 @@ def test_zigzag_legs_swing_the_heading_about_the_base_course():
     assert np.degrees(heading) == pytest.approx([0, 10, -10, 10, -10, 0])
 
 
-# ------------------------------------------------------------------------------------ smooth
-# transitions
+# ------------------------------------------------------------------------------- smooth transitions
 def blended_rates(sc):
     """The blended acceleration and turn rate as functions of t, written from the definition
     (quintic smoothstep over [b - T/2, b + T/2] around each boundary b where they change, over [0,

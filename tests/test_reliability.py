@@ -63,8 +63,8 @@ def edited(text: str, old: str, new: str) -> str:
     return text.replace(old, new, 1)
 
 
-# ------------------------------------------------------------------------------------ the bad-input
-# table id: (files to create {name: text}, argv (with {tmp}), names the line must hold, optional
+# ------------------------------------------------------------------------------ the bad-input table
+# id: (files to create {name: text}, argv (with {tmp}), names the line must hold, optional
 # setup(tmp))
 def _seed_with(old, new):
     return {"bad.toml": edited(SEED_TEXT, old, new)}
@@ -451,8 +451,7 @@ def test_ship_leaving_the_domain_mid_run_stops_the_run(tmp_path, capsys):
     assert meta["complete"] is False
 
 
-# ------------------------------------------------------------------------------------------- two
-# writers
+# -------------------------------------------------------------------------------------- two writers
 def test_two_runs_on_one_directory_cannot_mix(tmp_path):
     """Two `fleetins run` started a moment apart on the same --out (seeds 111 and 222): one runs,
     the other is refused with one line; run.json and every stored channel belong to the one that
@@ -619,8 +618,7 @@ def test_ctrl_c_stops_within_a_chunk_and_counts_shards(tmp_path):
     assert not list(out.rglob("*.tmp")) and not list(out.rglob("*.partial"))
 
 
-# --------------------------------------------------------------------------------------------- full
-# disk
+# ---------------------------------------------------------------------------------------- full disk
 def _enospc_on(monkeypatch, match: str):
     """Zarr's local store fails with ENOSPC on chunk keys containing `match` (the disk fills during
     a shard)."""
@@ -736,8 +734,7 @@ def test_full_disk_tmpfs_report_and_export(small_run, tmp_path, capsys):
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
-# ------------------------------------------------------------------------------------------- fleet
-# scale
+# -------------------------------------------------------------------------------------- fleet scale
 def test_shard_bookkeeping_is_linear(tmp_path):
     """done_shards is one directory listing: 20000 markers are counted in well under a second (it
     used to stat every marker once per shard)."""

@@ -181,8 +181,7 @@ def test_encounter_frequency_of_a_ship_under_way():
     assert sea.response_coefficients(np.array([omega]), np.array([math.pi]), u, ship)[0][0] > omega
 
 
-# ------------------------------------------------------------------------------------ realised
-# fleet statistics
+# ------------------------------------------------------------------------ realised fleet statistics
 def _moment_bounds(comp, n, sigmas=4.0):
     """Expected second moment of each channel over random phases and its sampling tolerance for n
     ships."""
@@ -265,8 +264,7 @@ def test_kernel_truth_over_a_fleet_matches_the_variance(tmp_path):
         assert abs((v_d**2).mean() - var_rate[5]) < tol_rate[5]
 
 
-# --------------------------------------------------------------------------------------- the spline
-# truth
+# --------------------------------------------------------------------------------- the spline truth
 def test_spline_truth_matches_the_exact_sum_within_the_hermite_bound():
     sc = sea_scenario(duration=12.0)
     comp = sea.components(sc.sea)
@@ -301,8 +299,7 @@ def test_spline_knots_are_exact_and_c2():
     assert np.max(np.abs(b["vel_ned"][:, 2] - rate[5])) < 1e-13
 
 
-# ------------------------------------------------------------------------------------- floors,
-# determinism
+# ------------------------------------------------------------------------------ floors, determinism
 @pytest.mark.parametrize(
     "algorithm, limit", [("two-sample", (2e-5, 2e-7, 1e-11)), ("high-order", (1e-8, 1e-11, 1e-14))]
 )
@@ -374,8 +371,7 @@ def test_shipped_scenario():
     assert sc.sea.knot_interval == pytest.approx(0.1)
 
 
-# --------------------------------------------------------------------------------------------- bad
-# input
+# ---------------------------------------------------------------------------------------- bad input
 NO_SEA = BASE[: BASE.index("[sea]")]
 
 

@@ -114,8 +114,7 @@ def record(sc, ships=(0,), chunk_epochs=8, truth="shared", kernel=None):
     return rec[..., :6], rec[..., 6:], fleet
 
 
-# ------------------------------------------------------------------------------------------ 1.
-# discretisation
+# -------------------------------------------------------------------------------- 1. discretisation
 def test_process_coefficients_are_the_exact_joint_law():
     """(x_{k+1}, int x) given x_k: mean (phi, c) and covariance L L^T against the Ito isometry
     integrated numerically, for h << tau, h ~ tau and h >> tau, and for the random walk."""
@@ -164,8 +163,7 @@ def test_gauss_markov_allan_peak_closed_form():
     )  # = (2 sigma^2 Tc) / T: white with N^2 = 2 sigma^2 Tc
 
 
-# ------------------------------------------------------------------------------ 2. Allan statistics
-# of the terms
+# ----------------------------------------------------------------- 2. Allan statistics of the terms
 def overlapping_avar(rate: np.ndarray, h: float, m: int) -> np.ndarray:
     """Overlapping Allan variance at cluster length m of rate samples (..., N) over sub-intervals
     h."""
@@ -307,8 +305,7 @@ bias_correlation_time = "50 s"
             assert np.all((first**2).mean(axis=0) < 1e-3 * sigma**2)
 
 
-# ----------------------------------------------------------------------- 3. calibration from a
-# rotation sequence
+# ---------------------------------------------------------- 3. calibration from a rotation sequence
 CAL_IMU = """
 [imu.gyro]
 bias = ["2 deg/h", "-1 deg/h", "0.5 deg/h"]
@@ -402,7 +399,11 @@ def test_accelerometer_misalignment_from_static_attitudes():
     side); the mean specific-force increments give (I + M) column by column."""
     imu = """
 [imu.accel]
-misalignment = [["0 urad", "500 urad", "-300 urad"], ["200 urad", "0 urad", "700 urad"], ["-400 urad", "100 urad", "0 urad"]]
+misalignment = [
+    ["0 urad", "500 urad", "-300 urad"],
+    ["200 urad", "0 urad", "700 urad"],
+    ["-400 urad", "100 urad", "0 urad"],
+]
 """
     poses = (
         ("0 deg", "0 deg"),
@@ -429,8 +430,7 @@ misalignment = [["0 urad", "500 urad", "-300 urad"], ["200 urad", "0 urad", "700
     np.testing.assert_allclose(IM - np.eye(3), np.array(sc.accel.misalignment), atol=1e-12)
 
 
-# ----------------------------------------------------------------------------------------- 4.
-# quantization
+# ---------------------------------------------------------------------------------- 4. quantization
 QUANT_IMU = """
 [imu.gyro]
 bias = "5 deg/h"
@@ -480,8 +480,7 @@ def test_quantization_counts_and_carried_residual():
     )
 
 
-# ---------------------------------------------------------------------------- 5. determinism and
-# the default path
+# -------------------------------------------------------------- 5. determinism and the default path
 FULL_IMU = """
 [imu]
 grade = "tactical"
@@ -549,8 +548,7 @@ def test_full_model_runs_are_bit_identical_for_any_shard_plan(tmp_path):
     )
 
 
-# ------------------------------------------------------------------------------------- 6. presets,
-# aliases, units
+# ----------------------------------------------------------------------- 6. presets, aliases, units
 def test_grade_presets_fill_and_yield():
     nav = scenario('[imu]\ngrade = "navigation"')
     assert nav.gyro.grade == nav.accel.grade == "navigation"
@@ -589,7 +587,11 @@ NoiseDensity = "0.01 (deg/s)/sqrt(Hz)"
 BiasInstability = "0.002 rad/s"
 bias_correlation_time = "30 s"
 RandomWalk = "1e-5 (rad/s)*sqrt(Hz)"
-AxesMisalignment = [["100 %", "0.2 %", "0 %"], ["0 %", "100 %", "-0.1 %"], ["0.05 %", "0 %", "100 %"]]
+AxesMisalignment = [
+    ["100 %", "0.2 %", "0 %"],
+    ["0 %", "100 %", "-0.1 %"],
+    ["0.05 %", "0 %", "100 %"],
+]
 AccelerationBias = ["1e-4 (rad/s)/(m/s^2)", "2e-4 (rad/s)/(m/s^2)", "0 (rad/s)/(m/s^2)"]
 Resolution = "0.001 rad/s"
 [imu.accel]
@@ -705,20 +707,30 @@ def test_bad_sensor_input_is_one_line_naming_file_and_key(tmp_path, capsys, imu,
     assert len(err) == 1 and err[0].startswith(f"error: {path}: {key}: "), err
 
 
-# ------------------------------------------------------------------------------------ 7. the linear
-# error model
+# ------------------------------------------------------------------------ 7. the linear error model
 def test_linear_model_mean_of_fixed_misalignment_g_sensitivity_and_asymmetry():
     """Noise-free ship in a rolling, pitching sea: the fleet's error against the linear model's
     mean, driven only by the fixed misalignment, g-sensitivity and asymmetry (with them removed both
     are ~0)."""
     imu = """
 [imu.gyro]
-misalignment = [["0 urad", "200 urad", "-100 urad"], ["100 urad", "0 urad", "300 urad"], ["-200 urad", "50 urad", "0 urad"]]
-g_sensitivity = [["2 deg/h/g", "0 deg/h/g", "1 deg/h/g"], ["0 deg/h/g", "-3 deg/h/g", "1.5 deg/h/g"],
-                 ["0.5 deg/h/g", "0 deg/h/g", "1 deg/h/g"]]
+misalignment = [
+    ["0 urad", "200 urad", "-100 urad"],
+    ["100 urad", "0 urad", "300 urad"],
+    ["-200 urad", "50 urad", "0 urad"],
+]
+g_sensitivity = [
+    ["2 deg/h/g", "0 deg/h/g", "1 deg/h/g"],
+    ["0 deg/h/g", "-3 deg/h/g", "1.5 deg/h/g"],
+    ["0.5 deg/h/g", "0 deg/h/g", "1 deg/h/g"],
+]
 scale_factor_asymmetry = "200 ppm"
 [imu.accel]
-misalignment = [["0 urad", "100 urad", "300 urad"], ["-200 urad", "0 urad", "-400 urad"], ["100 urad", "0 urad", "0 urad"]]
+misalignment = [
+    ["0 urad", "100 urad", "300 urad"],
+    ["-200 urad", "0 urad", "-400 urad"],
+    ["100 urad", "0 urad", "0 urad"],
+]
 scale_factor_asymmetry = "1000 ppm"
 """
     osc = (
@@ -767,7 +779,11 @@ g_sensitivity_sigma = ["0 deg/h/g", "0 deg/h/g", "2 deg/h/g"]
 bias_instability = ["0 ug", "100 ug", "0 ug"]
 bias_correlation_time = "60 s"
 random_walk = ["1.5e-4 m/s^2/sqrt(s)", "0 m/s^2/sqrt(s)", "0 m/s^2/sqrt(s)"]
-misalignment_sigma = [["0 urad", "0 urad", "150 urad"], ["0 urad", "0 urad", "0 urad"], ["0 urad", "0 urad", "0 urad"]]
+misalignment_sigma = [
+    ["0 urad", "0 urad", "150 urad"],
+    ["0 urad", "0 urad", "0 urad"],
+    ["0 urad", "0 urad", "0 urad"],
+]
 """
 # each stochastic term drives its own channel (the ship heads north: body x, y = north, east): gyro
 # x Gauss-Markov -> att_n, gyro y random walk -> att_e, gyro z g-sensitivity -> att_d, accelerometer
@@ -777,7 +793,10 @@ MC_CHANNELS = ("att_n", "att_e", "att_d", "vel_n", "vel_e", "pos_n", "pos_e")
 
 
 def _mc_check(ships, duration, dt, level):
-    osc = 'roll = [ { amplitude = "8 deg", period = "9 s" } ]\npitch = [ { amplitude = "3 deg", period = "7 s" } ]'
+    osc = (
+        'roll = [ { amplitude = "8 deg", period = "9 s" } ]\n'
+        'pitch = [ { amplitude = "3 deg", period = "7 s" } ]'
+    )
     sc = scenario(
         MC_IMU, duration=duration, dt=dt, output="10 s", ships=ships, oscillation=osc, seed=99
     )

@@ -220,8 +220,7 @@ def test_high_order_coning_is_far_below_two_sample(device, hz):
     assert abs(r3) * 100 < r2
 
 
-# ---------------------------------------------------------------------------------------------- 2.
-# sculling
+# -------------------------------------------------------------------------------------- 2. sculling
 def sculling_run(device, algorithm, hz, a_deg, B, lat_deg=36.0, T=0.002, duration=2.0, decimate=5):
     """Classical sculling: angular oscillation theta(t) = A sin Wt about body x (w_nb^b = (A W cos
     Wt, 0, 0)) in phase with a linear acceleration B sin Wt along body y.
@@ -360,8 +359,7 @@ def test_pure_translation_has_no_rectified_velocity_error(device, algorithm):
     assert np.max(np.abs(rec["v"])) < vel_bound
 
 
-# -------------------------------------------------------------------------------------------- 3.
-# stationary
+# ------------------------------------------------------------------------------------ 3. stationary
 STAT_LAT, STAT_LON, STAT_H = math.radians(36.0), math.radians(120.0), 0.0
 STAT_RPY = np.radians([5.0, -3.0, 30.0])  # roll, pitch, heading
 
@@ -489,8 +487,7 @@ def test_three_sample_is_an_alias_of_high_order():
         assert np.array_equal(a[key], b[key]), key
 
 
-# ------------------------------------------------------------------------- 4. numpy float64
-# reference update
+# ---------------------------------------------------------------- 4. numpy float64 reference update
 def reference_update(state, inc, T):
     """One two-sample strapdown update written from Savage (1998, "Strapdown inertial navigation
     integration algorithm design", parts 1-2) and Titterton & Weston (2004, ch. 11), in the
@@ -548,8 +545,7 @@ def reference_update_high_order(state, inc, T):
     independently:
 
     body frame (a, b: rate and its slope, F, G: specific force and its slope from the sub-samples):
-      phi  = dth + 7/10 d1 x d2 + 1/30 d0 x (d1 - d2)                            (Ignagni; 2/3 d1 x
-      d2 without d0)
+      phi  = dth + 7/10 d1 x d2 + 1/30 d0 x (d1 - d2) (Ignagni; 2/3 d1 x d2 without d0)
       dv_b = dv + 1/2 dth x dv + sculling(7/10, 1/30) + 1/6 dth x (dth x dv)
              + 1/6 dth x (dth x (v2 - v1)) - 1/6 (d2 - d1) x (dth x dv) - 1/24 |dth|^2 dth x dv (the
              last three: the T^4 terms of the exact series, T^4/24 [a x (a x G) - b x (a x F) -
@@ -758,8 +754,7 @@ def test_update_matches_numpy_reference(device, algorithm, updates, vertical):
     assert max(worst.values()) <= 1.0, worst
 
 
-# ------------------------------------------------------------------------------------------ 5. bad
-# inputs
+# ------------------------------------------------------------------------------------ 5. bad inputs
 def _good():
     z = np.zeros((1, 4, 3))
     return dict(

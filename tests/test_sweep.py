@@ -3,17 +3,14 @@ written in.
 
 Proven here against things the sweep code does not compute itself:
 - every ship of a swept run equals, bit for bit, the same ship id of a separate run of its value's
-  scenario written
-  out by hand (no [sweep]), for a motion sweep (each block its own shared truth), a grade sweep (the
-  blocks run different kernels and draw different sensor terms) and two zipped keys; with shards
-  that cross the block boundaries;
+  scenario written out by hand (no [sweep]), for a motion sweep (each block its own shared truth), a
+  grade sweep (the blocks run different kernels and draw different sensor terms) and two zipped
+  keys; with shards that cross the block boundaries;
 - the same bits whatever the shards and time chunks;
 - the report's sweep.csv equals statistics computed here from the stored final errors, and each
-  value's linear
-  theory equals that of the separate run of the value;
+  value's linear theory equals that of the separate run of the value;
 - bad input (unknown key, a value that fails validation, no values, ships that do not split): one
-  line naming the
-  key, exit status 2.
+  line naming the key, exit status 2.
 """
 
 from __future__ import annotations

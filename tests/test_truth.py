@@ -7,13 +7,11 @@ state, the ship's drawn phase offsets) and shares no formula with the kernel:
   * body rate w_nb^b = 2 vec(q* (x) dq/dt) with dq/dt by complex-step differentiation of q(t)
     (not the Euler-rate formula, seed eq. 6);
   * velocity V^n(t) from the velocity model ("body": C_b^n (u + surge', sway', heave'), seed eq. 4;
-    "course":
-    Rz(course) (u + surge', sway', heave')), its derivative by complex step;
+    "course": Rz(course) (u + surge', sway', heave')), its derivative by complex step;
   * position by scipy DOP853 (rtol 1e-13) of d(lat, lon, h)/dt = (v_N/(R_M+h), v_E/((R_N+h) cos
     lat), -v_D);
   * w_ib^b = w_nb^b + C_n^b (w_ie^n + w_en^n), f^b = C_n^b (dV/dt + (2 w_ie + w_en) x V - g^n),
-    integrated over
-    each sub-interval by 16-point Gauss-Legendre.
+    integrated over each sub-interval by 16-point Gauss-Legendre.
 """
 
 import math
@@ -38,15 +36,13 @@ E_WGS = math.sqrt(E2)
 CSTEP = 1e-20  # complex-step size (s): derivative exact to rounding, no cancellation
 
 
-# ------------------------------------------------------------------------------ algebra
-# (complex-step safe)
+# ---------------------------------------------------------------------- algebra (complex-step safe)
 
 
 GL16_X, GL16_W = np.polynomial.legendre.leggauss(16)
 
 
-# --------------------------------------------------------------------------------- the independent
-# model
+# ---------------------------------------------------------------------------- the independent model
 class IndependentTruth:
     """Truth of one ship from the Scenario fields, valid inside the first motion segment."""
 
@@ -247,14 +243,11 @@ def sample_indices(n, count=300, seed=7):
     return np.unique(np.concatenate([[0, 1, 2, n // 2, n - 2, n - 1], rng.integers(0, n, count)]))
 
 
-# -------------------------------------------------------------------- 1. increments vs analytic
-# integrals
+# -------------------------------------------------------------- 1. increments vs analytic integrals
 # Measured (CPU), 300+ sub-intervals spread over the run, per-sample relative error |d - d_ref| /
-# |d_ref|:
-#   dtheta: seed 5.6e-14, seed eq4-literal 5.6e-14, cruise 1.3e-14, moored 3.3e-14;
-#   dv:     seed 1.3e-15, seed eq4-literal 1.7e-14, cruise 1.1e-15, moored 1.4e-15
-# (the Lobatto quadrature of the kernel and the Gauss-Legendre here agree to rounding). Asserted:
-# 1e-12.
+# |d_ref|:   dtheta: seed 5.6e-14, seed eq4-literal 5.6e-14, cruise 1.3e-14, moored 3.3e-14;   dv:
+# seed 1.3e-15, seed eq4-literal 1.7e-14, cruise 1.1e-15, moored 1.4e-15 (the Lobatto quadrature of
+# the kernel and the Gauss-Legendre here agree to rounding). Asserted: 1e-12.
 @pytest.mark.parametrize("key", list(CASES))
 def test_recorded_increments_equal_independent_integrals(runs, key):
     sc, run, model = runs[key]
@@ -304,11 +297,11 @@ def test_profile_equals_independent_truth(runs, key):
     assert np.max(np.linalg.norm(p["f_b"] - f_b, axis=1) / np.linalg.norm(f_b, axis=1)) < 1e-11
 
 
-# ----------------------------------------------------------------------------------------- 2.
-# position truth Stored truth lat/lon/h at the 1 s epochs against DOP853 (rtol 1e-13) of the
-# position rates with the independent V^n(t). Measured (CPU): horizontal 0.0 m (the same rounded
-# latitudes/longitudes), height 6.4e-13 m (seed eq4-literal, 60 s, up to 100 m/s, climbing and
-# diving); the straight seed case, cruise and moored the same or lower. Asserted: 1e-6 m.
+# -------------------------------------------------------------------------------- 2. position truth
+# Stored truth lat/lon/h at the 1 s epochs against DOP853 (rtol 1e-13) of the position rates with
+# the independent V^n(t). Measured (CPU): horizontal 0.0 m (the same rounded latitudes/longitudes),
+# height 6.4e-13 m (seed eq4-literal, 60 s, up to 100 m/s, climbing and diving); the straight seed
+# case, cruise and moored the same or lower. Asserted: 1e-6 m.
 @pytest.mark.parametrize("key", list(CASES))
 def test_stored_position_truth_equals_ode_integration(runs, key):
     sc, run, model = runs[key]
@@ -401,8 +394,7 @@ def test_constant_course_truth_is_the_rhumb_line(truth_device, tmp_path):
     )
 
 
-# ------------------------------------------------------------------------ 3. error-free floors
-# (fused kernel)
+# -------------------------------------------------------------- 3. error-free floors (fused kernel)
 def final_errors(run):
     e = run.error
     pos = np.hypot(e["pos_n"][0], e["pos_e"][0])

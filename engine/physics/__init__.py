@@ -8,10 +8,8 @@ alike.
 - `philox`: Philox4x32-10 and the random-number domains, bit-identical to the kernels' generator;
 - `linear_error`: the linear SINS error model and its covariance propagation along a truth profile;
 - `choices`: the closed choices (strapdown algorithm, vertical channel, velocity model) as IntEnums
-  used by
-  scenario validation, the kernels and the replay;
+  used by scenario validation, the kernels and the replay;
 - `channels`: the output channel table (kernel buffer rows, store names, units);
 - `sensor_model`: which datasheet terms a sensor triad uses, and the exact discrete coefficients of
-  its
-  Gauss-Markov and random-walk bias states.
+  its Gauss-Markov and random-walk bias states.
 """

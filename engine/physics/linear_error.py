@@ -25,7 +25,7 @@ truth)::
     dv'   =  f^n x phi + C df^b - (2 w_ie + w_en) x dv + v x (2 dw_ie + dw_en) + (0, 0, dg_D)
     dL'   =  dv_N/(R_M+h) - v_N (R_M' dL + dh)/(R_M+h)^2
     dlam' =  dv_E/((R_N+h) cos L) + v_E tan L sec L dL/(R_N+h) - v_E (R_N' dL + dh)/((R_N+h)^2 cos
-    L)
+             L)
     dh'   = -dv_D
 
 with R' = dR/dL,  w_ie = W (cos L, 0, -sin L),  dw_ie = W (-sin L, 0, -cos L) dL,
@@ -50,20 +50,20 @@ the transition
 matrix is expm(F dt) and the process noise Q_d comes from Van Loan's method on the 9
 navigation-error states (the
 augmented constants carry no noise).  The covariance propagates the random parts (``*_sigma`` and
-the white noise),
+                                      the white noise),
 the mean propagates the fixed ``gyro_bias``/``accel_bias``/``gyro_scale``/``accel_scale`` parts.
 
 Full sensor model (kernels/imu.py), as states appended after the 21 when a scenario uses the term:
 
     gyro_gm, accel_gm (3 each)    first-order Gauss-Markov biases: b' = -b/tau + w, PSD 2
-    sigma^2/tau, P0 = sigma^2
-                                  (stationary start) or 0 (zero start); they enter like eps / nabla
+                                  sigma^2/tau, P0 = sigma^2 (stationary start) or 0 (zero start);
+                                  they enter like eps / nabla
     gyro_rw, accel_rw (3 each)    random walks: b' = w, PSD K^2, P0 = 0
     gyro_asym, accel_asym (3)     scale-factor asymmetry a: dw = diag(|w_ib^b|) a/2, df =
-    diag(|f^b|) a/2 (random
-                                  constants; linear in a, with the instantaneous |w|, |f|)
+                                  diag(|f^b|) a/2 (random constants; linear in a, with the
+                                  instantaneous |w|, |f|)
     gyro_mis, accel_mis (9)       misalignment M (row-major): dw = M w_ib^b, df = M f^b (random
-    constants)
+                                  constants)
     gyro_gsens (9)                g-sensitivity G: dw = G f^b (random constants)
 
 The Gauss-Markov and random-walk states carry process noise, so Van Loan's Q_d is computed over the

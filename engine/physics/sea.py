@@ -5,36 +5,30 @@ Conventions
 -----------
 - Wave frequency omega (rad/s) in deep water, wave number k = omega^2 / g (g = standard gravity).
 - Relative heading beta: the angle from the ship's bow to the direction the waves travel *towards*,
-  positive to
-  starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the port beam),
-  180 deg head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics and Motion
-  Control, 2011, ch. 8).
+  positive to starboard: beta = 0 following seas, 90 deg waves travelling to starboard (a sea on the
+  port beam), 180 deg head seas (the convention of Fossen, Handbook of Marine Craft Hydrodynamics
+  and Motion Control, 2011, ch. 8).
 - Encounter frequency (Fossen 2011, ch. 8; Lloyd, Seakeeping: Ship Behaviour in Rough Weather,
-  1989):
-  omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a
-  following sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored,
-  which the formulas below carry by the sign sigma = sign(omega_e).
+  1989): omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e
+  < 0 (a following sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase
+  mirrored, which the formulas below carry by the sign sigma = sign(omega_e).
 - Wave elevation at the ship's reference point, component j of ship s: zeta_j(t) = a_j cos(Omega_j t
-  + phi_sj),
-  Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE).
-  One phase per (ship, wave component): the six degrees of freedom respond coherently to the same
-  waves.
+  + phi_sj), Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain
+  DOMAIN_SEA_PHASE). One phase per (ship, wave component): the six degrees of freedom respond
+  coherently to the same waves.
 - The motion channels are those of the scenario's [oscillation]: roll, pitch, yaw (rad; FRD body
-  axes, roll
-  positive starboard down, pitch bow up, yaw bow to starboard) and surge, sway, heave (m; forward,
-  starboard, down).
+  axes, roll positive starboard down, pitch bow up, yaw bow to starboard) and surge, sway, heave (m;
+  forward, starboard, down).
 
 Spectra (single-sided, in omega)
 --------------------------------
 - "pierson-moskowitz": the two-parameter ITTC / Bretschneider form in (Hs, Tp), DNV-RP-C205 (2010)
-  sec. 3.5.5:
-  S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is Hs^2 / 16
-  exactly.
+  sec. 3.5.5: S(w) = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4), wp = 2 pi / Tp; its zeroth moment is
+  Hs^2 / 16 exactly.
 - "jonswap": DNV-RP-C205 (2010) sec. 3.5.5, S_J(w) = A S_PM(w) gamma^exp(-(w - wp)^2 / (2 sigma^2
-  wp^2)), sigma
-  0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP
-  value). A is computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is
-  within 1 % of it).
+  wp^2)), sigma 0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean
+  JONSWAP value). A is computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln
+  gamma is within 1 % of it).
 Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond,
 1.25 (1/50)^4 = 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each
 component at its bin's energy centroid (the first spectral moment of the bin over its m0), amplitude
@@ -77,16 +71,14 @@ length, over its long-wave value; H(0) = P(0) = 1):
 - heave (down):  -kappa H(q) a cos(Omega t + phi)
 - pitch:          sigma kappa k_x P(q) a sin(Omega t + phi)
 - surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...) (the
-water-particle
-                  displacement of the wave, a sin along its travel, averaged over the length; a body
-                  small against the wavelength follows the particles)
+                  water-particle displacement of the wave, a sin along its travel, averaged over the
+                  length; a body small against the wavelength follows the particles)
 - yaw:           -kappa k_x P(q) sin(beta) a cos(Omega t + phi) (the same length fit applied to the
-sway
+                 sway
                   displacement along the hull)
 - roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989, ch.
-  10;
-  Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma kappa
-  k_y P(k_y B/2) a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope
+  10; Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma
+  kappa k_y P(k_y B/2) a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope
   coefficient 1), so H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega), w_n = 2 pi /
   roll_period.
 Heave and pitch carry no resonance here: their natural periods (about 5-6 s for a 120 m hull) lie

@@ -8,8 +8,8 @@ or random walk b' = w with density K) and its integral I = int x dt satisfy, giv
     x_{k+1} = phi x_k + e1,   I_k = c x_k + e2,   (e1, e2) ~ N(0, S),
 
     Gauss-Markov (u = h/tau, phi = exp(-u)):  c = tau (1 - phi),
-        S11 = sigma^2 (1 - phi^2),  S12 = sigma^2 tau (1 - phi)^2,  S22 = 2 sigma^2 tau^2 (u - 2 (1
-        - phi) + (1 - phi^2)/2)
+        S11 = sigma^2 (1 - phi^2),  S12 = sigma^2 tau (1 - phi)^2, S22 = 2 sigma^2 tau^2 (u - 2 (1 -
+                                    phi) + (1 - phi^2)/2)
     random walk:  phi = 1, c = h,  S11 = K^2 h,  S12 = K^2 h^2 / 2,  S22 = K^2 h^3 / 3.
 
 (From the noise parts e1 = int_0^h e^{-(h-s)/tau} q dW(s), e2 = int_0^h tau (1 - e^{-(h-s)/tau}) q
