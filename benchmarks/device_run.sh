@@ -2,7 +2,7 @@
 # Second (and later) of the device calls: assemble Warp from the carried parts, then run the CUDA checks, the
 # benchmarks and Nsight Compute. On the device machine (repo root), after a first call that left /tmp/so_aa:
 #   STAGE=check,lean,bench bash benchmarks/device_run.sh
-# Stages, in this order: compile check lean bench ncu test cudatest million split variants full (STAGE=all runs every
+# Stages, in this order: compile coldbuild aotload check lean bench ncu test cudatest million split variants full (STAGE=all runs every
 # one). Put compile first in every first call of a machine: a cold CUDA compile of the kernels outlasts the other
 # stages' time limits (2026-12-15 15:38 UTC: check, bench and cudatest each timed out compiling, nothing measured).
 # A later call on the same warm machine needs no carry: /tmp/site and the kernel cache are still there.
@@ -37,6 +37,14 @@ run_stage() { [ "$STAGE" = all ] || [[ ",$STAGE," == *",$1,"* ]]; }
 if run_stage compile; then   # every kernel module into the cache, 8 at a time (benchmarks/gpu_precompile.py)
   timeout ${T_COMPILE:-420} python3 benchmarks/gpu_precompile.py --jobs ${COMPILE_JOBS:-8} 2>&1 \
     | grep -v "^Module\|^Warp\|^   " | tee "$OUT/compile.log"; stamp compile done
+fi
+if run_stage coldbuild; then   # where a cold build spends its time, per module (benchmarks/cuda_build.py)
+  timeout ${T_COLDBUILD:-540} python3 benchmarks/cuda_build.py stages --device cuda:0 --jobs ${COMPILE_JOBS:-16} \
+    ${COLDBUILD_ARGS:-} 2>&1 | grep -v "^Module\|^Warp\|^   " | tee "$OUT/coldbuild.log"; stamp coldbuild done
+fi
+if run_stage aotload; then   # the CUBINs built without a GPU (cuda_build.py aot --cache .warp-aot), loaded
+  timeout ${T_AOTLOAD:-120} python3 benchmarks/cuda_build.py load --device cuda:0 --cache .warp-aot --jobs 4 \
+    2>&1 | grep -v "^Module\|^Warp\|^   " | tee "$OUT/aotload.log"; stamp aotload done
 fi
 if run_stage check; then   # CPU vs CUDA, chunking invariance on CUDA, kernel-only rates
   timeout ${T_CHECK:-150} python3 benchmarks/gpu_check.py 2>&1 | tee "$OUT/gpu_check.log"; stamp check done
