@@ -263,6 +263,23 @@ def test_bad_track_scenario_names_the_key(case, text, key, tmp_path):
     assert f"{path}: {key}:" in msg, msg
 
 
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_track_with_a_byte_order_mark_reads_as_without(newline, tmp_path):
+    """What a spreadsheet saves as "CSV UTF-8": a BOM before the header, CRLF or LF line ends."""
+    plain = tmp_path / "plain"
+    excel = tmp_path / "excel"
+    for where, data in (
+        (plain, ("\n".join(GOOD_ROWS) + "\n").encode()),
+        (excel, b"\xef\xbb\xbf" + (newline.join(GOOD_ROWS) + newline).encode()),
+    ):
+        where.mkdir()
+        (where / "track.csv").write_bytes(data)
+        (where / "s.toml").write_text(TRACK_SCENARIO.format(duration=30, file="track.csv"))
+    a, b = load_scenario(plain / "s.toml").track, load_scenario(excel / "s.toml").track
+    assert (a.t, a.lat, a.lon, a.heading) == (b.t, b.lat, b.lon, b.heading)
+    assert len(b.t) == len(GOOD_ROWS) - 1 and b.lat[-1] == pytest.approx(math.radians(55.0028))
+
+
 def test_duration_override_beyond_the_track_is_refused():
     with pytest.raises(ScenarioError) as err:
         voyage(duration=60.0).with_overrides(duration=3600.0)

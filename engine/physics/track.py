@@ -53,7 +53,10 @@ class TrackError(Exception):
 
 
 def read_track_csv(text: str, max_speed: float) -> dict[str, np.ndarray]:
-    """Columns of a track file (header line, then one row per point; '#' starts a comment line)."""
+    """Columns of a track file (header line, then one row per point; '#' starts a comment line).
+    A leading UTF-8 byte-order mark (what spreadsheet programs write) is not part of the header;
+    lines may end in CRLF."""
+    text = text.removeprefix("\ufeff")
     lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)]
     lines = [(n, line) for n, line in lines if line and not line.startswith("#")]
     if not lines:
