@@ -35,11 +35,16 @@ class Outage:
     start_within, the duration fixed or uniform in duration_within; engine/parameters.py
     draw_outages). start and stop are then the envelope of every ship's window."""
 
-    start: float  # s
-    stop: float  # s (exclusive)
-    start_within: tuple[float, float] | None = None  # s, drawn start: uniform in [lo, hi]
-    duration: float = 0.0  # s, fixed duration of a drawn window
-    duration_within: tuple[float, float] | None = None  # s, drawn duration: uniform in [lo, hi]
+    start: float
+    """start of the window, s"""
+    stop: float
+    """end of the window (exclusive), s"""
+    start_within: tuple[float, float] | None = None
+    """s, drawn start: uniform in [lo, hi]"""
+    duration: float = 0.0
+    """s, fixed duration of a drawn window"""
+    duration_within: tuple[float, float] | None = None
+    """s, drawn duration: uniform in [lo, hi]"""
 
 
 @dataclass(frozen=True)
@@ -49,28 +54,42 @@ class Aiding:
     heading reference."""
 
     kind: str
-    interval: float  # s between fixes
-    every: int  # updates between fixes
-    position_noise: tuple[float, float, float]  # GNSS: 1-sigma N, E, D, m (0: not measured)
-    velocity_noise: tuple[float, float, float]  # GNSS: north, east, down; log / DVL: body axes, m/s
-    measure_position: bool  # GNSS position / velocity measured
+    interval: float
+    """s between fixes"""
+    every: int
+    """updates between fixes"""
+    position_noise: tuple[float, float, float]
+    """GNSS: 1-sigma N, E, D, m (0: not measured)"""
+    velocity_noise: tuple[float, float, float]
+    """GNSS: north, east, down; log / DVL: body axes, m/s"""
+    measure_position: bool
+    """GNSS position / velocity measured"""
     measure_velocity: bool
-    start: float  # s, first fix at or after it
-    stop: float  # s, last fix at or before it
+    start: float
+    """s, first fix at or after it"""
+    stop: float
+    """s, last fix at or before it"""
     outages: tuple[Outage, ...]
-    axes: int = 0  # log / DVL: 1 forward, 3 forward, starboard, down
-    scale_factor_sigma: float = 0.0  # log / DVL: 1-sigma of the per-ship scale-factor error
-    misalignment_sigma: float = 0.0  # log / DVL: 1-sigma of the per-ship misalignment per axis, rad
-    # log / DVL / GNSS antenna from the IMU, body axes, m
+    axes: int = 0
+    """log / DVL: 1 forward, 3 forward, starboard, down"""
+    scale_factor_sigma: float = 0.0
+    """log / DVL: 1-sigma of the per-ship scale-factor error"""
+    misalignment_sigma: float = 0.0
+    """log / DVL: 1-sigma of the per-ship misalignment per axis, rad"""
     lever_arm: tuple[float, float, float] = ZERO3
-    depth_noise: float = 0.0  # depth: 1-sigma, m
-    # GNSS: 1-sigma of the bias at t = 0, m
+    """log / DVL / GNSS antenna from the IMU, body axes, m"""
+    depth_noise: float = 0.0
+    """depth: 1-sigma, m"""
     position_bias_sigma: tuple[float, float, float] = ZERO3
-    # GNSS: s of the Gauss-Markov bias (0: a random walk, "inf")
+    """GNSS: 1-sigma of the bias at t = 0, m"""
     position_bias_correlation_time: float = 0.0
-    position_bias_random_walk: tuple[float, float, float] = ZERO3  # GNSS: m/sqrt(s) (random walk)
-    heading_noise: float = 0.0  # heading: 1-sigma of the white noise, rad
-    heading_bias_sigma: float = 0.0  # heading: 1-sigma of the per-ship constant bias, rad
+    """GNSS: s of the Gauss-Markov bias (0: a random walk, "inf")"""
+    position_bias_random_walk: tuple[float, float, float] = ZERO3
+    """GNSS: m/sqrt(s) (random walk)"""
+    heading_noise: float = 0.0
+    """heading: 1-sigma of the white noise, rad"""
+    heading_bias_sigma: float = 0.0
+    """heading: 1-sigma of the per-ship constant bias, rad"""
 
     @property
     def position_bias(self) -> bool:

@@ -23,13 +23,20 @@ class DampingSpec:
     """Classical marine damping (kernels/damping.py): a velocity-damped Schuler loop with the log /
     DVL velocity and a damped vertical channel with the depth sensor, instead of a Kalman filter."""
 
-    horizontal: bool  # Schuler damping on (outside the `off` windows)
-    damping_ratio: float  # zeta of the damped Schuler loop
-    frequency_ratio: float  # its natural frequency over the Schuler frequency
-    off: tuple[Outage, ...]  # windows with the horizontal damping off
-    vertical: bool  # vertical channel damping on
-    vertical_time_constant: float  # s, tau of the vertical loop's multiple root
-    vertical_order: int  # 2 or 3
+    horizontal: bool
+    """Schuler damping on (outside the `off` windows)"""
+    damping_ratio: float
+    """zeta of the damped Schuler loop"""
+    frequency_ratio: float
+    """its natural frequency over the Schuler frequency"""
+    off: tuple[Outage, ...]
+    """windows with the horizontal damping off"""
+    vertical: bool
+    """vertical channel damping on"""
+    vertical_time_constant: float
+    """s, tau of the vertical loop's multiple root"""
+    vertical_order: int
+    """2 or 3"""
 
 
 WINDOW = k.tables(

@@ -85,20 +85,23 @@ class Scenario:
     segments: tuple[Segment, ...]
     gyro: SensorSpec
     accel: SensorSpec
-    # a [sweep]: the fields above are then those of its first value, and `sweep.scenarios` holds
-    # every value's
     sweep: Sweep | None = None
-    transition: float = 0.0  # s, smooth joins of the segments (0: steps)
+    """a [sweep]: the fields above are then those of its first value, and `sweep.scenarios`
+    holds every value's"""
+    transition: float = 0.0
+    """s, smooth joins of the segments (0: steps)"""
     track: Track | None = None
-    lever_arm: tuple[float, float, float] = k.ZERO3  # m, IMU from the centre of rotation, body
-    sea: Any = None  # engine.physics.sea.SeaSpec of the [sea] table, or None
+    lever_arm: tuple[float, float, float] = k.ZERO3
+    """m, IMU from the centre of rotation, body"""
+    sea: Any = None
+    """engine.physics.sea.SeaSpec of the [sea] table, or None"""
     initial_error: InitialError | None = None
     aiding: tuple[Aiding, ...] = ()
     filter: FilterSpec | None = None
     alignment: Alignment | None = None
     damping: DampingSpec | None = None
-    # (key, message): legal but questionable (one stderr line each)
     warnings: tuple[tuple[str, str], ...] = ()
+    """(key, message): legal but questionable (one stderr line each)"""
 
     def with_overrides(self, *, ships=None, seed=None, duration=None) -> Scenario:
         """Copy with command-line style overrides, validated like the file values."""

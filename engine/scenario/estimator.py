@@ -22,9 +22,12 @@ _STATE_COUNT = {"gyro": 3, "accel": 3, "log": 1, "log_misalignment": 3}
 class InitialError:
     """1-sigma per axis of each ship's INS initialisation error, drawn from DOMAIN_INITIAL_ERROR."""
 
-    attitude: tuple[float, float, float]  # phi about north, east, down, rad
-    velocity: tuple[float, float, float]  # north, east, down, m/s
-    position: tuple[float, float, float]  # north, east, down, m
+    attitude: tuple[float, float, float]
+    """phi about north, east, down, rad"""
+    velocity: tuple[float, float, float]
+    """north, east, down, m/s"""
+    position: tuple[float, float, float]
+    """north, east, down, m"""
 
 
 @dataclass(frozen=True)
@@ -33,31 +36,48 @@ class FilterSpec:
     mis-tuned)."""
 
     states: int
-    interval: float  # s between covariance propagations
-    every: int  # updates between covariance propagations
-    gyro_noise: tuple[float, float, float]  # assumed angle random walk, rad/sqrt(s)
-    accel_noise: tuple[float, float, float]  # assumed velocity random walk, m/s/sqrt(s)
-    gyro_bias_sigma: tuple[float, float, float]  # initial 1-sigma of the gyro bias, rad/s
-    accel_bias_sigma: tuple[float, float, float]  # initial 1-sigma of the accelerometer bias, m/s^2
-    # assumed rate random walk of the gyro bias, rad/s/sqrt(s)
+    interval: float
+    """s between covariance propagations"""
+    every: int
+    """updates between covariance propagations"""
+    gyro_noise: tuple[float, float, float]
+    """assumed angle random walk, rad/sqrt(s)"""
+    accel_noise: tuple[float, float, float]
+    """assumed velocity random walk, m/s/sqrt(s)"""
+    gyro_bias_sigma: tuple[float, float, float]
+    """initial 1-sigma of the gyro bias, rad/s"""
+    accel_bias_sigma: tuple[float, float, float]
+    """initial 1-sigma of the accelerometer bias, m/s^2"""
     gyro_bias_drift: tuple[float, float, float]
-    # assumed random walk of the accelerometer bias, m/s^2/sqrt(s)
+    """assumed rate random walk of the gyro bias, rad/s/sqrt(s)"""
     accel_bias_drift: tuple[float, float, float]
-    attitude_sigma: tuple[float, float, float]  # initial 1-sigma of phi (N, E, D), rad
-    velocity_sigma: tuple[float, float, float]  # initial 1-sigma of the velocity error, m/s
-    position_sigma: tuple[float, float, float]  # initial 1-sigma of the position error (N, E, D), m
-    position_noise: tuple[float, float, float]  # assumed GNSS position noise, m
-    velocity_noise: tuple[float, float, float]  # assumed GNSS velocity noise, m/s
-    body_velocity_noise: tuple[float, float, float] = ZERO3  # assumed log / DVL noise, body, m/s
-    depth_noise: float = 0.0  # assumed depth noise, m
-    gnss_lever_arm: tuple[float, float, float] = ZERO3  # assumed GNSS antenna lever arm, body, m
-    heading_noise: float = 0.0  # assumed heading-reference noise, rad
-    # optional states (SCALE_FACTOR_STATES order): gyro, accel, log
+    """assumed random walk of the accelerometer bias, m/s^2/sqrt(s)"""
+    attitude_sigma: tuple[float, float, float]
+    """initial 1-sigma of phi (N, E, D), rad"""
+    velocity_sigma: tuple[float, float, float]
+    """initial 1-sigma of the velocity error, m/s"""
+    position_sigma: tuple[float, float, float]
+    """initial 1-sigma of the position error (N, E, D), m"""
+    position_noise: tuple[float, float, float]
+    """assumed GNSS position noise, m"""
+    velocity_noise: tuple[float, float, float]
+    """assumed GNSS velocity noise, m/s"""
+    body_velocity_noise: tuple[float, float, float] = ZERO3
+    """assumed log / DVL noise, body, m/s"""
+    depth_noise: float = 0.0
+    """assumed depth noise, m"""
+    gnss_lever_arm: tuple[float, float, float] = ZERO3
+    """assumed GNSS antenna lever arm, body, m"""
+    heading_noise: float = 0.0
+    """assumed heading-reference noise, rad"""
     scale_factor_states: tuple[str, ...] = ()
-    gyro_scale_factor_sigma: tuple[float, float, float] = ZERO3  # their initial 1-sigma (ratio)
+    """optional states (SCALE_FACTOR_STATES order): gyro, accel, log"""
+    gyro_scale_factor_sigma: tuple[float, float, float] = ZERO3
+    """their initial 1-sigma (ratio)"""
     accel_scale_factor_sigma: tuple[float, float, float] = ZERO3
     log_scale_factor_sigma: float = 0.0
-    log_misalignment_sigma: float = 0.0  # rad, per axis
+    log_misalignment_sigma: float = 0.0
+    """rad, per axis"""
 
     @property
     def n_states(self) -> int:

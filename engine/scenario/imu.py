@@ -54,26 +54,36 @@ class SensorSpec:
     Triads are per axis; matrices are 3x3 (row: sensor axis, column: body axis). ``*_sigma`` fields
     are the 1-sigma of each ship's random constant, added to the fixed part."""
 
-    bias: tuple[float, float, float]  # rad/s or m/s^2
-    bias_sigma: tuple[float, float, float]  # per-ship random constant, added to bias
-    scale_factor: tuple[float, float, float]  # dimensionless
+    bias: tuple[float, float, float]
+    """constant bias, fixed part, rad/s (gyro) or m/s^2 (accelerometer)"""
+    bias_sigma: tuple[float, float, float]
+    """per-ship random constant, added to bias"""
+    scale_factor: tuple[float, float, float]
+    """scale-factor error, fixed part, dimensionless"""
     scale_factor_sigma: tuple[float, float, float]
-    noise_density: tuple[float, float, float]  # rad/sqrt(s) or m/s/sqrt(s)
-    # stationary sigma of the Gauss-Markov bias, rad/s, m/s^2
+    noise_density: tuple[float, float, float]
+    """white-noise density, rad/sqrt(s) (angle random walk) or m/s/sqrt(s) (velocity random walk)"""
     bias_instability: tuple[float, float, float] = ZERO3
-    bias_correlation_time: tuple[float, float, float] = ZERO3  # s (0 where bias_instability is 0)
-    bias_instability_start: str = "stationary"  # Gauss-Markov state at t = 0: N(0, sigma^2) or 0
-    # rate / acceleration random walk, rad/s/sqrt(s), m/s^2/sqrt(s)
+    """stationary sigma of the Gauss-Markov bias, rad/s, m/s^2"""
+    bias_correlation_time: tuple[float, float, float] = ZERO3
+    """s (0 where bias_instability is 0)"""
+    bias_instability_start: str = "stationary"
+    """Gauss-Markov state at t = 0: N(0, sigma^2) or 0"""
     random_walk: tuple[float, float, float] = ZERO3
-    scale_factor_asymmetry: tuple[float, float, float] = ZERO3  # (K+ - K-) / K, dimensionless
+    """rate / acceleration random walk, rad/s/sqrt(s), m/s^2/sqrt(s)"""
+    scale_factor_asymmetry: tuple[float, float, float] = ZERO3
+    """(K+ - K-) / K, dimensionless"""
     scale_factor_asymmetry_sigma: tuple[float, float, float] = ZERO3
-    misalignment: tuple = ZERO33  # small-angle matrix M: sensed = (I + M) true, rad
+    misalignment: tuple = ZERO33
+    """small-angle matrix M: sensed = (I + M) true, rad"""
     misalignment_sigma: tuple = ZERO33
-    # LSB of an output increment, rad or m/s (0: not quantized)
     resolution: tuple[float, float, float] = ZERO3
-    g_sensitivity: tuple = ZERO33  # gyro rate bias per specific force, rad/s per m/s^2 (gyro only)
+    """LSB of an output increment, rad or m/s (0: not quantized)"""
+    g_sensitivity: tuple = ZERO33
+    """gyro rate bias per specific force, rad/s per m/s^2 (gyro only)"""
     g_sensitivity_sigma: tuple = ZERO33
-    grade: str = ""  # the preset that filled the terms not written in the table ("" for none)
+    grade: str = ""
+    """the preset that filled the terms not written in the table ("" for none)"""
 
     @classmethod
     def zero(cls) -> SensorSpec:

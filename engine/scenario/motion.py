@@ -37,10 +37,16 @@ _SEGMENT_EXTRAS = {  # optional keys allowed beside kind and duration
 
 @dataclass(frozen=True)
 class Segment:
+    """One piece of the mean motion: constant along-track acceleration and turn rate."""
+
     kind: str
-    duration: float  # s
-    acceleration: float  # m/s^2, along the track
-    turn_rate: float  # rad/s, course change rate
+    """one of SEGMENT_KINDS (a zig-zag is several "zigzag" segments)"""
+    duration: float
+    """length of the segment, s"""
+    acceleration: float
+    """m/s^2, along the track"""
+    turn_rate: float
+    """rad/s, course change rate"""
 
 
 SEGMENT = k.tables(

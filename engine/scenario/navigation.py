@@ -59,12 +59,18 @@ class Alignment:
     filter at the mooring (zero velocity, known position) until `duration`; navigation goes on from
     its result."""
 
-    duration: float  # s, end of the fine alignment
-    coarse: float  # s, end of the coarse alignment
-    velocity_noise: tuple[float, float, float]  # assumed 1-sigma of the zero-velocity fix, m/s
-    position_noise: tuple[float, float, float]  # assumed 1-sigma of the known-position fix, m
-    level_sigma: float  # assumed 1-sigma of the coarse level error, rad
-    heading_sigma: float  # assumed 1-sigma of the coarse heading error, rad
+    duration: float
+    """s, end of the fine alignment"""
+    coarse: float
+    """s, end of the coarse alignment"""
+    velocity_noise: tuple[float, float, float]
+    """assumed 1-sigma of the zero-velocity fix, m/s"""
+    position_noise: tuple[float, float, float]
+    """assumed 1-sigma of the known-position fix, m"""
+    level_sigma: float
+    """assumed 1-sigma of the coarse level error, rad"""
+    heading_sigma: float
+    """assumed 1-sigma of the coarse heading error, rad"""
 
 
 ALIGNMENT = k.table(

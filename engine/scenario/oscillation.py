@@ -29,9 +29,14 @@ _CHANNEL = {
 
 @dataclass(frozen=True)
 class Sinusoid:
-    amplitude: float  # rad or m
-    omega: float  # rad/s
-    phase: float  # rad
+    """One term A cos(omega t + phase) of an oscillation channel."""
+
+    amplitude: float
+    """A, rad (angular channels) or m (linear channels)"""
+    omega: float
+    """angular frequency, rad/s"""
+    phase: float
+    """phase at t = 0, rad"""
 
 
 def _channel(name: str) -> k.Key:

@@ -95,15 +95,19 @@ class Sweep:
     (parsed and validated like the file itself). Per-ship randomness stays keyed by the global ship
     id, so a ship's results are those of a run of its value alone that holds the same ship id."""
 
-    keys: tuple[str, ...]  # dotted scenario keys, zipped (one value of each per sweep value)
-    values: tuple[tuple, ...]  # per sweep value, the TOML value of each key as written
-    # per sweep value, as the report shows it ("0.01 deg/h"; "a, b" for zipped keys)
+    keys: tuple[str, ...]
+    """dotted scenario keys, zipped (one value of each per sweep value)"""
+    values: tuple[tuple, ...]
+    """per sweep value, the TOML value of each key as written"""
     labels: tuple[str, ...]
-    # SI value per sweep value (one quantity key of one dimension), else None
+    """per sweep value, as the report shows it ("0.01 deg/h"; "a, b" for zipped keys)"""
     numeric: tuple[float, ...] | None
-    dimension: str | None  # the dimension of `numeric`
+    """SI value per sweep value (one quantity key of one dimension), else None"""
+    dimension: str | None
+    """the dimension of `numeric`"""
     ships_per_value: int
-    scenarios: tuple = dataclasses.field(repr=False, compare=False)  # each value's Scenario
+    scenarios: tuple = dataclasses.field(repr=False, compare=False)
+    """each value's Scenario"""
 
     def ranges(self) -> list[tuple[int, int]]:
         n = self.ships_per_value
