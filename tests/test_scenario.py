@@ -586,3 +586,13 @@ def test_bad_overrides(tmp_path, overrides, key):
 def test_override_replaces_missing_file_duration():
     s = parse_scenario(_edit([('duration = "60 s"\n', "")]), duration="5 s")
     assert s.steps == 500
+
+
+def test_free_inertial_run_is_not_held_to_the_filters_defaults():
+    """Without a [filter], its default 10 Hz propagation need not be a multiple of run.dt (the old
+    parser read every filter key for its reference and refused 30 ms updates)."""
+    s = parse_scenario(
+        '[run]\nduration = "3 s"\ndt = "30 ms"\noutput_interval = "300 ms"\n'
+        '[initial]\nlatitude = "10 deg"\nlongitude = "0 deg"\n'
+    )
+    assert s.steps == 100 and s.filter is None
