@@ -71,7 +71,8 @@ INITIAL = k.table(
             "latitude",
             "angle",
             (
-                "initial latitude (|latitude| <= 89 deg: the NED mechanization breaks down at "
+                f"initial latitude (|latitude| <= {POLE_LIMIT_DEG:g} deg: the NED mechanization "
+                "breaks down at "
                 "the poles)"
             ),
             required=True,
@@ -87,7 +88,7 @@ INITIAL = k.table(
         k.quantity(
             "height",
             "length",
-            "initial height above the WGS-84 ellipsoid (|h| <= 10 km)",
+            f"initial height above the WGS-84 ellipsoid (|h| <= {MAX_HEIGHT / 1e3:g} km)",
             default="0 m",
             example="0 m",
         ),

@@ -55,9 +55,9 @@ SWEEP = k.table(
                 "the dotted scenario key swept (`imu.gyro.bias_instability`, `imu.grade`, "
                 "`initial.speed`, `oscillation.roll[0].amplitude`, any value key of the tables "
                 "above, or a whole array of tables such as `motion.segment`: each value is then"
-                " the array), or an array of keys swept together (zipped); not run.dt, "
-                "run.duration, run.output_interval, run.name, run.description, fleet.ships, "
-                "fleet.seed (every ship of a run shares them)"
+                " the array), or an array of keys swept together (zipped); not "
+                + ", ".join(SWEEP_FIXED)
+                + " (every ship of a run shares them)"
             ),
             required=True,
             example='"imu.gyro.bias_instability"',
