@@ -190,14 +190,16 @@ def test_a_fifo_as_the_scenario_is_refused(tmp_path, capsys, no_hang):
         load_scenario(path)
     assert err.value.key == "" and "not a regular file (a FIFO)" in err.value.message
     line = _one_line_error(["check", str(path), "--no-estimate"], capsys)
-    assert line.startswith(f"error: {path}: not a regular file (a FIFO)"), line
+    assert line.startswith(f"error: {path}: cannot read file: not a regular file (a FIFO)"), line
 
 
 def test_a_directory_as_the_scenario_is_refused(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.mkdir()
     line = _one_line_error(["check", str(path), "--no-estimate"], capsys)
-    assert line.startswith(f"error: {path}: not a regular file (a directory)"), line
+    assert line.startswith(f"error: {path}: cannot read file: not a regular file (a directory)"), (
+        line
+    )
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")

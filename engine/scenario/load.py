@@ -33,7 +33,8 @@ def load_scenario(path, *, ships=None, seed=None, duration=None) -> Scenario:
         raise ScenarioError(
             path,
             "",
-            f"{err}: a scenario is a TOML text file of at most {MAX_SCENARIO_BYTES >> 20} MiB",
+            f"cannot read file: {err}: a scenario is a TOML text file of at most "
+            f"{MAX_SCENARIO_BYTES >> 20} MiB",
         ) from None
     except OSError as err:
         raise ScenarioError(path, "", f"cannot read file: {err.strerror or err}") from None
