@@ -9,10 +9,10 @@ each module's time is printed as soon as that module finishes (not in submission
         kernel cache, so a process with WARP_CACHE_PATH=DIR and Warp's `config.cuda_output =
         "cubin"` on a device of that architecture loads them without compiling (`load` below).
     python benchmarks/cuda_build.py stages --device cuda:0 [--jobs 8] [--only NAME]
-        on a GPU, each module in a fresh cache: (1) NVRTC to PTX for the architecture Warp's default
-        path picks (the lowest of the device's and Warp's default PTX target, sm_75 unless
-        configured), (2) the driver's JIT of that PTX when the module is loaded, (3) NVRTC straight
-        to a CUBIN for the device's own architecture, then (4) the load of that CUBIN.
+        on a GPU, each module in a fresh cache, two processes per module: (1) NVRTC to PTX for the
+        architecture Warp's default path picks (the lower of the device's and Warp's default PTX
+        target, sm_75 unless configured), then the driver's JIT of that PTX when the module is
+        loaded; (2) NVRTC straight to a CUBIN for the device's own architecture.
     python benchmarks/cuda_build.py load --device cuda:0 --cache DIR
         on a GPU: each module loaded from a cache built by `aot` (expected: milliseconds).
 
@@ -74,7 +74,9 @@ def aot(job, cache: str, arch: int, ptx: bool) -> str:
     return f"{name:<58} NVRTC -> sm_{arch} {kind} {time.perf_counter() - t:7.1f} s"
 
 
-def stages(job, device: str) -> str:
+def stages(job, device: str, cubin: bool) -> str:
+    """One module in a fresh cache: NVRTC to PTX at Warp's default PTX target and the driver's JIT
+    of it at load, or (cubin) NVRTC straight to a CUBIN of the device's architecture."""
     os.environ["WARP_CACHE_PATH"] = tempfile.mkdtemp(prefix="fleetins-cold-")
     os.environ["CUDA_CACHE_DISABLE"] = "1"  # no driver JIT cache: every JIT is cold
     from fleetins.engine.devices import warp
@@ -82,24 +84,21 @@ def stages(job, device: str) -> str:
     wp = warp()
     name, module = module_of(job)
     dev = wp.get_device(device)
+    if cubin:
+        t = time.perf_counter()
+        wp.compile_aot_module(module, device=None, arch=dev.arch, use_ptx=False)
+        return f"{name:<58} NVRTC -> sm_{dev.arch} CUBIN {time.perf_counter() - t:7.1f} s"
     default_ptx = getattr(wp._src.context.runtime, "default_ptx_arch", None) or 75
     ptx_arch = min(dev.arch, wp.config.ptx_target_arch or default_ptx)
-    times = []
     t = time.perf_counter()
     wp.compile_aot_module(module, device=None, arch=ptx_arch, use_ptx=True)
-    times.append(time.perf_counter() - t)
+    nvrtc = time.perf_counter() - t
     wp.config.cuda_output = "ptx"
     t = time.perf_counter()
     wp.load_module(module, device=device)
-    times.append(time.perf_counter() - t)
-    os.environ["WARP_CACHE_PATH"] = tempfile.mkdtemp(prefix="fleetins-cubin-")
-    wp.config.kernel_cache_dir = os.environ["WARP_CACHE_PATH"]
-    t = time.perf_counter()
-    wp.compile_aot_module(module, device=None, arch=dev.arch, use_ptx=False)
-    times.append(time.perf_counter() - t)
     return (
-        f"{name:<58} NVRTC->sm_{ptx_arch} PTX {times[0]:6.1f} s, driver JIT {times[1]:6.1f} s; "
-        f"NVRTC->sm_{dev.arch} CUBIN {times[2]:6.1f} s"
+        f"{name:<58} NVRTC -> sm_{ptx_arch} PTX {nvrtc:7.1f} s, driver JIT to sm_{dev.arch} "
+        f"{time.perf_counter() - t:7.1f} s"
     )
 
 
@@ -136,7 +135,7 @@ def main() -> int:
             cache = str(Path(a.cache).resolve())
             futures = [pool.submit(aot, j, cache, a.arch, a.ptx) for j in jobs]
         elif a.mode == "stages":
-            futures = [pool.submit(stages, j, a.device) for j in jobs]
+            futures = [pool.submit(stages, j, a.device, c) for j in jobs for c in (False, True)]
         else:
             cache = str(Path(a.cache).resolve())
             futures = [pool.submit(load, j, a.device, cache) for j in jobs]
