@@ -146,9 +146,9 @@ def draw_dispersion(sc: Scenario, ships: np.ndarray) -> dict[str, np.ndarray]:
         "phase": phase,
     }
     if sc.sea is not None:
-        # "fleet": every ship the phases of ship 0 (one trajectory, so the truth can be shared)
+        # "fleet": every ship the sea of ship 0 (one trajectory, so the truth can be shared)
         keyed = ships if sc.sea.phases == "per-ship" else np.zeros_like(ships)
-        out["sea_phase"] = sea_physics.phases(sc.seed, keyed, sc.sea.components)
+        out.update(sea_physics.ship_draws(sc.sea, sc.seed, keyed))
     return out
 
 
@@ -361,19 +361,19 @@ def sea_knot_subs(sc: Scenario) -> int:
 
 
 def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
-    """The sea's components and per-ship phases (one dummy component when there is no [sea])."""
+    """Each ship's sea components: encounter frequencies, response coefficients and phases, drawn
+    per ship in draw_dispersion (one dummy component when there is no [sea])."""
     wp = warp()
     from fleetins.kernels.trajectory import vec6d
 
     m.sea_on = int(sc.sea is not None)
     if sc.sea is None:
         m.sea_n, m.sea_knot_subs, m.sea_hs, m.sea_knot_dt, m.sea_inv_knot_dt = 0, 1, 0.0, 0.0, 0.0
-        m.sea_omega = f64([0.0])
-        m.sea_wave = f64(np.zeros((1, 2, 6)), vec6d)
+        m.sea_omega = f64(np.zeros((1, 1)))
+        m.sea_wave = f64(np.zeros((1, 1, 2, 6)), vec6d)
         m.sea_phase = f64(np.zeros((1, 1)))
         _set_sea_cache(m, 1, device)
         return
-    comp = sea_physics.components(sc.sea)
     subs = sea_knot_subs(sc)
     hs = 0.5 * sc.dt
     m.sea_n = sc.sea.components
@@ -381,10 +381,8 @@ def _set_sea(m, sc: Scenario, dispersion: dict, f64, device: str) -> None:
     m.sea_hs = hs
     m.sea_knot_dt = float(subs) * hs
     m.sea_inv_knot_dt = 1.0 / m.sea_knot_dt
-    m.sea_omega = f64(comp.encounter)
-    m.sea_wave = f64(
-        np.ascontiguousarray(np.stack([comp.cos_coef.T, comp.sin_coef.T], axis=1)), vec6d
-    )
+    m.sea_omega = f64(np.ascontiguousarray(dispersion["sea_encounter"]))
+    m.sea_wave = f64(np.ascontiguousarray(dispersion["sea_wave"]), vec6d)
     m.sea_phase = f64(np.ascontiguousarray(dispersion["sea_phase"]), wp.float64)
     _set_sea_cache(m, len(dispersion["sea_phase"]), device)
 

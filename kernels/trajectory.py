@@ -3,7 +3,8 @@ increments.
 
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course;
 linear oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea
-(engine/physics/sea.py): its six channels are a C2 piecewise quintic Hermite in time through the
+(engine/physics/sea.py; each ship its own component frequencies, directions and phases): its six
+channels are a C2 piecewise quintic Hermite in time through the
 exact sum of its wave components at knots every `sea_knot_subs` sub-intervals (value, first and
 second derivative), and that spline is the truth. A knot interval's coefficients are a pure function
 of (ship, knot): each ship keeps those of its current interval in a cache (`sea_cache_*`, tagged
@@ -196,11 +197,12 @@ class Motion:
     sea_hs: wp.float64  # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
     sea_knot_dt: wp.float64  # knot interval, s
     sea_inv_knot_dt: wp.float64
-    sea_omega: wp.array(dtype=wp.float64)  # encounter frequency of each component
-    sea_wave: wp.array2d(
-        dtype=vec6d
-    )  # [component, 0 / 1]: channel = sum [j,0] cos(arg) - [j,1] sin(arg)
-    sea_phase: wp.array2d(dtype=wp.float64)  # [ship, component]
+    # each ship's own components (engine/physics/sea.py `ship_draws`): [ship, component]
+    # encounter frequency and phase, [ship, component, 0 / 1] the six channels' coefficients,
+    # channel = sum_j [ship, j, 0] cos(arg) - [ship, j, 1] sin(arg)
+    sea_omega: wp.array2d(dtype=wp.float64)
+    sea_wave: wp.array3d(dtype=vec6d)
+    sea_phase: wp.array2d(dtype=wp.float64)
     sea_cache_knot: wp.array(dtype=wp.int64)  # [ship] knot interval held in the cache (-1: none)
     sea_cache_t0: wp.array(dtype=wp.float64)  # [ship] its start time
     sea_cache: wp.array2d(
@@ -314,13 +316,15 @@ def sea_exact(m: Motion, ship: wp.int32, t: wp.float64):
     derivatives."""
     e = SeaExact()
     for j in range(m.sea_n):
-        om = m.sea_omega[j]
+        om = m.sea_omega[ship, j]
         arg = om * t + m.sea_phase[ship, j]
         c = wp.cos(arg)
         s = wp.sin(arg)
-        v = c * m.sea_wave[j, 0] - s * m.sea_wave[j, 1]
+        wc = m.sea_wave[ship, j, 0]
+        ws = m.sea_wave[ship, j, 1]
+        v = c * wc - s * ws
         e.value = e.value + v
-        e.rate = e.rate - om * (s * m.sea_wave[j, 0] + c * m.sea_wave[j, 1])
+        e.rate = e.rate - om * (s * wc + c * ws)
         e.accel = e.accel - (om * om) * v
     return e
 

@@ -4,9 +4,12 @@ kernels' spline truth, the error-free floor on a sea, determinism, shared truth 
 Independent references: the spectra's closed-form moments (m0 = Hs^2 / 16) and DNV's JONSWAP
 normalisation; the roll RAO against a numerical integration of the oscillator ODE (scipy DOP853);
 heave and pitch against a direct numerical average / least-squares fit of the wave surface over the
-hull; the realised variance against the sampling distribution of a random-phase sum (E X^2 = sum A^2
-/ 2, Var X^2 = 2 (sum A^2/2)^2 - 3/8 sum A^4); the kernels' truth against the host-side exact
-sinusoid sum, within the quintic Hermite error bound."""
+hull; the fleet's mean channel variance against the continuous spectrum-times-RAO(-times-spreading)
+integral, by a quadrature written here (its own spectra, spreading and panels around the roll
+resonance), within the fleet's sampling band; the realised values against the sampling distribution
+of a random-phase sum (E X^2 = sum A^2 / 2, Var X^2 = 2 (sum A^2/2)^2 - 3/8 sum A^4); the kernels'
+truth against the host-side exact sinusoid sum of each ship, within the quintic Hermite error
+bound."""
 
 import math
 import subprocess
@@ -55,17 +58,30 @@ def sea_scenario(extra: str = "", text: str = BASE, **overrides):
 # spectra, codes
 @pytest.mark.parametrize("name", sea.SPECTRA)
 def test_spectrum_zeroth_moment_and_equal_energy_bins(name):
+    """The bins cut the spectrum below omega_c (above it TAIL_FRACTION of m0, left out of the
+    realised sea) into n bins of equal energy; the amplitude carries that energy: a^2 / 2 = (1 -
+    TAIL_FRACTION) m0 / n (before, the bins ran to 50 wp and a^2 / 2 was m0 / n)."""
     hs, tp, n = 3.25, 9.7, 32
     w = np.linspace(1e-6, 60 * 2 * math.pi / tp, 600_001)
     m0 = np.trapezoid(sea.spectrum(name, w, hs, tp), w)
     assert m0 == pytest.approx(hs**2 / 16, rel=1e-5)  # Hs = 4 sqrt(m0)
     omega, a, edges = sea.equal_energy_bins(name, hs, tp, n)
-    assert a == pytest.approx(hs / math.sqrt(8 * n))
+    kept = 1.0 - sea.TAIL_FRACTION
+    assert a == pytest.approx(hs * math.sqrt(kept / (8 * n)))
     for lo, hi, centre in zip(edges[:-1], edges[1:], omega):
-        hi_ = min(hi, w[-1])
-        energy = quad(lambda x: sea.spectrum(name, x, hs, tp), lo, hi_, limit=200)[0]
-        assert energy == pytest.approx(m0 / n, rel=2e-3)
+        energy = quad(lambda x: sea.spectrum(name, x, hs, tp), lo, hi, limit=200)[0]
+        assert energy == pytest.approx(kept * m0 / n, rel=2e-3)
         assert lo < centre < hi
+    tail = quad(lambda x: sea.spectrum(name, x, hs, tp), edges[-1], np.inf, limit=200)[0]
+    assert tail == pytest.approx(sea.TAIL_FRACTION * m0, rel=2e-3)
+    if name == "pierson-moskowitz":
+        # its closed-form CDF m0 exp(-5/4 (wp / omega)^4); TAIL_FRACTION is of the energy to 50 wp,
+        # beyond which 2e-7 of m0 lies: 2e-3 of the tail
+        wp = 2 * math.pi / tp
+        assert -math.expm1(-1.25 * (wp / edges[-1]) ** 4) == pytest.approx(
+            sea.TAIL_FRACTION, rel=3e-3
+        )
+    assert edges[-1] == sea.cutoff_frequency(name, tp)
 
 
 def test_jonswap_normalisation_is_dnvs_to_one_percent():
@@ -183,55 +199,181 @@ def test_encounter_frequency_of_a_ship_under_way():
 
 # ------------------------------------------------------------------------------------ realised
 # fleet statistics
-def _moment_bounds(comp, n, sigmas=4.0):
-    """Expected second moment of each channel over random phases and its sampling tolerance for n
-    ships."""
-    a = comp.amplitude
-    var = (a**2).sum(axis=1) / 2
-    spread = np.sqrt((2 * var**2 - 3 / 8 * (a**4).sum(axis=1)) / n)
-    return var, sigmas * spread
+def _moment_bounds(comps, sigmas=4.0):
+    """Expected fleet-mean square of each channel over random phases, given each ship's drawn
+    components (a leading ship axis), and its sampling tolerance: per ship E X^2 = sum A^2 / 2 and
+    Var X^2 = 2 (sum A^2 / 2)^2 - 3/8 sum A^4."""
+    a = comps.amplitude  # (ships, 6, n)
+    var = (a**2).sum(axis=2) / 2
+    spread = np.sqrt((2 * var**2 - 3 / 8 * (a**4).sum(axis=2)).sum(axis=0)) / len(a)
+    return var.mean(axis=0), sigmas * spread
 
 
-@pytest.mark.parametrize(
-    "heading, ship, spreading, components",
-    [
-        (135.0, "frigate", "none", 32),
-        (90.0, "small", "none", 32),
-        (160.0, "frigate", "cos2", 512),
-        (120.0, "small", "cos-2s", 512),
-    ],
-)
-def test_discrete_variance_matches_the_spectrum_times_rao_integral(
-    heading, ship, spreading, components
-):
-    """sum A^2/2 of the equal-energy components against the integral of S |RAO|^2 over frequency
-    (and direction): the bins' discretisation, within 8 % per channel at sea state 5 (long-crested
-    at 32 components: measured within 6 %; a spread sea, one direction per component, needs more
-    components: 512 here, within 3.5 %)."""
-    spec = sea.SeaSpec(
-        hs=3.25,
-        tp=9.7,
-        relative_heading=math.radians(heading),
-        speed=16 * 1852 / 3600,
-        ship=sea.ship_preset(ship),
-        spreading=spreading,
+def _gauss_legendre_panels(breaks, nodes=16):
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    lo, hi = breaks[:-1, None], breaks[1:, None]
+    return (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).ravel(), (0.5 * (hi - lo) * w).ravel()
+
+
+def continuous_variance(spec):
+    """The continuous integral of S(omega) D(theta) |RAO(omega, beta + theta)|^2 over omega in (0,
+    60 wp) and the spreading's directions, written independently of engine/physics/sea.py's
+    discretisation: the spectra from their DNV-RP-C205 formulas (JONSWAP normalised here to Hs^2 /
+    16), the spreading functions normalised here, Gauss-Legendre panels with breaks on the roll
+    resonance (every omega with |omega_e| = w_n within +-20 half-widths) and 32 Gauss-Legendre
+    panels of directions (the roll integral over frequency turns sharply with the direction where
+    the encounter frequency's maximum in a following sea, 1 / (4 c), passes w_n). The RAOs are
+    the module's, proven against their own references above."""
+    wp = 2 * math.pi / spec.tp
+    ship = spec.ship
+    wn = 2 * math.pi / ship.roll_period
+    if spec.spreading == "none":
+        thetas, dweights = np.zeros(1), np.ones(1)
+    else:
+        half = math.pi / 2 if spec.spreading == "cos2" else math.pi
+        thetas, dweights = _gauss_legendre_panels(np.linspace(-half, half, 33), 8)
+        if spec.spreading == "cos2":
+            density = np.cos(thetas) ** 2
+        else:
+            density = np.cos(thetas / 2) ** (2 * spec.spreading_s)
+        dweights = dweights * density / (dweights * density).sum()
+    total = np.zeros(6)
+    for theta, dw in zip(thetas, dweights):
+        beta = spec.relative_heading + theta
+        c = spec.speed * math.cos(beta) / G0
+        breaks = [np.linspace(0.0, 60 * wp, 601)]
+        for sign in (1.0, -1.0):  # omega - c omega^2 = +-w_n
+            roots = np.roots([-c, 1.0, -sign * wn]) if c != 0.0 else np.array([sign * wn])
+            for r in roots[np.isreal(roots)].real:
+                if 0.0 < r < 60 * wp:
+                    slope = abs(1.0 - 2.0 * c * r)
+                    width = ship.roll_damping * wn / max(slope, 1e-3)
+                    breaks.append(r + width * np.linspace(-20, 20, 81))
+        breaks = np.unique(np.clip(np.concatenate(breaks), 0.0, 60 * wp))
+        omega, weight = _gauss_legendre_panels(breaks, 8)
+        pm = 5 / 16 * wp**4 * omega**-5.0 * np.exp(-1.25 * (wp / omega) ** 4)  # unit Hs
+        if spec.spectrum == "jonswap":
+            sigma = np.where(omega <= wp, 0.07, 0.09)
+            shape = pm * spec.gamma ** np.exp(-((omega - wp) ** 2) / (2 * sigma**2 * wp**2))
+            s = shape * (1 / 16) / (weight * shape).sum()
+        else:
+            s = pm
+        s = s * spec.hs**2
+        _, rao = sea.response_coefficients(omega, np.full_like(omega, beta), spec.speed, ship)
+        total += dw * (weight * s * np.abs(rao) ** 2).sum(axis=1)
+    return total
+
+
+SEAS = {
+    "jonswap-head-quartering": dict(relative_heading=math.radians(135.0)),
+    "pm-following-quartering": dict(
+        spectrum="pierson-moskowitz", relative_heading=math.radians(45.0)
+    ),
+    "cos-2s-spread": dict(
+        relative_heading=math.radians(120.0),
+        spreading="cos-2s",
         spreading_s=2.0,
-        components=components,
+        ship=sea.ship_preset("small"),
+    ),
+    "cos2-near-head": dict(relative_heading=math.radians(160.0), spreading="cos2"),
+}
+
+
+def sea_spec(name, **kw):
+    return sea.SeaSpec(hs=3.25, tp=9.7, speed=16 * 1852 / 3600, **{**SEAS[name], **kw})
+
+
+def test_own_quadrature_agrees_with_the_modules_integral():
+    """The reference integral written here and sea.channel_variance (trapezoidal, 20001 points,
+    181 directions) agree: two quadratures of one integral."""
+    for name in SEAS:
+        spec = sea_spec(name)
+        assert np.allclose(continuous_variance(spec), sea.channel_variance(spec), rtol=2e-4), name
+
+
+@pytest.mark.parametrize("name", list(SEAS))
+def test_fleet_mean_variance_is_the_spectrum_times_rao_integral(name):
+    """256 ships of 32 components: the fleet mean of each ship's channel variance (sum A^2 / 2 of
+    its drawn components, the variance of its sea over random phases) lies within 4 standard errors
+    of the continuous integral for all six channels. Before, every ship shared the 32 equal-energy
+    centroid frequencies (and one direction each), a fleet-wide bias more ships did not reduce:
+    roll +5.9 % (JONSWAP head-quartering), -11.5 % (PM following-quartering), 0.37 of the integral
+    (cos2 near-head); here a fixed-frequency sum at the bins' centroids is shown outside the band
+    where that bias is (roll)."""
+    spec = sea_spec(name)
+    reference = continuous_variance(spec)
+    comps = sea.ship_components(spec, 11, np.arange(256))
+    v = (comps.amplitude**2).sum(axis=2) / 2  # (ships, 6)
+    mean, band = v.mean(axis=0), 4 * v.std(axis=0, ddof=1) / math.sqrt(len(v))
+    # the tail above omega_c (1e-4 of m0) is left out: far inside the band
+    assert np.all(np.abs(mean - reference) < band + 1e-4 * reference), (mean / reference, band)
+    # the band is narrower than the biases before (roll 4 standard errors: 0.6-1.6 % long-crested,
+    # 8-10 % spread, where the fleet's roll scatters most), so the test can fail
+    assert np.all(band < 0.12 * reference), band / reference
+    omega, a, _ = sea.equal_energy_bins(spec.spectrum, spec.hs, spec.tp, 32, spec.gamma)
+    if spec.spreading == "none":
+        _, c = sea.response_coefficients(
+            omega, np.full(32, spec.relative_heading), spec.speed, spec.ship
+        )
+        fixed = a**2 / 2 * (np.abs(c) ** 2).sum(axis=1)
+        assert abs(fixed[0] - reference[0]) > band[0], (fixed[0] / reference[0], band[0])
+
+
+@pytest.mark.parametrize("components", [1, 3, 8])
+@pytest.mark.parametrize("name", ["jonswap-head-quartering", "cos2-near-head"])
+def test_fleet_mean_variance_is_unbiased_at_any_component_count(name, components):
+    """Few components (even one): each ship's variance scatters more, the fleet mean still lies on
+    the integral (4096 ships, 4 standard errors)."""
+    spec = sea_spec(name, components=components)
+    reference = continuous_variance(spec)
+    comps = sea.ship_components(spec, 3, np.arange(4096))
+    v = (comps.amplitude**2).sum(axis=2) / 2
+    mean, band = v.mean(axis=0), 4 * v.std(axis=0, ddof=1) / math.sqrt(len(v))
+    assert np.all(np.abs(mean - reference) < band + 1e-4 * reference), (mean / reference, band)
+
+
+def test_each_ship_draws_its_components_within_their_bins_and_strata():
+    """Component j's frequency lies in equal-energy bin j; a spread sea's directions take every
+    one of the n equal-probability direction strata once per ship; the draws are keyed by global
+    ship id (any subset of ships gives the same rows) and the phases are those of step 0 (the
+    layout before: the frequencies and directions use steps 1 and 2 of the same domain)."""
+    spec = sea_spec("cos2-near-head")
+    n = spec.components
+    _, _, edges = sea.equal_energy_bins(spec.spectrum, spec.hs, spec.tp, n, spec.gamma)
+    omega, theta = sea.ship_frequencies_directions(spec, 5, np.arange(64))
+    assert np.all((edges[:-1] <= omega) & (omega <= edges[1:]))
+    theta_grid = np.linspace(-math.pi / 2, math.pi / 2, 200_001)
+    d = np.cos(theta_grid) ** 2
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(theta_grid))])
+    p = np.interp(theta, theta_grid, cdf / cdf[-1])  # D(theta), the spreading's own CDF
+    stratum = np.floor(p * n).astype(int)
+    assert np.all(np.sort(stratum, axis=1) == np.arange(n))
+    sub = sea.ship_components(spec, 5, [7, 40, 3])
+    whole = sea.ship_components(spec, 5, np.arange(64))
+    for k, ship in enumerate([7, 40, 3]):
+        assert np.array_equal(sub.cos_coef[k], whole.cos_coef[ship])
+        assert np.array_equal(sub.encounter[k], whole.encounter[ship])
+    from fleetins.engine.physics import philox
+
+    ctr = philox.draw_counter(
+        np.arange(4)[:, None], 0, philox.stream_id(philox.DOMAIN_SEA_PHASE, np.arange(n))[None, :]
     )
-    comp = sea.components(spec)
-    ratio = (comp.amplitude**2).sum(axis=1) / 2 / sea.channel_variance(spec)
-    assert np.all(np.abs(ratio - 1) < 0.08), ratio
+    w = philox.philox4x32_10(ctr, philox.seed_key(5))
+    expected = 2 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
+    assert np.array_equal(sea.phases(5, np.arange(4), n), expected)
 
 
 def test_host_realisation_over_a_fleet_matches_the_variance():
     ships = np.arange(256)
     spec = sea_scenario().sea
-    comp = sea.components(spec)
+    comps = sea.ship_components(spec, 7, ships)
     phases = sea.phases(7, ships, spec.components)
     assert phases.shape == (256, 32) and phases.min() > 0 and phases.max() < 2 * math.pi
-    var, tol = _moment_bounds(comp, len(ships))
+    var, tol = _moment_bounds(comps)
     for t in (0.0, 113.7):
-        values = np.stack([sea.realise(comp, p, [t])[0][:, 0] for p in phases])
+        values = np.stack(
+            [sea.realise(comps.ship(i), p, [t])[0][:, 0] for i, p in enumerate(phases)]
+        )
         assert np.all(np.abs((values**2).mean(axis=0) - var) < tol), (
             (values**2).mean(axis=0),
             var,
@@ -239,39 +381,50 @@ def test_host_realisation_over_a_fleet_matches_the_variance():
         )
 
 
-def test_kernel_truth_over_a_fleet_matches_the_variance(tmp_path):
-    """256 ships of the stored truth: roll, pitch, heading - course and the down velocity (heave
-    rate)."""
-    sc = sea_scenario(ships=256, duration=3.0)
+def test_kernel_truth_over_a_fleet_follows_each_ships_sea(tmp_path):
+    """64 ships of the stored truth: each ship's roll, pitch, heading - course and down velocity
+    (heave rate) are its own drawn sea (the host twin, sea.ship_components and sea.phases), within
+    the spline's Hermite bound; and the fleet's mean squares within the random-phase sampling band
+    of those ships' variances."""
+    sc = sea_scenario(ships=64, duration=3.0)
     run = load_run(run_fleet(sc, tmp_path / "run", device="cpu", perfect_imu=True, progress=False))
-    comp = sea.components(sc.sea)
-    var, tol = _moment_bounds(comp, 256)
-    rate = sea.SeaComponents(
-        comp.omega,
-        comp.encounter,
-        comp.direction,
-        comp.wave_amplitude,
-        comp.cos_coef * comp.encounter,
-        comp.sin_coef * comp.encounter,
+    comps = sea.ship_components(sc.sea, sc.seed, np.arange(64))
+    phases = sea.phases(sc.seed, np.arange(64), sc.sea.components)
+    t = np.asarray(run.t)
+    truth = {k: np.asarray(run.truth[k]) for k in ("roll", "pitch", "heading", "vel_d")}
+    truth["heading"] = np.angle(np.exp(1j * (truth["heading"] - sc.course)))
+    twin = np.zeros((64, 4, len(t)))
+    for i in range(64):
+        comp = comps.ship(i)
+        value, rate, _ = sea.realise(comp, phases[i], t)
+        bound = sea.hermite_error_bound(comp, sc.sea.knot_interval)
+        twin[i] = value[0], value[1], value[2], rate[5]
+        for k, name in enumerate(("roll", "pitch", "heading")):
+            assert np.max(np.abs(truth[name][i] - value[k])) <= bound[0, k] + 1e-13, (i, name)
+        assert np.max(np.abs(truth["vel_d"][i] - rate[5])) <= bound[1, 5] + 1e-11, i
+    var, tol = _moment_bounds(comps)
+    rate_comps = sea.SeaComponents(
+        comps.omega,
+        comps.encounter,
+        comps.direction,
+        comps.wave_amplitude,
+        comps.cos_coef * comps.encounter[:, None, :],
+        comps.sin_coef * comps.encounter[:, None, :],
     )
-    var_rate, tol_rate = _moment_bounds(rate, 256)
-    for e in (0, 3):
-        roll = np.asarray(run.truth["roll"])[:, e]
-        pitch = np.asarray(run.truth["pitch"])[:, e]
-        yaw = np.angle(np.exp(1j * (np.asarray(run.truth["heading"])[:, e] - sc.course)))
-        v_d = np.asarray(run.truth["vel_d"])[:, e]
-        for i, x in ((0, roll), (1, pitch), (2, yaw)):
-            assert abs((x**2).mean() - var[i]) < tol[i], (i, e)
-        assert abs((v_d**2).mean() - var_rate[5]) < tol_rate[5]
+    var_rate, tol_rate = _moment_bounds(rate_comps)
+    for e in range(len(t)):
+        for k, name in enumerate(("roll", "pitch", "heading")):
+            assert abs((truth[name][:, e] ** 2).mean() - var[k]) < tol[k], (name, e)
+        assert abs((truth["vel_d"][:, e] ** 2).mean() - var_rate[5]) < tol_rate[5], e
 
 
 # --------------------------------------------------------------------------------------- the spline
 # truth
 def test_spline_truth_matches_the_exact_sum_within_the_hermite_bound():
     sc = sea_scenario(duration=12.0)
-    comp = sea.components(sc.sea)
-    bound = sea.hermite_error_bound(comp, sc.sea.knot_interval)
     for ship in (0, 3):
+        comp = sea.ship_components(sc.sea, sc.seed, [ship]).ship(0)
+        bound = sea.hermite_error_bound(comp, sc.sea.knot_interval)
         b = next(truth_blocks(sc, ship=ship, every=1))
         phase = sea.phases(sc.seed, [ship], sc.sea.components)[0]
         value, rate, _ = sea.realise(comp, phase, b["t"])
@@ -293,7 +446,7 @@ def test_spline_truth_matches_the_exact_sum_within_the_hermite_bound():
 def test_spline_knots_are_exact_and_c2():
     """At the knots the spline truth equals the exact sum to rounding (value and rate)."""
     sc = sea_scenario(duration=2.0)
-    comp = sea.components(sc.sea)
+    comp = sea.ship_components(sc.sea, sc.seed, [1]).ship(0)
     every = round(sc.sea.knot_interval / (0.5 * sc.dt))
     b = next(truth_blocks(sc, ship=1, every=every))
     value, rate, _ = sea.realise(comp, sea.phases(sc.seed, [1], sc.sea.components)[0], b["t"])
@@ -371,7 +524,13 @@ def test_shipped_scenario():
     assert sc.sea.hs == 3.25 and sc.sea.tp == 9.7 and sc.sea.spectrum == "jonswap"
     assert sc.sea.ship.length == 120.0 and sc.sea.components == 32
     assert sc.gyro.grade == "navigation" and sc.accel.grade == "navigation"
-    assert sc.sea.knot_interval == pytest.approx(0.1)
+    # the knot interval: the largest multiple of dt within 1/8 of the shortest encounter period any
+    # ship can draw (the cut-off omega_c = 9.5 wp met at 16 kn from 45 deg off the bow: 0.219 s),
+    # 0.026 s; before, with fixed component frequencies (the top one at its bin's centroid), 0.1 s
+    shortest = 2 * math.pi / sea.envelope(sc.sea).encounter.max()
+    assert shortest == pytest.approx(0.219, abs=1e-3)
+    assert sc.sea.knot_interval == pytest.approx(math.floor(shortest / 8 / sc.dt) * sc.dt)
+    assert sc.sea.knot_interval == pytest.approx(0.026)
 
 
 # --------------------------------------------------------------------------------------------- bad
@@ -448,7 +607,7 @@ def test_sea_adds_to_the_explicit_oscillation():
         'roll = [ { amplitude = "3 deg", period = "9 s", phase = "0.5 rad" } ]\n[sea]',
     )
     sc = parse_scenario(text, "both.toml", duration=4.0)
-    comp = sea.components(sc.sea)
+    comp = sea.ship_components(sc.sea, sc.seed, [2]).ship(0)
     b = next(truth_blocks(sc, ship=2, every=10))
     value, _, _ = sea.realise(comp, sea.phases(sc.seed, [2], sc.sea.components)[0], b["t"])
     explicit = math.radians(2) + math.radians(3) * np.cos(2 * math.pi / 9 * b["t"] + 0.5)

@@ -14,9 +14,9 @@ Conventions
   omega_e = omega - omega^2 U cos(beta) / g, U the ship's speed. A component met with omega_e < 0 (a
   following sea overtaken by the ship) is the same sinusoid at |omega_e| with its phase mirrored,
   which the formulas below carry by the sign sigma = sign(omega_e).
-- Wave elevation at the ship's reference point, component j of ship s: zeta_j(t) = a_j cos(Omega_j t
-  + phi_sj),
-  Omega_j = |omega_e,j|, phi_sj uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE).
+- Wave elevation at the ship's reference point, component j of ship s: zeta_sj(t) = a cos(Omega_sj
+  t + phi_sj), Omega_sj = |omega_e| at the ship's drawn frequency omega_sj and direction, phi_sj
+  uniform in [0, 2 pi) from the counter RNG (domain DOMAIN_SEA_PHASE; "Each ship's own sea" below).
   One phase per (ship, wave component): the six degrees of freedom respond coherently to the same
   waves.
 - The motion channels are those of the scenario's [oscillation]: roll, pitch, yaw (rad; FRD body
@@ -35,23 +35,55 @@ Spectra (single-sided, in omega)
   0.07 below wp and 0.09 above, gamma 3.3 by default (Hasselmann et al. 1973, the mean JONSWAP
   value). A is computed numerically so that 4 sqrt(m0) = Hs exactly (DNV's A = 1 - 0.287 ln gamma is
   within 1 % of it).
-Equal-energy frequency bins: the spectrum (integrated to 50 wp on a fine grid; the energy beyond,
-1.25 (1/50)^4 = 2e-7 of m0 for PM, is left out) is cut into `components` bins of equal m0 / N, each
-component at its bin's energy centroid (the first spectral moment of the bin over its m0), amplitude
-a = sqrt(2 m0 / N).
 
 A sea steeper than DNV-RP-C205's limiting average steepness (`steepness_limit`) is refused: it would
 break.
 
 Directional spreading (optional): "cos2", D(theta) = 2/pi cos^2(theta) for |theta| < pi/2 (ITTC; the
 cos^n spreading of DNV-RP-C205 sec. 3.5.8 with n = 2); "cos-2s", D(theta) proportional to
-cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s given. Component j travels in beta + theta_j,
-theta_j the quantile of D at ((j p) mod N + 1/2) / N, p the first integer >= 0.618 N coprime with N:
-every direction stratum once, decorrelated from the frequency order (a rank-1 lattice over frequency
-and direction). One direction per frequency is a coarse quadrature of the directional integral: a
-long-crested sea's channel variances are within 6 % of the spectrum-times-RAO integral at 32
-components, a spread sea's need more (a near-head cos2 sea: roll at 0.37 of it with 32, 0.95 with
-128, within 3.5 % for every channel with 512; tests/test_sea.py).
+cos^(2s)(theta / 2) (Longuet-Higgins et al. 1963), s given; theta the offset from beta.
+
+Each ship's own sea (a random-frequency scheme)
+-----------------------------------------------
+The realised spectrum is S below the cut-off omega_c above which S holds TAIL_FRACTION = 1e-4 of its
+energy (of the energy to 50 wp on a fine grid, beyond which PM has 1.25 (1/50)^4 = 2e-7 of m0; PM:
+omega_c = (1.25e4)^(1/4) wp = 10.6 wp, JONSWAP at gamma 3.3: 9.5 wp). It is cut into N =
+`components` bins of equal energy M / N, M = (1 - 1e-4) m0, and component j of ship s has
+- its frequency omega_sj = F^-1((j + u_sj) / N), F the fraction of M below omega: drawn within bin j
+  with the density N S(omega) / M there;
+- in a spread sea its direction beta + theta_sj, theta_sj = D^-1((pi_s(j) + v_sj) / N), D the
+  spreading's CDF and pi_s a random permutation of the N direction strata (the order of N uniform
+  keys w_sj): every stratum once per ship, paired with the frequency bins as a Latin hypercube;
+- the amplitude a = sqrt(2 M / N), the same for every component, and the phase phi_sj;
+u, v, w, phi uniform from the ship's own stream. Unbiased: over random phases, a channel with the
+operator R(omega, theta) has the variance V_s = sum_j a^2 / 2 |R(omega_sj, beta + theta_sj)|^2. Over
+ships omega_sj has the density N S / M on bin j, and theta_sj, independent of it, lies in stratum k
+with probability 1/N for every k (pi_s(j) is uniform over the strata) with the density N D there,
+i.e. it has the density D over all directions. So
+    E V_s = sum_j (M / N) int_bin j (N S / M) int D |R|^2 dtheta domega
+          = int_0^omega_c int S(omega) D(theta) |R(omega, beta + theta)|^2 dtheta domega,
+the continuous spectrum-times-RAO integral short of the tail above omega_c, at any N, long-crested
+(D a point mass) or spread, for all six channels at once (one draw drives them all); the fleet mean
+of V_s converges to it as 1/sqrt(ships). The tail costs a channel at most 1e-4 m0 max |R|^2 above
+omega_c (|R| <= 1 for heave, surge and sway; the presets at codes 2-8 have |R|^2 < 3e-3 at omega_c,
+the Smith factor exp(-2 k T)). Both draws are stratified, so each ship stays near the integral: with
+256 ships of 32 components, 4 standard errors of the fleet mean are 0.2-0.4 % of pitch, yaw and
+heave and 0.6-1.6 % of roll in a long-crested sea, 8-10 % of roll in a spread sea, where it scatters
+most (tests/test_sea.py). (The alternative with a uniform draw in a bin of width dw and a^2 / 2 =
+S(omega) dw is unbiased too, but lets the amplitudes vary with the draw.) Before, every ship had
+the same frequencies (the bins' energy centroids) and directions (a fixed lattice), and the sum's
+quadrature error was a bias of the whole fleet: roll +5.9 % in cruise-sea-state-5's sea, -11.5 % in
+a PM following-quartering sea, 0.37 of the integral in a near-head cos2 sea.
+
+Draws (engine/physics/philox.py): domain DOMAIN_SEA_PHASE (6), draw j = component j, counted by the
+global ship id: step 0 the phase phi_sj (the numbers of before), step 1 u_sj and v_sj (the draw's
+two uniforms), step 2 w_sj; no other draw uses domain 6. `phases = "fleet"` gives every ship the
+whole sea of ship 0, its frequencies, directions and phases (one trajectory, so the truth can be
+shared): such a fleet samples one sea, and its variances are that ship's, not the integral.
+
+Scenario validation checks the sea against `envelope`: per component the fastest encounter frequency
+and the largest response of each channel that any ship's draw can take (`components` is the same
+function, by the name validation calls).
 
 Sea-state codes
 --------------- WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs
@@ -124,6 +156,13 @@ DEFAULT_COMPONENTS = 32
 DEFAULT_GAMMA = 3.3
 SPECTRUM_EXTENT = 50.0  # the spectrum is integrated to this multiple of the peak frequency
 GRID_POINTS = 200_001
+TAIL_FRACTION = 1e-4  # of the spectrum's energy, above omega_c: not realised
+# Counter steps of DOMAIN_SEA_PHASE (draw j = component j): step 0 the phase (`phases`), step 1
+# the frequency within bin j and the direction within its stratum, step 2 the key that orders the
+# direction strata (`ship_components`)
+STEP_PHASE, STEP_FREQUENCY_DIRECTION, STEP_DIRECTION_ORDER = 0, 1, 2
+ENVELOPE_POINTS = 8193  # frequency grid of the bounds (`envelope`) over [0, omega_c]
+ENVELOPE_DIRECTIONS = 73  # direction grid of the bounds over the spreading's support
 
 # WMO code 3700 Hs ranges (m)
 WMO_HS_RANGE = {
@@ -252,43 +291,82 @@ def _trapezoid(y, x) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
 
 
-def equal_energy_bins(name: str, hs: float, tp: float, n: int, gamma: float = DEFAULT_GAMMA):
-    """(omega_j energy centroids, amplitude a = sqrt(2 m0 / n), edges) of n equal-energy bins."""
+@functools.lru_cache(maxsize=64)
+def _frequency_table(name: str, tp: float, gamma: float):
+    """(grid, cumulative energy of the unit-Hs spectrum on it, the energy to the cut-off omega_c):
+    the inverse-CDF table the frequency draws and the bins read."""
     w = _grid(tp)
     s = spectrum(name, w, 1.0, tp, gamma)
-    seg = 0.5 * (s[1:] + s[:-1]) * np.diff(w)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] + s[:-1]) * np.diff(w))])
+    kept = (1.0 - TAIL_FRACTION) * cum[-1]
+    top = int(np.searchsorted(cum, kept)) + 1  # the grid up to the first point past omega_c
+    w, cum = w[:top].copy(), cum[:top].copy()
+    w.flags.writeable = cum.flags.writeable = False
+    return w, cum, kept
+
+
+def frequency_quantile(name: str, tp: float, p, gamma: float = DEFAULT_GAMMA):
+    """omega at which the spectrum below omega_c holds the fraction p of its energy (p in [0, 1];
+    p = 1 gives omega_c): the exact inverse of the trapezoidal cumulative on the grid, so a uniform
+    p draws omega from the density that is constant between grid points with the trapezoidal
+    energy of each interval."""
+    w, cum, kept = _frequency_table(name, float(tp), float(gamma))
+    return np.interp(np.asarray(p, dtype=np.float64) * kept, cum, w)
+
+
+def cutoff_frequency(name: str, tp: float, gamma: float = DEFAULT_GAMMA) -> float:
+    """omega_c, above which the spectrum holds TAIL_FRACTION of its energy."""
+    return float(frequency_quantile(name, tp, 1.0, gamma))
+
+
+def equal_energy_bins(name: str, hs: float, tp: float, n: int, gamma: float = DEFAULT_GAMMA):
+    """(energy centroids, amplitude a = sqrt(2 (1 - TAIL_FRACTION) m0 / n), edges) of the n
+    equal-energy bins of the spectrum below omega_c (edges[-1] = omega_c). A ship's component j
+    is drawn within bin j (`ship_components`); the centroids are the bins' mean frequencies."""
+    w, cum, kept = _frequency_table(name, float(tp), float(gamma))
+    s = spectrum(name, w, 1.0, tp, gamma)
     first = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] * w[1:] + s[:-1] * w[:-1]) * np.diff(w))])
-    total = cum[-1]
-    levels = total * np.arange(n + 1) / n
+    levels = kept * np.arange(n + 1) / n
     edges = np.interp(levels, cum, w)
-    m1 = np.interp(edges, w, first)
-    omega = np.diff(m1) / (total / n)
+    omega = np.diff(np.interp(edges, w, first)) / (kept / n)
     m0 = hs**2 / 16.0
-    return omega, math.sqrt(2.0 * m0 / n), edges
+    return omega, math.sqrt(2.0 * (1.0 - TAIL_FRACTION) * m0 / n), edges
 
 
-def _coprime_step(n: int) -> int:
-    p = max(1, math.ceil(0.618 * n))
-    while math.gcd(p, n) != 1:
-        p += 1
-    return p
-
-
-def spreading_angles(kind: str, n: int, s: float = 1.0) -> np.ndarray:
-    """Direction offsets theta_j (rad) of the components about the mean direction."""
-    if kind == "none":
-        return np.zeros(n)
-    u = ((np.arange(n) * _coprime_step(n)) % n + 0.5) / n
-    theta = np.linspace(-math.pi, math.pi, 20001)
+def _spreading_density(kind: str, theta, s: float):
+    theta = np.asarray(theta, dtype=np.float64)
     if kind == "cos2":
-        d = np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
-    elif kind == "cos-2s":
-        d = np.cos(0.5 * theta) ** (2.0 * s)
-    else:
-        raise ValueError(f"unknown spreading {kind!r}")
+        return np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
+    if kind == "cos-2s":
+        return np.cos(0.5 * theta) ** (2.0 * s)
+    raise ValueError(f"unknown spreading {kind!r}")
+
+
+def spreading_support(kind: str) -> tuple[float, float]:
+    """The interval of direction offsets where the spreading function is positive."""
+    if kind == "none":
+        return 0.0, 0.0
+    return (-0.5 * math.pi, 0.5 * math.pi) if kind == "cos2" else (-math.pi, math.pi)
+
+
+@functools.lru_cache(maxsize=64)
+def _direction_table(kind: str, s: float):
+    theta = np.linspace(-math.pi, math.pi, 20001)
+    d = _spreading_density(kind, theta, s)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(theta))])
-    return np.interp(u * cdf[-1], cdf, theta)
+    cdf /= cdf[-1]
+    theta.flags.writeable = cdf.flags.writeable = False
+    return theta, cdf
+
+
+def spreading_quantile(kind: str, p, s: float = 1.0):
+    """Direction offset theta (rad) below which the spreading function holds the fraction p (the
+    inverse of its trapezoidal CDF on a 20001-point grid); 0 for a long-crested sea."""
+    p = np.asarray(p, dtype=np.float64)
+    if kind == "none":
+        return np.zeros_like(p)
+    theta, cdf = _direction_table(kind, float(s))
+    return np.interp(p, cdf, theta)
 
 
 @dataclass(frozen=True)
@@ -303,14 +381,14 @@ class SeaSpec:
     components: int = DEFAULT_COMPONENTS
     speed: float = 0.0  # m/s, the ship's speed through the waves
     ship: Ship = ship_preset("frigate")
-    phases: str = "per-ship"  # "fleet": every ship takes ship 0's phases
+    phases: str = "per-ship"  # "fleet": every ship takes the sea of ship 0 (module docstring)
     knot_interval: float = 0.1  # s, knot spacing of the kernels' spline truth
 
 
 @dataclass(frozen=True)
 class SeaComponents:
-    """The realised sea of every ship: channel c = sum_j C[c, j] cos(Omega_j t + phi_j) - S[c, j]
-    sin(...)."""
+    """A ship's realised sea: channel c = sum_j C[c, j] cos(Omega_j t + phi_j) - S[c, j] sin(...)
+    (the arrays of several ships carry a leading ship axis: `ship_components`, `ship`)."""
 
     omega: np.ndarray  # (n,) wave frequency
     encounter: np.ndarray  # (n,) Omega = |omega_e|
@@ -322,6 +400,17 @@ class SeaComponents:
     @property
     def amplitude(self) -> np.ndarray:
         return np.hypot(self.cos_coef, self.sin_coef)
+
+    def ship(self, i: int) -> "SeaComponents":
+        """Ship i of components drawn for several ships (a leading ship axis on every array)."""
+        return SeaComponents(
+            self.omega[i],
+            self.encounter[i],
+            self.direction[i],
+            self.wave_amplitude,
+            self.cos_coef[i],
+            self.sin_coef[i],
+        )
 
 
 def roll_response(omega_e, period: float, damping: float):
@@ -368,32 +457,124 @@ def response_coefficients(omega, direction, speed: float, ship: Ship):
     return big_omega, np.stack([roll, pitch, yaw, surge, sway, heave])
 
 
-@functools.lru_cache(maxsize=64)
-def components(spec: SeaSpec) -> SeaComponents:
-    """The sea's components (computed once per spec: every shard's Fleet asks for them)."""
-    omega, a, _ = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
-    direction = spec.relative_heading + spreading_angles(
-        spec.spreading, spec.components, spec.spreading_s
-    )
-    big_omega, c = response_coefficients(omega, direction, spec.speed, spec.ship)
-    c = a * c
-    return SeaComponents(
-        omega, big_omega, direction, a, np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
-    )
+def _uniforms(seed: int, ships, n: int, step: int):
+    """The two uniforms of (domain DOMAIN_SEA_PHASE, draw j, `step`) per (ship, component j)."""
+    ships = np.asarray(ships, dtype=np.int64).reshape(-1)
+    stream = philox.stream_id(philox.DOMAIN_SEA_PHASE, np.arange(n, dtype=np.int64))
+    return philox.uniform_pair(seed, ships[:, None], step, stream[None, :])
 
 
 def phases(seed: int, ships, n: int) -> np.ndarray:
     """Uniform phases in (0, 2 pi) per (ship, component), keyed by global ship id: shape
     (len(ships), n)."""
-    ships = np.asarray(ships, dtype=np.int64).reshape(-1)
-    draw = np.arange(n, dtype=np.int64)
-    ctr = philox.draw_counter(
-        ships[:, None],
-        np.zeros((1, 1), dtype=np.int64),
-        philox.stream_id(philox.DOMAIN_SEA_PHASE, draw)[None, :],
+    return 2.0 * math.pi * _uniforms(seed, ships, n, STEP_PHASE)[0]
+
+
+def ship_frequencies_directions(spec: SeaSpec, seed: int, ships):
+    """(omega, theta) of every (ship, component): (len(ships), n) each, keyed by global ship id.
+
+    omega_sj = F^-1((j + u_sj) / n), F the energy fraction of the spectrum below omega_c: drawn
+    within equal-energy bin j with the spectrum's own density there. theta_sj = D^-1((pi_s(j) +
+    v_sj) / n), D the spreading's CDF and pi_s a permutation of the n direction strata (the order
+    of the ship's keys w_sj): every stratum once per ship (a Latin hypercube over frequency and
+    direction), and over ships each component's direction drawn from the whole spreading function
+    (pi_s(j) is uniform over the strata). u, v, w from the ship's stream (module docstring)."""
+    n = spec.components
+    u, v = _uniforms(seed, ships, n, STEP_FREQUENCY_DIRECTION)
+    bins = np.arange(n, dtype=np.float64)
+    omega = frequency_quantile(spec.spectrum, spec.tp, (bins + u) / n, spec.gamma)
+    if spec.spreading == "none":
+        return omega, np.zeros_like(omega)
+    key = _uniforms(seed, ships, n, STEP_DIRECTION_ORDER)[0]
+    stratum = np.argsort(key, axis=1, kind="stable").astype(np.float64)
+    theta = spreading_quantile(spec.spreading, (stratum + v) / n, spec.spreading_s)
+    return omega, theta
+
+
+def ship_components(spec: SeaSpec, seed: int, ships) -> SeaComponents:
+    """The realised sea of the given ships (global ids; `phases = "fleet"` ships pass id 0): a
+    leading ship axis on every array (`SeaComponents.ship`)."""
+    omega, theta = ship_frequencies_directions(spec, seed, ships)
+    _, a, _ = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
+    direction = spec.relative_heading + theta
+    big_omega, c = response_coefficients(omega, direction, spec.speed, spec.ship)
+    c = a * np.moveaxis(c, 0, -2)  # (ships, 6, n)
+    return SeaComponents(
+        omega, big_omega, direction, a, np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
     )
-    w = philox.philox4x32_10(ctr, philox.seed_key(seed))
-    return 2.0 * math.pi * philox.uniform_open01(w[..., 0], w[..., 1])
+
+
+def ship_draws(spec: SeaSpec, seed: int, ships) -> dict[str, np.ndarray]:
+    """What the kernels take of each ship's sea (per ship, so blocks of ships join by
+    concatenation): phases (ships, n), encounter frequencies (ships, n) and the response
+    coefficients (ships, n, 2, 6) as [cos, sin] rows of the six channels."""
+    comp = ship_components(spec, seed, ships)
+    wave = np.stack([comp.cos_coef, comp.sin_coef], axis=1)  # (ships, 2, 6, n)
+    return {
+        "sea_phase": phases(seed, ships, spec.components),
+        "sea_encounter": comp.encounter,
+        "sea_wave": np.ascontiguousarray(np.moveaxis(wave, 3, 1)),
+    }
+
+
+def _cos_range(x0: float, x1: float) -> tuple[float, float]:
+    """min and max of cos over [x0, x1] (the ends, or -1 / 1 where a multiple of pi lies within)."""
+    ends = (math.cos(x0), math.cos(x1))
+    turn = 2.0 * math.pi
+    hi = 1.0 if math.ceil(x0 / turn) <= math.floor(x1 / turn) else max(ends)
+    lo = (
+        -1.0 if math.ceil((x0 - math.pi) / turn) <= math.floor((x1 - math.pi) / turn) else min(ends)
+    )
+    return lo, hi
+
+
+@functools.lru_cache(maxsize=64)
+def envelope(spec: SeaSpec) -> SeaComponents:
+    """Bounds of what any ship's draw of component j can be: `encounter` the largest Omega over bin
+    j's frequencies and every direction of the spreading (exact: Omega = |omega - c omega^2|, c = U
+    cos(beta + theta) / g, is convex in c and a quadratic in omega, so its maximum over the bin and
+    the range of c lies at an end of both or at the vertex omega = 1 / (2 c)), `cos_coef` the
+    largest amplitude of each channel (the maximum of a |RAO| on a grid of ENVELOPE_POINTS
+    frequencies over [0, omega_c] plus the bin edges, and ENVELOPE_DIRECTIONS directions over the
+    spreading's support), `sin_coef` zero, `omega` the bin's upper edge and `direction` the mean
+    one. Scenario validation checks the sea's shortest period, knot interval, peak rates,
+    accelerations and amplitudes with these (computed once per spec: every shard asks again)."""
+    _, a, edges = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
+    lo_t, hi_t = spreading_support(spec.spreading)
+    beta = spec.relative_heading
+    cos_lo, cos_hi = _cos_range(beta + lo_t, beta + hi_t)
+    n = spec.components
+    lo_w, hi_w = edges[:-1], edges[1:]
+    fastest = np.zeros(n)
+    for c in (spec.speed * cos_lo / G0, spec.speed * cos_hi / G0):
+        candidates = [lo_w, hi_w]
+        if c > 0.0:
+            candidates.append(np.clip(0.5 / c, lo_w, hi_w))
+        for w in candidates:
+            fastest = np.maximum(fastest, np.abs(w - c * w * w))
+    grid = np.union1d(np.linspace(0.0, edges[-1], ENVELOPE_POINTS), edges)
+    thetas = (
+        np.zeros(1) if spec.spreading == "none" else np.linspace(lo_t, hi_t, ENVELOPE_DIRECTIONS)
+    )
+    largest = np.zeros((6, len(grid)))
+    for theta in thetas:
+        _, c = response_coefficients(grid, np.full_like(grid, beta + theta), spec.speed, spec.ship)
+        largest = np.maximum(largest, np.abs(c))
+    first = np.searchsorted(grid, lo_w, side="left")
+    last = np.searchsorted(grid, hi_w, side="right")
+    amplitude = a * np.stack([largest[:, i:k].max(axis=1) for i, k in zip(first, last)], axis=1)
+    return SeaComponents(
+        hi_w.copy(),
+        fastest,
+        np.full(n, beta),
+        a,
+        np.ascontiguousarray(amplitude),
+        np.zeros_like(amplitude),
+    )
+
+
+# scenario validation (engine/scenario.py `_sea`) asks for the sea's bounds by this name
+components = envelope
 
 
 def realise(comp: SeaComponents, phase, t):
@@ -418,10 +599,7 @@ def channel_variance(spec: SeaSpec, points: int = 20_001, directions: int = 181)
         dirs, weights = np.array([0.0]), np.array([1.0])
     else:
         theta = np.linspace(-math.pi, math.pi, directions)
-        if spec.spreading == "cos2":
-            d = np.where(np.abs(theta) < 0.5 * math.pi, np.cos(theta) ** 2, 0.0)
-        else:
-            d = np.cos(0.5 * theta) ** (2.0 * spec.spreading_s)
+        d = _spreading_density(spec.spreading, theta, spec.spreading_s)
         dirs, weights = theta[d > 0], (d / d.sum())[d > 0]
     out = np.zeros(6)
     for theta_j, wt in zip(dirs, weights):
