@@ -1,7 +1,9 @@
 """Single-thread (one core) kernel-only rates of per-ship truth (the fused per-ship kernel, no
 store): the seed scenario (three sinusoids, forced per-ship); the same scenario and sensors with its
 sinusoids replaced by a 32-component sea (sea state 5: 192 sinusoid terms, realised through the knot
-spline), also with the knot interval and the component count varied; cruise-moderate-sea (six
+spline; each ship its own component frequencies and response coefficients, read per ship, and the
+default knot interval within 1/8 of the fastest encounter period any ship may draw), also with the
+knot interval and the component count varied; cruise-moderate-sea (six
 sinusoids) and cruise-sea-state-5 (the sea with the navigation-grade preset, i.e. the full sensor
 model). Each rate is the median over repeats of ship-steps per second of thread CPU time
 (time.thread_time: a CPU launch runs in the calling thread), which a machine shared with other jobs

@@ -363,6 +363,19 @@ def test_each_ship_draws_its_components_within_their_bins_and_strata():
     assert np.array_equal(sea.phases(5, np.arange(4), n), expected)
 
 
+@pytest.mark.parametrize("name", ["jonswap-head-quartering", "cos2-near-head"])
+def test_every_ships_draw_lies_within_the_validation_bounds(name):
+    """sea.envelope, which scenario validation checks the knot interval, rates and amplitudes with:
+    no ship's encounter frequency exceeds its component's bound (exact), nor a channel amplitude
+    (a maximum on a grid: 1e-4 long-crested, 1 % spread)."""
+    spec = sea_spec(name)
+    env = sea.envelope(spec)
+    comps = sea.ship_components(spec, 2, np.arange(2000))
+    assert np.all(comps.encounter <= env.encounter * (1 + 1e-12))
+    slack = 1e-4 if spec.spreading == "none" else 1e-2
+    assert np.all(comps.amplitude <= env.amplitude * (1 + slack))
+
+
 def test_host_realisation_over_a_fleet_matches_the_variance():
     ships = np.arange(256)
     spec = sea_scenario().sea
@@ -461,9 +474,11 @@ def test_spline_knots_are_exact_and_c2():
 )
 def test_error_free_floor_on_a_sea(tmp_path, algorithm, limit):
     """Error-free IMU, sea state 5, 300 s (frigate, 16 kn, bow sea): the two-sample floor measured
-    9.6e-6 m, 7.9e-8 m/s, 2.3e-12 rad; high-order 7.1e-10 m, 4.1e-13 m/s, 1.2e-15 rad (the rounding
-    floor of the truth). The sea's increments are quadratures of the spline truth (sub-intervals
-    never straddle a knot), so only the algorithm remains."""
+    1.1e-5 m, 6.4e-8 m/s, 2.5e-12 rad; high-order 7.1e-10 m, 1.1e-13 m/s, 1.0e-15 rad (the rounding
+    floor of the truth). Ship 0's own drawn sea and a 0.026 s knot interval; with the fleet's fixed
+    frequencies and 0.1 s knots before: 9.6e-6 m, 7.9e-8 m/s, 2.3e-12 rad and 7.1e-10 m, 4.5e-13
+    m/s, 1.1e-15 rad. The sea's increments are quadratures of the spline truth (sub-intervals never
+    straddle a knot), so only the algorithm remains."""
     sc = sea_scenario(
         text=BASE.replace("[run]", f'[run]\nalgorithm = "{algorithm}"'), ships=1, duration=300.0
     )
@@ -499,8 +514,8 @@ def test_chunking_and_shards_give_identical_stores(tmp_path):
 
 
 def test_fleet_phases_share_the_truth(tmp_path):
-    """phases = "fleet": every ship takes ship 0's phases, so the shared truth runs and gives the
-    per-ship bits."""
+    """phases = "fleet": every ship takes ship 0's whole sea (frequencies, directions, phases), so
+    the shared truth runs and gives the per-ship bits."""
     sc = sea_scenario('phases = "fleet"', duration=2.0)
     a = store_arrays(run_fleet(sc, tmp_path / "a", device="cpu", progress=False, truth="per-ship"))
     b = store_arrays(run_fleet(sc, tmp_path / "b", device="cpu", progress=False))

@@ -28,8 +28,9 @@ DOMAIN_SENSOR_TERMS = (
 DOMAIN_SENSOR_PROCESS = (
     5  # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
 )
-DOMAIN_SEA_PHASE = 6  # phases of the [sea] wave components, per (ship, component), step 0
-#                              (engine/physics/sea.py `phases`)
+DOMAIN_SEA_PHASE = 6  # the [sea]'s wave components, per (ship, draw = component): step 0 the
+# phase, step 1 the frequency and direction uniforms, step 2 the direction strata's order key
+# (engine/physics/sea.py `phases`, `ship_frequencies_directions`)
 DOMAIN_AIDING_NOISE = 7  # measurement noise of the aiding sources, by (ship, update of the fix)
 # draws 0-2 GNSS, 3-4 log / DVL, 5 depth; 6-7 the per-ship log / DVL scale factor and misalignment
 # at step 0 (kernels/filter.py); 8-9 the GNSS position bias at t = 0 (step 0), 10-11 its driving

@@ -162,7 +162,7 @@ TAIL_FRACTION = 1e-4  # of the spectrum's energy, above omega_c: not realised
 # direction strata (`ship_components`)
 STEP_PHASE, STEP_FREQUENCY_DIRECTION, STEP_DIRECTION_ORDER = 0, 1, 2
 ENVELOPE_POINTS = 8193  # frequency grid of the bounds (`envelope`) over [0, omega_c]
-ENVELOPE_DIRECTIONS = 73  # direction grid of the bounds over the spreading's support
+ENVELOPE_DIRECTIONS = 181  # direction grid of the bounds over the spreading's support
 
 # WMO code 3700 Hs ranges (m)
 WMO_HS_RANGE = {
@@ -533,12 +533,14 @@ def envelope(spec: SeaSpec) -> SeaComponents:
     """Bounds of what any ship's draw of component j can be: `encounter` the largest Omega over bin
     j's frequencies and every direction of the spreading (exact: Omega = |omega - c omega^2|, c = U
     cos(beta + theta) / g, is convex in c and a quadratic in omega, so its maximum over the bin and
-    the range of c lies at an end of both or at the vertex omega = 1 / (2 c)), `cos_coef` the
-    largest amplitude of each channel (the maximum of a |RAO| on a grid of ENVELOPE_POINTS
-    frequencies over [0, omega_c] plus the bin edges, and ENVELOPE_DIRECTIONS directions over the
-    spreading's support), `sin_coef` zero, `omega` the bin's upper edge and `direction` the mean
-    one. Scenario validation checks the sea's shortest period, knot interval, peak rates,
-    accelerations and amplitudes with these (computed once per spec: every shard asks again)."""
+    the range of c lies at an end of both or at the vertex omega = 1 / (2 c)); `cos_coef` the
+    largest amplitude of each channel on a grid (a |RAO| at ENVELOPE_POINTS frequencies over [0,
+    omega_c] plus the bin edges, and ENVELOPE_DIRECTIONS directions over the spreading's support:
+    a draw between grid points may exceed it slightly, by 1e-5 in a long-crested sea and up to 0.8
+    % for the roll of a spread sea over 4000 ships); `sin_coef` zero, `omega` the bin's upper edge
+    and `direction` the mean one. Scenario validation checks the sea's shortest period, knot
+    interval, peak rates, accelerations and amplitudes with these (computed once per spec: every
+    shard asks again)."""
     _, a, edges = equal_energy_bins(spec.spectrum, spec.hs, spec.tp, spec.components, spec.gamma)
     lo_t, hi_t = spreading_support(spec.spreading)
     beta = spec.relative_heading
