@@ -4,15 +4,15 @@ increments.
 Attitude = mean + sum of sinusoids on roll, pitch and yaw (seed eq. 2) on top of the segment course;
 linear oscillation (surge, sway, heave) adds to the mean motion. A [sea] adds an irregular sea
 (engine/physics/sea.py; each ship its own component frequencies, directions and phases): its six
-channels are a C2 piecewise quintic Hermite in time through the
-exact sum of its wave components at knots every `sea_knot_subs` sub-intervals (value, first and
-second derivative), and that spline is the truth. A knot interval's coefficients are a pure function
-of (ship, knot): each ship keeps those of its current interval in a cache (`sea_cache_*`, tagged
-with the knot) and recomputes them when the interval changes, so any chunking or restart gives the
-same bits. (Carrying them in TruthState instead made the per-ship kernel about 1.5x slower on the
-CPU for every scenario: Warp passes and returns structs by value, and TruthState goes into and out
-of every sub-interval.) Two velocity models: "body" (seed eq. 4, V^n = C_b^n V^b, the track swings
-with the attitude) and "course" (velocity along the course over ground in the level track frame).
+channels are a C2 piecewise quintic Hermite in time through the exact sum of its wave components at
+knots every `sea_knot_subs` sub-intervals (value, first and second derivative), and that spline is
+the truth. A knot interval's coefficients are a pure function of (ship, knot): each ship keeps those
+of its current interval in a cache (`sea_cache_*`, tagged with the knot) and recomputes them when
+the interval changes, so any chunking or restart gives the same bits. (Carrying them in TruthState
+instead made the per-ship kernel about 1.5x slower on the CPU for every scenario: Warp passes and
+returns structs by value, and TruthState goes into and out of every sub-interval.) Two velocity
+models: "body" (seed eq. 4, V^n = C_b^n V^b, the track swings with the attitude) and "course"
+(velocity along the course over ground in the level track frame).
 The mean motion (`mean_at`) is one of: a chain of segments of constant acceleration and turn rate
 (STEP, the seed's); the same segments joined by C2 transitions, speed and course polynomials in time
 per piece (SMOOTH); or a C2 cubic spline of latitude, longitude and heading in time (TRACK, imported
