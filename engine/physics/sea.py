@@ -259,6 +259,7 @@ def _jonswap_shape(omega, tp: float, gamma: float):
     return gamma ** np.exp(-((w - wp) ** 2) / (2.0 * sigma**2 * wp**2))
 
 
+@functools.lru_cache(maxsize=64)
 def jonswap_normalisation(tp: float, gamma: float) -> float:
     """A such that the JONSWAP m0 is Hs^2 / 16 (on the grid the bins use)."""
     w = _grid(tp)
