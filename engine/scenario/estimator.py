@@ -89,7 +89,15 @@ FILTER = k.table(
     "filter",
     "the error-state Kalman filter, one per ship inside the fleet kernel, closed loop (its "
     "estimates correct the INS and the IMU increments); each key is the model the filter assumes, "
-    "by default the scenario's own (set one to mis-tune the filter on purpose)",
+    "by default the scenario's own (set one to mis-tune the filter on purpose). Tuning: the bias "
+    "states are random walks, and their default drift matches a Gauss-Markov bias_instability "
+    "(q = random_walk^2 + 2 sigma^2 / tau); terms the filter has no states for are not in its "
+    "defaults: scale factors (add them with scale_factor_states), and the accelerometer "
+    "misalignments, g-sensitivity and scale-factor asymmetry, which `check` names: gravity, turns "
+    "and sway make them errors the filter does not expect, and no setting of its bias sigmas "
+    "makes up for them (measured: the tactical preset with GNSS through a turn, fleet NEES about "
+    "220 against a band of 10-16, also with the bias sigmas raised by the gravity-coupled part; "
+    "in band with those terms zero)",
     [
         k.integer(
             "states",
@@ -127,7 +135,10 @@ FILTER = k.table(
         k.triad(
             "gyro_bias_sigma",
             "rate",
-            ("initial 1-sigma of the gyro bias (default: the rss of imu.gyro.bias and bias_sigma)"),
+            (
+                "initial 1-sigma of the gyro bias (default: the rss of imu.gyro.bias, bias_sigma "
+                "and, when it starts stationary, bias_instability)"
+            ),
             minimum=0.0,
             example="0.005 deg/h",
         ),
@@ -135,8 +146,8 @@ FILTER = k.table(
             "accel_bias_sigma",
             "accel",
             (
-                "initial 1-sigma of the accelerometer bias (default: the rss of imu.accel.bias "
-                "and bias_sigma)"
+                "initial 1-sigma of the accelerometer bias (default: the rss of imu.accel.bias, "
+                "bias_sigma and, when it starts stationary, bias_instability)"
             ),
             minimum=0.0,
             example="25 ug",
@@ -146,7 +157,8 @@ FILTER = k.table(
             "rrw",
             (
                 "assumed random walk of the gyro bias (process noise keeping the filter open; "
-                "default 0)"
+                "default: sqrt(random_walk^2 + 2 bias_instability^2 / bias_correlation_time) of "
+                "imu.gyro, 0 for a random-constant bias)"
             ),
             minimum=0.0,
             example="0.0001 deg/h/sqrt(h)",
@@ -154,7 +166,10 @@ FILTER = k.table(
         k.triad(
             "accel_bias_drift",
             "accel_rw",
-            "assumed random walk of the accelerometer bias (default 0)",
+            (
+                "assumed random walk of the accelerometer bias (default: as gyro_bias_drift, from "
+                "imu.accel)"
+            ),
             minimum=0.0,
             example="1 ug/sqrt(h)",
         ),
@@ -306,7 +321,6 @@ def read_filter(
                 f"filter's propagation interval ({interval:g} s, filter.rate)",
             )
     gyro, accel = fields["gyro"], fields["accel"]
-    rss = lambda a, b: tuple(math.hypot(x, y) for x, y in zip(a, b))  # noqa: E731
     init = initial or InitialError(ZERO3, ZERO3, ZERO3)
     gnss = next((a for a in aiding if a.kind == "gnss"), None)
     for kinds, label in (
@@ -337,10 +351,10 @@ def read_filter(
         every=every,
         gyro_noise=_triad_or(table, "gyro_noise", gyro.noise_density),
         accel_noise=_triad_or(table, "accel_noise", accel.noise_density),
-        gyro_bias_sigma=_triad_or(table, "gyro_bias_sigma", rss(gyro.bias, gyro.bias_sigma)),
-        accel_bias_sigma=_triad_or(table, "accel_bias_sigma", rss(accel.bias, accel.bias_sigma)),
-        gyro_bias_drift=_triad_or(table, "gyro_bias_drift", ZERO3),
-        accel_bias_drift=_triad_or(table, "accel_bias_drift", ZERO3),
+        gyro_bias_sigma=_triad_or(table, "gyro_bias_sigma", initial_bias_sigma(gyro)),
+        accel_bias_sigma=_triad_or(table, "accel_bias_sigma", initial_bias_sigma(accel)),
+        gyro_bias_drift=_triad_or(table, "gyro_bias_drift", bias_drift(gyro)),
+        accel_bias_drift=_triad_or(table, "accel_bias_drift", bias_drift(accel)),
         attitude_sigma=_triad_or(table, "attitude_sigma", init.attitude),
         velocity_sigma=_triad_or(table, "velocity_sigma", init.velocity),
         position_sigma=_triad_or(table, "position_sigma", init.position),
@@ -366,6 +380,7 @@ def read_filter(
         measured = any(getattr(a, "measure_" + name.split("_")[0]) for a in aiding)
         if measured and table.has(name) and not all(v > 0.0 for v in getattr(spec, name)):
             raise Invalid(table.child(name), "must be > 0 on every axis")
+    warnings.extend(_unmodelled_warnings(spec, gyro, accel))
     if not any(a.measure_position for a in aiding):
         warnings.append(
             (
@@ -479,6 +494,72 @@ def _lever_or(table: Table, gnss: Aiding | None) -> tuple[float, float, float]:
             )
         return value
     return gnss.lever_arm if gnss else ZERO3
+
+
+def _unmodelled_warnings(spec, gyro: SensorSpec, accel: SensorSpec) -> list:
+    """Datasheet terms of the world's IMU that the filter has no states for and no default covers:
+    misalignment and g-sensitivity matrices and scale-factor asymmetry. Gravity turns the
+    accelerometer misalignment and the gyro g-sensitivity into biases the bias states take up, and
+    turns and sway turn the gyro misalignment into attitude errors the filter does not expect, so
+    its errors exceed its sigma (measured: the tactical preset with 1 Hz GNSS through a 90 deg
+    turn, fleet NEES about 220 against a band of 10-16; with these terms zero, in band). Scale
+    factors are left out here: the filter can take them as states (scale_factor_states)."""
+    terms = [
+        f"imu.{name}.{term}"
+        for name, sensor in (("gyro", gyro), ("accel", accel))
+        for term in ("misalignment", "g_sensitivity", "scale_factor_asymmetry")
+        if hasattr(sensor, term)
+        and any(
+            v != 0.0
+            for part in (getattr(sensor, term), getattr(sensor, term + "_sigma"))
+            for v in _flat(part)
+        )
+    ]
+    if not terms:
+        return []
+    return [
+        (
+            "imu",
+            f"{', '.join(terms)}: not states of the filter and in none of its defaults: where "
+            "gravity, turns and sway excite them its errors exceed its sigma and the fleet NEES "
+            "sits above its band (docs/SCENARIOS.md, [filter])",
+        )
+    ]
+
+
+def _flat(value):
+    """The numbers of a triad or a 3x3 matrix."""
+    for v in value:
+        if isinstance(v, (tuple, list)):
+            yield from v
+        else:
+            yield v
+
+
+def initial_bias_sigma(sensor) -> tuple[float, float, float]:
+    """The filter's default initial bias sigma: what the world draws at t = 0, the fixed bias, the
+    per-ship turn-on bias and, when the Gauss-Markov bias starts stationary, its stationary
+    sigma."""
+    gm = sensor.bias_instability if sensor.bias_instability_start == "stationary" else ZERO3
+    return tuple(
+        math.sqrt(b * b + s * s + g * g) for b, s, g in zip(sensor.bias, sensor.bias_sigma, gm)
+    )
+
+
+def bias_drift(sensor) -> tuple[float, float, float]:
+    """The filter's default bias random walk (its bias states are random walks, b' = w): the
+    sensor's own rate random walk K plus the random walk that matches the configured first-order
+    Gauss-Markov bias over short times. The Gauss-Markov increment over dt << tau has variance
+    2 sigma^2 dt / tau, the random walk's q dt, so q = K^2 + 2 sigma^2 / tau; over longer times the
+    random walk grows faster than the bounded Gauss-Markov bias, so the filter stays conservative,
+    never overconfident, about a bias it cannot see. A filter told 0 while the world's bias wanders
+    becomes overconfident (fleet NEES about 12x its band with the tactical preset and 1 Hz GNSS)."""
+    return tuple(
+        math.sqrt(k * k + (2.0 * s * s / tau if s > 0.0 and tau > 0.0 else 0.0))
+        for k, s, tau in zip(
+            sensor.random_walk, sensor.bias_instability, sensor.bias_correlation_time
+        )
+    )
 
 
 def _triad_or(table: Table, name: str, default: tuple) -> tuple[float, float, float]:

@@ -1,5 +1,6 @@
 """[sea]: an irregular sea (engine/physics/sea.py: spectrum, sea-state code, response operators)
-realised as a sum of sinusoids with per-ship random phases; its motion adds to [oscillation]'s
+realised as a sum of sinusoids whose frequencies, directions and phases each ship draws; its
+motion adds to [oscillation]'s
 (means and explicit sinusoids, which may be given too)."""
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ MAX_KNOT_INTERVAL = 0.1  # s: the default knot interval of the sea's spline trut
 SEA = k.table(
     "sea",
     "an irregular sea (engine/physics/sea.py: spectra, sea-state codes and response operators "
-    "with their sources): a sum of wave components with random phases per ship, realised in the "
+    "with their sources): a sum of wave components whose frequencies (within equal-energy bins), "
+    "directions (spread seas) and phases each ship draws, realised in the "
     "kernels as a C2 quintic spline through the exact sum at knots; its motion adds to "
     "[oscillation]'s (which may be given too)",
     [
@@ -75,8 +77,9 @@ SEA = k.table(
             "spreading",
             (
                 "directional spreading about relative_heading: none (long-crested), cos2 (ITTC "
-                "2/pi cos^2) or cos-2s (Longuet-Higgins cos^2s of half the angle); a spread sea"
-                " needs more components"
+                "2/pi cos^2) or cos-2s (Longuet-Higgins cos^2s of half the angle); each ship "
+                "draws its components' directions, so a spread sea's ships scatter more about "
+                "the fleet mean"
             ),
             default="none",
             choices=sea_physics.SPREADINGS,
@@ -90,8 +93,9 @@ SEA = k.table(
         k.integer(
             "components",
             (
-                "wave components (equal-energy frequency bins; 1 .. "
-                f"{MAX_SEA_COMPONENTS}); each drives all six channels"
+                "wave components, one per equal-energy frequency bin, its frequency drawn "
+                f"within the bin per ship (1 .. {MAX_SEA_COMPONENTS}); each drives all six "
+                "channels"
             ),
             default=sea_physics.DEFAULT_COMPONENTS,
             example=32,
@@ -99,8 +103,9 @@ SEA = k.table(
         k.string(
             "phases",
             (
-                "component phases: drawn per ship (Philox domain 6), or the fleet takes ship "
-                "0's (one trajectory: the truth can be shared)"
+                "per-ship: each ship draws its sea, frequencies, directions and phases (Philox "
+                "domain 6); fleet: every ship takes ship 0's whole sea (one trajectory: the "
+                "truth can be shared)"
             ),
             default="per-ship",
             choices=SEA_PHASES,
@@ -110,7 +115,8 @@ SEA = k.table(
             "time",
             (
                 "knot spacing of the spline truth (a whole multiple of dt, <= 1/8 of the "
-                "shortest encounter period); default the largest multiple of dt within 0.1 s "
+                "shortest encounter period any ship can draw); default the largest multiple of "
+                "dt within 0.1 s "
                 "and that limit"
             ),
             example="0.1 s",
