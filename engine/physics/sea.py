@@ -86,12 +86,13 @@ and the largest response of each channel that any ship's draw can take (`compone
 function, by the name validation calls).
 
 Sea-state codes
---------------- WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs
-ranges: 0 calm glassy 0 m, 1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate
-1.25-2.5, 5 rough 2.5-4, 6 very rough 4-6, 7 high 6-9, 8 very high 9-14. A code is read as Hs = the
-middle of its range (codes 1-8), and for codes 2-8 the "most probable" modal period Tp of the
-open-ocean North Atlantic sea-state table (Bales, Lee & Voelker 1981, "Standardized wave and wind
-environments for NATO operational areas", DTNSRDC/SPD-0919-01, the table NATO STANAG 4194 uses; Hs
+---------------
+WMO sea-state code (WMO code table 3700, WMO-No. 306 Manual on Codes) gives Hs ranges: 0 calm glassy
+0 m, 1 calm rippled 0-0.1, 2 smooth 0.1-0.5, 3 slight 0.5-1.25, 4 moderate 1.25-2.5, 5 rough 2.5-4,
+6 very rough 4-6, 7 high 6-9, 8 very high 9-14. A code is read as Hs = the middle of its range
+(codes 1-8), and for codes 2-8 the "most probable" modal period Tp of the open-ocean North Atlantic
+sea-state table (Bales, Lee & Voelker 1981, "Standardized wave and wind environments for NATO
+operational areas", DTNSRDC/SPD-0919-01, the table NATO STANAG 4194 uses; Hs
 0.3/0.88/1.88/3.25/5.0/7.5/11.5 m with Tp 7.5/7.5/8.8/9.7/12.4/15.0/16.4 s for codes 2-8, its Hs the
 same range middles). Code 1 (ripples, no period in that table) takes the fully developed Pierson-
 Moskowitz relation Hs = 0.21 U^2 / g, wp = 0.877 g / U (U the wind speed at 19.5 m; Pierson &
@@ -99,26 +100,24 @@ Moskowitz 1964), i.e. Tp = 2 pi / 0.877 sqrt(Hs / (0.21 g)) = 1.12 s at 0.05 m; 
 (no motion).
 
 Ship response (RAOs)
--------------------- A wall-sided box-shaped hull of length L, beam B and draft T in a long-crested
-wave, the quasi-static (Froude- Krylov) limit of Jensen, Mansour & Olsen (2004), "Estimation of ship
-motions using closed-form expressions", Ocean Engineering 31, 61-85: the hull follows the wave
-surface averaged over its waterplane, the pressure taken at the draft (Smith factor kappa = exp(-k
-T)). With k_x = k cos(beta), k_y = k sin(beta), q = k_x L / 2, H(q) = sin(q) / q (mean of the wave
-over the length) and P(q) = 3 (sin q - q cos q) / q^3 (the least-squares slope of the wave over the
-length, over its long-wave value; H(0) = P(0) = 1):
+--------------------
+A wall-sided box-shaped hull of length L, beam B and draft T in a long-crested wave, the
+quasi-static (Froude- Krylov) limit of Jensen, Mansour & Olsen (2004), "Estimation of ship motions
+using closed-form expressions", Ocean Engineering 31, 61-85: the hull follows the wave surface
+averaged over its waterplane, the pressure taken at the draft (Smith factor kappa = exp(-k T)). With
+k_x = k cos(beta), k_y = k sin(beta), q = k_x L / 2, H(q) = sin(q) / q (mean of the wave over the
+length) and P(q) = 3 (sin q - q cos q) / q^3 (the least-squares slope of the wave over the length,
+over its long-wave value; H(0) = P(0) = 1):
 - heave (down):  -kappa H(q) a cos(Omega t + phi)
 - pitch:          sigma kappa k_x P(q) a sin(Omega t + phi)
-- surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...) (the
-water-particle
-                  displacement of the wave, a sin along its travel, averaged over the length; a body
-                  small against the wavelength follows the particles)
+- surge, sway:    sigma kappa H(q) cos(beta) a sin(...), sigma kappa H(q) sin(beta) a sin(...)
+                  (the water-particle displacement of the wave, a sin along its travel, averaged
+                  over the length; a body small against the wavelength follows the particles)
 - yaw:           -kappa k_x P(q) sin(beta) a cos(Omega t + phi) (the same length fit applied to the
-sway
-                  displacement along the hull)
-- roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989, ch.
-  10;
-  Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma kappa
-  k_y P(k_y B/2) a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope
+                  sway displacement along the hull)
+- roll: one-degree-of-freedom damped oscillator driven by the transverse wave slope (Lloyd 1989,
+  ch. 10; Fossen 2011, sec. 8.2), phi'' + 2 zeta w_n phi' + w_n^2 phi = w_n^2 phi_w, phi_w = -sigma
+  kappa k_y P(k_y B/2) a sin(Omega t + phi) the static heel on the wave slope (effective wave-slope
   coefficient 1), so H_roll(Omega) = w_n^2 / (w_n^2 - Omega^2 + 2 i zeta w_n Omega), w_n = 2 pi /
   roll_period.
 Heave and pitch carry no resonance here: their natural periods (about 5-6 s for a 120 m hull) lie
@@ -130,12 +129,10 @@ Ship presets (generic hulls of the stated size; not a particular ship):
   this length);
 - "small":   L 30 m,  B 7 m,  T 2.2 m, GM 0.9 m (a patrol-boat/work-boat hull).
 Natural roll period by the IMO 2008 Intact Stability Code, Part A 2.3.4 (weather criterion):
-T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/T - 0.043 L/100 (frigate 10.5 s, small ship 6.4 s).
+T_r = 2 C B / sqrt(GM), C = 0.373 + 0.023 B/T - 0.043 L/100 (frigate 10.04 s, small ship 6.39 s).
 Roll damping ratio zeta = 0.1 for both: a chosen typical value for a hull with bilge keels and no
-active
-stabilisation (equivalent linear damping ratios of 0.05 to 0.15 are the usual range; Himeno 1981,
-"Prediction of
-ship roll damping - state of the art", Univ. of Michigan report 239).
+active stabilisation (equivalent linear damping ratios of 0.05 to 0.15 are the usual range; Himeno
+1981, "Prediction of ship roll damping - state of the art", Univ. of Michigan report 239).
 """
 
 from __future__ import annotations
