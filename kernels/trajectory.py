@@ -183,9 +183,8 @@ class Motion:
     seg_poly: wp.array3d(
         dtype=wp.float64
     )  # [piece, row, power] in t - seg_t0: STEP and SMOOTH rows speed and
-    # course change accumulated before the piece (STEP: start value and
-    # constant rate); TRACK rows latitude, longitude (offsets from
-    # track_lat0/lon0), heading
+    # course change accumulated before the piece (STEP: start value and constant rate); TRACK rows
+    # latitude, longitude (offsets from track_lat0/lon0), heading
     track_lat0: wp.float64
     track_lon0: wp.float64
     track_h: wp.float64  # the height the track's velocities are taken at
@@ -197,9 +196,9 @@ class Motion:
     sea_hs: wp.float64  # the sub-interval (knot j at float64(j * sea_knot_subs) * sea_hs)
     sea_knot_dt: wp.float64  # knot interval, s
     sea_inv_knot_dt: wp.float64
-    # each ship's own components (engine/physics/sea.py `ship_draws`): [ship, component]
-    # encounter frequency and phase, [ship, component, 0 / 1] the six channels' coefficients,
-    # channel = sum_j [ship, j, 0] cos(arg) - [ship, j, 1] sin(arg)
+    # each ship's own components (engine/physics/sea.py `ship_draws`): [ship, component] encounter
+    # frequency and phase, [ship, component, 0 / 1] the six channels' coefficients, channel = sum_j
+    # [ship, j, 0] cos(arg) - [ship, j, 1] sin(arg)
     sea_omega: wp.array2d(dtype=wp.float64)
     sea_wave: wp.array3d(dtype=vec6d)
     sea_phase: wp.array2d(dtype=wp.float64)

@@ -123,15 +123,13 @@ def two_sample_theory(sc, step=0.05):
 # Straight seed case, 2 ms. Measured (CPU) / theory:
 #   300 s:  1.185e-3 m / 1.185e-3,  7.771e-6 m/s / 7.77e-6,  2.284e-10 rad / 2.28e-10
 #   1450 s: 2.121e-2 m / 2.121e-2,  2.223e-5 m/s / 2.222e-5, 4.102e-9 rad / 4.101e-9   (agreement to
-# 0.1%)
+#       0.1%)
 # The rectified forcing is mostly along the track: -(T^2/6) w x (w x f) has the part (T^2/6)
 # |w_perp|^2 f, and f
 # carries the 1.5 m/s^2 along the track: 2.6e-8 m/s^2 east, i.e. a Schuler response 2.6e-8/w_s =
-# 2.1e-5 m/s and
-# 2.6e-8 R/g (1 - cos w_s t) = 2.1 cm at 1450 s. (Issue #11 quoted 2.4e-9 rad, 2.3e-5 m/s, 1.2 cm
-# from another
-# implementation; the figures here are this track's, measured and predicted.) Asserted: 5% (the
-# issue asks 20%).
+# 2.1e-5 m/s and 2.6e-8 R/g (1 - cos w_s t) = 2.1 cm at 1450 s. (Issue #11 quoted 2.4e-9 rad, 2.3e-5
+# m/s, 1.2 cm from another implementation; the figures here are this track's, measured and
+# predicted.) Asserted: 5% (the issue asks 20%).
 @pytest.mark.parametrize("duration", [300.0, pytest.param(1450.0, marks=pytest.mark.slow)])
 def test_two_sample_straight_seed_floor_is_its_closed_loop_theory(tmp_path, duration):
     sc = scenario("seed-paper", "two-sample", 2, duration)
@@ -175,24 +173,18 @@ def test_high_order_error_falls_sixteenfold_when_dt_halves(tmp_path, name, durat
 # Largest error over the run, 2 ms and 1 ms (CPU), horizontal position m, velocity m/s, attitude
 # rad:
 #   1450 s, 2 ms: seed-paper 3.1e-8, 6.2e-11, 3.7e-14;  seed-paper-eq4-literal 3.6e-8, 9.7e-11,
-# 3.6e-14
+#       3.6e-14
 #   1450 s, 1 ms: seed-paper 3.4e-8, 6.7e-11, 3.2e-14;  seed-paper-eq4-literal 3.5e-8, 8.4e-11,
-# 3.2e-14
+#       3.2e-14
 #   300 s,  2 ms: both 2.3e-9 (one ulp of the longitude), 3.0e-12 / 3.5e-12, 8.6e-15
 # Halving dt does not lower these: they are the rounding floor of the truth, not truncation (the 10
-# ms errors / 5^4
-# put the truncation at 2 ms near 1e-8 m, 2-3e-11 m/s, 1e-14 rad, and at 1 ms 16x lower). The
-# truth's attitude is
-# A cos(w t + p) with w t up to 1518 rad at 1450 s (314 rad at 300 s), whose half-ulp is 1.1e-13 rad
-# (2.8e-14):
-# times the 0.26 rad pitch amplitude, 3e-14 rad (7e-15) of rounding in the true Euler angles
-# themselves -- the
-# measured attitude floors -- and the same relative rounding in the increments the navigation
-# integrates; through
-# the Schuler loop R phi = 6.4e6 m x 5e-15 rad is the few 1e-8 m of position.
-# Asserted over 1450 s: the issue's targets (1e-10 rad, 1e-7 m/s, 1e-4 m); over 300 s (default
-# suite): 1e-13 rad,
-# 1e-10 m/s, 1e-8 m.
+# ms errors / 5^4 put the truncation at 2 ms near 1e-8 m, 2-3e-11 m/s, 1e-14 rad, and at 1 ms 16x
+# lower). The truth's attitude is A cos(w t + p) with w t up to 1518 rad at 1450 s (314 rad at 300
+# s), whose half-ulp is 1.1e-13 rad (2.8e-14): times the 0.26 rad pitch amplitude, 3e-14 rad (7e-15)
+# of rounding in the true Euler angles themselves -- the measured attitude floors -- and the same
+# relative rounding in the increments the navigation integrates; through the Schuler loop R phi =
+# 6.4e6 m x 5e-15 rad is the few 1e-8 m of position. Asserted over 1450 s: the issue's targets
+# (1e-10 rad, 1e-7 m/s, 1e-4 m); over 300 s (default suite): 1e-13 rad, 1e-10 m/s, 1e-8 m.
 TARGETS = {300.0: (1e-8, 1e-10, 1e-13), 1450.0: (1e-4, 1e-7, 1e-10)}
 
 
@@ -245,21 +237,17 @@ TURN = (
 
 
 # 16 kn in sea state ~4 with heave, surge and sway, a 90 deg starboard turn (180 s) from 300 s, and
-# the moored
-# ship; 600 s, 2 ms, largest error over the run (CPU), horizontal position m, velocity m/s, attitude
-# rad:
+# the moored ship; 600 s, 2 ms, largest error over the run (CPU), horizontal position m, velocity
+# m/s, attitude rad:
 #   turn     two-sample 8.1e-6, 4.9e-8, 4.9e-12;   high-order 2.3e-9, 1.2e-11, 9.7e-15
 #   moored   two-sample 0.0, 1.9e-10, 2.0e-13;     high-order 0.0, 2.8e-13, 9.0e-16
 # (two-sample bit-identical to every earlier version; the former three-sample read 1.6e-7 m, 1.7e-10
-# m/s,
-# 4.6e-12 rad on the turn and 0.0, 4.3e-11, 2.0e-13 moored). The segment changes (turn rate and
-# centripetal
-# acceleration jump at 300 s and 480 s) cost the high-order update nothing visible: besides
-# Ignagni's coning and
-# sculling (as in the former three-sample), only the curvature terms of its mid-interval velocity
-# reach back to
-# the previous sub-sample. The moored position reads 0: no true motion, and a
-# velocity error this small moves it by less than half an ulp of the latitude. Asserted: 10x.
+# m/s, 4.6e-12 rad on the turn and 0.0, 4.3e-11, 2.0e-13 moored). The segment changes (turn rate and
+# centripetal acceleration jump at 300 s and 480 s) cost the high-order update nothing visible:
+# besides Ignagni's coning and sculling (as in the former three-sample), only the curvature terms of
+# its mid-interval velocity reach back to the previous sub-sample. The moored position reads 0: no
+# true motion, and a velocity error this small moves it by less than half an ulp of the latitude.
+# Asserted: 10x.
 TURN_MOORED_FLOORS = {
     ("turn", "two-sample"): (8.1e-5, 4.9e-7, 4.9e-11),
     ("turn", "high-order"): (2.3e-8, 1.2e-10, 9.7e-14),

@@ -209,21 +209,18 @@ def test_transitions_keep_body_rate_and_specific_force_continuous(segments):
 
 
 # Error-free floors (CPU, 1 ship, 2 ms, 240 s: straight 20 s, then the manoeuvre, then straight; sea
-# of
-# cruise-moderate-sea; transitions of 10 s), largest error over the run, horizontal position m,
-# velocity m/s,
-# attitude rad:
+# of cruise-moderate-sea; transitions of 10 s), largest error over the run, horizontal position m,
+# velocity m/s, attitude rad:
 #   turn (90 deg at 3 deg/s, then 8 -> 4 m/s)   two-sample 1.7e-5, 1.1e-7, 2.7e-12;  high-order
-# 5.1e-11, 6.9e-14, 1.7e-15
+#       5.1e-11, 6.9e-14, 1.7e-15
 #   zig-zag 10 deg / 1 deg/s, 4 legs           two-sample 1.2e-6, 4.8e-8, 2.2e-12;  high-order
-# 7.1e-10, 1.2e-13, 1.4e-15
+#       7.1e-10, 1.2e-13, 1.4e-15
 #   turn with the lever arm (10, -3, -8) m     two-sample 1.8e-5, 1.1e-7, 3.0e-12;  high-order
-# 5.1e-11, 6.9e-14, 1.7e-15
+#       5.1e-11, 6.9e-14, 1.7e-15
 # The same manoeuvres as steps (transition 0): turn two-sample 2.3e-5, 1.3e-7, 3.6e-12, high-order
-# 2.4e-8, 2.3e-10,
-# 1.2e-13; zig-zag two-sample 1.1e-6, 5.3e-8, 2.2e-12, high-order 2.0e-9, 2.0e-11, 3.8e-14: the
-# smooth joins take
-# the high-order floor down to its straight-line level. Asserted: 10x.
+# 2.4e-8, 2.3e-10, 1.2e-13; zig-zag two-sample 1.1e-6, 5.3e-8, 2.2e-12, high-order 2.0e-9, 2.0e-11,
+# 3.8e-14: the smooth joins take the high-order floor down to its straight-line level. Asserted:
+# 10x.
 FLOORS = {
     ("turn", "two-sample"): (1.7e-4, 1.1e-6, 2.7e-11),
     ("turn", "high-order"): (5.1e-10, 6.9e-13, 1.7e-14),

@@ -404,22 +404,20 @@ def final_errors(run):
 
 
 # Perfect-IMU runs, one ship, CPU, 1450 s, the scenario's own algorithm (two-sample) and vertical
-# channel
-# (truth): the algorithm's own share of the error. Measured final values (horizontal position m,
-# horizontal
-# velocity m/s, attitude rad), asserted with a 10x margin:
+# channel (truth): the algorithm's own share of the error. Measured final values (horizontal
+# position m, horizontal velocity m/s, attitude rad), asserted with a 10x margin:
 #   seed-paper 2.12e-2 m, 2.22e-5 m/s, 4.10e-9 rad  (the paper's straight line due east, 10 m/s +
-# 1.5 m/s^2 to
+#       1.5 m/s^2 to
 #              2185 m/s, eq. 2's sway on the attitude: the two-sample truncation, O(T^2) (see the dt
 # test below),
 #              equal to its closed-loop theory in tests/test_floors.py)
 #   seed-paper-eq4-literal 5.07e-2 m, 7.55e-5 m/s, 8.69e-9 rad  (eq. 4 literal: the track swings
-# with the hull,
+#       with the hull,
 #              +-1.1 km climbs and dives at up to 46 g, which adds the O(T^2) of the mid-interval
 # extrapolation
 #              and of the trapezoid to the same truncation)
 #   moored     0.0 m, 1.07e-10 m/s, 3.47e-13 rad     (the nav latitude/longitude never move: with no
-# true horizontal
+#       true horizontal
 #              velocity, a velocity error below ~1.8e-7 m/s moves the latitude by less than half an
 # ulp per 2 ms
 #              update, so the position error reads exactly 0; the 1e-10 m/s would be ~1e-7 m of

@@ -154,8 +154,8 @@ DEFAULT_GAMMA = 3.3
 SPECTRUM_EXTENT = 50.0  # the spectrum is integrated to this multiple of the peak frequency
 GRID_POINTS = 200_001
 TAIL_FRACTION = 1e-4  # of the spectrum's energy, above omega_c: not realised
-# Counter steps of DOMAIN_SEA_PHASE (draw j = component j): step 0 the phase (`phases`), step 1
-# the frequency within bin j and the direction within its stratum, step 2 the key that orders the
+# Counter steps of DOMAIN_SEA_PHASE (draw j = component j): step 0 the phase (`phases`), step 1 the
+# frequency within bin j and the direction within its stratum, step 2 the key that orders the
 # direction strata (`ship_components`)
 STEP_PHASE, STEP_FREQUENCY_DIRECTION, STEP_DIRECTION_ORDER = 0, 1, 2
 ENVELOPE_POINTS = 8193  # frequency grid of the bounds (`envelope`) over [0, omega_c]

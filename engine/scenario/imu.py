@@ -32,8 +32,8 @@ MAX_RESOLUTION = {"gyro": 1e-3, "accel": 0.1}  # rad, m/s
 MAX_MISALIGNMENT = 0.05  # |entry| of the small-angle matrix M (rad, 2.9 deg): first-order model
 BIAS_STARTS = ("stationary", "zero")
 GYRO_ONLY = ("g_sensitivity", "g_sensitivity_sigma")
-# the dimensions of each sensor kind: bias, noise (white), random walk, resolution (increment LSB
-# or rate LSB)
+# the dimensions of each sensor kind: bias, noise (white), random walk, resolution (increment LSB or
+# rate LSB)
 _DIMENSIONS = {
     "gyro": {"bias": "rate", "noise": "arw", "random_walk": "rrw", "resolution": ("angle", "rate")},
     "accel": {
