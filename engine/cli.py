@@ -8,9 +8,12 @@ finish it."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 EXIT_USAGE = 2
@@ -192,6 +195,21 @@ def describe_os_error(exc: OSError) -> str:
 
 
 def main(argv=None) -> int:
+    """The command line. Ctrl-C: the first one stops the command (exit 130, its files whole and a
+    stopped run resumable); later ones are taken as the same request, never as a kill by the
+    signal, so a second Ctrl-C during the stop also ends in exit 130. Called as the program
+    (`argv` None) the handler stays for the interpreter's own shutdown; called with `argv` (tests,
+    scripts) the caller's handler is restored."""
+    previous = _install_interrupt_handler()
+    try:
+        return _main(argv)
+    finally:
+        if argv is not None and previous is not None:
+            with contextlib.suppress(ValueError, TypeError):
+                signal.signal(signal.SIGINT, previous)
+
+
+def _main(argv) -> int:
     from .errors import RunError
     from .scenario import ScenarioError
     from .store import StoreError
@@ -213,6 +231,28 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+_interrupts = []
+
+
+def _on_interrupt(signum, frame):
+    """SIGINT: KeyboardInterrupt the first time; afterwards only counted (the stop the first one
+    asked for is under way: raising again would tear it, or kill the process by the signal)."""
+    _interrupts.append(signum)
+    if len(_interrupts) == 1:
+        raise KeyboardInterrupt
+
+
+def _install_interrupt_handler():
+    """Our SIGINT handler in the main thread (None where signals cannot be handled here)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    _interrupts.clear()
+    try:
+        return signal.signal(signal.SIGINT, _on_interrupt)
+    except (ValueError, TypeError):
+        return None
 
 
 def scenario_path(name: str) -> Path:
@@ -266,7 +306,7 @@ def cmd_check(args) -> int:
     return 0
 
 
-# ------------------------------------------------------------------------------------------------------
+# ----------------------------------------------------------------------------------------------
 # run
 _RESUME_FIXED = (
     ("ships", "--ships"),
@@ -311,6 +351,8 @@ def _check_run_options(args) -> None:
         raise CliError("run: give a scenario file (or --resume DIR)")
     if args.out is not None and not args.out.strip():
         raise CliError("--out: empty path (leave --out out for runs/<scenario name>)")
+    if not args.device.strip():
+        raise CliError(f"--device {args.device!r}: empty (give auto, cpu, cuda or cuda:K)")
     check_options(args.workers, args.scheduler)
     tls = (args.tls_ca_file, args.tls_cert, args.tls_key)
     if any(tls) and not args.scheduler:
@@ -318,11 +360,19 @@ def _check_run_options(args) -> None:
     args.security = security(*tls)
 
 
-def _check_out(run_dir: Path) -> None:
-    """Refuse an --out that cannot hold a new run before any work: a file, a run, a foreign
-    directory, a place that cannot be written."""
-    from .store import _creation_target
+def _check_out(run_dir: Path):
+    """Refuse an --out that cannot hold a new run before any work: a file, a run, a place inside
+    a run's directory, a foreign directory, a place that cannot be written. Returns where the run
+    will be made, resolved now (`store.creation_base`: a symlink re-pointed or a directory renamed
+    later changes nothing of it)."""
+    from .store import _creation_target, creation_base, run_tree_part
 
+    inside = run_tree_part(run_dir)
+    if inside is not None:
+        raise CliError(
+            f"--out {run_dir}: inside the run {inside[0]} (a run's directory is its own); give "
+            "another --out"
+        )
     if run_dir.exists() and not run_dir.is_dir():
         raise CliError(f"--out {run_dir}: exists and is not a directory")
     if run_dir.is_dir():
@@ -334,6 +384,7 @@ def _check_out(run_dir: Path) -> None:
         raise CliError(f"--out {run_dir}: {ancestor} is not a directory")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise CliError(f"--out {run_dir}: {ancestor} is not writable")
+    return creation_base(run_dir)
 
 
 def cmd_run(args) -> int:
@@ -368,7 +419,7 @@ def _new_run(args) -> Path:
     sc = load_scenario(scenario_path(args.scenario), **overrides)
     scenario_warnings(sc)
     run_dir = Path(args.out) if args.out is not None else Path("runs") / sc.name
-    _check_out(run_dir)
+    base = _check_out(run_dir)
     request = runner.RunRequest(
         perfect_imu=args.perfect_imu,
         record_imu=args.record_imu,
@@ -388,11 +439,18 @@ def _new_run(args) -> Path:
                 device=args.device,
                 shard_ships=args.shard_ships,
                 hold_lock=True,
+                base=base,
             )
         except OSError as exc:
             raise CliError(
                 f"{describe_os_error(exc)} (creating the run in {run_dir}; nothing was kept)"
             ) from None
+        except KeyboardInterrupt:
+            print(
+                f"\ninterrupted while creating the run in {run_dir}: nothing was kept",
+                file=sys.stderr,
+            )
+            raise _Exit(EXIT_INTERRUPTED) from None
         with writer:
             ships = f"{sc.ships} ship{'s' if sc.ships != 1 else ''}"
             print(
@@ -409,14 +467,14 @@ def _new_run(args) -> Path:
                     flush=True,
                 )
             _complete(writer, args, client, device=args.device)
+            return _moved(run_dir, writer)
     finally:
         _disconnect(client, cluster)
-    return run_dir
 
 
 def _resume(args) -> Path:
     from . import runner
-    from .store import RunWriter, StoreDamage, check_store, read_meta
+    from .store import RunWriter, StoreDamage, check_store
 
     run_dir = Path(args.resume)
     client = cluster = None
@@ -432,6 +490,11 @@ def _resume(args) -> Path:
                         )
                     if result["created"]:
                         parts.append("t and the truth profile rewritten")
+                    if result["cleared"]:
+                        parts.append(
+                            f"{len(result['cleared'])} chunk path(s) that were not files "
+                            f"removed ({result['cleared'][0]})"
+                        )
                     if result["shards"]:
                         parts.append(
                             f"shard{'s' if len(result['shards']) > 1 else ''} "
@@ -444,7 +507,8 @@ def _resume(args) -> Path:
                 damage = check_store(run_dir, writer.meta, full=True)
                 if damage:
                     raise StoreDamage(run_dir, damage)
-            writer.meta = read_meta(run_dir)  # a repair marks the run incomplete
+                writer.sign_legacy()  # verified in full: checked like a new run from now on
+            writer.meta = writer._read_meta()  # a repair marks the run incomplete
             done = len(writer.done_shards())
             if writer.meta.get("complete"):
                 if not args.repair:
@@ -456,8 +520,22 @@ def _resume(args) -> Path:
             )
             client, cluster = _connect(args)
             _complete(writer, args, client, device=None if args.device == "auto" else args.device)
+            return _moved(run_dir, writer)
     finally:
         _disconnect(client, cluster)
+
+
+def _moved(run_dir: Path, writer) -> Path:
+    """The run directory as the command ends: the path given, or where the directory it held was
+    moved to meanwhile (said on stderr)."""
+    where = writer.where
+    if os.path.realpath(run_dir) != os.path.realpath(where):
+        print(
+            f"note: {run_dir} no longer names the run directory this command held (moved or "
+            f"re-pointed while it ran); the run is in {where}",
+            file=sys.stderr,
+        )
+        return where
     return run_dir
 
 
@@ -472,7 +550,6 @@ def _complete(writer, args, client, *, device) -> None:
     from . import runner
     from .runner import DomainError, RunInterrupted
 
-    run_dir = writer.run_dir
     try:
         if client is not None:
             from .distributed import complete_run_dask
@@ -488,6 +565,7 @@ def _complete(writer, args, client, *, device) -> None:
         else:
             runner.complete_run(writer, device=device, progress=not args.quiet)
     except RunInterrupted as exc:
+        run_dir = writer.where
         if exc.complete:
             print(
                 f"\ninterrupted after the last shard completed: {run_dir} is complete",
@@ -504,6 +582,11 @@ def _complete(writer, args, client, *, device) -> None:
     except DomainError as exc:
         raise CliError(f"{exc} (the run stops: {_kept(writer)})") from None
     except OSError as exc:
+        run_dir = writer.where
+        for attr in ("filename", "filename2"):  # name the run's path, not the held descriptor
+            name = getattr(exc, attr)
+            if isinstance(name, str):
+                setattr(exc, attr, name.replace(str(writer.io_dir), str(run_dir)))
         if exc.errno == errno.ENOSPC:
             raise CliError(
                 f"{describe_os_error(exc)}: the run stops and {_kept(writer)}; free some space, "
@@ -517,7 +600,8 @@ def _complete(writer, args, client, *, device) -> None:
 
 
 def _kept(writer) -> str:
-    return f"{writer.run_dir} keeps its {len(writer.done_shards())} of {len(writer.shards)} complete shards"
+    done = len(writer.done_shards())
+    return f"{writer.where} keeps its {done} of {len(writer.shards)} complete shards"
 
 
 def _print_summary(run_dir: Path) -> None:
@@ -551,8 +635,10 @@ def _print_summary(run_dir: Path) -> None:
 def _report(run_dir, out, memory, progress: bool = True) -> dict:
     from fleetins.reports.validation import full_report
 
-    from .store import StoreDamage, check_store, read_meta
+    from .store import StoreDamage, check_outside_run_tree, check_store, read_meta
 
+    if out is not None:
+        check_outside_run_tree(out)
     meta = read_meta(run_dir)
     if meta.get("complete"):
         damage = check_store(run_dir, meta, full=True)

@@ -56,8 +56,12 @@ def cuda_devices() -> list[str]:
 
 
 def resolve_devices(device: str | None) -> list[str]:
-    """auto -> every CUDA device if present else cpu; cuda -> every CUDA device; cuda:K; cpu."""
-    device = device or "auto"
+    """auto -> every CUDA device if present else cpu; cuda -> every CUDA device; cuda:K; cpu. None
+    is auto; an empty or blank name is refused (it is no device, not a request for the default)."""
+    if device is None:
+        device = "auto"
+    elif not str(device).strip():
+        raise RunError(f"--device {device!r}: empty (give auto, cpu, cuda or cuda:K)")
     cuda = cuda_devices()
     if device == "auto":
         return cuda or ["cpu"]

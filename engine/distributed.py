@@ -140,7 +140,7 @@ def _complete(
 ) -> Path:
     from dask.distributed import as_completed
 
-    run_dir = writer.run_dir.resolve()
+    run_dir = Path(writer.where).resolve()  # where the held directory is now
     device = device or "cpu"
     todo = sorted(set(range(len(writer.shards))) - writer.done_shards())
     own = client is None

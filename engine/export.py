@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .physics.channels import STATE_CHANNELS
-from .store import StoreError, atomic_file, load_run
+from .store import StoreError, atomic_file, check_outside_run_tree, load_run
 
 LAYOUTS = ("fleetins", "pyins")
 CSV_BLOCK = 1 << 16  # sub-samples per written block (CSV, NPZ and the truth)
@@ -151,6 +151,8 @@ def export_imu(
         raise StoreError(f"{out}: the pyins layout is CSV (--out FILE.csv)")
     if out.is_dir():
         raise StoreError(f"{out}: --out is a directory")
+    for path in (out, out.parent):  # its side files go beside it
+        check_outside_run_tree(path)
     if int(truth_every) < 1:
         raise StoreError(
             f"--truth-every {truth_every}: must be >= 1 (sub-samples between truth rows)"

@@ -461,10 +461,12 @@ def create_run(
     shard_ships: int | None = None,
     epoch_chunk: int | None = None,
     hold_lock: bool = False,
+    base=None,
 ) -> RunWriter:
     """Create a run directory (refused before anything is written if the plan is not possible). With
     `hold_lock` the returned writer keeps the run's lock (pass it to `complete_run`, then `close()`
-    it)."""
+    it). `base`: `store.creation_base(out_dir)` taken when the caller checked `out_dir` (default:
+    now)."""
     plan = plan_run(sc, out_dir, request, device=device, shard_ships=shard_ships)
     devices, shard = plan["devices"], plan["shard_ships"]
     # the stored overrides pin ships, seed and duration, so that --resume rebuilds exactly this
@@ -526,6 +528,7 @@ def create_run(
         hold_lock=hold_lock,
         sensor_terms=sensor_term_fields(sc),
         sweep_profiles=stored_sweep_profiles(sc, profile),
+        base=base,
     )
 
 
@@ -681,15 +684,19 @@ def _complete(writer: RunWriter, device, progress, threads) -> Path:
     writer.finish(
         wall_seconds=round(time.perf_counter() - started, 3), shards_computed_last=missing
     )
-    return writer.run_dir
+    return writer.where
 
 
 def repair_run(writer: RunWriter) -> dict:
     """Find storage damage (full check) and undo it: restore missing array metadata, rewrite t and
     the truth profile if they are damaged, and forget the damaged shards so that `complete_run`
     recomputes just those (the results are bit-identical: a shard is a pure function of the
-    scenario, the seed and its ships). Returns {"restored": arrays, "shards": shards to recompute,
-    "created": bool}."""
+    scenario, the seed and its ships). A chunk path of those shards that is not a file (a
+    directory, a link) is removed first; a run of the release before checksums is signed. Returns
+    {"restored": arrays, "shards": shards to recompute, "created": bool, "cleared": chunk paths
+    removed}."""
+    # run.json is what every check trusts: the writer verified it as it opened the run (its
+    # checksum, or a legacy run's recomputation), so nothing here rebuilds the run from an edit
     restored = writer.restore_layout()
     damage = check_store(writer.run_dir, writer.meta, full=True)
     if damage.layout:
@@ -701,10 +708,18 @@ def repair_run(writer: RunWriter) -> dict:
             np.arange(sc.epochs) * sc.output_interval, profile, stored_sweep_profiles(sc, profile)
         )
     bad = sorted(damage.shards)
+    # a chunk path that became a directory (or a link) is cleared for the shard to write it again
+    cleared = writer.clear_chunk_paths(bad)
+    writer.sign_legacy(skip=bad)
     if bad or damage.created or restored:
         writer.discard(bad)
         writer.mark_incomplete()
-    return {"restored": restored, "shards": bad, "created": bool(damage.created)}
+    return {
+        "restored": restored,
+        "shards": bad,
+        "created": bool(damage.created),
+        "cleared": cleared,
+    }
 
 
 def final_error_summary(run_dir) -> dict:

@@ -40,26 +40,56 @@ shard writes its own chunks and no two writers ever touch one chunk. Every file 
 atomically (Zarr's local store writes a temporary and renames it; `run.json`, markers and the
 engine's other files go through `atomic_file`).
 
-Integrity: a shard counts as computed only once its marker exists, and the marker's checksums are
-verified (`check_store`): cheaply (every listed chunk present with its size) whenever a run is
-loaded, in full (CRC-32 of every chunk) on `--resume` and `report`. A missing or damaged chunk is
-storage damage, reported with the shard that wrote it (`fleetins run --resume RUN --repair`
-recomputes just those shards, bit-identically), never as a diverged ship. Unwritten cells read back
-as NaN and `load_run` refuses a run whose shards are not all marked unless asked for a partial view.
+Integrity: nothing the store says about itself is trusted before it verifies. run.json carries a
+`run_id` and the SHA-256 of its own canonical JSON (`description_sha256`); every marker carries the
+run's id, its shard and ship range, the size and CRC-32 of every chunk the shard wrote, and the
+SHA-256 of all that. A run.json that does not match its checksum is damage of the run's description,
+named with the file, and cannot be repaired (it is what every other check trusts); a marker that
+does not match its checksum, lacks one, belongs to another run or holds no chunk list is damage of
+its shard, named with the file, and `--repair` recomputes that shard. Sizes read from run.json are
+checked against limits (MAX_SHIPS, MAX_SHARDS, MAX_CHUNKS) and against each other and the arrays'
+metadata before anything is allocated from them.
+
+A shard counts as computed only once its marker exists and verifies (`check_store`): cheaply (the
+descriptions, and every listed chunk present as a regular file with its size) whenever a run is
+loaded, in full (CRC-32 of every chunk) on `--resume`, `--repair` and `report`; `load_run` then
+checks the CRC-32 of every chunk a read touches before it decodes it (`verify="quick"`, the
+default). A missing or damaged chunk is storage damage, reported with the shard that wrote it
+(`fleetins run --resume RUN --repair` recomputes just those shards, bit-identically), never as a
+diverged ship. Unwritten cells read back as NaN and `load_run` refuses a run whose shards are not
+all marked unless asked for a partial view.
+
+Runs of the release before these checksums (run.json without `description_sha256` and without
+`run_id`, markers without their own checksum) are still read: their run.json is verified by
+recomputation instead (its ships, seed, dt, duration, output interval, steps and epochs must be
+what its own stored scenario text and overrides give, and the stored `t` must be the epochs times
+the output interval), their markers must list every chunk of their shard with its CRC-32, and a
+marker without a chunk list is damage. `--resume` and `--repair` of such a run sign it, once every
+chunk has verified, so that it is checked like a new run from then on.
+
+The run directory is held by a file descriptor while a writer has it open (`RunWriter.io_dir`,
+/proc/self/fd/N): a rename of the directory or a re-pointed symlink mid-run changes nothing of
+where the run writes, and nothing is ever created at the old path; a run is created only below the
+directory that the caller resolved (`RunWriter.create(..., base=...)`), refused if that vanished.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
+import hashlib
 import itertools
 import json
 import math
 import os
+import signal
 import socket
+import stat
 import tempfile
 import threading
 import time
+import uuid
 import warnings
 import zlib
 from collections.abc import Mapping
@@ -117,13 +147,22 @@ IMU_CHUNK = 1 << 18
 T_CHUNK = 1 << 20
 PROFILE_CHUNK = 1 << 16
 REQUIRED_META = {"ships": int, "epochs": int, "shard_ships": int, "epoch_chunk": int, "shards": int}
-MAX_SHARDS = (
-    100_000  # a shard is one task, one marker and one store region; beyond this, raise shard_ships
-)
+# a shard is one task, one marker and one store region; beyond this, raise shard_ships
+MAX_SHARDS = 100_000
+MAX_SHIPS = 2**31 - 1  # engine.scenario.MAX_SHIPS: a ship id is a 32-bit counter of the RNG
+MAX_CHUNKS = 50_000_000  # chunk files of one run: beyond this run.json is not one the engine wrote
+DIGEST_KEY = "description_sha256"  # run.json's and each marker's checksum of itself
+# what belongs to a run inside its directory: nothing else may be written there
+RUN_TREE = ("data.zarr", "shards", "run.json", LOCK_NAME, CREATING_NAME)
 
 
 class StoreError(Exception):
     """A run directory that is missing, foreign, locked, incomplete or inconsistent."""
+
+
+class DescriptionDamage(StoreError):
+    """run.json does not verify: the description every other check trusts is damaged or edited, so
+    nothing of the run is read and nothing is repaired from it."""
 
 
 class StoreDamage(StoreError):
@@ -198,14 +237,15 @@ def atomic_write_bytes(path, data: bytes) -> None:
         f.write(data)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # lock
 class RunLock:
     """Exclusive lock of a run directory (flock on RUN_DIR/.fleetins.lock), held for a run's life.
     Refuses a second writer at once with one line; a crashed writer's lock goes with its process."""
 
-    def __init__(self, run_dir):
+    def __init__(self, run_dir, shown=None):
         self.run_dir = Path(run_dir)
+        self.shown = Path(shown) if shown is not None else self.run_dir  # named in messages
         self.path = self.run_dir / LOCK_NAME
         self.fd: int | None = None
 
@@ -218,7 +258,7 @@ class RunLock:
                 holder = _lock_holder(fd)
                 os.close(fd)
                 raise StoreError(
-                    f"{self.run_dir}: another fleetins process{holder} is writing this run "
+                    f"{self.shown}: another fleetins process{holder} is writing this run "
                     "(a run owns its directory); wait for it to end, or use another --out"
                 ) from None
             except BaseException:
@@ -242,7 +282,9 @@ class RunLock:
                 self.fd = fd
                 return self
             os.close(fd)
-        raise StoreError(f"{self.path}: cannot take the run lock (the lock file keeps changing)")
+        raise StoreError(
+            f"{self.shown / LOCK_NAME}: cannot take the run lock (the lock file keeps changing)"
+        )
 
     def release(self, *, remove: bool = False) -> None:
         if self.fd is None:
@@ -275,7 +317,35 @@ def _lock_holder(fd: int) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # run.json
+def description_digest(obj: dict) -> str:
+    """SHA-256 of a run description (run.json or a marker) without its own checksum key, over its
+    canonical JSON (sorted keys, no whitespace): what `json.loads` gives back of a written file
+    dumps to the same text, so the digest survives the round trip bit for bit."""
+    body = {k: v for k, v in obj.items() if k != DIGEST_KEY}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def signed(obj: dict) -> dict:
+    """`obj` with its description checksum."""
+    out = {k: v for k, v in obj.items() if k != DIGEST_KEY}
+    out[DIGEST_KEY] = description_digest(out)
+    return out
+
+
+def _verifies(obj: dict) -> bool:
+    return isinstance(obj.get(DIGEST_KEY), str) and obj[DIGEST_KEY] == description_digest(obj)
+
+
+def is_legacy(meta: dict) -> bool:
+    """A run of the release before description checksums (verified by recomputation instead)."""
+    return DIGEST_KEY not in meta and "run_id" not in meta
+
+
 def read_meta(run_dir) -> dict:
+    """run.json, verified: its checksum (a run of the release before checksums has none and is
+    verified by recomputation in `check_store`), the keys every reader sizes things by, their
+    limits and their agreement with each other. Raises StoreError naming the file."""
     path = Path(run_dir) / "run.json"
     try:
         meta = json.loads(path.read_text())
@@ -291,6 +361,18 @@ def read_meta(run_dir) -> dict:
         )
     if meta.get("format") != FORMAT:
         raise StoreError(f"{path}: format {meta.get('format')!r} is not {FORMAT!r}")
+    if DIGEST_KEY in meta:
+        if not _verifies(meta):
+            raise DescriptionDamage(
+                f"{path}: damaged run description: its content does not match its checksum "
+                f"({DIGEST_KEY}; edited or corrupted), so nothing of this run can be trusted and "
+                "it cannot be repaired; run the scenario again"
+            )
+    elif "run_id" in meta:
+        raise DescriptionDamage(
+            f"{path}: damaged run description: it has a run_id but no {DIGEST_KEY} (its checksum "
+            "was removed); nothing of this run can be trusted"
+        )
     for key, kind in REQUIRED_META.items():
         value = meta.get(key)
         if value is None:
@@ -304,12 +386,54 @@ def read_meta(run_dir) -> dict:
             raise StoreError(
                 f"{path}: damaged run metadata: {key} = {value!r} is not a positive integer"
             )
-    if meta["shards"] != len(shard_ranges(meta["ships"], meta["shard_ships"])):
+    ships, shard_ships = meta["ships"], meta["shard_ships"]
+    if ships > MAX_SHIPS:
+        raise StoreError(
+            f"{path}: damaged run metadata: ships = {ships} is beyond the limit of {MAX_SHIPS}"
+        )
+    if meta["shards"] > MAX_SHARDS or meta["shards"] != -(-ships // shard_ships):
         raise StoreError(
             f"{path}: damaged run metadata: shards = {meta['shards']} does not match ships = "
-            f"{meta['ships']} in shards of {meta['shard_ships']}"
+            f"{ships} in shards of {shard_ships} (at most {MAX_SHARDS} shards)"
         )
+    epochs, epoch_chunk = meta["epochs"], meta["epoch_chunk"]
+    rows, cols = min(shard_ships, ships), max(1, min(epoch_chunk, epochs))
+    grid = -(-ships // rows) * -(-max(epochs, 1) // cols)
+    if grid > MAX_CHUNKS:
+        raise StoreError(
+            f"{path}: damaged run metadata: {ships} ships x {epochs} epochs in chunks of "
+            f"{rows} x {cols} make {grid} chunk files per channel (at most {MAX_CHUNKS})"
+        )
+    record = meta.get("record_imu", [])
+    if not isinstance(record, list) or any(
+        isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < ships for s in record
+    ):
+        raise StoreError(f"{path}: damaged run metadata: record_imu = {record!r}")
+    for key in ("profile_shapes", "sensor_terms", "sweep_profile_shapes"):
+        problem = _shape_problem(meta.get(key) or {}, key == "sensor_terms")
+        if problem:
+            raise StoreError(f"{path}: damaged run metadata: {key}: {problem}")
+    samples = meta.get("imu_samples", 0)
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 0 <= samples < 2**48:
+        raise StoreError(f"{path}: damaged run metadata: imu_samples = {samples!r}")
     return meta
+
+
+def _shape_problem(shapes, with_units: bool) -> str | None:
+    """A run.json table of array shapes that no run writes (not a table of small lists of
+    non-negative integers, or arrays beyond 2**48 elements)."""
+    if not isinstance(shapes, dict):
+        return "not a table"
+    for name, entry in shapes.items():
+        shape = entry[0] if with_units and isinstance(entry, list) and entry else entry
+        if (
+            not isinstance(shape, list)
+            or len(shape) > 4
+            or any(isinstance(n, bool) or not isinstance(n, int) or n < 0 for n in shape)
+            or math.prod(shape) > 2**48
+        ):
+            return f"{name} = {entry!r}"
+    return None
 
 
 def meta_value(meta: dict, key: str, run_dir=""):
@@ -323,6 +447,10 @@ def meta_value(meta: dict, key: str, run_dir=""):
 
 
 def write_meta(run_dir, meta: dict) -> None:
+    """run.json, signed with its checksum (a run of the release before checksums is signed only
+    by `RunWriter.sign_legacy`, once it has verified)."""
+    if not is_legacy(meta):
+        meta = signed(meta)
     atomic_write_text(Path(run_dir) / "run.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
 
@@ -558,6 +686,8 @@ class Damage:
     shards: dict[int, list[str]] = field(default_factory=dict)  # chunk problems of completed shards
     shard_ranges: list = field(default_factory=list)
     chunks_checked: int = 0
+    # {array: {chunk key: (bytes, crc32)}} of the verified descriptions: what a reader checks
+    expected: dict = field(default_factory=dict, repr=False)
 
     def __bool__(self) -> bool:
         return bool(self.layout or self.created or self.shards)
@@ -587,13 +717,15 @@ class Damage:
         )
 
 
-def _open_root(run_dir: Path, mode: str):
+def _open_root(run_dir: Path, mode: str, shown=None):
+    shown = run_dir if shown is None else shown
     try:
         return zarr.open_group(run_dir / "data.zarr", mode=mode, use_consolidated=False)
     except Exception as exc:  # zarr raises several types for a missing or damaged group
+        reason = str(exc).replace(str(run_dir), str(shown))
         raise StoreError(
-            f"{run_dir}: cannot open data.zarr ({type(exc).__name__}: {exc}); storage damage: "
-            f"recompute with `fleetins run --resume {run_dir} --repair`"
+            f"{shown}: cannot open data.zarr ({type(exc).__name__}: {reason}); storage damage: "
+            f"recompute with `fleetins run --resume {shown} --repair`"
         ) from None
 
 
@@ -613,8 +745,11 @@ def _spec_problem(root, spec: ArraySpec) -> str | None:
         or not chunks_ok
         or arr.dtype != np.float64
     ):
-        return f"data.zarr/{spec.path} has the wrong shape, chunks or type"
+        return f"data.zarr/{spec.path}{_WRONG_SHAPE}"
     return None
+
+
+_WRONG_SHAPE = " has the wrong shape, chunks or type"
 
 
 def marker_path(run_dir, shard: int) -> Path:
@@ -645,10 +780,15 @@ def read_marker(run_dir, shard: int) -> dict | None:
 
 
 def _compare(
-    zarr_dir: Path, listed: dict, full: bool, expected: dict[str, list[tuple]] | None = None
+    zarr_dir: Path,
+    listed: dict,
+    full: bool,
+    expected: dict[str, list[tuple]] | None = None,
+    table: dict | None = None,
 ) -> tuple[list[str], int]:
-    """Problems of the chunks a marker lists (sizes always, CRC-32 when full), and how many were
-    compared."""
+    """Problems of the chunks a marker lists (present as regular files, sizes always, CRC-32 when
+    full), and how many were compared; `table` collects {array: {key: (size, crc)}} of the
+    listed chunks."""
     problems, count = [], 0
     if not isinstance(listed, dict):
         return ["checksum list unreadable"], 0
@@ -662,30 +802,134 @@ def _compare(
                 file = zarr_dir / path / key
                 if allowed is not None and key not in allowed.get(path, ()):
                     raise ValueError
+                if not isinstance(size, int) or not isinstance(crc, int):
+                    raise ValueError
             except (TypeError, ValueError):
                 problems.append(f"{path}: checksum entry unreadable")
                 continue
             count += 1
+            if table is not None:
+                table.setdefault(path, {})[key] = (size, crc)
             try:
-                actual = file.stat().st_size
-            except FileNotFoundError:
+                st = file.lstat()
+            except (FileNotFoundError, NotADirectoryError):
                 problems.append(f"{path} chunk {key} missing")
                 continue
-            if actual != size:
-                problems.append(f"{path} chunk {key} has {actual} bytes, {size} were written")
+            if not stat.S_ISREG(st.st_mode):
+                problems.append(f"{path} chunk {key} is not a regular file")
+            elif st.st_size != size:
+                problems.append(f"{path} chunk {key} has {st.st_size} bytes, {size} were written")
             elif full and _crc_file(file)[1] != crc:
                 problems.append(f"{path} chunk {key} checksum mismatch")
     return problems, count
+
+
+def _marker_problems(
+    run_dir: Path, meta: dict, specs: list, shard: int, full: bool, table: dict
+) -> tuple[list[str], int]:
+    """What is wrong with a completed shard's marker and the chunks it lists: a marker must verify
+    (its own checksum, this run's id, this shard and its ships), and list its chunks' checksums; a
+    marker of the release before checksums must list every chunk of its shard."""
+    name = marker_path(run_dir, shard)
+    info = read_marker(run_dir, shard)
+    if info is None:
+        return [f"{name} unreadable"], 0
+    if DIGEST_KEY in info:
+        if not _verifies(info):
+            return [f"{name} does not match its checksum (edited or damaged)"], 0
+        if info.get("run_id") != meta.get("run_id"):
+            return [f"{name} belongs to another run"], 0
+    elif not is_legacy(meta):
+        return [f"{name} has no checksum of its own (damaged)"], 0
+    if not isinstance(info.get("chunks"), dict) or not info["chunks"]:
+        return [f"{name} holds no chunk checksums (damaged)"], 0
+    ship_range = list(shard_ranges(int(meta["ships"]), int(meta["shard_ships"]))[shard])
+    if info.get("shard", shard) != shard or info.get("ships", ship_range) != ship_range:
+        return [f"{name} is not the marker of shard {shard}, ships {ship_range}"], 0
+    expected = shard_chunks(meta, specs, shard)
+    if DIGEST_KEY not in info:  # the release before checksums listed every chunk it wrote
+        for path, coords in expected.items():
+            listed = {
+                row[0] for row in info["chunks"].get(path, []) if isinstance(row, list) and row
+            }
+            missing = [chunk_key(c) for c in coords if chunk_key(c) not in listed]
+            if missing:
+                return [f"{name} does not list {path} chunk {missing[0]}"], 0
+    return _compare(run_dir / "data.zarr", info["chunks"], full, expected, table)
+
+
+def _legacy_problem(run_dir: Path, meta: dict) -> str | None:
+    """A run.json of the release before checksums, verified by recomputation: what its own stored
+    scenario text and overrides give, and the stored epoch times."""
+    from .scenario import ScenarioError, parse_scenario
+
+    text, overrides = meta.get("scenario_text"), meta.get("overrides", {})
+    if not isinstance(text, str) or not isinstance(overrides, dict):
+        return "scenario_text or overrides missing"
+    try:
+        sc = parse_scenario(text, meta.get("scenario_path", "<run.json>"), **overrides)
+    except (ScenarioError, TypeError, ValueError) as exc:
+        return f"its stored scenario cannot be rebuilt to verify it ({exc})"
+    expected = {
+        "ships": sc.ships,
+        "seed": sc.seed,
+        "dt": sc.dt,
+        "duration": sc.duration,
+        "output_interval": sc.output_interval,
+        "steps": sc.steps,
+        "output_every": sc.output_every,
+        "epochs": sc.epochs,
+        "imu_samples": 2 * sc.steps if meta.get("record_imu") else 0,
+    }
+    for key, value in expected.items():
+        if meta.get(key) != value:
+            return f"{key} = {meta.get(key)!r}, but its own scenario gives {value!r}"
+    try:
+        root = zarr.open_group(run_dir / "data.zarr", mode="r", use_consolidated=False)
+        t = np.asarray(root["t"][...], dtype=np.float64)
+    except Exception:
+        return None  # the layout check names a missing or unreadable t
+    if t.shape == (sc.epochs,) and not np.array_equal(t, np.arange(sc.epochs) * sc.output_interval):
+        return "its stored epoch times t are not its epochs x output_interval"
+    return None
+
+
+def verify_legacy(run_dir, meta: dict, root=None) -> None:
+    """A run.json of the release before checksums (nothing for a signed one): it must agree with
+    what its own scenario gives (`_legacy_problem`) and with the shapes and chunks of the arrays
+    whose metadata is readable; DescriptionDamage naming the file otherwise (nothing tells which of
+    run.json and the arrays is right, so neither is rebuilt from the other)."""
+    if not is_legacy(meta):
+        return
+    run_dir = Path(run_dir)
+    problem = _legacy_problem(run_dir, meta)
+    if problem is None:
+        if root is None:
+            with contextlib.suppress(Exception):
+                root = zarr.open_group(run_dir / "data.zarr", mode="r", use_consolidated=False)
+        if root is not None:
+            wrong = [p for p in (_spec_problem(root, s) for s in layout(meta)) if p]
+            wrong = [p for p in wrong if p.endswith(_WRONG_SHAPE)]
+            if wrong:
+                problem = f"it does not agree with the arrays' own metadata ({wrong[0]})"
+    if problem:
+        raise DescriptionDamage(
+            f"{run_dir / 'run.json'}: damaged run description (a run of the release before "
+            f"description checksums, verified by recomputation): {problem}; nothing of this "
+            "run can be trusted"
+        )
 
 
 def check_store(
     run_dir, meta: dict | None = None, *, full: bool = True, threads: int = 4
 ) -> Damage:
     """Compare the store with what the run wrote: every array's metadata, the arrays written at
-    creation, and every chunk listed by the completed shards' markers (size; CRC-32 as well when
-    `full`)."""
+    creation, and every completed shard's marker and the chunks it lists (size; CRC-32 as well
+    when `full`). A run of the release before checksums has its run.json verified by
+    recomputation (DescriptionDamage when it does not agree with itself)."""
     run_dir = Path(run_dir)
     meta = read_meta(run_dir) if meta is None else meta
+    verify_legacy(run_dir, meta)
     specs = layout(meta)
     damage = Damage(shard_ranges=shard_ranges(int(meta["ships"]), int(meta["shard_ships"])))
     zarr_dir = run_dir / "data.zarr"
@@ -697,52 +941,74 @@ def check_store(
     damage.layout = [p for p in (_spec_problem(root, s) for s in specs) if p]
     integrity = meta.get("integrity") or {}
     if "created" in integrity:
-        damage.created, damage.chunks_checked = _compare(zarr_dir, integrity["created"], full)
+        damage.created, damage.chunks_checked = _compare(
+            zarr_dir, integrity["created"], full, created_chunks(specs), damage.expected
+        )
+    elif not is_legacy(meta):
+        damage.created = ["run.json lists no checksums of t and the profile"]
     done = sorted(done_shards(run_dir, len(damage.shard_ranges)))
     if meta.get("complete"):  # a complete run has every marker
         for shard in sorted(set(range(len(damage.shard_ranges))) - set(done)):
-            damage.shards[shard] = ["completion marker missing"]
+            damage.shards[shard] = [f"completion marker missing (shards/{shard:06d}.done)"]
+    tables = {shard: {} for shard in done}
 
     def one(shard):
-        info = read_marker(run_dir, shard)
-        if info is None:
-            return ["completion marker unreadable"], 0
-        if "chunks" not in info:  # a marker without checksums (an older run): nothing to compare
-            return [], 0
-        return _compare(zarr_dir, info["chunks"], full, shard_chunks(meta, specs, shard))
+        return _marker_problems(run_dir, meta, specs, shard, full, tables[shard])
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         for shard, (problems, count) in zip(done, pool.map(one, done)):
             damage.chunks_checked += count
             if problems:
                 damage.shards[shard] = problems
+            else:
+                for path, rows in tables[shard].items():
+                    damage.expected.setdefault(path, {}).update(rows)
     return damage
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # writer
 class RunWriter:
     """Creates a run directory and writes shard regions into it. Safe for one writer per shard; with
-    `lock=True` (a run's lifecycle) it holds the run's lock until `close()`."""
+    `lock=True` (a run's lifecycle) it holds the run's lock until `close()`. The directory is held
+    by a file descriptor for the writer's life: every write goes through `io_dir` (the directory as
+    opened, wherever it is moved to), `run_dir` is the path as given and `where` the directory's
+    current path."""
 
     def __init__(
-        self, run_dir, *, lock: bool = False, check: bool = True, _lock: RunLock | None = None
+        self,
+        run_dir,
+        *,
+        lock: bool = False,
+        check: bool = True,
+        _lock: RunLock | None = None,
+        _fd: int | None = None,
     ):
         self.run_dir = Path(run_dir)
-        if lock and _lock is None:
-            read_meta(self.run_dir)  # a directory that holds no run gets no lock file either
-        self.lock = _lock or (RunLock(self.run_dir).acquire() if lock else None)
+        self._fd = None
+        self.lock = None
+        if _fd is None:
+            if lock and _lock is None:
+                read_meta(self.run_dir)  # a directory that holds no run gets no lock file either
+            _fd = _open_dir(self.run_dir)
+        self._fd = _fd
+        self.io_dir = _held_path(_fd, self.run_dir)
         try:
-            self.meta = read_meta(self.run_dir)
+            self.lock = _lock or (
+                RunLock(self.io_dir, shown=self.run_dir).acquire() if lock else None
+            )
+            self.meta = self._read_meta()
             self.shards = shard_ranges(int(self.meta["ships"]), int(self.meta["shard_ships"]))
             self.specs = layout(self.meta)
             self._arrays = {}
             try:
-                self.root = _open_root(self.run_dir, "r+")
+                self.root = _open_root(self.io_dir, "r+", shown=self.run_dir)
             except StoreError:
                 if check:
                     raise
                 self.root = None  # for restore_layout (--repair)
+            if lock:  # a run's lifecycle (resume, repair) verifies it before anything is written
+                verify_legacy(self.run_dir, self.meta, self.root)
             if check:
                 problems = [p for p in (_spec_problem(self.root, s) for s in self.specs) if p]
                 if problems:
@@ -751,12 +1017,44 @@ class RunWriter:
                     )
         except BaseException:
             self.close()
+            self._close_dir()
             raise
 
+    def _read_meta(self) -> dict:
+        """run.json through the held directory, its errors naming the path as given."""
+        try:
+            return read_meta(self.io_dir)
+        except StoreError as exc:
+            if self.io_dir == self.run_dir:
+                raise
+            raise type(exc)(str(exc).replace(str(self.io_dir), str(self.run_dir))) from None
+
+    @property
+    def where(self) -> Path:
+        """The run directory's current path (where it was moved to, if it was)."""
+        if self._fd is not None and self.io_dir != self.run_dir:
+            with contextlib.suppress(OSError):
+                now = os.readlink(self.io_dir)
+                if now != os.path.realpath(self.run_dir):
+                    return Path(now)
+        return self.run_dir
+
     def close(self) -> None:
+        """Release the lock (the writer can still write: it holds its directory until it goes)."""
         if self.lock is not None:
             self.lock.release()
             self.lock = None
+
+    def _close_dir(self) -> None:
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            self.io_dir = self.run_dir
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            self._close_dir()
 
     def __enter__(self):
         return self
@@ -779,12 +1077,16 @@ class RunWriter:
         hold_lock: bool = False,
         sensor_terms: dict | None = None,
         sweep_profiles: dict | None = None,
+        base: CreationBase | None = None,
     ) -> "RunWriter":
         """Create a run in `run_dir`, a new or empty directory (or one that an interrupted creation
         of this engine left); anything else is refused, never overwritten. With `hold_lock` the
         writer keeps the run's lock. `sensor_terms`: the full sensor model's per-ship constants,
         name -> (shape per ship, units); `sweep_profiles` (a sweep): the truth profile of each
-        value's first ship, name -> (values, samples[, component])."""
+        value's first ship, name -> (values, samples[, component]). `base` (`creation_base`, taken
+        when the caller checked the path): the directories are made only below the one it named,
+        and the run is refused if that has vanished or been replaced since. Ctrl-C while the store
+        is made is held until it is made and then undoes it: KeyboardInterrupt, nothing left."""
         run_dir = Path(run_dir)
         if run_dir.exists() and not run_dir.is_dir():
             raise StoreError(f"{run_dir}: exists and is not a directory")
@@ -798,69 +1100,83 @@ class RunWriter:
             )
         if run_dir.is_dir():
             _creation_target(run_dir)  # refuse before writing anything (not even the lock file)
-        made = _make_dirs(run_dir)
-        lock = None
-        created = False
-        try:
-            lock = RunLock(run_dir).acquire()
-            if _creation_target(
-                run_dir
-            ):  # an interrupted creation of this engine: what it left is ours
-                _remove_engine_entries(run_dir)
-            created = True
-            atomic_write_text(run_dir / CREATING_NAME, json.dumps({"pid": os.getpid()}) + "\n")
-            (run_dir / "shards").mkdir()
-            meta = dict(
-                meta,
-                format=FORMAT,
-                epochs=epochs,
-                shard_ships=int(shard_ships),
-                epoch_chunk=int(epoch_chunk),
-                shards=shards,
-                record_imu=list(record_ships),
-                imu_samples=int(imu_samples) if record_ships else 0,
-                profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
-                sensor_terms={
-                    k: [list(shape), units] for k, (shape, units) in (sensor_terms or {}).items()
-                },
-                complete=False,
-            )
-            if sweep_profiles:
-                meta["sweep_profile_shapes"] = {
-                    k: list(np.shape(v)) for k, v in sweep_profiles.items()
+        base = base or creation_base(run_dir)
+        with defer_interrupt() as interrupted:
+            fd, made = _make_held_dirs(run_dir, base)
+            io = _held_path(fd, run_dir)
+            lock = None
+            created = False
+            try:
+                lock = RunLock(io, shown=run_dir).acquire()
+                # an interrupted creation of this engine: what it left is ours
+                if _creation_target(io, shown=run_dir):
+                    _remove_engine_entries(io)
+                created = True
+                atomic_write_text(io / CREATING_NAME, json.dumps({"pid": os.getpid()}) + "\n")
+                (io / "shards").mkdir()
+                meta = dict(
+                    meta,
+                    format=FORMAT,
+                    run_id=uuid.uuid4().hex,
+                    epochs=epochs,
+                    shard_ships=int(shard_ships),
+                    epoch_chunk=int(epoch_chunk),
+                    shards=shards,
+                    record_imu=list(record_ships),
+                    imu_samples=int(imu_samples) if record_ships else 0,
+                    profile_shapes={k: list(np.shape(v)) for k, v in (profile or {}).items()},
+                    sensor_terms={
+                        k: [list(shape), units]
+                        for k, (shape, units) in (sensor_terms or {}).items()
+                    },
+                    complete=False,
+                )
+                if sweep_profiles:
+                    meta["sweep_profile_shapes"] = {
+                        k: list(np.shape(v)) for k, v in sweep_profiles.items()
+                    }
+                specs = layout(meta)
+                root = zarr.open_group(io / "data.zarr", mode="w-")
+                root.attrs["coordinates"] = "t"
+                for spec in specs:
+                    arr = _create_array(root, spec)
+                    if spec.path == "t":
+                        arr[...] = np.asarray(t, dtype=np.float64)
+                    elif spec.path.startswith("profile/"):
+                        arr[...] = np.asarray(
+                            profile[spec.path[len("profile/") :]], dtype=np.float64
+                        )
+                    elif spec.path.startswith("sweep_profile/"):
+                        arr[...] = np.asarray(
+                            sweep_profiles[spec.path[len("sweep_profile/") :]], dtype=np.float64
+                        )
+                meta["integrity"] = {
+                    "checksum": "crc32",
+                    "created": checksums(io / "data.zarr", created_chunks(specs)),
                 }
-            specs = layout(meta)
-            root = zarr.open_group(run_dir / "data.zarr", mode="w-")
-            root.attrs["coordinates"] = "t"
-            for spec in specs:
-                arr = _create_array(root, spec)
-                if spec.path == "t":
-                    arr[...] = np.asarray(t, dtype=np.float64)
-                elif spec.path.startswith("profile/"):
-                    arr[...] = np.asarray(profile[spec.path[len("profile/") :]], dtype=np.float64)
-                elif spec.path.startswith("sweep_profile/"):
-                    arr[...] = np.asarray(
-                        sweep_profiles[spec.path[len("sweep_profile/") :]], dtype=np.float64
-                    )
-            meta["integrity"] = {
-                "checksum": "crc32",
-                "created": checksums(run_dir / "data.zarr", created_chunks(specs)),
-            }
-            write_meta(run_dir, meta)
-            os.unlink(run_dir / CREATING_NAME)
-            _fsync_dir(run_dir)
-        except BaseException:
-            if created:  # only what this call made
-                _remove_engine_entries(run_dir)
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(run_dir / "run.json")
-            if lock is not None:
-                lock.release(remove=created or bool(made))
-            for d in reversed(made):
+                write_meta(io, meta)
+                os.unlink(io / CREATING_NAME)
+                _fsync_dir(io)
+                if interrupted():
+                    raise KeyboardInterrupt
+            except BaseException:
+                if created:  # only what this call made
+                    _remove_engine_entries(io)
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(io / "run.json")
+                if lock is not None:
+                    lock.release(remove=created or bool(made))
                 with contextlib.suppress(OSError):
-                    d.rmdir()
-            raise
-        writer = cls(run_dir, _lock=lock)
+                    os.close(fd)
+                for parent, name in reversed(made):
+                    with contextlib.suppress(OSError):
+                        os.rmdir(name, dir_fd=parent)
+                raise
+            finally:
+                for parent, _ in made:
+                    with contextlib.suppress(OSError):
+                        os.close(parent)
+        writer = cls(run_dir, _lock=lock, _fd=fd)
         if not hold_lock:
             writer.close()
         return writer
@@ -868,21 +1184,73 @@ class RunWriter:
     # -- shard bookkeeping
     # -------------------------------------------------------------------------------------
     def marker(self, shard: int) -> Path:
-        return marker_path(self.run_dir, shard)
+        return marker_path(self.io_dir, shard)
 
     def done_shards(self) -> set[int]:
-        return done_shards(self.run_dir, len(self.shards))
+        return done_shards(self.io_dir, len(self.shards))
 
     def mark_done(self, shard: int, info: dict) -> None:
         """Mark a shard computed, with the size and CRC-32 of every chunk file it wrote (read back
-        once)."""
+        once), the run's id, the shard and its ships, signed with the marker's own checksum."""
         info = dict(
             info,
-            chunks=checksums(
-                self.run_dir / "data.zarr", shard_chunks(self.meta, self.specs, shard)
-            ),
+            shard=shard,
+            ships=list(self.shards[shard]),
+            run_id=self.meta.get("run_id"),
+            chunks=checksums(self.io_dir / "data.zarr", shard_chunks(self.meta, self.specs, shard)),
         )
-        atomic_write_text(self.marker(shard), json.dumps(info, sort_keys=True) + "\n")
+        self._write_marker(shard, info)
+
+    def _write_marker(self, shard: int, info: dict) -> None:
+        if info.get("run_id") is None:  # a run of the release before checksums, not yet signed
+            info = {k: v for k, v in info.items() if k != "run_id"}
+        atomic_write_text(self.marker(shard), json.dumps(signed(info), sort_keys=True) + "\n")
+
+    def sign_legacy(self, skip=()) -> bool:
+        """Sign a run of the release before description checksums once `check_store` has verified
+        it in full: a run_id and a checksum for run.json, and every marker (but those of `skip`,
+        shards about to be recomputed) rewritten with the run's id and its own checksum. Returns
+        whether there was anything to sign."""
+        if not is_legacy(self.meta):
+            return False
+        run_id = uuid.uuid4().hex
+        for shard in sorted(self.done_shards() - set(skip)):
+            info = read_marker(self.io_dir, shard)
+            self._write_marker(shard, dict(info, run_id=run_id))
+        self.meta = dict(self.meta, run_id=run_id)
+        write_meta(self.io_dir, self.meta)
+        return True
+
+    def clear_chunk_paths(self, shards) -> list[str]:
+        """Remove whatever is at a chunk path of these shards and is not a regular file (a
+        directory, a link), so that the shards can write their chunks again; returns those
+        paths."""
+        zarr_dir = self.io_dir / "data.zarr"
+        cleared = []
+        for shard in shards:
+            for path, coords in shard_chunks(self.meta, self.specs, shard).items():
+                for c in coords:
+                    key = chunk_key(c)
+                    # a chunk path or one of its directories (c/, c/i) that is not what it should be
+                    parts = key.split("/")
+                    for depth in range(1, len(parts) + 1):
+                        p = zarr_dir / path / "/".join(parts[:depth])
+                        leaf = depth == len(parts)
+                        try:
+                            st = p.lstat()
+                        except FileNotFoundError:
+                            break
+                        ok = stat.S_ISREG(st.st_mode) if leaf else stat.S_ISDIR(st.st_mode)
+                        if not ok:
+                            if stat.S_ISDIR(st.st_mode):
+                                import shutil
+
+                                shutil.rmtree(p)
+                            else:
+                                p.unlink()
+                            cleared.append(f"data.zarr/{path}/{'/'.join(parts[:depth])}")
+                            break
+        return cleared
 
     def discard(self, shards) -> None:
         """Forget shards (their markers, which the engine wrote) so that they are computed again."""
@@ -893,21 +1261,21 @@ class RunWriter:
     def finish(self, **updates) -> None:
         missing = sorted(set(range(len(self.shards))) - self.done_shards())
         if missing:
-            raise StoreError(f"{self.run_dir}: shards {missing[:8]} not complete")
-        consolidate(self.run_dir)
-        self.meta = dict(read_meta(self.run_dir), **updates, complete=True)
-        write_meta(self.run_dir, self.meta)
+            raise StoreError(f"{self.where}: shards {missing[:8]} not complete")
+        consolidate(self.io_dir)
+        self.meta = dict(self._read_meta(), **updates, complete=True)
+        write_meta(self.io_dir, self.meta)
 
     def mark_incomplete(self) -> None:
-        self.meta = dict(read_meta(self.run_dir), complete=False)
-        write_meta(self.run_dir, self.meta)
+        self.meta = dict(self._read_meta(), complete=False)
+        write_meta(self.io_dir, self.meta)
 
     # -- repair
-    # ------------------------------------------------------------------------------------------------
+    # ----------------------------------------------------------------------------------------------
     def restore_layout(self) -> list[str]:
         """Write again the metadata of every group and array that is missing or unreadable (never
         their chunks); returns the arrays restored."""
-        zarr_dir = self.run_dir / "data.zarr"
+        zarr_dir = self.io_dir / "data.zarr"
         restored = []
         try:
             zarr.open_group(zarr_dir, mode="r", use_consolidated=False)
@@ -937,7 +1305,7 @@ class RunWriter:
                 os.unlink(zarr_dir / spec.path / "zarr.json")
             _create_array(zarr.open_group(zarr_dir, mode="r+", use_consolidated=False), spec)
             restored.append(spec.path)
-        self.root = _open_root(self.run_dir, "r+")
+        self.root = _open_root(self.io_dir, "r+", shown=self.run_dir)
         self._arrays = {}
         return restored
 
@@ -954,17 +1322,17 @@ class RunWriter:
                     else (sweep_profiles if group == "sweep_profile" else profile)[name]
                 )
                 self.array(spec.path)[...] = np.asarray(values, dtype=np.float64)
-        meta = read_meta(self.run_dir)
+        meta = self._read_meta()
         meta["integrity"] = dict(
             meta.get("integrity") or {},
             checksum="crc32",
-            created=checksums(self.run_dir / "data.zarr", created_chunks(self.specs)),
+            created=checksums(self.io_dir / "data.zarr", created_chunks(self.specs)),
         )
-        write_meta(self.run_dir, meta)
+        write_meta(self.io_dir, meta)
         self.meta = meta
 
     # -- writes
-    # ------------------------------------------------------------------------------------------------
+    # ----------------------------------------------------------------------------------------------
     def array(self, path: str):
         arr = self._arrays.get(path)
         if arr is None:
@@ -1018,8 +1386,8 @@ class RunWriter:
             padded[: values.shape[0], : values.shape[1]] = values
             values = padded
         data = _CHUNK_CODEC.encode(np.ascontiguousarray(values, dtype="<f8"))
-        path = self.run_dir / "data.zarr" / name / chunk_key(coords)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = self.io_dir / "data.zarr" / name / chunk_key(coords)
+        _chunk_dirs(self.io_dir / "data.zarr" / name, path)
         tmp = path.with_name(f".{path.name}.{threading.get_ident()}.tmp")
         try:
             with open(tmp, "wb") as f:
@@ -1053,10 +1421,11 @@ def consolidate(run_dir) -> None:
         zarr.consolidate_metadata(Path(run_dir) / "data.zarr")
 
 
-def _creation_target(run_dir: Path) -> bool:
+def _creation_target(run_dir: Path, shown=None) -> bool:
     """Refuse a directory that holds a run or anything the engine did not make; True when it holds
     what an interrupted creation left (its marker says so)."""
     entries = set(os.listdir(run_dir)) - {LOCK_NAME}
+    run_dir = run_dir if shown is None else shown
     if "run.json" in entries:
         raise StoreError(
             f"{run_dir}: already holds a run (use --resume {run_dir}, or another --out)"
@@ -1084,25 +1453,159 @@ def _engine_temporary(name: str) -> bool:
     )
 
 
-def _make_dirs(path: Path) -> list[Path]:
-    """mkdir -p that returns the directories it made (outermost first), so a failed creation removes
-    only them."""
-    missing = []
-    p = path
-    while not p.exists():
-        missing.append(p)
-        if p.parent == p:
-            break
+class CreationBase:
+    """Where a new run directory will be made, resolved once (`creation_base`): the nearest existing
+    directory, held open, and the names to make below it. `RunWriter.create` makes the run there
+    and nowhere else, and refuses if that directory has been removed meanwhile (another directory
+    made at its path is not it)."""
+
+    def __init__(self, path: Path, fd: int, parts: tuple):
+        self.path, self.fd, self.parts = path, fd, parts
+
+    def close(self) -> None:
+        fd, self.fd = self.fd, None
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __del__(self):
+        self.close()
+
+
+def creation_base(run_dir) -> CreationBase:
+    """The CreationBase of a run directory to be made at `run_dir` (see there)."""
+    p = Path(os.path.abspath(run_dir))
+    parts: list[str] = []
+    while not p.exists() and p.parent != p:
+        parts.append(p.name)
         p = p.parent
-    made = []
+    anc = Path(os.path.realpath(p))
+    try:
+        fd = os.open(anc, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    except NotADirectoryError:
+        raise StoreError(f"{run_dir}: {p} is not a directory") from None
+    except OSError as exc:
+        raise StoreError(f"{run_dir}: {anc} cannot be opened ({exc.strerror})") from None
+    return CreationBase(anc, fd, tuple(reversed(parts)))
+
+
+_DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
+
+
+def _open_dir(path: Path) -> int:
+    try:
+        return os.open(path, _DIR_FLAGS)
+    except FileNotFoundError:
+        raise StoreError(f"{path}: not a fleetins run (no such directory)") from None
+    except NotADirectoryError:
+        raise StoreError(f"{path}: not a directory (no run.json)") from None
+
+
+def _held_path(fd: int, fallback: Path) -> Path:
+    """A path that names the open directory `fd` itself, wherever it is moved to (Linux
+    /proc/self/fd/N); `fallback` where there is no such file system."""
+    proc = Path(f"/proc/self/fd/{fd}")
+    try:
+        if os.path.samestat(os.stat(proc), os.fstat(fd)):
+            return proc
+    except OSError:
+        pass
+    return Path(fallback)
+
+
+def _make_held_dirs(run_dir: Path, base: CreationBase) -> tuple[int, list]:
+    """The run directory made below `base` and opened: (its descriptor, [(parent descriptor, name)
+    of each directory made], the parents left open for an undo)."""
+    anc, parts = base.path, base.parts
+    fd = None if base.fd is None else os.dup(base.fd)
+    if fd is None or os.fstat(fd).st_nlink == 0:
+        if fd is not None:
+            os.close(fd)
+        raise StoreError(
+            f"{run_dir}: {anc} has vanished or been replaced since the run was started; nothing "
+            "was created"
+        )
+    made: list = []
+    opened = [fd]
+    try:
+        here = Path(anc)
+        for name in parts:
+            here = here / name
+            try:
+                os.mkdir(name, 0o777, dir_fd=fd)
+                made.append((fd, name))
+            except FileExistsError:
+                pass
+            try:
+                fd = os.open(name, _DIR_FLAGS | os.O_NOFOLLOW, dir_fd=fd)
+            except (NotADirectoryError, OSError) as exc:
+                if isinstance(exc, NotADirectoryError) or exc.errno == errno.ELOOP:
+                    raise StoreError(f"{here}: exists and is not a directory") from None
+                raise
+            opened.append(fd)
+    except BaseException:
+        for parent, name in reversed(made):
+            with contextlib.suppress(OSError):
+                os.rmdir(name, dir_fd=parent)
+        for d in opened:
+            with contextlib.suppress(OSError):
+                os.close(d)
+        raise
+    parents = {p for p, _ in made}
+    for d in opened[:-1]:  # keep only the parents of what was made, for an undo
+        if d not in parents:
+            os.close(d)
+    return fd, made
+
+
+@contextlib.contextmanager
+def defer_interrupt():
+    """Ctrl-C (SIGINT) recorded instead of raised for the block, in the main thread (elsewhere
+    nothing changes); yields a callable that says whether one came, so that the block can finish
+    or undo what it made and then raise KeyboardInterrupt itself."""
+    got: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    try:
+        previous = signal.signal(signal.SIGINT, lambda *_: got.append(True))
+    except (ValueError, TypeError):
+        yield lambda: False
+        return
+    try:
+        yield lambda: bool(got)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+
+
+def _chunk_dirs(array_dir: Path, chunk: Path) -> None:
+    """The directories of a chunk file below its array's directory (never the array's own or
+    anything above it: an array that is gone is an error, not made again)."""
+    missing = []
+    p = chunk.parent
+    while p != array_dir and not p.is_dir():
+        missing.append(p)
+        p = p.parent
+    if p == array_dir and not array_dir.is_dir():
+        raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(array_dir))
     for d in reversed(missing):
-        try:
+        with contextlib.suppress(FileExistsError):
             d.mkdir()
-            made.append(d)
-        except FileExistsError:
-            if not d.is_dir():
-                raise StoreError(f"{d}: exists and is not a directory") from None
-    return made
+
+
+def run_tree_part(path) -> tuple[Path, str] | None:
+    """(run directory, the entry of it that `path` is or lies in) when `path`, resolved, lies
+    inside a fleetins run directory, None otherwise."""
+    p = Path(os.path.abspath(path))
+    rest: list[str] = []
+    while not p.exists() and p.parent != p:
+        rest.append(p.name)
+        p = p.parent
+    full = Path(os.path.realpath(p)).joinpath(*reversed(rest))
+    for anc in full.parents:
+        if (anc / "run.json").is_file():
+            return anc, full.relative_to(anc).parts[0]
+    return None
 
 
 def _remove_engine_entries(run_dir: Path) -> None:
@@ -1119,8 +1622,141 @@ def _remove_engine_entries(run_dir: Path) -> None:
             p.unlink()
 
 
+def check_outside_run_tree(path, option: str = "--out") -> None:
+    """Refuse a path that is a run directory or lies in what a run's directory holds of its own (its
+    store, its markers, run.json, its lock), of any run: report and export files never go there."""
+    inside = run_tree_part(path)
+    if inside is not None and inside[1] in RUN_TREE:
+        raise StoreError(
+            f"{option} {path}: inside {inside[0] / inside[1]}, which belongs to the run "
+            f"{inside[0]} (its store and markers are written by the engine only)"
+        )
+    if Path(path).is_dir() and (Path(path) / "run.json").is_file():
+        raise StoreError(f"{option} {path}: a run directory (give another --out)")
+
+
 # --------------------------------------------------------------------------------------------------
 # reading
+class _ReadVerifier:
+    """CRC-32 of every chunk a read touches, against the verified descriptions (`check_store`'s
+    `expected`), once per chunk, before Zarr decodes it."""
+
+    def __init__(self, run_dir: Path, meta: dict, expected: dict):
+        self.run_dir, self.meta, self.expected = run_dir, meta, expected
+        self.checked: set = set()
+        self.lock = threading.Lock()
+
+    def check(self, path: str, shape, chunks, selection) -> None:
+        table = self.expected.get(path)
+        if not table:
+            return
+        keys = _touched(shape, chunks, selection, len(table))
+        for key in table if keys is None else keys:
+            entry = table.get(key)
+            if entry is None or (path, key) in self.checked:
+                continue
+            file = self.run_dir / "data.zarr" / path / key
+            try:
+                ok = stat.S_ISREG(file.lstat().st_mode) and _crc_file(file) == tuple(entry)
+            except OSError:
+                ok = False
+            if not ok:
+                damage = check_store(self.run_dir, self.meta, full=True)
+                if damage:
+                    raise StoreDamage(self.run_dir, damage)
+                raise StoreError(
+                    f"{self.run_dir}: data.zarr/{path}/{key} changed while it was read"
+                )
+            with self.lock:
+                self.checked.add((path, key))
+
+
+def _touched(shape, chunks, selection, limit: int):
+    """Chunk keys a basic selection (ints, slices, Ellipsis) reads, or None for all of them (any
+    other selection, or more keys than the array lists)."""
+    if selection is Ellipsis:
+        return None
+    sel = selection if isinstance(selection, tuple) else (selection,)
+    if any(s is Ellipsis for s in sel):
+        if sum(s is Ellipsis for s in sel) > 1:
+            return None
+        k = sel.index(Ellipsis)
+        sel = sel[:k] + (slice(None),) * (len(shape) - len(sel) + 1) + sel[k + 1 :]
+    if len(sel) > len(shape):
+        return None
+    sel = sel + (slice(None),) * (len(shape) - len(sel))
+    ranges = []
+    count = 1
+    for s, n, c in zip(sel, shape, chunks):
+        if isinstance(s, (int, np.integer)) and not isinstance(s, bool):
+            i = int(s) + n if s < 0 else int(s)
+            if not 0 <= i < n:
+                return None
+            ranges.append(range(i // c, i // c + 1))
+        elif isinstance(s, slice):
+            idx = range(*s.indices(n))
+            if len(idx) == 0:
+                return []
+            lo, hi = min(idx[0], idx[-1]), max(idx[0], idx[-1])
+            ranges.append(range(lo // c, hi // c + 1))
+        else:
+            return None
+        count *= len(ranges[-1])
+        if count > limit:
+            return None
+    return [chunk_key(c) for c in itertools.product(*ranges)]
+
+
+class _VerifiedArray:
+    """A Zarr array whose reads (`[...]`, `get_basic_selection`) verify the chunks they touch;
+    everything else is the array's."""
+
+    def __init__(self, arr, path: str, verifier: _ReadVerifier):
+        self._arr, self._path, self._verifier = arr, path, verifier
+
+    def __getitem__(self, selection):
+        self._verifier.check(self._path, self._arr.shape, self._arr.chunks, selection)
+        return self._arr[selection]
+
+    def get_basic_selection(self, selection=Ellipsis, **kwargs):
+        self._verifier.check(self._path, self._arr.shape, self._arr.chunks, selection)
+        return self._arr.get_basic_selection(selection, **kwargs)
+
+    def __array__(self, dtype=None, copy=None):
+        return np.asarray(self[...], dtype=dtype)
+
+    def __getattr__(self, name):
+        return getattr(self._arr, name)
+
+    def __len__(self):
+        return len(self._arr)
+
+
+class _VerifiedGroup:
+    """A Zarr group whose arrays are `_VerifiedArray`s."""
+
+    def __init__(self, group, prefix: str, verifier: _ReadVerifier):
+        self._group, self._prefix, self._verifier = group, prefix, verifier
+
+    def __getitem__(self, key):
+        obj = self._group[key]
+        path = f"{self._prefix}{key}".strip("/")
+        if isinstance(obj, zarr.Array):
+            return _VerifiedArray(obj, path, self._verifier)
+        if isinstance(obj, zarr.Group):
+            return _VerifiedGroup(obj, f"{path}/", self._verifier)
+        return obj
+
+    def __contains__(self, key):
+        return key in self._group
+
+    def __iter__(self):
+        return iter(self._group)
+
+    def __getattr__(self, name):
+        return getattr(self._group, name)
+
+
 class _LazyGroup(Mapping):
     """Channel name -> numpy array, read from Zarr on first access."""
 
@@ -1215,9 +1851,11 @@ def _names(root, group):
 
 def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> Run:
     """Open a stored run. Raises StoreError (one line) if it is not a complete fleetins run, and
-    StoreDamage if its store does not match what the run wrote: `verify="quick"` (default) checks
-    that every chunk the completed shards wrote is there with its size, `"full"` their CRC-32 as
-    well, `"none"` nothing."""
+    StoreDamage if its store does not match what the run wrote. run.json is always verified (its
+    checksum, its limits). `verify="quick"` (default) verifies every marker and checks that every
+    chunk they list is there with its size, and then the CRC-32 of each chunk as a read (through
+    `Run.read`, the mappings or `Run.root`) first touches it; `"full"` checks every CRC-32 now;
+    `"none"` checks no marker or chunk."""
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     if not meta.get("complete") and not allow_partial:
@@ -1228,6 +1866,7 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
         )
     if verify not in ("quick", "full", "none"):
         raise ValueError(f"load_run: verify must be 'quick', 'full' or 'none', got {verify!r}")
+    damage = None
     if verify != "none":
         damage = check_store(run_dir, meta, full=verify == "full")
         if damage:
@@ -1238,6 +1877,8 @@ def load_run(run_dir, *, allow_partial: bool = False, verify: str = "quick") -> 
             root = zarr.open_group(run_dir / "data.zarr", mode="r")
     except Exception as exc:  # zarr raises several types for a missing or damaged group
         raise StoreError(f"{run_dir}: cannot open data.zarr ({exc})") from None
+    if verify == "quick":  # sizes checked now; each chunk's CRC-32 when a read first touches it
+        root = _VerifiedGroup(root, "", _ReadVerifier(run_dir, meta, damage.expected))
     run = Run(
         path=run_dir,
         meta=meta,

@@ -17,7 +17,7 @@ import pytest
 from fleetins.engine import load_run
 from fleetins.engine.cli import main
 from fleetins.engine.physics.channels import OUTPUT_CHANNELS
-from fleetins.engine.store import StoreDamage, check_store, layout, read_meta
+from fleetins.engine.store import StoreDamage, check_store, layout, read_meta, write_meta
 
 REPO = Path(__file__).resolve().parents[1]
 CRUISE = REPO / "scenarios" / "cruise-moderate-sea.toml"
@@ -175,7 +175,7 @@ def test_undecodable_chunk_read_names_the_shard(run_copy):
 def test_resume_of_an_incomplete_run_verifies_the_done_shards(run_copy, capsys):
     meta = read_meta(run_copy)
     meta["complete"] = False
-    (run_copy / "run.json").write_text(json.dumps(meta))
+    write_meta(run_copy, meta)  # an interrupted run (signed as the engine writes it)
     (run_copy / "shards" / "000002.done").unlink()
     flip_byte(chunk(run_copy, "error/vel_n", 0, 0))
     assert main(["run", "--resume", str(run_copy), *RUN]) == 2
@@ -261,7 +261,7 @@ def test_direct_chunk_writes_equal_zarr_writes(reference, tmp_path):
         for i, j in ((0, 0), (1, 1), (1, 0), (0, 1)):
             block = values[4 * i : 4 * i + 4, 3 * j : 3 * j + 3]
             target = tmp_path / "run"
-            writer.run_dir = target  # write into a scratch tree laid out like data.zarr
+            writer.io_dir = target  # write into a scratch tree laid out like data.zarr
             (target / "data.zarr" / "x").mkdir(parents=True, exist_ok=True)
             writer.write_chunk("x", (i, j), block, (4, 3))
             ours = (target / "data.zarr" / "x" / "c" / str(i) / str(j)).read_bytes()
