@@ -686,8 +686,8 @@ class Damage:
     shards: dict[int, list[str]] = field(default_factory=dict)  # chunk problems of completed shards
     shard_ranges: list = field(default_factory=list)
     chunks_checked: int = 0
-    # {array: {chunk key: (bytes, crc32)}} of the verified descriptions: what a reader checks
-    expected: dict = field(default_factory=dict, repr=False)
+    # the size and CRC-32 of every chunk the descriptions list: what a reader checks
+    expected: "ChunkTable | None" = field(default=None, repr=False)
 
     def __bool__(self) -> bool:
         return bool(self.layout or self.created or self.shards)
@@ -787,8 +787,7 @@ def _compare(
     table: dict | None = None,
 ) -> tuple[list[str], int]:
     """Problems of the chunks a marker lists (present as regular files, sizes always, CRC-32 when
-    full), and how many were compared; `table` collects {array: {key: (size, crc)}} of the
-    listed chunks."""
+    full), and how many were compared; `table` (a ChunkTable) collects the listed chunks."""
     problems, count = [], 0
     if not isinstance(listed, dict):
         return ["checksum list unreadable"], 0
@@ -809,7 +808,7 @@ def _compare(
                 continue
             count += 1
             if table is not None:
-                table.setdefault(path, {})[key] = (size, crc)
+                table.add(path, key, size, crc)
             try:
                 st = file.lstat()
             except (FileNotFoundError, NotADirectoryError):
@@ -825,7 +824,7 @@ def _compare(
 
 
 def _marker_problems(
-    run_dir: Path, meta: dict, specs: list, shard: int, full: bool, table: dict
+    run_dir: Path, meta: dict, specs: list, shard: int, full: bool, table: "ChunkTable"
 ) -> tuple[list[str], int]:
     """What is wrong with a completed shard's marker and the chunks it lists: a marker must verify
     (its own checksum, this run's id, this shard and its ships), and list its chunks' checksums; a
@@ -931,7 +930,10 @@ def check_store(
     meta = read_meta(run_dir) if meta is None else meta
     verify_legacy(run_dir, meta)
     specs = layout(meta)
-    damage = Damage(shard_ranges=shard_ranges(int(meta["ships"]), int(meta["shard_ships"])))
+    damage = Damage(
+        shard_ranges=shard_ranges(int(meta["ships"]), int(meta["shard_ships"])),
+        expected=ChunkTable(specs),
+    )
     zarr_dir = run_dir / "data.zarr"
     try:
         root = zarr.open_group(zarr_dir, mode="r", use_consolidated=False)
@@ -950,20 +952,62 @@ def check_store(
     if meta.get("complete"):  # a complete run has every marker
         for shard in sorted(set(range(len(damage.shard_ranges))) - set(done)):
             damage.shards[shard] = [f"completion marker missing (shards/{shard:06d}.done)"]
-    tables = {shard: {} for shard in done}
 
-    def one(shard):
-        return _marker_problems(run_dir, meta, specs, shard, full, tables[shard])
+    def one(shard):  # a damaged marker's entries go in too: a damaged store is not read
+        return _marker_problems(run_dir, meta, specs, shard, full, damage.expected)
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         for shard, (problems, count) in zip(done, pool.map(one, done)):
             damage.chunks_checked += count
             if problems:
                 damage.shards[shard] = problems
-            else:
-                for path, rows in tables[shard].items():
-                    damage.expected.setdefault(path, {}).update(rows)
     return damage
+
+
+class ChunkTable:
+    """The size and CRC-32 of every chunk the verified descriptions list, as grids over each
+    array's chunks (12 bytes a chunk, size -1 where none is listed), with the chunks a reader has
+    verified (1 byte a chunk)."""
+
+    def __init__(self, specs: list):
+        self.grids = {s.path: tuple(_chunk_grid(s)) for s in specs}
+        self.tables: dict = {}
+        self._lock = threading.Lock()
+
+    def _table(self, path: str):
+        table = self.tables.get(path)
+        if table is None:
+            with self._lock:
+                table = self.tables.get(path)
+                if table is None:
+                    grid = self.grids[path]
+                    table = self.tables[path] = (
+                        np.full(grid, -1, dtype=np.int64),
+                        np.zeros(grid, dtype=np.uint32),
+                        np.zeros(grid, dtype=bool),
+                    )
+        return table
+
+    def add(self, path: str, key: str, size: int, crc: int) -> None:
+        grid = self.grids.get(path)
+        try:
+            coords = tuple(int(c) for c in key.split("/")[1:])
+        except ValueError:
+            return
+        if (
+            grid is None
+            or len(coords) != len(grid)
+            or not all(0 <= c < n for c, n in zip(coords, grid))
+        ):
+            return
+        sizes, crcs, _ = self._table(path)
+        sizes[coords], crcs[coords] = size, crc
+
+    def listed(self, path: str):
+        """Coordinates of the listed chunks of an array."""
+        if path not in self.tables:
+            return []
+        return [tuple(int(i) for i in c) for c in np.argwhere(self.tables[path][0] >= 0)]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -1639,25 +1683,27 @@ def check_outside_run_tree(path, option: str = "--out") -> None:
 # reading
 class _ReadVerifier:
     """CRC-32 of every chunk a read touches, against the verified descriptions (`check_store`'s
-    `expected`), once per chunk, before Zarr decodes it."""
+    ChunkTable), once per chunk, before Zarr decodes it."""
 
-    def __init__(self, run_dir: Path, meta: dict, expected: dict):
+    def __init__(self, run_dir: Path, meta: dict, expected: ChunkTable):
         self.run_dir, self.meta, self.expected = run_dir, meta, expected
-        self.checked: set = set()
-        self.lock = threading.Lock()
 
     def check(self, path: str, shape, chunks, selection) -> None:
-        table = self.expected.get(path)
-        if not table:
+        if path not in self.expected.tables:
             return
-        keys = _touched(shape, chunks, selection, len(table))
-        for key in table if keys is None else keys:
-            entry = table.get(key)
-            if entry is None or (path, key) in self.checked:
+        sizes, crcs, checked = self.expected.tables[path]
+        touched = _touched(shape, chunks, selection, sizes.size)
+        for coords in self.expected.listed(path) if touched is None else touched:
+            if not all(0 <= c < n for c, n in zip(coords, sizes.shape)):
                 continue
-            file = self.run_dir / "data.zarr" / path / key
+            if sizes[coords] < 0 or checked[coords]:
+                continue
+            file = self.run_dir / "data.zarr" / path / chunk_key(coords)
             try:
-                ok = stat.S_ISREG(file.lstat().st_mode) and _crc_file(file) == tuple(entry)
+                ok = stat.S_ISREG(file.lstat().st_mode) and _crc_file(file) == (
+                    int(sizes[coords]),
+                    int(crcs[coords]),
+                )
             except OSError:
                 ok = False
             if not ok:
@@ -1665,15 +1711,15 @@ class _ReadVerifier:
                 if damage:
                     raise StoreDamage(self.run_dir, damage)
                 raise StoreError(
-                    f"{self.run_dir}: data.zarr/{path}/{key} changed while it was read"
+                    f"{self.run_dir}: data.zarr/{path}/{chunk_key(coords)} changed while it was "
+                    "read"
                 )
-            with self.lock:
-                self.checked.add((path, key))
+            checked[coords] = True
 
 
 def _touched(shape, chunks, selection, limit: int):
-    """Chunk keys a basic selection (ints, slices, Ellipsis) reads, or None for all of them (any
-    other selection, or more keys than the array lists)."""
+    """Chunk coordinates a basic selection (ints, slices, Ellipsis) reads, or None for all of them
+    (any other selection, or more chunks than the array has)."""
     if selection is Ellipsis:
         return None
     sel = selection if isinstance(selection, tuple) else (selection,)
@@ -1704,7 +1750,7 @@ def _touched(shape, chunks, selection, limit: int):
         count *= len(ranges[-1])
         if count > limit:
             return None
-    return [chunk_key(c) for c in itertools.product(*ranges)]
+    return list(itertools.product(*ranges))
 
 
 class _VerifiedArray:
