@@ -1639,7 +1639,7 @@ def _chunk_dirs(array_dir: Path, chunk: Path) -> None:
 
 def run_tree_part(path) -> tuple[Path, str] | None:
     """(run directory, the entry of it that `path` is or lies in) when `path`, resolved, lies
-    inside a fleetins run directory, None otherwise."""
+    inside a fleetins run directory (one with run.json and shards/), None otherwise."""
     p = Path(os.path.abspath(path))
     rest: list[str] = []
     while not p.exists() and p.parent != p:
@@ -1647,7 +1647,7 @@ def run_tree_part(path) -> tuple[Path, str] | None:
         p = p.parent
     full = Path(os.path.realpath(p)).joinpath(*reversed(rest))
     for anc in full.parents:
-        if (anc / "run.json").is_file():
+        if (anc / "run.json").is_file() and (anc / "shards").is_dir():
             return anc, full.relative_to(anc).parts[0]
     return None
 
@@ -1675,7 +1675,11 @@ def check_outside_run_tree(path, option: str = "--out") -> None:
             f"{option} {path}: inside {inside[0] / inside[1]}, which belongs to the run "
             f"{inside[0]} (its store and markers are written by the engine only)"
         )
-    if Path(path).is_dir() and (Path(path) / "run.json").is_file():
+    if (
+        Path(path).is_dir()
+        and (Path(path) / "run.json").is_file()
+        and (Path(path) / "shards").is_dir()
+    ):
         raise StoreError(f"{option} {path}: a run directory (give another --out)")
 
 
@@ -1861,7 +1865,7 @@ class Run:
         damage, named with its shard, not a codec traceback."""
         try:
             return np.asarray(self.root[path][selection], dtype=np.float64)
-        except (KeyError, IndexError, TypeError):
+        except (KeyError, IndexError, TypeError, StoreError):
             raise
         except Exception as exc:
             damage = check_store(self.path, self.meta, full=True)
