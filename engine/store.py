@@ -1201,6 +1201,7 @@ class RunWriter:
                 write_meta(io, meta)
                 os.unlink(io / CREATING_NAME)
                 _fsync_dir(io)
+                writer = cls(run_dir, _lock=lock, _fd=os.dup(fd))  # the writer's own descriptor
                 if interrupted():
                     raise KeyboardInterrupt
             except BaseException:
@@ -1210,17 +1211,14 @@ class RunWriter:
                         os.unlink(io / "run.json")
                 if lock is not None:
                     lock.release(remove=created or bool(made))
-                with contextlib.suppress(OSError):
-                    os.close(fd)
                 for parent, name in reversed(made):
                     with contextlib.suppress(OSError):
                         os.rmdir(name, dir_fd=parent)
                 raise
             finally:
-                for parent, _ in made:
+                for d in [fd, *(parent for parent, _ in made)]:
                     with contextlib.suppress(OSError):
-                        os.close(parent)
-        writer = cls(run_dir, _lock=lock, _fd=fd)
+                        os.close(d)
         if not hold_lock:
             writer.close()
         return writer
