@@ -645,10 +645,13 @@ def chunk_key(coords: tuple) -> str:
 
 def _crc_file(path: Path) -> tuple[int, int]:
     crc, size = 0, 0
-    with open(path, "rb") as f:
-        while block := f.read(8 << 20):
-            crc = zlib.crc32(block, crc)
-            size += len(block)
+    with open(path, "rb", buffering=0) as f:
+        # a read allocates the whole block it asks for: a chunk's size, at most 1 MiB (a reader
+        # verifying chunks stays within the memory budget of the report's statistics)
+        block = max(1, min(os.fstat(f.fileno()).st_size, 1 << 20))
+        while data := f.read(block):
+            crc = zlib.crc32(data, crc)
+            size += len(data)
     return size, crc
 
 
