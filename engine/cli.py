@@ -549,7 +549,7 @@ def _print_summary(run_dir: Path) -> None:
 
 
 def _report(run_dir, out, memory, progress: bool = True) -> dict:
-    from fleetins.reports.validation import full_report
+    from fleetins.reports.generate import full_report
 
     from .store import StoreDamage, check_store, read_meta
 

@@ -1,19 +1,18 @@
-"""Pages of an aided run (a [filter] in the scenario; kernels/filter.py): is the filter's covariance
-the truth?
+"""The statistics of an aided run (a [filter] in the scenario; kernels/filter.py): is the
+filter's covariance the truth?
 
 * consistency: per channel, the fleet's RMS of the true estimation error (navigation error after
-  feedback, bias
-  and scale-factor estimates minus the drawn ones) against the RMS of the filter's sigma;
+  feedback, bias and scale-factor estimates minus the drawn ones) against the RMS of the filter's
+  sigma;
 * NEES: the fleet-mean normalized estimation error squared (computed in the kernel from the full P)
-  against the
-  chi-square 99% band of a consistent filter;
-* outages: horizontal position error through each GNSS outage against time since it began, with the
-  free-inertial
-  prediction of linear_error.propagate started from the sample covariance of the fleet's true
-  filter-state errors at the outage start (independent of the filter's own P) and the IMU's white
-  noise and scale factors.
+  against the chi-square 99% band of a consistent filter;
+* outages: horizontal position error through each GNSS outage against time since it began, with
+  the free-inertial prediction of linear_error.propagate started from the sample covariance of the
+  fleet's true filter-state errors at the outage start (independent of the filter's own P) and the
+  IMU's white noise and scale factors.
 
-Pure numpy/scipy/matplotlib over the store, channel by channel (ships x epochs at a time).
+Pure numpy/scipy over the store, channel by channel (ships x epochs at a time); the pages that
+draw them: pages/aided.py.
 """
 
 from __future__ import annotations
@@ -22,21 +21,19 @@ import numpy as np
 
 from fleetins.engine.physics import philox
 from fleetins.engine.physics.channels import SCALE_FACTOR_BLOCKS
+from fleetins.engine.physics.constants import EARTH_RATE
 from fleetins.engine.physics.earth import earth_model
 from fleetins.engine.physics.linear_error import propagate, sensors_from_scenario
 
-from .figures import ARCSEC, paragraph, plain
+from .stored import scenario_of
+
 
 NAV = ("att_n", "att_e", "att_d", "vel_n", "vel_e", "vel_d", "pos_n", "pos_e", "pos_d")
+
+
 BIASES = tuple(f"{k}_bias_{a}" for k in ("gyro", "accel") for a in "xyz")
-DISPLAY = {
-    "rad": (1.0 / ARCSEC, "arcsec"),
-    "m/s": (1.0, "m/s"),
-    "m": (1.0, "m"),
-    "rad/s": (3600.0 / ARCSEC, "arcsec/h"),
-    "m/s^2": (1e6 / 9.80665, "ug"),
-    "1": (1e6, "ppm"),
-}
+
+
 UNITS = {
     **{c: "rad" for c in NAV[:3]},
     **{c: "m/s" for c in NAV[3:6]},
@@ -71,26 +68,26 @@ def filter_dof(run) -> int:
 def drawn_log_scale(run) -> np.ndarray:
     """Each ship's log / DVL scale-factor error, from the numpy twin of the kernel's draw (domain 7,
     draw 6, counter 0, first normal)."""
-    sc = run.meta["scenario"]
-    body = next(a for a in sc["aiding"] if a["kind"] in ("log", "dvl"))
+    sc = scenario_of(run)
+    body = next(a for a in sc.aiding if a.velocity)
     z = philox.normal_pair(
-        int(sc["seed"]), np.arange(run.ships), 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6)
+        int(sc.seed), np.arange(run.ships), 0, philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6)
     )[0]
-    return float(body["scale_factor_sigma"]) * z
+    return body.scale_factor_sigma * z
 
 
 def drawn_log_misalignment(run) -> np.ndarray:
     """(ships, 3) each ship's log / DVL misalignment, from the numpy twin of the kernel's draws
     (domain 7, draws 6 (second normal) and 7, counter 0)."""
-    sc = run.meta["scenario"]
-    body = next(a for a in sc["aiding"] if a["kind"] in ("log", "dvl"))
+    sc = scenario_of(run)
+    body = next(a for a in sc.aiding if a.velocity)
     ships = np.arange(run.ships)
     stream = philox.stream_id(philox.DOMAIN_AIDING_NOISE, 6)
     e1, e2 = (
-        philox.normal_pair(int(sc["seed"]), ships, 0, stream),
-        philox.normal_pair(int(sc["seed"]), ships, 0, stream + 1),
+        philox.normal_pair(int(sc.seed), ships, 0, stream),
+        philox.normal_pair(int(sc.seed), ships, 0, stream + 1),
     )
-    return float(body["misalignment_sigma"]) * np.stack([e1[1], e2[0], e2[1]], axis=1)
+    return body.misalignment_sigma * np.stack([e1[1], e2[0], e2[1]], axis=1)
 
 
 def estimation_error(run, ch: str) -> np.ndarray:
@@ -146,110 +143,25 @@ def nees_statistics(run, level: float = 0.99) -> dict:
     }
 
 
-def consistency_page(fig, run, stats=None) -> bool:
-    if not is_aided(run):
-        return False
-    st = channel_statistics(run)
-    plain(
-        fig,
-        0.05,
-        0.962,
-        "Aided navigation: true estimation error against the filter's sigma",
-        fontsize=13,
-        weight="bold",
-    )
-    paragraph(
-        fig,
-        0.05,
-        0.94,
-        "Solid: RMS over the fleet of the true error of each filter state (navigation "
-        "errors after the closed-loop feedback; bias estimate minus the ship's drawn bias). "
-        "Dashed: RMS of "
-        "the filter's reported 1-sigma (sqrt of diag P). A consistent filter has the two "
-        "together; a "
-        "mis-tuned one (the scenario's [filter] keys) shows the gap.",
-    )
-    t = run.t
-    names = list(st)
-    cols = 3
-    rows = int(np.ceil(len(names) / cols))
-    for k, ch in enumerate(names):
-        ax = fig.add_axes(
-            [
-                0.08 + (k % cols) * 0.31,
-                0.80 - (k // cols + 1) * (0.74 / rows),
-                0.24,
-                0.74 / rows - 0.045,
-            ]
-        )
-        scale, label = DISPLAY[UNITS.get(ch, "rad" if ch.startswith("log_misalignment") else "1")]
-        rms, sig = st[ch]
-        ax.plot(t, rms * scale, lw=1.0, label="true error RMS")
-        ax.plot(t, sig * scale, "--", lw=1.0, label="filter sigma")
-        ax.set_title(ch, fontsize=8)
-        ax.set_ylabel(label, fontsize=7)
-        ax.tick_params(labelsize=6)
-        if k == 0:
-            ax.legend(fontsize=6)
-    return True
-
-
-def nees_page(fig, run, stats=None) -> bool:
-    if not is_aided(run):
-        return False
-    ns = nees_statistics(run)
-    plain(
-        fig,
-        0.05,
-        0.962,
-        "Aided navigation: normalized estimation error squared",
-        fontsize=13,
-        weight="bold",
-    )
-    paragraph(
-        fig,
-        0.05,
-        0.94,
-        f"NEES = e^T P^-1 e per ship and epoch over the {ns['dof']} states with a variance "
-        f"(e: the true error of the filter's states), averaged over {ns['ships']} ships. A "
-        "consistent "
-        f"filter's fleet mean lies in the chi-square 99% band [{ns['lo']:.3g}, {ns['hi']:.3g}] "
-        "(dof "
-        f"{ns['dof']} x ships, divided by the ships); {100 * ns['inside']:.0f}% of the epochs "
-        "after t = 0 "
-        f"do. Ships whose P lost positive definiteness: {ns['not_pd']}.",
-    )
-    ax = fig.add_axes([0.1, 0.45, 0.85, 0.4])
-    ax.plot(run.t, ns["mean"], lw=1.0, label="fleet-mean NEES")
-    ax.axhline(ns["dof"], color="0.4", lw=0.8, label=f"dof = {ns['dof']}")
-    ax.fill_between(run.t, ns["lo"], ns["hi"], color="0.85", label="chi-square 99% band")
-    ax.set_xlabel("t (s)")
-    ax.set_yscale("log")
-    ax.legend(fontsize=7)
-    return True
-
-
 def outages(run) -> list[dict]:
     """The GNSS outages the navigation spends free-inertial, each {"start", "stop": its envelope
     (s), "starts", "stops": each ship's own window (ships,)}: a fixed window is every ship's, a
     drawn one (start_within, duration_within) each ship's draw (engine/parameters.py draw_outages
     from the stored scenario's seed, global ship ids 0..ships-1). One that a log or DVL aids in part
     is left out (the free-inertial prediction does not apply to it)."""
+    # engine/parameters.py brings Warp with it: imported here, where an aided run needs it
     from fleetins.engine.parameters import draw_outages
 
-    sc = run.meta.get("scenario") or {}
-    sources = sc.get("aiding") or []
-    velocity_aided = [
-        (float(a["start"]), float(a["stop"])) for a in sources if a.get("kind") in ("log", "dvl")
-    ]
+    sc = scenario_of(run)
+    velocity_aided = [(a.start, a.stop) for a in sc.aiding if a.velocity]
     out = []
-    for source in sources:
-        windows = source.get("outages") or []
+    for source in sc.aiding:
+        windows = source.outages
         if not windows:
             continue
-        starts, stops = draw_outages(int(sc.get("seed", 0)), np.arange(run.ships), windows)
+        starts, stops = draw_outages(int(sc.seed), np.arange(run.ships), windows)
         for o, w in enumerate(windows):
-            start, stop = float(w["start"]), float(w["stop"])
+            start, stop = w.start, w.stop
             if not any(a0 < stop and a1 >= start for a0, a1 in velocity_aided):
                 out.append({"start": start, "stop": stop, "starts": starts[o], "stops": stops[o]})
     return out
@@ -310,7 +222,7 @@ def outage_prediction(run, window: dict) -> dict | None:
     E = state_errors_at(run, k0, float(sub["lat"][0]), float(sub["h"][0]))
     E = E[np.all(np.isfinite(E), axis=1)]
     P0 = np.cov(E, rowvar=False)
-    sensors = sensors_from_scenario(run.meta["scenario"], bool(run.meta.get("perfect_imu")))
+    sensors = sensors_from_scenario(scenario_of(run).raw, bool(run.meta.get("perfect_imu")))
     for s in ("gyro", "accel"):
         sensors[f"{s}_bias"] = np.zeros(3)
         sensors[f"{s}_bias_sigma"] = np.zeros(3)
@@ -334,77 +246,25 @@ def outage_prediction(run, window: dict) -> dict | None:
     }
 
 
-def outage_page(fig, run, stats=None) -> bool:
-    if not is_aided(run):
-        return False
-    results = [(w, outage_prediction(run, w)) for w in outages(run)]
-    results = [(w, r) for w, r in results if r is not None]
-    if not results:
-        return False
-    plain(
-        fig,
-        0.05,
-        0.962,
-        "Aided navigation: position error through the GNSS outages",
-        fontsize=13,
-        weight="bold",
-    )
-    paragraph(
-        fig,
-        0.05,
-        0.94,
-        "Horizontal position error against time since the outage began (each ship's own "
-        "start where the outage is drawn per ship): fleet RMS and median (CEP), and the "
-        "free-inertial "
-        "prediction (linear_error.propagate) started from the sample covariance of the fleet's "
-        "true "
-        "filter-state errors at the outage start, driven by the IMU's white noise and "
-        "scale-factor errors; "
-        "predicted CEP ~ 0.589 (sigma_N + sigma_E).",
-    )
-    h = 0.78 / len(results)
-    for k, (w, r) in enumerate(results):
-        ax = fig.add_axes([0.1, 0.84 - (k + 1) * h, 0.85, h - 0.06])
-        ax.plot(r["t"], r["rms"], lw=1.0, label="fleet RMS")
-        ax.plot(r["t"], r["pred_rms"], "--", lw=1.0, label="predicted RMS")
-        ax.plot(r["t"], r["cep"], lw=1.0, label="fleet CEP")
-        ax.plot(r["t"], r["pred_cep"], ":", lw=1.0, label="predicted CEP")
-        drawn = (
-            np.ptp(w["starts"]) > 0 or np.ptp(np.asarray(w["stops"]) - np.asarray(w["starts"])) > 0
-        )
-        ax.set_title(
-            f"outage {w['start']:g} s to {w['stop']:g} s"
-            + (" (drawn per ship: each from its own start)" if drawn else ""),
-            fontsize=8,
-        )
-        ax.set_xlabel("time since the outage began (s)", fontsize=7)
-        ax.set_ylabel("m", fontsize=7)
-        ax.legend(fontsize=6)
-    return True
-
-
 def alignment_limits(run) -> dict | None:
     """Per ship: the true attitude errors at the end of the fine alignment and the steady state of
     the phi-angle error model at rest with the drawn biases in NED (mean heading course + yaw_mean,
     level): phi_N = nabla_E / g, phi_E = -nabla_N / g, phi_D = eps_E / (W cos L) - tan L nabla_E /
     g."""
-    from fleetins.engine.physics.constants import EARTH_RATE
-
-    sc = run.meta.get("scenario") or {}
-    align = sc.get("alignment")
-    if not align:
+    sc = scenario_of(run)
+    if sc.alignment is None or sc.motion is None:
         return None
-    k = int(np.searchsorted(run.t, float(align["duration"]) - 1e-9))
+    k = int(np.searchsorted(run.t, sc.alignment.duration - 1e-9))
     if k >= run.epochs:
         return None
-    psi = float(sc["course"]) + float(sc.get("yaw_mean", 0.0))
-    lat = float(sc["latitude"])
+    psi = sc.motion.course + sc.motion.yaw_mean
+    lat = sc.motion.latitude
     Rz = np.array(
         [[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]]
     )
     eps_n = np.asarray(run.sensors["gyro_bias"], float) @ Rz.T
     nabla_n = np.asarray(run.sensors["accel_bias"], float) @ Rz.T
-    g = float(earth_model(np.asarray(lat), np.asarray(float(sc.get("height", 0.0))))["gamma"])
+    g = float(earth_model(np.asarray(lat), np.asarray(sc.motion.height))["gamma"])
     limits = {
         "att_n": nabla_n[:, 1] / g,
         "att_e": -nabla_n[:, 0] / g,
@@ -415,42 +275,3 @@ def alignment_limits(run) -> dict | None:
         "limits": limits,
         "errors": {ch: np.asarray(run.error[ch][:, k], float) for ch in limits},
     }
-
-
-def alignment_page(fig, run, stats=None) -> bool:
-    res = alignment_limits(run) if is_aided(run) else None
-    if res is None:
-        return False
-    plain(
-        fig,
-        0.05,
-        0.962,
-        "Alignment at the mooring: attitude error against the gyrocompass limit",
-        fontsize=13,
-        weight="bold",
-    )
-    paragraph(
-        fig,
-        0.05,
-        0.94,
-        f"Each ship's true attitude error at the end of the fine alignment (t = {res['t']:g} "
-        "s) against the steady state of the error model at rest with its drawn biases in NED: "
-        "heading "
-        "(phi_D) eps_E / (Omega cos L) - tan L nabla_E / g, the gyrocompass limit; level phi_N = "
-        "nabla_E / g, "
-        "phi_E = -nabla_N / g. On the diagonal: the alignment reached its limit.",
-    )
-    for k, ch in enumerate(("att_d", "att_n", "att_e")):
-        ax = fig.add_axes([0.1 + k * 0.3, 0.55, 0.24, 0.3])
-        x, y = res["limits"][ch] / ARCSEC, res["errors"][ch] / ARCSEC
-        ax.plot(x, y, ".", ms=3)
-        lim = [min(x.min(), y.min()), max(x.max(), y.max())]
-        ax.plot(lim, lim, "-", color="0.5", lw=0.8)
-        r = np.corrcoef(x, y)[0, 1] if x.size > 2 else float("nan")
-        ax.set_title(
-            f'{ch}: r = {r:.3f}, rms residual {np.sqrt(np.mean((y - x) ** 2)):.3g}"', fontsize=7
-        )
-        ax.set_xlabel("limit (arcsec)", fontsize=7)
-        ax.set_ylabel("true error (arcsec)", fontsize=7)
-        ax.tick_params(labelsize=6)
-    return True

@@ -133,8 +133,7 @@ def noise_and_bias(
     }
 
 
-# -- sensor errors of a moving ship
-# ----------------------------------------------------------------------------
+# -- sensor errors of a moving ship ----------------------------------------------------------------
 def noise_stream(measured, true, interval: float, bias, scale) -> np.ndarray:
     """The white noise n of the sensor model d~ = (I + dK)(d + b h + n) (kernels/imu.py): d~/(1 +
     dK) - d - b h, from the measured and true increments (N, 3) and the ship's stored constants b
@@ -203,3 +202,25 @@ def triad_analysis(measured, true, interval: float, bias, scale) -> dict:
         "expected_bias": (1.0 + np.asarray(scale, float)) * np.asarray(bias, float),
         "expected_scale": np.asarray(scale, float),
     }
+
+
+TRIADS = (("dtheta", "gyro"), ("dv", "accel"))  # (recorded stream, configured prefix)
+
+
+def triad_inputs(streams: dict, configured: dict, key: str, prefix: str):
+    inc = np.asarray(streams[key], float)
+    true = streams.get(key + "_true")
+    bias = np.asarray(configured.get(prefix + "_bias", np.zeros(3)), float)
+    scale = np.asarray(configured.get(prefix + "_scale", np.zeros(3)), float)
+    return inc, (None if true is None else np.asarray(true, float)), bias, scale
+
+
+def analyse_streams(streams: dict, configured: dict) -> dict:
+    """triad_analysis of each sensor in the streams (see allan.triad_analysis)."""
+    interval = float(streams["interval"])
+    out = {}
+    for key, prefix in TRIADS:
+        if key in streams:
+            inc, true, bias, scale = triad_inputs(streams, configured, key, prefix)
+            out[prefix] = triad_analysis(inc, true, interval, bias, scale)
+    return out

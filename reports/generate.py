@@ -25,6 +25,9 @@ from fleetins.engine.physics.constants import SCHULER_RATE
 from fleetins.engine.store import StoreError, atomic_file, load_run
 
 from . import bounds as bounds_mod
+from . import pdf
+from .imu import load_imu
+from .prediction import build_prediction
 from .stats import (
     CHANNELS,
     CI_FIELDS,
@@ -34,6 +37,8 @@ from .stats import (
     fleet_statistics,
     position_rate,
 )
+from .sweep import sweep_groups, write_sweep_csv
+from .validation import prediction_columns
 
 FLOAT = "%.17g"
 VERTICAL = ("vel_d", "pos_d")
@@ -91,8 +96,7 @@ def unit_names(columns: dict) -> dict:
     return out
 
 
-# -- epochs.csv
-# ------------------------------------------------------------------------------------------------
+# -- epochs.csv ------------------------------------------------------------------------------------
 def epoch_columns(stats) -> dict[str, np.ndarray]:
     columns = {"t": stats.t}
     for ch in CHANNELS:
@@ -129,8 +133,7 @@ def write_numeric_csv(path: Path, columns: dict[str, np.ndarray], formats: list[
             f.write(",".join(map(repr, row)) + "\n")
 
 
-# -- ships.csv
-# -------------------------------------------------------------------------------------------------
+# -- ships.csv -------------------------------------------------------------------------------------
 def ship_columns(stats) -> dict[str, np.ndarray]:
     columns = {"ship": np.arange(stats.ships)}
     for ch in CHANNELS:
@@ -146,8 +149,7 @@ def ship_formats(columns: dict) -> list[str]:
     return ["%d" if name in ("ship", "diverged", "nonfinite") else FLOAT for name in columns]
 
 
-# -- bounds.csv
-# ------------------------------------------------------------------------------------------------
+# -- bounds.csv ------------------------------------------------------------------------------------
 BOUND_HEADER = (
     ["channel", "units", "status", "solver", "basis"]
     + [f"c_{name}" for name in bounds_mod.BASIS_NAMES]
@@ -222,8 +224,7 @@ def write_bounds_csv(path: Path, stats) -> None:
             writer.writerow(bound_row(ch, stats.bounds[ch], stats.t, stats["horiz"].p50))
 
 
-# -- summary
-# ---------------------------------------------------------------------------------------------------
+# -- summary ---------------------------------------------------------------------------------------
 def last(values: np.ndarray) -> float:
     return float(values[-1]) if values.size else float("nan")
 
@@ -292,8 +293,7 @@ def timed(fn, *args):
     return fn(*args), time.perf_counter() - start
 
 
-# -- entry points
-# ----------------------------------------------------------------------------------------------
+# -- entry points ----------------------------------------------------------------------------------
 def generate_report(
     run_dir,
     out_dir=None,
@@ -311,12 +311,6 @@ def generate_report(
     listing. extra_columns: callable(run, stats) -> {name: (epochs,) array}, appended to epochs.csv.
     memory_budget: bytes for the statistics' block buffers (None: stats.DEFAULT_MEMORY_BUDGET). log:
     callable for notes (default: stderr); progress: one line per stage on stderr."""
-    from .imu import load_imu
-    from .pdf import write_pdf
-    from .prediction import build_prediction
-    from .sweep import sweep_groups, write_sweep_csv
-    from .validation import prediction_columns
-
     log = log or (lambda msg: print(msg, file=sys.stderr))
     steps = Progress(progress)
     run = load_run(run_dir)
@@ -377,13 +371,22 @@ def generate_report(
     write_bounds_csv(paths["bounds_csv"], stats)
     steps.stage("epochs.csv, ships.csv, bounds.csv")
     with atomic_file(paths["pdf"], "wb") as f:
-        pages = write_pdf(f, run, stats, extra_pages)
+        pages = pdf.write_pdf(f, run, stats, extra_pages)
     steps.stage(f"report.pdf: {len(pages)} pages")
     steps.done(f"{paths['pdf']}")
     return {
         **{k: str(v) for k, v in paths.items()},
         "summary": dict(summary(stats), pdf_pages=len(pages), page_names=pages),
     }
+
+
+def full_report(run_dir, out_dir=None, log=None, memory_budget=None, progress=True) -> dict:
+    """The product report (`generate_report`): statistics, bounds, linear theory, truth, sensor,
+    error budget, Allan and (for the seed scenario) seed-paper pages, PDF and CSV, wherever they
+    apply."""
+    return generate_report(
+        run_dir, out_dir, log=log, memory_budget=memory_budget, progress=progress
+    )
 
 
 def parse_args(argv):

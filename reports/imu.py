@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .allan import analyse_streams
+from .stored import scenario_of
+
 MAX_SAMPLES = (
     1 << 20
 )  # sub-samples analysed (17.5 min at 1 ms): bounds the time and memory of the analysis
@@ -26,8 +29,6 @@ class ImuRecord:
 
 def load_imu(run, max_samples: int = MAX_SAMPLES) -> ImuRecord | None:
     """The first recorded ship's increments, or None if the run recorded none."""
-    from .theory import analyse_streams
-
     ships = run.recorded_ships
     if not ships or "imu/dtheta" not in run.root:
         return None
@@ -40,10 +41,10 @@ def load_imu(run, max_samples: int = MAX_SAMPLES) -> ImuRecord | None:
     }
     interval = 0.5 * float(run.meta["dt"])
     streams["interval"] = interval
-    sc = run.meta.get("scenario", {})
+    sc = scenario_of(run)
     configured = {
-        "gyro_noise": np.asarray(sc["gyro"]["noise_density"], float),
-        "accel_noise": np.asarray(sc["accel"]["noise_density"], float),
+        "gyro_noise": np.asarray(sc.gyro.noise_density, float),
+        "accel_noise": np.asarray(sc.accel.noise_density, float),
     }
     for name in ("gyro_bias", "gyro_scale", "accel_bias", "accel_scale"):
         configured[name] = (

@@ -13,7 +13,9 @@ import matplotlib
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
-from . import aided, budget, figures, motion, seedpaper, sweep, validation
+from .draw import A4_LANDSCAPE, A4_PORTRAIT, plain
+from .pages import aided, budget, cover, errors, listing, motion, seedpaper, sensors, sweep
+from .pages import theory as theory_pages
 
 RC = {
     "pdf.fonttype": 42,
@@ -40,7 +42,7 @@ def run_date(meta: dict) -> datetime:
 def pdf_metadata(run) -> dict:
     date = run_date(run.meta)
     return {
-        "Title": f"fleetins accuracy report: {figures.scenario_name(run)}",
+        "Title": f"fleetins accuracy report: {cover.scenario_name(run)}",
         "Subject": "Fleet INS error statistics, linear-theory error budget and 95% error-growth "
         "bounds",
         "Creator": "fleetins report",
@@ -54,23 +56,23 @@ def report_pages(run, extra_pages=()) -> list:
     left out (one-ship runs have no percentile, histogram, worst-ship or chi-square pages). Extra
     pages go before the scenario listing."""
     pages = [
-        (figures.title_page, False),
+        (cover.title_page, False),
         (motion.trajectory_page, False),
-        (motion.sensor_page, False),
-        (figures.position_page, False),
-        (figures.velocity_page, False),
-        (figures.attitude_page, False),
+        (sensors.sensor_page, False),
+        (errors.position_page, False),
+        (errors.velocity_page, False),
+        (errors.attitude_page, False),
         (budget.budget_page, False),
-        (validation.theory_page, False),
+        (theory_pages.theory_page, False),
         (sweep.sweep_page, False),
         (aided.consistency_page, False),
         (aided.nees_page, False),
         (aided.outage_page, False),
         (aided.alignment_page, False),
-        (figures.summary_page, False),
-        (figures.histogram_page, False),
-        (figures.worst_ships_page, True),
-        (validation.allan_page, False),
+        (errors.summary_page, False),
+        (errors.histogram_page, False),
+        (errors.worst_ships_page, True),
+        (sensors.allan_page, False),
         (seedpaper.seed_paper_page, False),
     ]
     after = (
@@ -78,16 +80,16 @@ def report_pages(run, extra_pages=()) -> list:
     )  # a sweep: each value's theory page after its table
     pages[after:after] = [(page, False) for page in sweep.theory_pages(run)]
     pages += [(page, False) for page in extra_pages]
-    pages += [(page, False) for page in figures.scenario_pages(run)]
+    pages += [(page, False) for page in listing.scenario_pages(run)]
     return pages
 
 
 def footer(fig, run, number: int) -> None:
-    figures.plain(
+    plain(
         fig,
         0.5,
         0.008,
-        f"fleetins accuracy report · {figures.scenario_name(run)} · "
+        f"fleetins accuracy report · {cover.scenario_name(run)} · "
         f"seed {run.meta.get('seed', 'n/a')} · page {number}",
         ha="center",
         fontsize=7,
@@ -101,7 +103,7 @@ def write_pdf(f, run, stats, extra_pages=()) -> list[str]:
     drawn = []
     with matplotlib.rc_context(RC), PdfPages(f, metadata=pdf_metadata(run)) as pdf:
         for draw, landscape in report_pages(run, extra_pages):
-            fig = Figure(figsize=figures.A4_LANDSCAPE if landscape else figures.A4_PORTRAIT)
+            fig = Figure(figsize=A4_LANDSCAPE if landscape else A4_PORTRAIT)
             if draw(fig, run, stats):
                 drawn.append(getattr(draw, "__name__", "page"))
                 footer(fig, run, len(drawn))

@@ -15,7 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ndtr, roots_legendre
 
-from fleetins.engine.physics.linear_error import CHANNELS, SOURCE_NAMES, propagate_sources
+from fleetins.engine.physics.linear_error import (
+    CHANNELS,
+    SOURCE_NAMES,
+    propagate_sources,
+    sensors_from_scenario,
+)
+
+from .stored import scenario_of
+from .validation import applicable, profile_index
 
 ROW = {ch: i for i, ch in enumerate(CHANNELS)}
 BISECTIONS = 40  # halvings of the bracket: 2^-40 relative
@@ -78,15 +86,13 @@ class Prediction:
 def build_prediction(run) -> Prediction | None:
     """The prediction at the run's epochs, or None when it does not apply (validation.applicable
     says why)."""
-    from .validation import applicable, profile_index, sensors_from_scenario
-
     if applicable(run) is not None:
         return None
     prof = {k: np.asarray(run.profile[k], dtype=np.float64) for k in run.profile}
     idx = profile_index(run, prof)
     if idx is None:
         return None
-    sensors = sensors_from_scenario(run.meta["scenario"], bool(run.meta.get("perfect_imu")))
+    sensors = sensors_from_scenario(scenario_of(run).raw, bool(run.meta.get("perfect_imu")))
     vertical = run.meta.get("vertical_channel", "truth")
     out = propagate_sources(prof, sensors, vertical_channel=vertical, output_index=idx)
     return Prediction(
@@ -98,8 +104,7 @@ def build_prediction(run) -> Prediction | None:
     )
 
 
-# -- percentiles of normal errors
-# ------------------------------------------------------------------------------
+# -- percentiles of normal errors ------------------------------------------------------------------
 def folded_normal_quantile(mean, sigma, q: float) -> np.ndarray:
     """a with P(|x| <= a) = q for x ~ N(mean, sigma^2), elementwise (sigma 0: |mean|)."""
     mean, sigma = np.abs(np.asarray(mean, float)), np.asarray(sigma, float)

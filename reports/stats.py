@@ -145,8 +145,7 @@ class FleetStats:
         return int(self.finite.sum())
 
 
-# -- blocks of epochs
-# ------------------------------------------------------------------------------------------
+# -- blocks of epochs ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Blocks:
     """Epoch blocks: `read` from Zarr into (ships, read block) buffers, each reduced in compute
@@ -211,8 +210,7 @@ def plan_blocks(run, budget: int, workers: int) -> Blocks:
     return Blocks(epoch_blocks(epochs, read), compute)
 
 
-# -- reading
-# ---------------------------------------------------------------------------------------------------
+# -- reading ---------------------------------------------------------------------------------------
 class Workspace:
     """Reusable float64 buffers of one worker thread: a fresh array per block costs more in page
     faults than the arithmetic done on it."""
@@ -281,8 +279,7 @@ def group_columns(
         yield ch, x
 
 
-# -- statistics
-# ------------------------------------------------------------------------------------------------
+# -- statistics ------------------------------------------------------------------------------------
 def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, np.ndarray]:
     """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array.
 
@@ -487,8 +484,7 @@ def sensor_columns(run, ships: int) -> dict[str, np.ndarray]:
     return columns
 
 
-# -- confidence intervals of percentiles
-# -----------------------------------------------------------------------
+# -- confidence intervals of percentiles -----------------------------------------------------------
 def order_statistic_ranks(
     n: int, q: float, level: float = CI_LEVEL
 ) -> tuple[int | None, int | None]:
@@ -537,8 +533,7 @@ def min_ships_for_p95_upper_limit(level: float = CI_LEVEL) -> int:
     return int(np.ceil(np.log(0.5 * (1.0 - level)) / np.log(0.95)))
 
 
-# -- position-error rate
-# ---------------------------------------------------------------------------------------
+# -- position-error rate ---------------------------------------------------------------------------
 SCHULER_PERIOD_S = 2.0 * np.pi / SCHULER_RATE  # 84.4 min
 NMI = 1852.0
 
@@ -588,3 +583,18 @@ def cep_rate_nmi_per_h(t: np.ndarray, cep: np.ndarray) -> float:
     """CEP growth rate over whole Schuler periods in nmi/h; NaN for a run shorter than one (see
     PositionRate)."""
     return position_rate(t, cep).rate_nmi_per_h
+
+
+def percentile_ci(values: np.ndarray, q: float) -> tuple[float, float, float]:
+    """(percentile, lower, upper) of the values with the order-statistic CI (NaN where n is too
+    small)."""
+    v = np.sort(values)
+    n = v.size
+    if n == 0:
+        return (np.nan,) * 3
+    lo, hi = order_statistic_ranks(n, q)
+    return (
+        float(np.percentile(v, 100 * q, method="linear")),
+        float(v[lo - 1]) if lo else np.nan,
+        float(v[hi - 1]) if hi else np.nan,
+    )

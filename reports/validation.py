@@ -1,6 +1,6 @@
 """Theory vs simulation inside the report: predicted sigma from the linear error model along the
-stored truth profile, the chi-square comparison page, and the Allan-deviation page of recorded IMU
-streams.
+stored truth profile and the Monte Carlo sample sigma beside it (their pages:
+pages/theory.py).
 
 Pure numpy over the stored run (the profile group holds ship 0's truth at a fine interval), so the
 report still never touches Warp."""
@@ -11,35 +11,40 @@ import numpy as np
 
 from fleetins.engine.physics.linear_error import CHANNELS, propagate, sensors_from_scenario
 
+from .stored import scenario_of, sweep_of
+
 
 def applicable(run) -> str | None:
     """None when the prediction applies to this run, else why not (shown in the report)."""
-    sc = run.meta.get("scenario", {})
-    sweep = run.meta.get("sweep")
+    sc = scenario_of(run)
+    sweep = sweep_of(run)
     if sweep is not None:
         return (
-            f"the fleet is a sweep of {' + '.join(sweep['keys'])} over {len(sweep['labels'])} "
+            f"the fleet is a sweep of {sweep.keys_text} over {len(sweep.labels)} "
             "values, so its ships "
             "do not share one model; each value's own linear theory is on the sweep page and in "
             "sweep.csv"
         )
     if "t" not in run.profile:
         return "the run store holds no truth profile"
-    if sc.get("filter"):
-        return "the ships are aided by a Kalman filter; the free-inertial prediction does not apply (aided pages)"
-    if sc.get("damping"):
+    if sc.filter is not None:
+        return (
+            "the ships are aided by a Kalman filter; the free-inertial prediction does not apply "
+            "(aided pages)"
+        )
+    if sc.damping is not None:
         return (
             "the INS is damped by the log and / or depth ([damping]); the free-inertial "
             "prediction does not "
             "apply"
         )
-    if sc.get("initial_error"):
+    if sc.initial_error is not None:
         return (
             "the INS starts with drawn initial errors; the per-source prediction covers sensor "
             "errors from an "
             "exact start (`fleetins covariance` includes the initial errors)"
         )
-    if sc.get("course_sigma", 0) or sc.get("position_sigma", 0):
+    if sc.dispersed:
         return (
             "ships start from dispersed positions or courses; the prediction follows one trajectory"
         )
@@ -71,7 +76,7 @@ def predicted(run) -> dict | None:
     idx = profile_index(run, prof)
     if idx is None:
         return None
-    sensors = sensors_from_scenario(run.meta["scenario"], bool(run.meta.get("perfect_imu")))
+    sensors = sensors_from_scenario(scenario_of(run).raw, bool(run.meta.get("perfect_imu")))
     return propagate(
         prof, sensors, vertical_channel=run.meta.get("vertical_channel", "truth"), output_index=idx
     )
@@ -109,55 +114,3 @@ def sample_sigma(run, stats=None) -> dict:
         e = e[np.all(np.isfinite(e), axis=1)]
         out[ch] = e.std(axis=0, ddof=1) if e.shape[0] > 1 else np.zeros(e.shape[1])
     return out
-
-
-def theory_page(fig, run, stats=None) -> bool:
-    """Monte Carlo sample sigma against the linear theory's sigma with its chi-square band (fleets
-    of >= 2)."""
-    from .theory import draw_theory_page
-
-    if stats is None or stats.finite_ships < 2:
-        return False
-    pred = stats.prediction
-    if pred is None:
-        return False
-    channels = [ch for ch in CHANNELS if ch not in stats.held]
-    draw_theory_page(
-        fig,
-        run.t,
-        sample_sigma(run, stats),
-        pred.sigma_dict(),
-        stats.finite_ships,
-        channels=channels,
-    )
-    return True
-
-
-def allan_page(fig, run, stats=None) -> bool:
-    """Allan deviation and white-noise check of the first recorded ship (see
-    theory.draw_allan_page)."""
-    from .theory import draw_allan_page
-
-    imu = getattr(stats, "imu", None) if stats is not None else None
-    if imu is None or imu.analysis is None:
-        return False
-    draw_allan_page(
-        fig,
-        imu.streams,
-        imu.configured,
-        ship=imu.ship,
-        analysis=imu.analysis,
-        truncated=imu.truncated,
-    )
-    return True
-
-
-def full_report(run_dir, out_dir=None, log=None, memory_budget=None, progress=True) -> dict:
-    """The product report (`generate.generate_report`): statistics, bounds, linear theory, truth,
-    sensor, error budget, Allan and (for the seed scenario) seed-paper pages, PDF and CSV, wherever
-    they apply."""
-    from .generate import generate_report
-
-    return generate_report(
-        run_dir, out_dir, log=log, memory_budget=memory_budget, progress=progress
-    )

@@ -9,7 +9,9 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from fleetins.reports.allan import noise_and_bias, overlapping_adev
-from fleetins.reports.theory import chi2_band, compare, draw_allan_page, draw_theory_page
+from fleetins.reports.pages.sensors import draw_allan_page
+from fleetins.reports.pages.theory import draw_theory_page
+from fleetins.reports.theory import chi2_band, compare
 
 RATE = 100.0
 

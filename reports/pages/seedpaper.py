@@ -5,19 +5,38 @@ and by this simulation, and why they differ. Drawn for the seed scenario
 
 from __future__ import annotations
 
+
 import numpy as np
 
-from .budget import error_budget
 from fleetins.engine.physics.constants import G0
 
-from .figures import ARCSEC, fmt, one_ship, paragraph, plain, plural, text_table
+from ..budget import error_budget
+from ..stored import scenario_of
+from ..draw import (
+    ARCSEC,
+    plural,
+    fmt,
+    one_ship,
+    plain,
+    text_table,
+    paragraph,
+)
+
 
 SEED_NAME = "seed-paper"
+
+
 PAPER_DURATION_S = 1450.0
+
+
 ARCMIN = 60.0 * ARCSEC
+
+
 # section 5.2: "attitude angle errors between 1e-4 and 1e-3 arcmin, velocity errors between 0.01 and
 # 0.02 m/s"
 PAPER = {"attitude_arcmin": (1e-4, 1e-3), "velocity_mps": (0.01, 0.02)}
+
+
 ROWS = (
     ("roll", "arcmin"),
     ("pitch", "arcmin"),
@@ -28,8 +47,7 @@ ROWS = (
 
 
 def is_seed_run(run) -> bool:
-    sc = run.meta.get("scenario")
-    return isinstance(sc, dict) and sc.get("name") == SEED_NAME
+    return scenario_of(run).name == SEED_NAME
 
 
 def simulated_p50(stats, ch: str) -> float:
@@ -163,6 +181,3 @@ def seed_paper_page(fig, run, stats) -> bool:
     for text in reasons:
         y = paragraph(fig, 0.05, y, text, width=118, fontsize=8) - 0.006
     return True
-
-
-__all__ = ["seed_paper_page", "is_seed_run"]
