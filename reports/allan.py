@@ -224,3 +224,75 @@ def analyse_streams(streams: dict, configured: dict) -> dict:
             inc, true, bias, scale = triad_inputs(streams, configured, key, prefix)
             out[prefix] = triad_analysis(inc, true, interval, bias, scale)
     return out
+
+
+# -- what the configured model predicts ------------------------------------------------------------
+def model_allan_variance(
+    tau, white, random_walk=0.0, gm_sigma=0.0, gm_time=0.0, resolution=0.0
+) -> np.ndarray:
+    """Allan variance at tau (s) of the rate error of a sensor axis with white noise of density
+    `white`, a random walk of density `random_walk`, a first-order Gauss-Markov bias of stationary
+    sigma `gm_sigma` and correlation time `gm_time`, and increment quantization of step
+    `resolution` (residual carried: a uniform angle error). The terms are independent and add
+    (IEEE Std 952-1997 annex C):
+        white N:         N^2 / tau
+        random walk K:   K^2 tau / 3
+        Gauss-Markov:    (q T^2 / tau) [1 - T / (2 tau) (3 - 4 exp(-tau/T) + exp(-2 tau/T))],
+                         q = 2 sigma^2 / T the density of its driving noise (Papoulis; El-Sheimy,
+                         Hou and Niu, IEEE Trans. Instrum. Meas. 57 (2008) 140, eq. 14)
+        quantization:    3 var(e) / tau^2 = step^2 / (4 tau^2), e uniform over one step."""
+    tau = np.asarray(tau, float)
+    avar = white**2 / tau + random_walk**2 * tau / 3.0 + resolution**2 / (4.0 * tau**2)
+    if gm_sigma > 0 and gm_time > 0:
+        x = tau / gm_time
+        shape = 1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x)
+        avar = avar + 2.0 * gm_sigma**2 * gm_time / tau * shape
+    return avar
+
+
+def wandering_mean_sigma(duration, random_walk=0.0, gm_sigma=0.0, gm_time=0.0) -> float:
+    """1 sigma of the mean over a record of `duration` s of the bias that wanders: a random walk
+    of density K from 0 (variance K^2 L / 3) and a stationary first-order Gauss-Markov process
+    (variance 2 sigma^2 (T/L)^2 (L/T - 1 + exp(-L/T)), from its autocovariance sigma^2
+    exp(-|t|/T)). The amount by which a record's bias may differ from the drawn constant."""
+    var = random_walk**2 * duration / 3.0
+    if gm_sigma > 0 and gm_time > 0:
+        r = duration / gm_time
+        var += 2.0 * gm_sigma**2 * (r - 1.0 + np.exp(-r)) / r**2
+    return float(np.sqrt(var))
+
+
+def model_expectation(triad, duration: float, true_mean, specific_force, tau: float):
+    """What the configured terms of a triad (reports.stored.Triad) predict for the Allan page, per
+    axis: the apparent white-noise density sqrt(AVAR(tau) tau) at the check's tau, the bias as
+    measured beyond the drawn constant (the fixed misalignment times the triad's mean true input
+    `true_mean`, the fixed g-sensitivity times the mean specific force) and the 1 sigma by which
+    the record's bias may stray from it (the wandering bias; the per-ship misalignment,
+    asymmetry and g-sensitivity times those means)."""
+    w = np.asarray(true_mean, float)
+    f = np.asarray(specific_force, float)
+    out = {"density": np.zeros(3), "bias_offset": np.zeros(3), "bias_spread": np.zeros(3)}
+    off = ~np.eye(3, dtype=bool)
+    mis, mis_sigma = np.asarray(triad.misalignment) * off, np.asarray(triad.misalignment_sigma)
+    g, g_sigma = np.asarray(triad.g_sensitivity), np.asarray(triad.g_sensitivity_sigma)
+    offset = mis @ w + g @ f
+    for axis in range(3):
+        args = (
+            float(triad.random_walk[axis]),
+            float(triad.bias_instability[axis]),
+            float(triad.bias_correlation_time[axis]),
+        )
+        avar = model_allan_variance(
+            tau, float(triad.noise_density[axis]), *args, float(triad.resolution[axis])
+        )
+        out["density"][axis] = float(np.sqrt(avar * tau))
+        asym = abs(triad.scale_factor_asymmetry[axis]) + triad.scale_factor_asymmetry_sigma[axis]
+        spread = [
+            wandering_mean_sigma(duration, *args),
+            float(np.sqrt(np.sum((mis_sigma[axis] * off[axis] * w) ** 2))),
+            float(np.sqrt(np.sum((g_sigma[axis] * f) ** 2))),
+            asym * abs(w[axis]),
+        ]
+        out["bias_spread"][axis] = float(np.sqrt(np.sum(np.square(spread))))
+        out["bias_offset"][axis] = float(offset[axis])
+    return out

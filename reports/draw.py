@@ -149,7 +149,8 @@ def fleet_size_note(n: int) -> str:
         text += (
             f" The p95 of {n} ships is not a fleet statistic: its upper confidence limit needs "
             f">= {need} "
-            f"ships, so the p95 and the bound fitted to it describe these {n} ships only."
+            f"ships, so the p95 and the bound fitted to it describe these {n} ships only ('> x' "
+            "in a CI column: its lower limit, the only one there is)."
         )
     return text
 
@@ -291,13 +292,14 @@ def mark_schuler(ax, t_end, seconds_per_unit):
     k = 1
     while k * SCHULER_PERIOD_S <= t_end:
         ax.axvline(k * SCHULER_PERIOD_S / seconds_per_unit, color="tab:purple", lw=0.8, ls="-.")
-        ax.text(
+        ax.text(  # above the axes, off the curves
             k * SCHULER_PERIOD_S / seconds_per_unit,
-            0.98,
-            f" {k} x 84.4 min",
+            1.0,
+            f"{k} x 84.4 min",
             color="tab:purple",
             fontsize=6.5,
-            va="top",
+            ha="center",
+            va="bottom",
             transform=ax.get_xaxis_transform(),
         )
         k += 1
@@ -306,8 +308,8 @@ def mark_schuler(ax, t_end, seconds_per_unit):
 def ci_text(lo, hi, scale=1.0, digits=3) -> str:
     if np.isfinite(lo) and np.isfinite(hi):
         return f"{lo / scale:.{digits}g} - {hi / scale:.{digits}g}"
-    if np.isfinite(lo):
-        return f"> {lo / scale:.{digits}g} (no upper limit)"
+    if np.isfinite(lo):  # too few ships for an upper limit (the pages say so in words)
+        return f"> {lo / scale:.{digits}g}"
     return "too few ships"
 
 

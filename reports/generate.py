@@ -28,6 +28,7 @@ from . import bounds as bounds_mod
 from . import pdf
 from .imu import load_imu
 from .prediction import build_prediction
+from .stored import scenario_of
 from .stats import (
     CHANNELS,
     CI_FIELDS,
@@ -36,6 +37,7 @@ from .stats import (
     UNITS,
     fleet_statistics,
     position_rate,
+    theory_diverged,
 )
 from .sweep import sweep_groups, write_sweep_csv
 from .validation import prediction_columns
@@ -262,9 +264,12 @@ def log_notes(stats, log) -> None:
         )
     if stats.diverged.any():
         log(f"note: {int(stats.diverged.sum())} diverged ship(s) flagged in ships.csv")
+    unfitted = {}
     for ch, bound in stats.bounds.items():
         if not bound.fitted and ch not in stats.held and stats.finite_ships > 1:
-            log(f"note: bound {ch}: {bound.status}")
+            unfitted.setdefault(bound.status, []).append(ch)
+    for status, channels in unfitted.items():
+        log(f"note: bound {', '.join(channels)}: {status}")
 
 
 def held_channels(run, stats) -> tuple[str, ...]:
@@ -275,8 +280,27 @@ def held_channels(run, stats) -> tuple[str, ...]:
     return tuple(ch for ch in VERTICAL if np.all(stats[ch].maxabs[stats.finite] == 0))
 
 
-def bound_skips(stats) -> dict:
+def bound_model_note(run) -> str:
+    """Why the error-growth bound's model (free-inertial growth from t = 0: Schuler terms and
+    powers of t) does not describe this run ("" where it does)."""
+    sc = scenario_of(run)
+    if sc.filter is not None:
+        return (
+            "not fitted: the ships are aided by a Kalman filter ([filter]); the bound models "
+            "free-inertial error growth"
+        )
+    if sc.damping is not None:
+        return (
+            "not fitted: the INS is damped ([damping]); the bound models free-inertial error growth"
+        )
+    return ""
+
+
+def bound_skips(run, stats) -> dict:
     skip = {ch: HELD for ch in stats.held}
+    note = bound_model_note(run)
+    if note:
+        skip.update({ch: note for ch in CHANNELS if ch not in skip})
     if stats.finite_ships == 1:
         skip.update(
             {
@@ -326,7 +350,7 @@ def generate_report(
         stats.held = held_channels(run, stats)
         steps.stage("fleet statistics")
         stats.bounds = bounds_mod.fit_bounds(
-            stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(stats)
+            stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(run, stats)
         )
         steps.stage(f"95% bounds of {sum(b.fitted for b in stats.bounds.values())} channels")
         stats.imu, seconds = imu.result()
@@ -338,6 +362,10 @@ def generate_report(
                 seconds,
             )
         stats.prediction, seconds = theory.result()
+        if stats.prediction is not None:
+            stats.diverged = stats.diverged | theory_diverged(
+                stats["horiz"].maxabs, 2 * stats.prediction.radial_rms("pos")
+            )
         steps.stage(
             "linear theory: "
             + (

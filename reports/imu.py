@@ -45,6 +45,8 @@ def load_imu(run, max_samples: int = MAX_SAMPLES) -> ImuRecord | None:
     configured = {
         "gyro_noise": np.asarray(sc.gyro.noise_density, float),
         "accel_noise": np.asarray(sc.accel.noise_density, float),
+        "gyro_model": sc.gyro,  # every configured term: what the Allan page compares against
+        "accel_model": sc.accel,
     }
     for name in ("gyro_bias", "gyro_scale", "accel_bias", "accel_scale"):
         configured[name] = (

@@ -71,7 +71,8 @@ def report_pages(run, extra_pages=()) -> list:
         (aided.alignment_page, False),
         (errors.summary_page, False),
         (errors.histogram_page, False),
-        (errors.worst_ships_page, True),
+        (errors.scatter_page, False),
+        (errors.worst_ships_page, False),
         (sensors.allan_page, False),
         (seedpaper.seed_paper_page, False),
     ]
@@ -97,9 +98,10 @@ def footer(fig, run, number: int) -> None:
     )
 
 
-def write_pdf(f, run, stats, extra_pages=()) -> list[str]:
+def write_pdf(f, run, stats, extra_pages=(), inspect=None) -> list[str]:
     """Write the report into the binary file object `f`; returns the names of the pages drawn, in
-    order."""
+    order. `inspect(name, fig)`, if given, sees each drawn page before it is saved (the layout
+    test)."""
     drawn = []
     with matplotlib.rc_context(RC), PdfPages(f, metadata=pdf_metadata(run)) as pdf:
         for draw, landscape in report_pages(run, extra_pages):
@@ -107,5 +109,7 @@ def write_pdf(f, run, stats, extra_pages=()) -> list[str]:
             if draw(fig, run, stats):
                 drawn.append(getattr(draw, "__name__", "page"))
                 footer(fig, run, len(drawn))
+                if inspect is not None:
+                    inspect(drawn[-1], fig)
                 pdf.savefig(fig)
     return drawn

@@ -18,12 +18,14 @@ ships are drawn from with probability >= CI_LEVEL (equal tails; `order_statistic
 too small for a rank on one side that limit is NaN: the upper limit of p95 needs n >= 72 ships at
 95%, any limit of p50 n >= 6.
 
-A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond every threshold), one
-of
-  horiz > DIVERGED_HORIZ_FACTOR x the median final horiz of the finite ships (only if that median is
-  > 0), horiz > DIVERGED_HORIZ_M,
+A ship is flagged *diverged* when, at any epoch of the whole run (NaN ignored; an inf is beyond
+every threshold), its error passes a physical limit (engine.physics.channels, the engine's own):
+  horiz > DIVERGED_HORIZ_M,
   |pos_d| > DIVERGED_VERTICAL_M (a free vertical channel run away),
-  |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD.
+  |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD (small angles no more),
+or, where the linear theory applies (free inertial: `theory_diverged`), horiz passes
+DIVERGED_THEORY_FACTOR x the largest 2DRMS the theory predicts over the run. Nothing is judged
+against the fleet's final error: an aided fleet's final error says nothing of its worst epoch.
 Diverged ships that are finite stay in the statistics (their errors are real results of the run).
 
 Memory: the error channels are streamed in read blocks of epochs (every ship; a multiple of the
@@ -79,7 +81,7 @@ COMPUTE_BUFFERS = (
 )
 MIN_BLOCK = 2  # epochs; see epoch_blocks
 
-DIVERGED_HORIZ_FACTOR = 1000.0
+DIVERGED_THEORY_FACTOR = 100.0  # x the theory's largest 2DRMS: a 200-sigma ship
 
 RAD_PER_S_TO_DEG_PER_H = 180.0 / np.pi * 3600.0
 # per-ship sensor constant columns: (store field, column suffix, factor from the stored SI value)
@@ -455,18 +457,33 @@ def fleet_statistics(
 
 
 def diverged_ships(channels: dict[str, ChannelStats], finite: np.ndarray) -> np.ndarray:
+    """Ships past a physical limit at any epoch (`finite` is kept for the callers' signature: a
+    non-finite ship is judged by its finite epochs, an inf passing every limit)."""
     horiz = channels["horiz"]
-    final = horiz.final[finite]
-    median_final = float(np.median(final)) if final.size else np.nan
     with np.errstate(invalid="ignore"):
         diverged = (horiz.maxabs > DIVERGED_HORIZ_M) | (
             channels["pos_d"].maxabs > DIVERGED_VERTICAL_M
         )
-        if median_final > 0:
-            diverged |= horiz.maxabs > DIVERGED_HORIZ_FACTOR * median_final
         for ch in ATTITUDE_CHANNELS:
             diverged |= channels[ch].maxabs > DIVERGED_ATTITUDE_RAD
     return diverged
+
+
+def theory_diverged(horiz_maxabs: np.ndarray, theory_2drms: np.ndarray) -> np.ndarray:
+    """Ships whose horizontal error passes DIVERGED_THEORY_FACTOR x the largest 2DRMS the linear
+    theory predicts over the run (none where the theory predicts no error)."""
+    limit = DIVERGED_THEORY_FACTOR * float(np.max(theory_2drms, initial=0.0))
+    if not limit > 0:
+        return np.zeros(horiz_maxabs.shape, bool)
+    with np.errstate(invalid="ignore"):
+        return horiz_maxabs > limit
+
+
+DIVERGED_WORDS = (
+    f"at any epoch horiz > {DIVERGED_HORIZ_M:g} m, |pos_d| > {DIVERGED_VERTICAL_M:g} m or "
+    f"|attitude error| > {DIVERGED_ATTITUDE_RAD:g} rad, or (free inertial) horiz > "
+    f"{DIVERGED_THEORY_FACTOR:g} x the linear theory's largest 2DRMS"
+)
 
 
 def sensor_columns(run, ships: int) -> dict[str, np.ndarray]:

@@ -81,8 +81,7 @@ def test_overlapping_estimator_matches_direct_definition():
     assert tau[0] == 0.3
 
 
-# -- chi-square band of the Monte-Carlo sample sigma
-# -----------------------------------------------------------------
+# -- chi-square band of the Monte-Carlo sample sigma -----------------------------------------------
 def test_chi2_band_coverage_by_simulation():
     rng = np.random.default_rng(11)
     trials, sigma = 20_000, 2.5
@@ -142,3 +141,47 @@ def test_pages_draw():
     fig = draw_allan_page(Figure(figsize=(11, 8.5)), streams, configured)
     fig.canvas.draw()
     assert len(fig.axes) >= 2
+
+
+def test_model_allan_variance_matches_a_simulated_coloured_sensor():
+    """White noise, a first-order Gauss-Markov bias and a random walk simulated here (exact
+    discrete recursions, numpy): the overlapping Allan deviation of the stream lies on
+    allan.model_allan_variance within its sampling scatter at every tau, across the GM's bump."""
+    from fleetins.reports.allan import model_allan_variance
+
+    rng = np.random.default_rng(77)
+    h, n = 0.05, 400_000  # 20 Hz for 20000 s
+    white, sigma, corr, walk = 2e-3, 5e-3, 30.0, 2e-5
+    phi = np.exp(-h / corr)
+    drive = sigma * np.sqrt(1.0 - phi**2) * rng.standard_normal(n)
+    gm = np.empty(n)
+    gm[0] = sigma * rng.standard_normal()
+    for k in range(1, n):  # the recursion of a first-order Gauss-Markov process sampled at h
+        gm[k] = phi * gm[k - 1] + drive[k]
+    rw = np.cumsum(walk * np.sqrt(h) * rng.standard_normal(n))
+    rate = white / np.sqrt(h) * rng.standard_normal(n) + gm + rw
+    taus = np.array([0.5, 2.0, 10.0, 30.0, 100.0, 300.0])
+    tau, adev = overlapping_adev(rate[:, None], 1.0 / h, taus)
+    model = np.sqrt(model_allan_variance(tau, white, walk, sigma, corr))
+    # the averaging of the rate over each sample h is the sampled process' own; relative scatter of
+    # an overlapping estimate ~ 1/sqrt(n tau / h / tau-ish clusters): generous 4 sigma
+    clusters = n * h / tau
+    assert np.all(np.abs(adev[:, 0] / model - 1.0) < 4.0 / np.sqrt(clusters) + 0.03), (
+        adev[:, 0] / model
+    )
+
+
+def test_wandering_mean_sigma_matches_simulated_records():
+    """The scatter of a record's mean of a stationary Gauss-Markov bias over many records (numpy
+    simulation) against allan.wandering_mean_sigma."""
+    from fleetins.reports.allan import wandering_mean_sigma
+
+    rng = np.random.default_rng(3)
+    h, n, records, sigma, corr = 1.0, 600, 4000, 1.0, 100.0
+    phi = np.exp(-h / corr)
+    x = np.empty((records, n))
+    x[:, 0] = sigma * rng.standard_normal(records)
+    for k in range(1, n):
+        x[:, k] = phi * x[:, k - 1] + sigma * np.sqrt(1 - phi**2) * rng.standard_normal(records)
+    expected = wandering_mean_sigma(n * h, gm_sigma=sigma, gm_time=corr)
+    assert abs(x.mean(axis=1).std() / expected - 1.0) < 0.05

@@ -236,3 +236,26 @@ def test_a_runaway_free_vertical_channel_is_flagged_diverged():
     channels["pos_d"].maxabs[2] = 111e3
     channels["horiz"].final[:] = 1.0
     assert list(np.flatnonzero(diverged_ships(channels, np.ones(n, bool)))) == [2]
+
+
+def test_divergence_is_judged_over_the_whole_run_not_against_the_final_epoch():
+    """An aided fleet whose error comes back to 0.4 m at the end after 30 m in an outage is not
+    diverged (the issue's ferry: 18 of 20 normal ships were flagged against 1000 x the median final
+    error); a ship past 100 x the linear theory's largest 2DRMS is."""
+    from fleetins.reports.stats import ChannelStats, diverged_ships, theory_diverged
+
+    n = 20
+    channels = {}
+    for ch in CHANNELS:
+        c = ChannelStats.__new__(ChannelStats)
+        c.maxabs = np.zeros(n)
+        c.final = np.zeros(n)
+        channels[ch] = c
+    channels["horiz"].final[:] = 0.4e-3  # tiny final errors, normal ones mid-run
+    channels["horiz"].maxabs[:] = np.linspace(20.0, 30.0, n)
+    assert not diverged_ships(channels, np.ones(n, bool)).any()
+    theory = np.linspace(0.0, 5.0, 50)  # largest 2DRMS 5 m: limit 500 m
+    horiz = channels["horiz"].maxabs.copy()
+    horiz[4] = 501.0
+    assert np.flatnonzero(theory_diverged(horiz, theory)).tolist() == [4]
+    assert not theory_diverged(horiz, np.zeros(50)).any()  # an error-free theory judges nothing

@@ -33,8 +33,7 @@ SCENARIO_TEXT = "\n".join(
 STAT_SUFFIXES = EPOCH_STATS + CI_FIELDS + ("bound",)
 
 
-# -- synthetic runs
-# --------------------------------------------------------------------------------------------
+# -- synthetic runs --------------------------------------------------------------------------------
 def meta_for(ships: int, t: np.ndarray, seed: int = 11, name: str = "report-test") -> dict:
     return {
         "ships": ships,
@@ -166,8 +165,7 @@ def base(tmp_path_factory):
     return run_dir, root, result
 
 
-# -- statistics
-# ------------------------------------------------------------------------------------------------
+# -- statistics ------------------------------------------------------------------------------------
 def test_epoch_statistics_equal_numpy(base):
     run_dir, _, result = base
     run = load_run(run_dir)
@@ -237,8 +235,7 @@ def test_cep_of_gaussian_fleet(tmp_path):
     assert result["summary"]["final_cep_m"] == epochs["horiz_p50"][-1]
 
 
-# -- bounds
-# ----------------------------------------------------------------------------------------------------
+# -- bounds ----------------------------------------------------------------------------------------
 def test_bounds_cover_p95(base):
     _, _, result = base
     epochs = numeric(read_csv(result["epochs_csv"]))
@@ -295,8 +292,7 @@ def test_bound_lift_is_exact_and_unfittable_cases():
     assert fit_bound(t, np.full_like(t, np.nan)).status == "unfittable: non-finite p95"
 
 
-# -- PDF
-# -------------------------------------------------------------------------------------------------------
+# -- PDF -------------------------------------------------------------------------------------------
 PAGE_TEXT = [
     [
         "fleetins accuracy report",
@@ -375,8 +371,7 @@ def digest(path) -> str:
     return hashlib.sha256(open(path, "rb").read()).hexdigest()
 
 
-# -- damaged fleets and unfittable runs
-# ------------------------------------------------------------------------
+# -- damaged fleets and unfittable runs ------------------------------------------------------------
 def test_diverged_and_nonfinite_ships_are_flagged(tmp_path):
     t = np.arange(61) * 60.0
     errors = schuler_fleet(30, t, seed=4)
@@ -442,7 +437,7 @@ def test_unfittable_runs_still_report(tmp_path, capsys):
 
     page = result["summary"]["page_names"].index("summary_page")
     summary_text = pypdf.PdfReader(result["pdf"]).pages[page].extract_text()
-    assert "no bound: identically zero" in summary_text
+    assert "No channel has a bound: identically zero" in summary_text
 
 
 def test_main_reports_missing_or_incomplete_runs(tmp_path, capsys):

@@ -61,8 +61,7 @@ def digest(path) -> str:
     return hashlib.sha256(open(path, "rb").read()).hexdigest()
 
 
-# -- real runs
-# -------------------------------------------------------------------------------------------------
+# -- real runs -------------------------------------------------------------------------------------
 def real_run(root, name, ships, duration, record=(0,)):
     sc = load_scenario(SCENARIOS / f"{name}.toml", ships=ships, duration=duration)
     return runner.run_fleet(
@@ -132,6 +131,7 @@ def test_fleet_report_pages_and_words(reports):
         "theory_page",
         "summary_page",
         "histogram_page",
+        "scatter_page",
         "worst_ships_page",
         "allan_page",
         "seed_paper_page",
@@ -155,9 +155,9 @@ def test_fleet_report_pages_and_words(reports):
         "heading error, p50",
         "linear theory",
         "95% CI",
-        "(no upper limit)",
+        "its lower limit, the only one there is",
         "needs >= 72 ships",
-        "gyro bias (fixed) 0.01 deg/h",
+        "bias (fixed) 0.01 deg/h",
         "white noise (ARW) 0.001 deg/sqrt(h)",
         "bias (fixed) 100 ug",
         "white noise (VRW) 10 ug/sqrt(Hz)",
@@ -189,7 +189,7 @@ def test_fleet_report_pages_and_words(reports):
     allan = pages["allan_page"]
     assert (
         "Sensor errors of ship 0" in allan
-        and "white-noise check" in allan
+        and "noise check: every axis" in allan
         and "ug/sqrt(Hz)" in allan
     )
     assert "mg" not in allan.replace("missing", "")
@@ -238,8 +238,7 @@ def test_reports_regenerate_byte_identical(reports, tmp_path):
         assert digest(again[key]) == digest(result[key]), key
 
 
-# -- confidence intervals
-# ----------------------------------------------------------------------------------------
+# -- confidence intervals --------------------------------------------------------------------------
 @pytest.mark.parametrize("n", [8, 37, 100, 400])
 @pytest.mark.parametrize("q", [0.5, 0.95])
 def test_order_statistic_intervals_cover_at_the_stated_rate(n, q):
@@ -276,8 +275,7 @@ def test_confidence_ranks_small_fleets():
     assert order_statistic_ranks(71, 0.95)[1] is None and order_statistic_ranks(72, 0.95)[1] == 72
 
 
-# -- normal-error percentiles
-# -----------------------------------------------------------------------------------
+# -- normal-error percentiles ----------------------------------------------------------------------
 def test_radial_and_folded_quantiles_against_closed_forms_and_sampling():
     s = 3.0
     assert radial_quantile(np.zeros(2), s * s * np.eye(2), 0.5) == pytest.approx(
@@ -310,8 +308,7 @@ def test_radial_and_folded_quantiles_against_closed_forms_and_sampling():
             assert radial_cdf(mean, cov, np.array([value]))[0] == pytest.approx(q, abs=1e-6)
 
 
-# -- error budget
-# ------------------------------------------------------------------------------------------------
+# -- error budget ----------------------------------------------------------------------------------
 def moving_profile(duration=600.0, dt=0.5):
     """A ship at 36 N sailing north-east at 8 m/s, rolling 5 deg (10 s) and pitching 2 deg (7 s),
     turning slowly."""
@@ -449,8 +446,7 @@ class FakeStats:
         return self.channels[ch]
 
 
-# -- Allan noise check
-# -------------------------------------------------------------------------------------------
+# -- Allan noise check -----------------------------------------------------------------------------
 def test_allan_noise_check_does_not_flag_a_scale_factor_only_moving_ship():
     """A ship rolling 6 deg at 10 s and heaving: gyro and accelerometers with large scale factors,
     zero bias and the configured white noise. measured - true holds scale x motion and its density
@@ -500,15 +496,14 @@ def test_allan_page_of_a_real_moving_ship(tmp_path):
     result = generate_report(run_dir, tmp_path / "report", **QUIET)
     pages = dict(zip(result["summary"]["page_names"], pdf_pages(result["pdf"])))
     assert (
-        "white-noise check: every axis within 3 sigma of the configured density"
+        "noise check: every axis within 3 sigma of what the configured model predicts"
         in pages["allan_page"]
     )
     assert "Sensor errors of ship 0" in pages["allan_page"]
     assert "seed_paper_page" not in pages
 
 
-# -- bounds
-# ------------------------------------------------------------------------------------------------------
+# -- bounds ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("shape", ["random walk + drift", "schuler velocity", "gyro-driven tilt"])
 def test_bound_hugs_p95_from_t0(shape):
     t = np.arange(0, 3601, 5.0)
@@ -548,8 +543,7 @@ def test_bound_of_a_fleet_starts_at_its_p95(tmp_path):
         )
 
 
-# -- position rate
-# -------------------------------------------------------------------------------------------------
+# -- position rate ---------------------------------------------------------------------------------
 def test_position_rate_over_whole_schuler_periods():
     t = np.arange(0, 3 * SCHULER_PERIOD_S + 600, 10.0)
     growth = 1852.0 / 3600.0  # 1 nmi/h
@@ -564,8 +558,7 @@ def test_position_rate_over_whole_schuler_periods():
     )
 
 
-# -- output files and progress
-# ---------------------------------------------------------------------------------------
+# -- output files and progress ---------------------------------------------------------------------
 def test_outputs_are_written_atomically_and_progress_is_optional(tmp_path, monkeypatch, capsys):
     import fleetins.reports.pdf as pdf_mod
 

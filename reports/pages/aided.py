@@ -17,18 +17,15 @@ from ..aided import (
     outage_prediction,
     outages,
 )
-from ..draw import (
-    ARCSEC,
-    plain,
-    paragraph,
-)
+from ..draw import ARCSEC, paragraph, plain, time_axis
+from ..stored import scenario_of
 
 
 DISPLAY = {
     "rad": (1.0 / ARCSEC, "arcsec"),
     "m/s": (1.0, "m/s"),
     "m": (1.0, "m"),
-    "rad/s": (3600.0 / ARCSEC, "arcsec/h"),
+    "rad/s": (180.0 / np.pi * 3600.0, "deg/h"),
     "m/s^2": (1e6 / 9.80665, "ug"),
     "1": (1e6, "ppm"),
 }
@@ -57,7 +54,7 @@ def consistency_page(fig, run, stats=None) -> bool:
         "together; a "
         "mis-tuned one (the scenario's [filter] keys) shows the gap.",
     )
-    t = run.t
+    t, tlabel, _ = time_axis(run.t)
     names = list(st)
     cols = 3
     rows = int(np.ceil(len(names) / cols))
@@ -77,6 +74,8 @@ def consistency_page(fig, run, stats=None) -> bool:
         ax.set_title(ch, fontsize=8)
         ax.set_ylabel(label, fontsize=7)
         ax.tick_params(labelsize=6)
+        if k + cols >= len(names):
+            ax.set_xlabel(tlabel, fontsize=7)
         if k == 0:
             ax.legend(fontsize=6)
     return True
@@ -108,13 +107,46 @@ def nees_page(fig, run, stats=None) -> bool:
         f"do. Ships whose P lost positive definiteness: {ns['not_pd']}.",
     )
     ax = fig.add_axes([0.1, 0.45, 0.85, 0.4])
-    ax.plot(run.t, ns["mean"], lw=1.0, label="fleet-mean NEES")
+    t, tlabel, _ = time_axis(run.t)
+    ax.plot(t, ns["mean"], lw=1.0, label="fleet-mean NEES")
     ax.axhline(ns["dof"], color="0.4", lw=0.8, label=f"dof = {ns['dof']}")
-    ax.fill_between(run.t, ns["lo"], ns["hi"], color="0.85", label="chi-square 99% band")
-    ax.set_xlabel("t (s)")
+    ax.fill_between(t, ns["lo"], ns["hi"], color="0.85", label="chi-square 99% band")
+    ax.set_xlabel(tlabel)
     ax.set_yscale("log")
     ax.legend(fontsize=7)
+    note = drift_mismatch(scenario_of(run))
+    if note:
+        paragraph(fig, 0.05, 0.39, note, width=125, fontsize=8, color="tab:red")
     return True
+
+
+def drift_mismatch(sc) -> str:
+    """Words where the filter assumes no bias drift on a triad whose bias wanders in the world
+    (Gauss-Markov bias instability or a random walk): its NEES then runs above the band by design
+    of the tuning, not by a fault of the run ("" where the tuning covers it)."""
+    if sc.filter is None:
+        return ""
+    out = []
+    for name, triad, drift in (
+        ("gyro", sc.gyro, sc.filter.gyro_bias_drift),
+        ("accel", sc.accel, sc.filter.accel_bias_drift),
+    ):
+        if triad is None or any(drift):
+            continue
+        bi = np.asarray(triad.bias_instability)
+        if np.any(bi > 0) or np.any(np.asarray(triad.random_walk) > 0):
+            out.append(name)
+    if not out:
+        return ""
+    return (
+        f"Tuning: the filter assumes no {' or '.join(out)} bias drift ([filter] "
+        f"{', '.join(f'{n}_bias_drift' for n in out)} = 0) while the IMU's bias wanders "
+        "(bias instability or random walk in [imu]); a NEES above the band is that mismatch. To "
+        "tell the filter, set the drift to the random-walk density of the configured terms: "
+        "sqrt(random_walk^2 + 2 sigma_BI^2 / tau) per axis (a first-order Gauss-Markov bias of "
+        "stationary sigma_BI and correlation time tau has driving noise of density "
+        "sigma_BI sqrt(2 / tau))."
+    )
 
 
 def outage_page(fig, run, stats=None) -> bool:

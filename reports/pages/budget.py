@@ -23,6 +23,16 @@ from ..draw import (
 )
 
 
+# the table's row labels where the legend's are too long for its first column
+TABLE_LABELS = {
+    "datasheet_terms": "datasheet terms (below)",
+    INTERACTION: "interaction of fixed errors",
+}
+DATASHEET_TERMS = (
+    "bias instability, random walks, scale-factor asymmetry, misalignment, g-sensitivity"
+)
+
+
 def quantity_unit(quantity: str, budget: Budget) -> tuple[str, float]:
     root = np.sqrt(max(budget.total[quantity], budget.simulated[quantity], 0.0))
     if quantity in ("heading", "tilt (level attitude)"):
@@ -74,7 +84,7 @@ def budget_page(fig, run, stats) -> bool:
     header = ["source"] + [f"{q}\n({units[q][0]})" for q, _ in QUANTITIES]
     rows = []
     for source in active + [INTERACTION]:
-        cells = [SOURCE_LABELS.get(source, source)]
+        cells = [TABLE_LABELS.get(source, SOURCE_LABELS.get(source, source))]
         for q, _ in QUANTITIES:
             value, share = budget.ms[q][source], budget.share(q, source)
             cells.append(f"{fmt(signed_root(value) / units[q][1], 3)}  ({fmt(100 * share, 3)}%)")
@@ -104,11 +114,13 @@ def budget_page(fig, run, stats) -> bool:
         header_lines=2,
     )
     notes = ["Initial navigation errors: none (the navigation starts at the truth)."]
+    if "datasheet_terms" in active:
+        notes.append(f"Datasheet terms: {DATASHEET_TERMS}.")
     if idle:
         notes.append(
             "Not configured (zero): " + ", ".join(SOURCE_LABELS.get(s, s) for s in idle) + "."
         )
-    plain(fig, 0.05, y - 0.004, " ".join(notes), fontsize=7.2, va="top", color="0.3")
+    y = paragraph(fig, 0.05, y - 0.004, " ".join(notes), width=130, fontsize=7.2, color="0.3")
     # stacked bars of the shares
     ax = fig.add_axes([0.25, y - 0.25, 0.70, 0.19])
     names = [q for q, _ in QUANTITIES]
@@ -149,7 +161,11 @@ def budget_page(fig, run, stats) -> bool:
     ax.grid(True, axis="x", lw=0.3, alpha=0.6)
     ax.legend(fontsize=6.5, ncol=3, loc="upper center", bbox_to_anchor=(0.35, -0.25), frameon=False)
     # growth of each source's contribution to the horizontal position error
-    ax2 = fig.add_axes([0.12, 0.06, 0.83, min(0.25, y - 0.42)])
+    # below the bars' legend (its rows of 6.5 pt at ~1.5 line spacing, anchored 0.25 of the bars'
+    # height under them), with room for the title and tick labels of the growth plot
+    legend_rows = -(-(len(active) + 1) // 3)
+    legend_bottom = y - 0.25 - 0.25 * 0.19 - legend_rows * 6.5 * 1.6 / 72 / fig.get_figheight()
+    ax2 = fig.add_axes([0.12, 0.06, 0.83, min(0.25, legend_bottom - 0.035 - 0.06)])
     th, tlabel, _ = time_axis(pred.t)
     unit, scale = units["horizontal position"]
     for source in active:
@@ -168,14 +184,16 @@ def budget_page(fig, run, stats) -> bool:
     ax2.set_yscale("log")
     ax2.yaxis.set_major_locator(LogLocator(numticks=6))
     ax2.yaxis.set_minor_locator(NullLocator())
-    ax2.legend(fontsize=6, ncol=4, loc="lower right")
+    # the sources' colours are the bars' legend above: only the total needs naming here
+    total = [line for line in ax2.get_lines() if line.get_label() == "all sources"]
+    ax2.legend(handles=total, fontsize=6, loc="lower right")
     ax2.set_xlabel(tlabel, fontsize=7.5)
     ax2.set_ylabel(f"horizontal position\nrms ({unit})", fontsize=7.5)
     ax2.tick_params(labelsize=7)
     ax2.grid(True, lw=0.3, alpha=0.6, which="major")
     ax2.set_title(
         "contribution of each source to the horizontal position error against time (rms, log "
-        "scale)",
+        "scale; colours as in the legend above)",
         fontsize=7.5,
     )
     return True

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleetins.engine.physics.constants import G0
+
 
 from ..draw import (
     UG,
@@ -111,55 +113,120 @@ def motion_sentences(run) -> list[str]:
         f"{name} {sinusoid_words(getattr(m, name), 'm', 1.0)}"
         for name in ("surge", "sway", "heave")
     ]
-    phase = m.sway_phase
-    return [
-        start,
-        "Motion: " + ("; ".join(segs) if segs else "none"),
-        "Oscillation: " + "; ".join(osc) + (f"; phases {phase}" if phase else ""),
-    ]
+    lines = [start, "Motion: " + ("; ".join(segs) if segs else "none")]
+    if m.oscillates or sc.sea is None:
+        phase = m.sway_phase
+        lines.append("Oscillation: " + "; ".join(osc) + (f"; phases {phase}" if phase else ""))
+    if sc.sea is not None:
+        lines.append(sea_words(sc))
+    return lines
 
 
-# IMU error terms: (spec key, row label, factor from SI, unit)
+DEG_H = 180 / np.pi * 3600  # rad/s -> deg/h
+ARCSEC_PER_RAD = 180 / np.pi * 3600
+# IMU error terms: (Triad field, row label, factor from SI, unit, always shown); the datasheet
+# terms are listed where configured (non-zero)
 GYRO_TERMS = (
-    ("bias", "bias (fixed)", 180 / np.pi * 3600, "deg/h"),
-    ("bias_sigma", "bias, per-ship 1 sigma", 180 / np.pi * 3600, "deg/h"),
-    ("scale_factor", "scale factor (fixed)", 1e6, "ppm"),
-    ("scale_factor_sigma", "scale factor, per-ship 1 sigma", 1e6, "ppm"),
-    ("noise_density", "white noise (ARW)", 180 / np.pi * 60, "deg/sqrt(h)"),
+    ("bias", "bias (fixed)", DEG_H, "deg/h", True),
+    ("bias_sigma", "bias, per-ship 1 sigma", DEG_H, "deg/h", True),
+    ("scale_factor", "scale factor (fixed)", 1e6, "ppm", True),
+    ("scale_factor_sigma", "scale factor, per-ship 1 sigma", 1e6, "ppm", True),
+    ("noise_density", "white noise (ARW)", 180 / np.pi * 60, "deg/sqrt(h)", True),
+    ("bias_instability", "bias instability (Gauss-Markov sigma)", DEG_H, "deg/h", False),
+    ("bias_correlation_time", "its correlation time", 1.0, "s", False),
+    ("random_walk", "rate random walk", DEG_H * 60, "deg/h/sqrt(h)", False),
+    ("scale_factor_asymmetry", "scale-factor asymmetry", 1e6, "ppm", False),
+    ("scale_factor_asymmetry_sigma", "asymmetry, per-ship 1 sigma", 1e6, "ppm", False),
+    ("misalignment", "misalignment (off-diagonal)", ARCSEC_PER_RAD, "arcsec", False),
+    ("misalignment_sigma", "misalignment, per-ship 1 sigma", ARCSEC_PER_RAD, "arcsec", False),
+    ("g_sensitivity", "g-sensitivity", DEG_H * G0, "deg/h/g", False),
+    ("g_sensitivity_sigma", "g-sensitivity, per-ship 1 sigma", DEG_H * G0, "deg/h/g", False),
+    ("resolution", "quantization (increment LSB)", ARCSEC_PER_RAD, "arcsec", False),
 )
-
-
 ACCEL_TERMS = (
-    ("bias", "bias (fixed)", 1 / UG, "ug"),
-    ("bias_sigma", "bias, per-ship 1 sigma", 1 / UG, "ug"),
-    ("scale_factor", "scale factor (fixed)", 1e6, "ppm"),
-    ("scale_factor_sigma", "scale factor, per-ship 1 sigma", 1e6, "ppm"),
-    ("noise_density", "white noise (VRW)", 1 / UG, "ug/sqrt(Hz)"),
+    ("bias", "bias (fixed)", 1 / UG, "ug", True),
+    ("bias_sigma", "bias, per-ship 1 sigma", 1 / UG, "ug", True),
+    ("scale_factor", "scale factor (fixed)", 1e6, "ppm", True),
+    ("scale_factor_sigma", "scale factor, per-ship 1 sigma", 1e6, "ppm", True),
+    ("noise_density", "white noise (VRW)", 1 / UG, "ug/sqrt(Hz)", True),
+    ("bias_instability", "bias instability (Gauss-Markov sigma)", 1 / UG, "ug", False),
+    ("bias_correlation_time", "its correlation time", 1.0, "s", False),
+    ("random_walk", "acceleration random walk", 60 / UG, "ug/sqrt(h)", False),
+    ("scale_factor_asymmetry", "scale-factor asymmetry", 1e6, "ppm", False),
+    ("scale_factor_asymmetry_sigma", "asymmetry, per-ship 1 sigma", 1e6, "ppm", False),
+    ("misalignment", "misalignment (off-diagonal)", ARCSEC_PER_RAD, "arcsec", False),
+    ("misalignment_sigma", "misalignment, per-ship 1 sigma", ARCSEC_PER_RAD, "arcsec", False),
+    ("resolution", "quantization (increment LSB)", 1e3, "mm/s", False),
 )
 
 
 def axes_value(values, factor) -> str:
-    v = np.asarray(values, float) * factor
+    v = np.asarray(values, float)
+    if v.ndim == 2:  # a 3 x 3 matrix: its off-diagonal elements (the diagonal is a scale factor)
+        v = v[~np.eye(3, dtype=bool)]
+    v = v * factor
     if np.all(v == v[0]):
         return f"{v[0]:.4g}"
+    if v.size == 6:
+        return " / ".join(f"{x:.3g}" for x in v) + " (xy xz yx yz zx zy)"
     return " / ".join(f"{x:.4g}" for x in v) + " (x/y/z)"
 
 
 def imu_rows(run) -> list[list[str]]:
+    """Every configured term of both triads (the five of the seed model always, the datasheet
+    terms where non-zero), and the grade preset that filled the terms a table left out."""
     sc = scenario_of(run)
     rows = []
     for sensor, terms in (("gyro", GYRO_TERMS), ("accel", ACCEL_TERMS)):
         spec = getattr(sc, sensor)
         if spec is None:
             continue
-        for key, label, factor, unit in terms:
+        first = len(rows)
+        for key, label, factor, unit, always in terms:
             value = getattr(spec, key)
-            rows.append([sensor if key == "bias" else "", label, axes_value(value, factor), unit])
+            if not always and not np.any(np.asarray(value, float)):
+                continue
+            rows.append(["", label, axes_value(value, factor), unit])
             if key == "noise_density" and sensor == "accel":
                 rows.append(
                     ["", "white noise (VRW), the same", axes_value(value, 60.0), "m/s/sqrt(h)"]
                 )
+        if spec.grade:
+            rows.insert(first, ["", "grade preset (fills the terms not written)", spec.grade, ""])
+        rows[first][0] = "gyro" if sensor == "gyro" else "accel"
     return rows
+
+
+def initial_words(run) -> str:
+    sc = scenario_of(run)
+    e = sc.initial_error
+    words = (
+        "Initial navigation errors: none ([initial_error] not set; navigation starts at the truth)."
+        if e is None
+        else "Initial navigation errors ([initial_error], 1 sigma per ship): attitude "
+        f"{axes_value(e.attitude, ARCSEC_PER_RAD)} arcsec (N/E/D), velocity "
+        f"{axes_value(e.velocity, 1.0)} m/s, position {axes_value(e.position, 1.0)} m."
+    )
+    if sc.alignment is not None:
+        words += (
+            f" The INS aligns first ([alignment]): coarse to {sc.alignment.coarse:g} s, fine "
+            f"alignment to {sc.alignment.duration:g} s."
+        )
+    return words
+
+
+def sea_words(sc) -> str:
+    sea = sc.sea
+    if sea is None:
+        return ""
+    hull = sea.ship
+    return (
+        f"Sea ([sea]): {sea.spectrum} spectrum, Hs {sea.hs:.3g} m, Tp {sea.tp:.3g} s, waves "
+        f"travelling {np.degrees(sea.relative_heading):.0f} deg from the bow, "
+        f"{sea.components} components, phases {sea.phases}; hull {hull.length:g} x "
+        f"{hull.beam:g} x {hull.draft:g} m (L x B x T), GM {hull.gm:g} m, natural roll period "
+        f"{hull.roll_period:.3g} s."
+    )
 
 
 # -- headline numbers ------------------------------------------------------------------------------
@@ -276,6 +343,37 @@ def theory_reason(run) -> str:
 
 
 # -- cover -----------------------------------------------------------------------------------------
+def sweep_headline(sweep, groups) -> tuple[list, list, list]:
+    """The cover's table for a sweep: each value's own final CEP, R95, velocity and heading p95
+    with its own linear theory's CEP (never the values pooled)."""
+    pos = max([g.values["r95"] for g in groups if np.isfinite(g.values["r95"])] + [0.0])
+    unit_pos, scale_pos = ("m", 1.0) if pos <= METRE_LIMIT else ("nmi", NMI)
+    heading = max([g.values["heading_p95"] for g in groups if np.isfinite(g.values["heading_p95"])])
+    unit_head, scale_head = display_unit("heading", heading if np.isfinite(heading) else 0.0)
+    header = [
+        f"{sweep.keys_text} =",
+        "ships",
+        f"CEP\n({unit_pos})",
+        f"R95\n({unit_pos})",
+        "velocity\np95 (m/s)",
+        f"heading\np95 ({unit_head})",
+        f"theory\nCEP ({unit_pos})",
+    ]
+    rows = [
+        [
+            g.label,
+            f"{g.finite_ships}/{g.ships}",
+            fmt(g.values["cep"] / scale_pos),
+            fmt(g.values["r95"] / scale_pos),
+            fmt(g.values["vel_p95"]),
+            fmt(g.values["heading_p95"] / scale_head),
+            fmt(g.theory.get("cep", np.nan) / scale_pos),
+        ]
+        for g in groups[:12]
+    ]
+    return header, rows, [0.22, 0.07, 0.1, 0.1, 0.11, 0.13, 0.13]
+
+
 def title_page(fig, run, stats) -> bool:
     meta, sc = run.meta, scenario_of(run)
     t_end = float(stats.t[-1]) if stats.t.size else 0.0
@@ -347,10 +445,23 @@ def title_page(fig, run, stats) -> bool:
             "linear theory",
         ]
         widths = [0.36, 0.07, 0.12, 0.21, 0.12]
-    y = text_table(fig, 0.06, y, header, rows, widths, fontsize=8.5, aligns="lrrrrr"[: len(header)])
-    notes = []
     sweep = sweep_of(run)
-    if sweep is not None:
+    groups = getattr(stats, "sweep", None)
+    if sweep is not None and groups:
+        header, rows, widths = sweep_headline(sweep, groups)
+    y = text_table(
+        fig, 0.06, y, header, rows, widths, fontsize=8.5, aligns="l" + "r" * (len(header) - 1)
+    )
+    notes = []
+    if sweep is not None and groups:
+        notes.append(
+            f"A sweep of {sweep.keys_text} over {len(sweep.labels)} values, "
+            f"{plural(sweep.ships_per_value, 'ship')} each: one row per value (its own ships and "
+            "its own linear theory; CIs and the 2DRMS on the sweep page and in sweep.csv). The "
+            "position, velocity and attitude pages pool every value; the IMU and motion below "
+            f"are those of the first value ({sweep.labels[0]})."
+        )
+    elif sweep is not None:
         notes.append(
             f"A sweep of {sweep.keys_text} over {len(sweep.labels)} values "
             f"({', '.join(sweep.labels)}), {plural(sweep.ships_per_value, 'ship')} each: "
@@ -377,11 +488,17 @@ def title_page(fig, run, stats) -> bool:
             notes.append(dominant_sources(stats))
     rate = position_rate(stats.t, stats["horiz"].p50)
     notes.append(
-        f"Position-error rate: {fmt(rate.rate_nmi_per_h, 3)} nmi/h ({rate.reason})."
+        ""
+        if sweep is not None
+        else f"Position-error rate: {fmt(rate.rate_nmi_per_h, 3)} nmi/h ({rate.reason})."
         if np.isfinite(rate.rate_nmi_per_h)
         else f"Position-error rate: {rate.reason}."
     )
     notes.append(fleet_size_note(stats.finite_ships))
+    bounds = getattr(stats, "bounds", None) or {}
+    reasons = {b.status for ch, b in bounds.items() if ch not in stats.held and not b.fitted}
+    if len(reasons) == 1 and not any(b.fitted for b in bounds.values()) and not one_ship(stats):
+        notes.append(f"95% error-growth bounds: {reasons.pop()}.")
     bad = stats.ships - stats.finite_ships
     if bad or stats.diverged.any():
         notes.append(
@@ -403,32 +520,31 @@ def title_page(fig, run, stats) -> bool:
             fig,
             0.06,
             y,
-            "IMU error budget (as configured; every ship draws its random constants)",
+            "IMU as configured (every ship draws its random constants)",
             fontsize=10.5,
             weight="bold",
             va="top",
         )
-        y = text_table(
-            fig,
-            0.06,
-            y - 0.02,
-            ["sensor", "term", "value", "unit"],
-            rows,
-            [0.08, 0.28, 0.36, 0.12],
-            fontsize=8,
-            aligns="llrl",
-        )
-        plain(
-            fig,
-            0.06,
-            y,
-            "Initial navigation errors: none (the scenario format has none; navigation starts "
-            "at the truth).",
-            fontsize=7.5,
-            va="top",
-            color="0.3",
-        )
-        y -= 0.02
+        starts = [i for i, row in enumerate(rows) if row[0]] + [len(rows)]
+        bottom = y - 0.02
+        for k, (a, b) in enumerate(zip(starts[:-1], starts[1:])):
+            triad = [row[1:] for row in rows[a:b]]
+            x = 0.06 + 0.45 * k
+            bottom = min(
+                bottom,
+                text_table(
+                    fig,
+                    x,
+                    y - 0.02,
+                    [rows[a][0], "value", "unit"],
+                    triad,
+                    [0.2, 0.15, 0.08],
+                    fontsize=6.6,
+                    aligns="lrl",
+                ),
+            )
+        y = bottom
+    y = paragraph(fig, 0.06, y, initial_words(run), width=130, fontsize=7.2, color="0.3")
     description = sc.description.strip()
     if description:
         y = paragraph(

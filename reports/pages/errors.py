@@ -11,6 +11,7 @@ import numpy as np
 from fleetins.engine.physics.constants import G0
 
 from ..draw import (
+    lean_axes,
     ARCSEC,
     ATTITUDE,
     VELOCITY,
@@ -36,7 +37,9 @@ from ..draw import (
     curve_index,
 )
 from .. import bounds as bounds_mod
+from ..stored import sweep_of
 from ..stats import (
+    DIVERGED_WORDS,
     CHANNELS,
     CI_LEVEL,
     UNITS,
@@ -170,6 +173,10 @@ def summary_page(fig, run, stats) -> bool:
         width=125,
         fontsize=7.8,
     )
+    reasons = {b.status for ch, b in stats.bounds.items() if ch not in stats.held}
+    if len(reasons) == 1 and not any(b.fitted for b in stats.bounds.values()):
+        paragraph(fig, 0.05, y - 0.004, f"No channel has a bound: {reasons.pop()}.", width=125)
+        return True
     rows = []
     for ch in CHANNELS:
         b = stats.bounds.get(ch)
@@ -287,6 +294,17 @@ def ship_axes(fig, stats, ch, ax, unit, scale, th, legend):
         )
 
 
+def pooled_note(run) -> str:
+    """A sweep's fleet pages pool ships of different models: said on each of them."""
+    sweep = sweep_of(run)
+    if sweep is None:
+        return ""
+    return (
+        f"; POOLED over the {len(sweep.labels)} values of the sweep of {sweep.keys_text} (each "
+        "value's own statistics: the cover, the sweep page and sweep.csv)"
+    )
+
+
 def history_page(title, channels, ncols):
     def draw(fig, run, stats) -> bool:
         shown = channels_shown(stats, channels)
@@ -309,7 +327,11 @@ def history_page(title, channels, ncols):
             else f"fleet of {plural(stats.finite_ships, 'finite ship')}"
         )
         fig.suptitle(f"{title} ({unit}): {who}", fontsize=12)
-        note = ("" if one else short_fleet_note(stats.finite_ships)) + held_note(stats, channels)
+        note = (
+            ("" if one else short_fleet_note(stats.finite_ships))
+            + held_note(stats, channels)
+            + pooled_note(run)
+        )
         plain(
             fig,
             0.5,
@@ -493,7 +515,7 @@ def position_page(fig, run, stats) -> bool:
         fig,
         0.5,
         0.955,
-        textwrap.fill(words + held_note(stats, POSITION), 140),
+        textwrap.fill(words + held_note(stats, POSITION) + pooled_note(run), 140),
         ha="center",
         va="top",
         fontsize=6.5,
@@ -560,6 +582,66 @@ def histogram_page(fig, run, stats) -> bool:
     return True
 
 
+def scatter_page(fig, run, stats) -> bool:
+    """North-east scatter of the final horizontal position errors with the fleet's CEP and R95
+    circles (and the linear theory's, where it applies): the picture a CEP stands for."""
+    if one_ship(stats):
+        return False
+    n = stats["pos_n"].final[stats.finite]
+    e = stats["pos_e"].final[stats.finite]
+    radial = np.hypot(n, e)
+    if not radial.size or not np.isfinite(radial).all():
+        return False
+    unit, scale = display_unit("pos_n", float(radial.max()))
+    ax = fig.add_axes([0.12, 0.3, 0.8, 0.58])
+    ax.plot(e / scale, n / scale, ".", ms=3, color="tab:blue", label=f"{radial.size} ships")
+    ring = np.linspace(0.0, 2.0 * np.pi, 181)
+    circles = [
+        ("fleet CEP (p50)", float(np.percentile(radial, 50)), "tab:green", "-"),
+        ("fleet R95 (p95)", float(np.percentile(radial, 95)), "tab:red", "-"),
+    ]
+    pred = stats.prediction
+    if pred is not None:
+        for label, q, color in (("theory CEP", 0.5, "tab:green"), ("theory R95", 0.95, "tab:red")):
+            r = float(pred.radial_percentile("pos", q, index=[-1])[0])
+            circles.append((label, r, color, "--"))
+    for label, r, color, ls in circles:
+        ax.plot(
+            r * np.sin(ring) / scale,
+            r * np.cos(ring) / scale,
+            ls=ls,
+            color=color,
+            lw=1.0,
+            label=f"{label} {fmt(r / scale, 3)} {unit}",
+        )
+    ax.plot(0, 0, "+", color="k", ms=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"pos_e, east ({unit})", fontsize=8)
+    ax.set_ylabel(f"pos_n, north ({unit})", fontsize=8)
+    lean_axes(ax)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.09), ncol=2, frameon=False)
+    plain(
+        fig,
+        0.05,
+        0.955,
+        f"Final horizontal position errors at t = {stats.t[-1]:g} s, north against east",
+        fontsize=13,
+        weight="bold",
+    )
+    paragraph(
+        fig,
+        0.05,
+        0.935,
+        "One dot per finite ship; circles about the truth (the cross) with the radius of the "
+        "fleet's CEP and R95 (p50 and p95 of the radial error)"
+        + (", dashed: the linear theory's" if pred is not None else "")
+        + "."
+        + pooled_note(run),
+        width=125,
+    )
+    return True
+
+
 # -- worst ships -----------------------------------------------------------------------------------
 def worst_ship_ids(stats, count: int = WORST_SHIPS) -> np.ndarray:
     """Non-finite ships first (they are the broken ones), then the largest final horiz; ties by
@@ -570,9 +652,12 @@ def worst_ship_ids(stats, count: int = WORST_SHIPS) -> np.ndarray:
 
 
 def sensor_label(column: str) -> str:
-    """gyro_bias_x_deg_h -> 'gyro bias x\n(deg/h)'."""
+    """gyro_bias_x_deg_h -> 'gyro\nbias x\n(deg/h)'."""
     sensor, kind, axis, *unit = column.split("_")
-    return f"{sensor} {kind} {axis}\n({'/'.join(unit)})"
+    return f"{sensor}\n{kind} {axis}\n({'/'.join(unit)})"
+
+
+SENSOR_COLUMNS = 8  # sensor constants per table on the portrait page
 
 
 def worst_ships_page(fig, run, stats) -> bool:
@@ -580,10 +665,18 @@ def worst_ships_page(fig, run, stats) -> bool:
         return False
     ids = worst_ship_ids(stats)
     sensor_names = list(stats.sensors)
-    header = ["ship", "final\nhoriz (m)", "max\nhoriz (m)", "diverged", "non-\nfinite"] + [
-        sensor_label(name) for name in sensor_names
-    ]
     horiz = stats["horiz"]
+    plain(
+        fig,
+        0.05,
+        0.955,
+        f"Worst ships: the {len(ids)} largest final horizontal errors\n(non-finite ships "
+        "first) and their sensor constants",
+        fontsize=12,
+        weight="bold",
+        va="top",
+    )
+    header = ["ship", "final\nhoriz (m)", "max\nhoriz (m)", "diverged", "non-\nfinite"]
     rows = [
         [
             str(i),
@@ -592,30 +685,24 @@ def worst_ships_page(fig, run, stats) -> bool:
             "yes" if stats.diverged[i] else "no",
             "no" if stats.finite[i] else "yes",
         ]
-        + [fmt(stats.sensors[n][i], 3) for n in sensor_names]
         for i in ids
     ]
-    plain(
-        fig,
-        0.03,
-        0.93,
-        f"Worst ships: the {len(ids)} largest final horizontal errors (non-finite ships "
-        "first) and their sensor constants",
-        fontsize=13,
-        weight="bold",
-    )
-    width = 0.94 / len(header)
     y = text_table(
-        fig,
-        0.03,
-        0.87,
-        header,
-        rows,
-        [width] * len(header),
-        fontsize=6.5,
-        aligns="r" * len(header),
-        header_lines=2,
+        fig, 0.05, 0.9, header, rows, [0.08, 0.13, 0.13, 0.1, 0.1], fontsize=7, header_lines=2
     )
+    for k in range(0, len(sensor_names), SENSOR_COLUMNS):
+        names = sensor_names[k : k + SENSOR_COLUMNS]
+        rows = [[str(i)] + [fmt(stats.sensors[n][i], 3) for n in names] for i in ids]
+        y = text_table(
+            fig,
+            0.05,
+            y - 0.012,
+            ["ship"] + [sensor_label(n) for n in names],
+            rows,
+            [0.08] + [0.105] * len(names),
+            fontsize=6.5,
+            header_lines=3,
+        )
     nonfinite = np.flatnonzero(~stats.finite)
     notes = [
         f"Non-finite ships (excluded from the statistics, listed above first): {len(nonfinite)}"
@@ -624,13 +711,12 @@ def worst_ships_page(fig, run, stats) -> bool:
             if len(nonfinite)
             else ""
         ),
-        f"Diverged ships (kept in the statistics): {int(stats.diverged.sum())}. Criteria: at any "
-        "epoch horiz > "
-        "1000 x the fleet median final horiz, or horiz > 1e7 m, or |attitude error| > 0.1 rad.",
+        f"Diverged ships (kept in the statistics): {int(stats.diverged.sum())}. Criteria: "
+        f"{DIVERGED_WORDS}.",
         "Sensor constants as drawn for each ship: gyro bias deg/h, scale factors ppm, "
         "accelerometer bias ug "
         f"(1 ug = {G0:g}e-6 m/s²). Full table: ships.csv.",
     ]
     for line in notes:
-        y = paragraph(fig, 0.03, y - 0.01, line, width=150, fontsize=8)
+        y = paragraph(fig, 0.05, y - 0.01, line, width=125, fontsize=8)
     return True

@@ -17,12 +17,36 @@ LISTING_WIDTH = 100
 
 
 # -- scenario listing ------------------------------------------------------------------------------
+def comment_start(line: str) -> int | None:
+    """Column of the '#' that starts a TOML comment (outside strings), or None."""
+    quote = None
+    for k, c in enumerate(line):
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            return k
+    return None
+
+
+def wrap_line(line: str) -> list[str]:
+    """One listing line wrapped to LISTING_WIDTH; where the wrap falls inside a comment, the
+    continuation lines are comments too ('#' after the indent), so the listing stays TOML."""
+    col = comment_start(line)
+    if col is None or len(line) <= LISTING_WIDTH:
+        return textwrap.wrap(
+            line, LISTING_WIDTH, subsequent_indent="    ", drop_whitespace=False
+        ) or [""]
+    indent = " " * min(col, 40) + "# "
+    return textwrap.wrap(line, LISTING_WIDTH, subsequent_indent=indent) or [""]
+
+
 def listing_chunks(text: str) -> list[list[str]]:
     lines = []
     for line in (text or "").expandtabs(4).splitlines() or ["(no scenario text stored in the run)"]:
-        lines += textwrap.wrap(
-            line, LISTING_WIDTH, subsequent_indent="    ", drop_whitespace=False
-        ) or [""]
+        lines += wrap_line(line)
     return [lines[i : i + LISTING_LINES] for i in range(0, len(lines), LISTING_LINES)]
 
 
@@ -34,7 +58,7 @@ def listing_page(lines: list[str], index: int, total: int):
             0.955,
             f"Scenario listing ({index + 1}/{total}): the file as given; --ships, --seed and "
             "--duration override it",
-            fontsize=12,
+            fontsize=10.5,
             weight="bold",
         )
         plain(

@@ -75,9 +75,8 @@ def trajectory_page(fig, run, stats) -> bool:
     ax.legend(fontsize=6.5, loc="best")
     style(ax, ax.get_ylabel())
     ax.set_title(
-        f"Track of ship 0 (truth profile every {t[1] - t[0]:g} s): {np.ptp(north) / 1e3:.3g} km "
-        "north, "
-        f"{np.ptp(east) / 1e3:.3g} km east",
+        f"Track of ship 0 (truth profile every {t[1] - t[0]:g} s):\n"
+        + displacement_words(north, east),
         fontsize=8,
     )
     speed = np.hypot(vel[:, 0], vel[:, 1])
@@ -123,23 +122,39 @@ def trajectory_page(fig, run, stats) -> bool:
     axes[-1].set_xlabel(tlabel, fontsize=8)
     fig.suptitle(f"Truth: trajectory and ship motion of ship 0 over {t[-1]:g} s", fontsize=12)
     if stats.ships > 1:
-        sc = scenario_of(run)
-        same = not (sc.motion is not None and sc.motion.sway_phase == "random" or sc.dispersed)
+        differ = scenario_of(run).per_ship_motion
         plain(
             fig,
             0.5,
             0.955,
             f"{plural(stats.ships, 'ship')}: "
             + (
-                "all follow this trajectory"
-                if same
-                else "the others differ in oscillation phases or start"
+                f"the others differ from ship 0 ({differ})"
+                if differ
+                else "all follow this trajectory"
             ),
             ha="center",
             fontsize=7,
             color="0.3",
         )
     return True
+
+
+def displacement_words(north: np.ndarray, east: np.ndarray) -> str:
+    """The track's net displacement, signed, with its bearing, and the box it spans."""
+    dn, de = float(north[-1] - north[0]), float(east[-1] - east[0])
+    distance = float(np.hypot(dn, de))
+    unit, scale = ("km", 1e3) if max(distance, np.ptp(north), np.ptp(east)) > 10e3 else ("m", 1.0)
+    bearing = np.degrees(np.arctan2(de, dn)) % 360.0
+    words = (
+        f"end {dn / scale:+.3g} {unit} north, {de / scale:+.3g} {unit} east of the start "
+        f"({distance / scale:.3g} {unit} on bearing {bearing:03.0f} deg)"
+        if distance > 0
+        else "ends at its start"
+    )
+    return (
+        words + f"; spans {np.ptp(north) / scale:.3g} x {np.ptp(east) / scale:.3g} {unit} (N x E)"
+    )
 
 
 def segment_bounds(run) -> list[tuple[float, str]]:

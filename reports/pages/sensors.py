@@ -11,7 +11,7 @@ import numpy as np
 
 from matplotlib.ticker import NullLocator
 
-from ..allan import analyse_streams
+from ..allan import analyse_streams, model_allan_variance, model_expectation
 from ..draw import (
     UG,
     text_table,
@@ -133,7 +133,7 @@ def sensor_page(fig, run, stats) -> bool:
             a,
             0.5,
             0.6,
-            "Measured increments were not recorded for this run: run with --record-imu 0 to see "
+            "Measured increments were not recorded for this run: run with --record-imu 0\nto see "
             "the measured IMU output and the Allan page.",
             ha="center",
             fontsize=9,
@@ -199,6 +199,21 @@ def draw_allan_page(
         tau, adev_noise, adev_raw = curves["tau"], curves["noise"], curves["raw"]
         true = streams.get(key + "_true")
         density = configured.get(prefix + "_noise")
+        model = configured.get(prefix + "_model")
+        expect = None
+        if model is not None:
+            true_inc = streams.get(key + "_true")
+            force = streams.get("dv_true")
+            mean_rate = lambda inc: (  # noqa: E731
+                np.zeros(3) if inc is None else np.asarray(inc, float).mean(axis=0) / interval
+            )
+            expect = model_expectation(
+                model,
+                len(streams[key]) * interval,
+                mean_rate(true_inc),
+                mean_rate(force),
+                float(analysis[prefix]["noise"]["tau"]),
+            )
         for axis, color in enumerate(("tab:blue", "tab:orange", "tab:green")):
             ax.loglog(
                 tau,
@@ -215,7 +230,17 @@ def draw_allan_page(
                 ls=":",
                 label=f"{'xyz'[axis]}: measured - true" if true is not None else None,
             )
-            if density is not None and np.asarray(density)[axis] > 0:
+            if model is not None:
+                curve = model_allan_variance(
+                    tau,
+                    float(model.noise_density[axis]),
+                    float(model.random_walk[axis]),
+                    float(model.bias_instability[axis]),
+                    float(model.bias_correlation_time[axis]),
+                    float(model.resolution[axis]),
+                )
+                ax.loglog(tau, np.sqrt(curve) * rate_unit[0], color=color, ls="--", lw=0.6)
+            elif density is not None and np.asarray(density)[axis] > 0:
                 ax.loglog(
                     tau,
                     np.asarray(density, float)[axis] / np.sqrt(tau) * rate_unit[0],
@@ -232,21 +257,23 @@ def draw_allan_page(
         ax.yaxis.set_minor_locator(NullLocator())
         ax.legend(fontsize=6, ncol=2, loc="lower left")
         a = analysis[prefix]
-        r, f = _allan_rows(label, a, density, dens_unit, bias_unit)
+        r, f = _allan_rows(label, a, density, dens_unit, bias_unit, expect)
         rows.append((label, dens_unit[1], bias_unit[1], r))
         flags += f
     _draw_allan_table(fig, rows)
     who = f"ship {ship}" if ship is not None else "the recorded ship"
     span = len(streams.get("dtheta", streams.get("dv", []))) * interval
     fig.suptitle(
-        f"Sensor errors of {who}: Allan deviation and white-noise check ({span:g} s at "
+        f"Sensor errors of {who}: Allan deviation and noise check\n({span:g} s at "
         f"{interval * 1e3:g} ms sub-intervals{', ' + truncated if truncated else ''})",
         fontsize=11,
+        y=0.99,
+        va="top",
     )
     verdict = (
-        "white-noise check: every axis within 3 sigma of the configured density"
+        "noise check: every axis within 3 sigma of what the configured model predicts"
         if not flags
-        else "white-noise check flags: " + "; ".join(flags)
+        else "noise check flags: " + "; ".join(flags)
     )
     fig.text(
         0.08, 0.945, verdict, fontsize=8, color="tab:red" if flags else "0.2", parse_math=False
@@ -255,7 +282,8 @@ def draw_allan_page(
         0.08,
         0.932,
         "solid: the noise stream (stored bias and scale factor removed); dotted: measured - true "
-        "(scale factor x motion included);\ndashed: the configured density N/sqrt(tau)",
+        "(scale factor x motion included);\ndashed: the configured model (white noise, bias "
+        "instability, random walk, quantization: allan.model_allan_variance)",
         fontsize=7,
         color="0.3",
         parse_math=False,
@@ -281,20 +309,29 @@ def _dev(value, expected, sigma):
     return f"{d:+.1f}", d
 
 
-def _allan_rows(label, a, density, dens_unit, bias_unit):
-    """One row per axis: white noise (estimate, configured, deviation), bias and scale factor
-    (estimate, stored, deviation), and the density of measured - true with its deviation."""
+def _allan_rows(label, a, density, dens_unit, bias_unit, expect=None):
+    """One row per axis: white noise (estimate, what the configured model predicts at the check's
+    tau, deviation), bias and scale factor (estimate, stored, deviation), and the density of
+    measured - true with its deviation. `expect` (allan.model_expectation) brings the coloured
+    terms in: the density they add at that tau, and the bias offset and spread they cause; without
+    it the white density alone is the reference."""
     rows, flags = [], []
     name = "ARW" if label == "gyro" else "VRW"
     noise, raw, reg = a["noise"], a["raw"], a["regression"]
     for axis in range(3):
         conf = None if density is None else float(np.asarray(density, float)[axis])
+        if expect is not None:
+            conf = float(expect["density"][axis])
         dev, d = _dev(noise["noise_density"][axis], conf, noise["noise_density_sigma"][axis])
         raw_dev, _ = _dev(raw["noise_density"][axis], conf, raw["noise_density_sigma"][axis])
         if abs(d) > FLAG_SIGMA:
             flags.append(f"{label} {'xyz'[axis]} {name} {dev} sigma")
         exp_b = float(a["expected_bias"][axis])
-        bdev, _ = _dev(reg["bias"][axis], exp_b, reg["bias_sigma"][axis])
+        b_sigma = reg["bias_sigma"][axis]
+        if expect is not None:
+            exp_b += float(expect["bias_offset"][axis])
+            b_sigma = float(np.hypot(b_sigma, expect["bias_spread"][axis]))
+        bdev, _ = _dev(reg["bias"][axis], exp_b, b_sigma)
         if reg["separable"][axis]:
             scale = _fmt_pm(reg["scale"][axis], reg["scale_sigma"][axis], 1e6, 3)
             sdev, _ = _dev(
@@ -313,7 +350,7 @@ def _allan_rows(label, a, density, dens_unit, bias_unit):
                 ),
                 "-" if conf is None else f"{conf * dens_unit[0]:.4g}",
                 dev,
-                _fmt_pm(reg["bias"][axis], reg["bias_sigma"][axis], bias_unit[0], 4),
+                _fmt_pm(reg["bias"][axis], reg["bias_sigma"][axis], bias_unit[0], 3),
                 f"{exp_b * bias_unit[0]:.4g}",
                 bdev,
                 scale,
@@ -332,7 +369,7 @@ def _draw_allan_table(fig, tables):
         header = [
             "axis",
             f"{name}\n({dens_unit})",
-            "configured",
+            "model",
             "dev.\n(sigma)",
             f"bias\n({bias_unit})",
             "stored",
@@ -349,7 +386,7 @@ def _draw_allan_table(fig, tables):
                 y,
                 header,
                 rows,
-                [0.06, 0.13, 0.07, 0.05, 0.12, 0.07, 0.05, 0.11, 0.06, 0.05, 0.14],
+                [0.06, 0.12, 0.07, 0.05, 0.14, 0.07, 0.05, 0.11, 0.06, 0.05, 0.13],
                 fontsize=6.5,
                 aligns="lrrrrrrrrrr",
             )
@@ -365,9 +402,12 @@ def _draw_allan_table(fig, tables):
             "squares of "
             "(measured - true)/h on the true rate, 1 sigma from the residual; stored: the ship's "
             "drawn constants, bias "
-            "as (1 + scale) x bias. The last column is the density of measured - true, where "
-            "scale factor x motion "
-            "leaks in: it is shown, not used for the check.",
+            "as (1 + scale) x bias, plus the fixed misalignment and g-sensitivity times the mean "
+            "input; its deviation counts the spread a wandering bias (bias instability, random "
+            "walk) and the per-ship misalignment, asymmetry and g-sensitivity give the record. "
+            "Model: sqrt(AVAR(tau) tau) of every configured term at the check's tau, so that "
+            "coloured noise is expected, not flagged. The last column is the density of measured "
+            "- true, where scale factor x motion leaks in: it is shown, not used for the check.",
             150,
         ),
         fontsize=6.3,

@@ -32,10 +32,10 @@ def value_title(fig, sweep: StoredSweep, group: Group) -> None:
     plain(
         fig,
         0.05,
-        0.985,
+        0.994,
         f"Sweep value {sweep.keys_text} = {group.label} (ships {group.ship0}-"
         f"{group.ship1 - 1}, its own sensors and truth)",
-        fontsize=9,
+        fontsize=8,
         color="0.25",
         va="top",
     )
@@ -196,12 +196,12 @@ def sweep_page(fig, run, stats) -> bool:
         y - 0.005,
         header,
         rows,
-        [0.2, 0.1, 0.08, 0.16, 0.08, 0.08, 0.08, 0.08, 0.08, 0.08],
+        [0.16, 0.09, 0.075, 0.15, 0.075, 0.075, 0.075, 0.075, 0.075, 0.075],
         fontsize=7,
         aligns="lrrrrrrrrr",
     )
     more = len(groups) - MAX_TABLE_ROWS
-    plain(
+    y = paragraph(
         fig,
         0.05,
         y,
@@ -217,8 +217,8 @@ def sweep_page(fig, run, stats) -> bool:
             if any(g.sample_sigma is not None for g in groups)
             else ""
         ),
+        width=140,
         fontsize=7,
-        va="top",
         color="0.3",
     )
     x, numeric, log = x_positions(sweep, groups)

@@ -11,9 +11,7 @@ from fleetins.engine.physics.linear_error import CHANNELS
 
 from ..theory import chi2_band, compare
 from ..validation import sample_sigma
-from ..draw import (
-    ARCSEC,
-)
+from ..draw import ARCSEC, time_axis
 
 
 # channel -> (factor from SI, unit label)
@@ -38,14 +36,18 @@ def draw_theory_page(
     ncols = 3 if len(channels) > 4 else max(len(channels), 1)
     nrows = int(np.ceil(len(channels) / ncols)) or 1
     axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True)
+    th, tlabel, _ = time_axis(t)
     for ax, ch in zip(axes.flat, channels):
-        _draw_channel(ax, t, ch, sample_sigma[ch], sigma_pred[ch], n_ships, level, summary[ch])
+        _draw_channel(ax, th, ch, sample_sigma[ch], sigma_pred[ch], n_ships, level, summary[ch])
     if channels:
         axes.flat[0].legend(fontsize=7, loc="upper left")
     for ax in list(axes.flat)[len(channels) :]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
+    for col in range(ncols):  # the lowest drawn panel of each column carries the time axis
+        shown = [ax for ax in axes[:, col] if ax.get_visible()]
+        if shown:
+            shown[-1].set_xlabel(tlabel, fontsize=8)
+            shown[-1].tick_params(labelbottom=True)
     fig.suptitle(
         f"Monte Carlo sample sigma ({n_ships} ships) vs linear covariance, {100 * level:g}% "
         "chi-square band",
@@ -55,14 +57,14 @@ def draw_theory_page(
         0.5,
         0.945,
         "If the fleet's errors are normal with the predicted sigma, the sample std lies in the "
-        "band "
-        f"with probability {level:g} at each epoch; 'inside' counts the epochs (t > 0) where it "
-        "does",
+        f"band with probability {level:g} at each epoch;\n'inside' counts the epochs (t > 0) "
+        "where it does",
         ha="center",
+        va="top",
         fontsize=7,
         color="0.3",
     )
-    fig.subplots_adjust(left=0.09, right=0.98, top=0.91, bottom=0.06, hspace=0.3, wspace=0.35)
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.9, bottom=0.07, hspace=0.3, wspace=0.35)
     return fig
 
 
