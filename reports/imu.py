@@ -22,7 +22,7 @@ class ImuRecord:
     interval: float  # s per sub-sample increment
     streams: dict  # dtheta, dv, dtheta_true, dv_true (N, 3) and interval, as allan/theory take them
     configured: dict  # SI: gyro_noise, accel_noise (scenario) and the ship's stored bias and scale
-    analysis: dict | None  # theory.analyse_streams, None for an error-free IMU
+    analysis: dict | None  # allan.analyse_streams, None for an error-free IMU
     truncated: str  # "" or the words saying that only the first part of the record is analysed
     samples_recorded: int
 

@@ -206,8 +206,8 @@ def group_sample_sigma(
 
 class ValueView:
     """One swept value's ships as the report's pages read a FleetStats: its finite mask, final
-    errors, sample ships and its own linear theory (so budget.budget_page draws the value's error
-    budget)."""
+    errors, sample ships and its own linear theory (so pages/budget.budget_page draws the value's
+    error budget)."""
 
     def __init__(self, stats, group: Group):
         a, b = group.ship0, group.ship1

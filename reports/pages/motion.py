@@ -144,7 +144,7 @@ def displacement_words(north: np.ndarray, east: np.ndarray) -> str:
     """The track's net displacement, signed, with its bearing, and the box it spans."""
     dn, de = float(north[-1] - north[0]), float(east[-1] - east[0])
     distance = float(np.hypot(dn, de))
-    unit, scale = ("km", 1e3) if max(distance, np.ptp(north), np.ptp(east)) > 10e3 else ("m", 1.0)
+    unit, scale = ("km", 1e3) if max(distance, np.ptp(north), np.ptp(east)) > 1e3 else ("m", 1.0)
     bearing = np.degrees(np.arctan2(de, dn)) % 360.0
     words = (
         f"end {dn / scale:+.3g} {unit} north, {de / scale:+.3g} {unit} east of the start "

@@ -419,7 +419,7 @@ def _draw_allan_table(fig, tables):
 
 def allan_page(fig, run, stats=None) -> bool:
     """Allan deviation and white-noise check of the first recorded ship (see
-    theory.draw_allan_page)."""
+    draw_allan_page)."""
     imu = getattr(stats, "imu", None) if stats is not None else None
     if imu is None or imu.analysis is None:
         return False

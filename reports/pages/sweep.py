@@ -43,8 +43,8 @@ def value_title(fig, sweep: StoredSweep, group: Group) -> None:
 
 def theory_pages(run) -> list:
     """Two pages per swept value (the first MAX_THEORY_PAGES): its error budget by its own linear
-    theory (budget.budget_page over its ships) and its ships' sample sigma against that theory, with
-    the chi-square band (validation.theory_page's drawing)."""
+    theory (pages/budget.budget_page over its ships) and its ships' sample sigma against that
+    theory, with the chi-square band (pages/theory.draw_theory_page)."""
     sweep = sweep_of(run)
     if sweep is None:
         return []
