@@ -25,6 +25,10 @@ from fleetins.engine.physics.constants import SCHULER_RATE
 from fleetins.engine.store import StoreError, atomic_file, load_run
 
 from . import bounds as bounds_mod
+from . import pdf
+from .imu import load_imu
+from .prediction import build_prediction
+from .stored import scenario_of
 from .stats import (
     CHANNELS,
     CI_FIELDS,
@@ -33,7 +37,10 @@ from .stats import (
     UNITS,
     fleet_statistics,
     position_rate,
+    theory_diverged,
 )
+from .sweep import sweep_groups, write_sweep_csv
+from .validation import prediction_columns
 
 FLOAT = "%.17g"
 VERTICAL = ("vel_d", "pos_d")
@@ -91,8 +98,7 @@ def unit_names(columns: dict) -> dict:
     return out
 
 
-# -- epochs.csv
-# ------------------------------------------------------------------------------------------------
+# -- epochs.csv ------------------------------------------------------------------------------------
 def epoch_columns(stats) -> dict[str, np.ndarray]:
     columns = {"t": stats.t}
     for ch in CHANNELS:
@@ -129,8 +135,7 @@ def write_numeric_csv(path: Path, columns: dict[str, np.ndarray], formats: list[
             f.write(",".join(map(repr, row)) + "\n")
 
 
-# -- ships.csv
-# -------------------------------------------------------------------------------------------------
+# -- ships.csv -------------------------------------------------------------------------------------
 def ship_columns(stats) -> dict[str, np.ndarray]:
     columns = {"ship": np.arange(stats.ships)}
     for ch in CHANNELS:
@@ -146,8 +151,7 @@ def ship_formats(columns: dict) -> list[str]:
     return ["%d" if name in ("ship", "diverged", "nonfinite") else FLOAT for name in columns]
 
 
-# -- bounds.csv
-# ------------------------------------------------------------------------------------------------
+# -- bounds.csv ------------------------------------------------------------------------------------
 BOUND_HEADER = (
     ["channel", "units", "status", "solver", "basis"]
     + [f"c_{name}" for name in bounds_mod.BASIS_NAMES]
@@ -222,8 +226,7 @@ def write_bounds_csv(path: Path, stats) -> None:
             writer.writerow(bound_row(ch, stats.bounds[ch], stats.t, stats["horiz"].p50))
 
 
-# -- summary
-# ---------------------------------------------------------------------------------------------------
+# -- summary ---------------------------------------------------------------------------------------
 def last(values: np.ndarray) -> float:
     return float(values[-1]) if values.size else float("nan")
 
@@ -261,9 +264,12 @@ def log_notes(stats, log) -> None:
         )
     if stats.diverged.any():
         log(f"note: {int(stats.diverged.sum())} diverged ship(s) flagged in ships.csv")
+    unfitted = {}
     for ch, bound in stats.bounds.items():
         if not bound.fitted and ch not in stats.held and stats.finite_ships > 1:
-            log(f"note: bound {ch}: {bound.status}")
+            unfitted.setdefault(bound.status, []).append(ch)
+    for status, channels in unfitted.items():
+        log(f"note: bound {', '.join(channels)}: {status}")
 
 
 def held_channels(run, stats) -> tuple[str, ...]:
@@ -274,8 +280,27 @@ def held_channels(run, stats) -> tuple[str, ...]:
     return tuple(ch for ch in VERTICAL if np.all(stats[ch].maxabs[stats.finite] == 0))
 
 
-def bound_skips(stats) -> dict:
+def bound_model_note(run) -> str:
+    """Why the error-growth bound's model (free-inertial growth from t = 0: Schuler terms and
+    powers of t) does not describe this run ("" where it does)."""
+    sc = scenario_of(run)
+    if sc.filter is not None:
+        return (
+            "not fitted: the ships are aided by a Kalman filter ([filter]); the bound models "
+            "free-inertial error growth"
+        )
+    if sc.damping is not None:
+        return (
+            "not fitted: the INS is damped ([damping]); the bound models free-inertial error growth"
+        )
+    return ""
+
+
+def bound_skips(run, stats) -> dict:
     skip = {ch: HELD for ch in stats.held}
+    note = bound_model_note(run)
+    if note:
+        skip.update({ch: note for ch in CHANNELS if ch not in skip})
     if stats.finite_ships == 1:
         skip.update(
             {
@@ -292,8 +317,7 @@ def timed(fn, *args):
     return fn(*args), time.perf_counter() - start
 
 
-# -- entry points
-# ----------------------------------------------------------------------------------------------
+# -- entry points ----------------------------------------------------------------------------------
 def generate_report(
     run_dir,
     out_dir=None,
@@ -311,12 +335,6 @@ def generate_report(
     listing. extra_columns: callable(run, stats) -> {name: (epochs,) array}, appended to epochs.csv.
     memory_budget: bytes for the statistics' block buffers (None: stats.DEFAULT_MEMORY_BUDGET). log:
     callable for notes (default: stderr); progress: one line per stage on stderr."""
-    from .imu import load_imu
-    from .pdf import write_pdf
-    from .prediction import build_prediction
-    from .sweep import sweep_groups, write_sweep_csv
-    from .validation import prediction_columns
-
     log = log or (lambda msg: print(msg, file=sys.stderr))
     steps = Progress(progress)
     run = load_run(run_dir)
@@ -332,7 +350,7 @@ def generate_report(
         stats.held = held_channels(run, stats)
         steps.stage("fleet statistics")
         stats.bounds = bounds_mod.fit_bounds(
-            stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(stats)
+            stats.t, {ch: stats[ch].p95 for ch in CHANNELS}, bound_skips(run, stats)
         )
         steps.stage(f"95% bounds of {sum(b.fitted for b in stats.bounds.values())} channels")
         stats.imu, seconds = imu.result()
@@ -344,6 +362,10 @@ def generate_report(
                 seconds,
             )
         stats.prediction, seconds = theory.result()
+        if stats.prediction is not None:
+            stats.diverged = stats.diverged | theory_diverged(
+                stats["horiz"].maxabs, 2 * stats.prediction.radial_rms("pos")
+            )
         steps.stage(
             "linear theory: "
             + (
@@ -377,13 +399,22 @@ def generate_report(
     write_bounds_csv(paths["bounds_csv"], stats)
     steps.stage("epochs.csv, ships.csv, bounds.csv")
     with atomic_file(paths["pdf"], "wb") as f:
-        pages = write_pdf(f, run, stats, extra_pages)
+        pages = pdf.write_pdf(f, run, stats, extra_pages)
     steps.stage(f"report.pdf: {len(pages)} pages")
     steps.done(f"{paths['pdf']}")
     return {
         **{k: str(v) for k, v in paths.items()},
         "summary": dict(summary(stats), pdf_pages=len(pages), page_names=pages),
     }
+
+
+def full_report(run_dir, out_dir=None, log=None, memory_budget=None, progress=True) -> dict:
+    """The product report (`generate_report`): statistics, bounds, linear theory, truth, sensor,
+    error budget, Allan and (for the seed scenario) seed-paper pages, PDF and CSV, wherever they
+    apply."""
+    return generate_report(
+        run_dir, out_dir, log=log, memory_budget=memory_budget, progress=progress
+    )
 
 
 def parse_args(argv):

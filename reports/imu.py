@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .allan import analyse_streams
+from .stored import scenario_of
+
 MAX_SAMPLES = (
     1 << 20
 )  # sub-samples analysed (17.5 min at 1 ms): bounds the time and memory of the analysis
@@ -19,15 +22,13 @@ class ImuRecord:
     interval: float  # s per sub-sample increment
     streams: dict  # dtheta, dv, dtheta_true, dv_true (N, 3) and interval, as allan/theory take them
     configured: dict  # SI: gyro_noise, accel_noise (scenario) and the ship's stored bias and scale
-    analysis: dict | None  # theory.analyse_streams, None for an error-free IMU
+    analysis: dict | None  # allan.analyse_streams, None for an error-free IMU
     truncated: str  # "" or the words saying that only the first part of the record is analysed
     samples_recorded: int
 
 
 def load_imu(run, max_samples: int = MAX_SAMPLES) -> ImuRecord | None:
     """The first recorded ship's increments, or None if the run recorded none."""
-    from .theory import analyse_streams
-
     ships = run.recorded_ships
     if not ships or "imu/dtheta" not in run.root:
         return None
@@ -40,10 +41,12 @@ def load_imu(run, max_samples: int = MAX_SAMPLES) -> ImuRecord | None:
     }
     interval = 0.5 * float(run.meta["dt"])
     streams["interval"] = interval
-    sc = run.meta.get("scenario", {})
+    sc = scenario_of(run)
     configured = {
-        "gyro_noise": np.asarray(sc["gyro"]["noise_density"], float),
-        "accel_noise": np.asarray(sc["accel"]["noise_density"], float),
+        "gyro_noise": np.asarray(sc.gyro.noise_density, float),
+        "accel_noise": np.asarray(sc.accel.noise_density, float),
+        "gyro_model": sc.gyro,  # every configured term: what the Allan page compares against
+        "accel_model": sc.accel,
     }
     for name in ("gyro_bias", "gyro_scale", "accel_bias", "accel_scale"):
         configured[name] = (

@@ -18,12 +18,14 @@ ships are drawn from with probability >= CI_LEVEL (equal tails; `order_statistic
 too small for a rank on one side that limit is NaN: the upper limit of p95 needs n >= 72 ships at
 95%, any limit of p50 n >= 6.
 
-A ship is flagged *diverged* when, at any epoch (NaN ignored; an inf is beyond every threshold), one
-of
-  horiz > DIVERGED_HORIZ_FACTOR x the median final horiz of the finite ships (only if that median is
-  > 0), horiz > DIVERGED_HORIZ_M,
+A ship is flagged *diverged* when, at any epoch of the whole run (NaN ignored; an inf is beyond
+every threshold), its error passes a physical limit (engine.physics.channels, the engine's own):
+  horiz > DIVERGED_HORIZ_M,
   |pos_d| > DIVERGED_VERTICAL_M (a free vertical channel run away),
-  |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD.
+  |attitude error| (att_n/e/d, roll, pitch, heading) > DIVERGED_ATTITUDE_RAD (small angles no more),
+or, where the linear theory applies (free inertial: `theory_diverged`), horiz passes
+DIVERGED_THEORY_FACTOR x the largest 2DRMS the theory predicts over the run. Nothing is judged
+against the fleet's final error: an aided fleet's final error says nothing of its worst epoch.
 Diverged ships that are finite stay in the statistics (their errors are real results of the run).
 
 Memory: the error channels are streamed in read blocks of epochs (every ship; a multiple of the
@@ -79,7 +81,7 @@ COMPUTE_BUFFERS = (
 )
 MIN_BLOCK = 2  # epochs; see epoch_blocks
 
-DIVERGED_HORIZ_FACTOR = 1000.0
+DIVERGED_THEORY_FACTOR = 100.0  # x the theory's largest 2DRMS: a 200-sigma ship
 
 RAD_PER_S_TO_DEG_PER_H = 180.0 / np.pi * 3600.0
 # per-ship sensor constant columns: (store field, column suffix, factor from the stored SI value)
@@ -145,8 +147,7 @@ class FleetStats:
         return int(self.finite.sum())
 
 
-# -- blocks of epochs
-# ------------------------------------------------------------------------------------------
+# -- blocks of epochs ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Blocks:
     """Epoch blocks: `read` from Zarr into (ships, read block) buffers, each reduced in compute
@@ -211,8 +212,7 @@ def plan_blocks(run, budget: int, workers: int) -> Blocks:
     return Blocks(epoch_blocks(epochs, read), compute)
 
 
-# -- reading
-# ---------------------------------------------------------------------------------------------------
+# -- reading ---------------------------------------------------------------------------------------
 class Workspace:
     """Reusable float64 buffers of one worker thread: a fresh array per block costs more in page
     faults than the arithmetic done on it."""
@@ -281,8 +281,7 @@ def group_columns(
         yield ch, x
 
 
-# -- statistics
-# ------------------------------------------------------------------------------------------------
+# -- statistics ------------------------------------------------------------------------------------
 def epoch_statistics(x: np.ndarray, work: Workspace | None = None) -> dict[str, np.ndarray]:
     """EPOCH_STATS over the ships (rows) of a finite (ships, epochs) array.
 
@@ -458,18 +457,33 @@ def fleet_statistics(
 
 
 def diverged_ships(channels: dict[str, ChannelStats], finite: np.ndarray) -> np.ndarray:
+    """Ships past a physical limit at any epoch (`finite` is kept for the callers' signature: a
+    non-finite ship is judged by its finite epochs, an inf passing every limit)."""
     horiz = channels["horiz"]
-    final = horiz.final[finite]
-    median_final = float(np.median(final)) if final.size else np.nan
     with np.errstate(invalid="ignore"):
         diverged = (horiz.maxabs > DIVERGED_HORIZ_M) | (
             channels["pos_d"].maxabs > DIVERGED_VERTICAL_M
         )
-        if median_final > 0:
-            diverged |= horiz.maxabs > DIVERGED_HORIZ_FACTOR * median_final
         for ch in ATTITUDE_CHANNELS:
             diverged |= channels[ch].maxabs > DIVERGED_ATTITUDE_RAD
     return diverged
+
+
+def theory_diverged(horiz_maxabs: np.ndarray, theory_2drms: np.ndarray) -> np.ndarray:
+    """Ships whose horizontal error passes DIVERGED_THEORY_FACTOR x the largest 2DRMS the linear
+    theory predicts over the run (none where the theory predicts no error)."""
+    limit = DIVERGED_THEORY_FACTOR * float(np.max(theory_2drms, initial=0.0))
+    if not limit > 0:
+        return np.zeros(horiz_maxabs.shape, bool)
+    with np.errstate(invalid="ignore"):
+        return horiz_maxabs > limit
+
+
+DIVERGED_WORDS = (
+    f"at any epoch horiz > {DIVERGED_HORIZ_M:g} m, |pos_d| > {DIVERGED_VERTICAL_M:g} m or "
+    f"|attitude error| > {DIVERGED_ATTITUDE_RAD:g} rad, or (free inertial) horiz > "
+    f"{DIVERGED_THEORY_FACTOR:g} x the linear theory's largest 2DRMS"
+)
 
 
 def sensor_columns(run, ships: int) -> dict[str, np.ndarray]:
@@ -487,8 +501,7 @@ def sensor_columns(run, ships: int) -> dict[str, np.ndarray]:
     return columns
 
 
-# -- confidence intervals of percentiles
-# -----------------------------------------------------------------------
+# -- confidence intervals of percentiles -----------------------------------------------------------
 def order_statistic_ranks(
     n: int, q: float, level: float = CI_LEVEL
 ) -> tuple[int | None, int | None]:
@@ -537,8 +550,7 @@ def min_ships_for_p95_upper_limit(level: float = CI_LEVEL) -> int:
     return int(np.ceil(np.log(0.5 * (1.0 - level)) / np.log(0.95)))
 
 
-# -- position-error rate
-# ---------------------------------------------------------------------------------------
+# -- position-error rate ---------------------------------------------------------------------------
 SCHULER_PERIOD_S = 2.0 * np.pi / SCHULER_RATE  # 84.4 min
 NMI = 1852.0
 
@@ -588,3 +600,18 @@ def cep_rate_nmi_per_h(t: np.ndarray, cep: np.ndarray) -> float:
     """CEP growth rate over whole Schuler periods in nmi/h; NaN for a run shorter than one (see
     PositionRate)."""
     return position_rate(t, cep).rate_nmi_per_h
+
+
+def percentile_ci(values: np.ndarray, q: float) -> tuple[float, float, float]:
+    """(percentile, lower, upper) of the values with the order-statistic CI (NaN where n is too
+    small)."""
+    v = np.sort(values)
+    n = v.size
+    if n == 0:
+        return (np.nan,) * 3
+    lo, hi = order_statistic_ranks(n, q)
+    return (
+        float(np.percentile(v, 100 * q, method="linear")),
+        float(v[lo - 1]) if lo else np.nan,
+        float(v[hi - 1]) if hi else np.nan,
+    )
