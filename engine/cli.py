@@ -60,6 +60,15 @@ def _sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
+def _duration(text: str):
+    """`run --duration`: a plain number is seconds; anything else is kept as written and read as a
+    time quantity ("10 min") where the scenario's other overrides are validated."""
+    try:
+        return float(text)
+    except ValueError:
+        return text.strip()
+
+
 def _positive_seconds(text: str) -> float:
     try:
         value = float(text)
@@ -79,7 +88,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--ships", type=int)
     r.add_argument("--seed", type=int)
     r.add_argument(
-        "--duration", type=float, help="seconds (a multiple of the scenario's output interval)"
+        "--duration",
+        type=_duration,
+        help='seconds, or a time with its unit as in the scenario files ("10 min"); a multiple of '
+        "the scenario's output interval",
     )
     r.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:K (default auto)")
     r.add_argument("--out", help="run directory, new or empty (default runs/<scenario name>)")

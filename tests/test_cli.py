@@ -106,6 +106,8 @@ OVERRIDE_CASES = {
     "duration-not-multiple": (["--duration", "1.0001"], "--duration", "multiple"),
     "duration-zero": (["--duration", "0"], "--duration", "> 0"),
     "duration-nan": (["--duration", "nan"], "--duration", "finite"),
+    "duration-unit": (["--duration", "1 parsec"], "--duration", "unknown time unit"),
+    "duration-not-a-time": (["--duration", "3 m"], "--duration", None),
     "seed-negative": (["--seed", "-1"], "--seed", None),
 }
 
@@ -153,6 +155,18 @@ def test_bad_run_override(case, tmp_path, capsys):
     assert main(["run", str(SEED), *args, "--out", str(out_dir), "--quiet"]) == 2
     assert_one_error_line(capsys, str(SEED), key, word=word)
     assert not out_dir.exists()
+
+
+def test_run_duration_with_a_unit_is_the_same_run(tmp_path, capsys):
+    """`--duration "2 s"`, as the scenario files write times, runs what `--duration 2` runs."""
+    runs = []
+    for i, text in enumerate(("2 s", "2", "2000 ms")):
+        out = tmp_path / f"r{i}"
+        argv = ["run", "moored", "--ships", "1", "--duration", text, "--out", str(out)]
+        assert main([*argv, "--device", "cpu", "--quiet"]) == 0, text
+        runs.append(load_run(out))
+    assert [r.meta["scenario"]["duration"] for r in runs] == [2.0, 2.0, 2.0]
+    assert np.array_equal(runs[0].error["pos_n"], runs[1].error["pos_n"])
 
 
 @pytest.mark.parametrize(

@@ -114,10 +114,39 @@ def nees_page(fig, run, stats=None) -> bool:
     ax.set_xlabel(tlabel)
     ax.set_yscale("log")
     ax.legend(fontsize=7)
-    note = drift_mismatch(scenario_of(run))
+    note = " ".join(
+        n for n in (drift_mismatch(scenario_of(run)), unmodelled(scenario_of(run))) if n
+    )
     if note:
         paragraph(fig, 0.05, 0.39, note, width=125, fontsize=8, color="tab:red")
     return True
+
+
+def unmodelled(sc) -> str:
+    """Words where the world's IMU has terms the filter has no states for (misalignment,
+    g-sensitivity, scale-factor asymmetry; the same test as `fleetins check`'s warning): gravity,
+    turns and sway make them errors the filter does not expect, so a NEES above the band is that
+    mismatch ("" where there are none)."""
+    if sc.filter is None:
+        return ""
+    terms = [
+        f"{name} {term.replace('_', ' ')}"
+        for name, triad in (("gyro", sc.gyro), ("accel", sc.accel))
+        if triad is not None
+        for term in ("misalignment", "g_sensitivity", "scale_factor_asymmetry")
+        if (name == "gyro" or term != "g_sensitivity")
+        and (
+            np.any(np.asarray(getattr(triad, term)) != 0)
+            or np.any(np.asarray(getattr(triad, term + "_sigma")) != 0)
+        )
+    ]
+    if not terms:
+        return ""
+    return (
+        f"The IMU has {', '.join(terms)}, which the filter has no states for: where gravity, "
+        "turns and sway excite them its errors exceed its sigma, and a NEES above the band is "
+        "that mismatch, not a fault of the run."
+    )
 
 
 def drift_mismatch(sc) -> str:
