@@ -326,6 +326,7 @@ PAGE_TEXT = [
         "covers p95 at all 121 epochs",
     ],
     ["Final errors at t = 3600 s", "one mark per ship, n = 37"],
+    ["Final horizontal position errors at t = 3600 s, north against east", "fleet R95 (p95)"],
     ["Worst ships", "gyro bias x"],
     ["Theory page hook"],
     ["Scenario listing (1/2)", 'name = "report-test"'],
