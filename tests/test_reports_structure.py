@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import fleetins.reports
+from fleetins.engine.store import DIGEST_KEY, signed
 from fleetins.reports.generate import main
 from fleetins.reports.stored import StoredScenarioError, from_meta
 from test_reports import schuler_fleet, write_run
@@ -146,7 +147,9 @@ def test_a_report_of_a_run_json_without_a_field_is_one_line_and_exit_2(tmp_path,
     meta["scenario"].update(
         latitude=0.5, longitude=1.0, course=0.0, velocity_model="course", segments=[]
     )  # some motion keys, but no speed
-    meta_path.write_text(json.dumps(meta))
+    # signed again, as the engine would have written it: a run.json whose own checksum fails is
+    # damage that the store refuses before the report reads a field of it
+    meta_path.write_text(json.dumps(signed({k: v for k, v in meta.items() if k != DIGEST_KEY})))
     assert main([str(run_dir), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: {meta_path}: scenario.speed: missing from the stored scenario"], err
