@@ -130,15 +130,7 @@ def kernel_rate(sc, device, ships, steps, repeats=2, shared=False):
                 lambda r: wp.launch(
                     fleet.kernel,
                     dim=ships,
-                    inputs=[
-                        fleet.imu,
-                        fleet.config,
-                        fleet.state,
-                        r * steps,
-                        steps,
-                        truth,
-                        fleet.output,
-                    ],
+                    inputs=fleet.launch_inputs(r * steps, steps, truth),
                 ),
                 ships,
                 steps,

@@ -7,10 +7,11 @@ The fused per-ship kernel (`fleet_advance`) holds the truth and the INS of a shi
 255 registers with spills. The variant here splits every time block of B updates into two launches:
 `truth_block` (one thread per ship: the product's true_update for the fleet's kind of motion,
 writing each update's true increments, h and v_D, and the epoch truth, to device memory, ship the
-fastest index) and `nav_block` (the shared-truth kernel's body reading its ship's own truth). Both
-come from the product's @wp.funcs, so the work is the same; only registers and memory traffic
-differ. Prints one JSON line per block size: the rates of each half and of the pair, the fused
-kernel's rate from the same initial state, and the largest difference between their epoch buffers.
+fastest index) and the product's advance kernel with its "precomputed" truth stage
+(kernels/fleet.py `Variant`), which reads its ship's own truth there. Both come from the product's
+code, so the work is the same; only registers and memory traffic differ. Prints one JSON line per
+block size: the rates of each half and of the pair, the fused kernel's rate from the same initial
+state, and the largest difference between their epoch buffers. `--device cpu` runs it on the CPU.
 """
 
 import argparse
@@ -25,22 +26,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from gpu_check import ROOT, median_rate, started_fleet  # noqa: E402
 from fleetins.engine.scenario import load_scenario  # noqa: E402
-from fleetins.kernels.error import write_epoch  # noqa: E402
-from fleetins.kernels.fleet import (
-    FleetOutput,
-    FleetState,
-    RunConfig,
-    hold_vertical,
-    measure,
-    recording_slot,  # noqa: E402
+from fleetins.kernels.fleet import (  # noqa: E402
+    PRECOMPUTED,
+    SHARED_EPOCH as EPOCH,
+    SHARED_STEP as STEP,
+    ShipTruth,
+    Variant,
+    advance_kernel_of,
     true_update_for,
 )
-from fleetins.kernels.imu import ImuModel, Increments, ship_constants  # noqa: E402
-from fleetins.kernels.strapdown import two_sample_update  # noqa: E402
 from fleetins.kernels.trajectory import Motion, TruthState  # noqa: E402
-
-STEP = 14  # dtheta1, dtheta2, dv1, dv2, h, v_D
-EPOCH = 11  # lat, lon, h, sin_lat, cos_lat, vel, rpy
 
 
 def truth_block_kernel(kind):
@@ -86,54 +81,6 @@ def truth_block_kernel(kind):
     return wp.kernel(truth_block, module="unique", enable_backward=False)
 
 
-@wp.func
-def own_truth_at_epoch(epochs: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.int32):
-    st = TruthState()
-    st.lat = epochs[e, 0, i]
-    st.lon = epochs[e, 1, i]
-    st.h = epochs[e, 2, i]
-    st.node.sin_lat = epochs[e, 3, i]
-    st.node.cos_lat = epochs[e, 4, i]
-    st.node.vel = wp.vec3d(epochs[e, 5, i], epochs[e, 6, i], epochs[e, 7, i])
-    st.node.rpy = wp.vec3d(epochs[e, 8, i], epochs[e, 9, i], epochs[e, 10, i])
-    return st
-
-
-@wp.kernel(module="unique")
-def nav_block(
-    imu: ImuModel,
-    cfg: RunConfig,
-    state: FleetState,
-    step0: wp.int64,
-    n_steps: wp.int32,
-    j0: wp.int32,
-    steps: wp.array3d(dtype=wp.float64),
-    epochs: wp.array3d(dtype=wp.float64),
-    out: FleetOutput,
-):
-    i = wp.tid()
-    nav = state.nav[i]
-    hs = cfg.dt * wp.float64(0.5)
-    ship_global = cfg.ship0 + wp.int64(i)
-    consts = ship_constants(imu, i, hs)
-    slot = recording_slot(cfg, out.record_slot, i)
-    for j in range(n_steps):
-        step = step0 + wp.int64(j)
-        inc = Increments()
-        inc.dtheta1 = wp.vec3d(steps[j, 0, i], steps[j, 1, i], steps[j, 2, i])
-        inc.dtheta2 = wp.vec3d(steps[j, 3, i], steps[j, 4, i], steps[j, 5, i])
-        inc.dv1 = wp.vec3d(steps[j, 6, i], steps[j, 7, i], steps[j, 8, i])
-        inc.dv2 = wp.vec3d(steps[j, 9, i], steps[j, 10, i], steps[j, 11, i])
-        meas = measure(imu, consts, cfg, ship_global, step, inc, slot, out.record, j)
-        nav = hold_vertical(
-            two_sample_update(nav, meas, cfg.dt), cfg.vertical, steps[j, 12, i], steps[j, 13, i]
-        )
-        if (j0 + j + 1) % cfg.output_every == 0:
-            e = (j0 + j + 1) / cfg.output_every - 1
-            write_epoch(out.epochs, e, i, own_truth_at_epoch(epochs, e, i), nav)
-    state.nav[i] = nav
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ships", type=int, default=131072)
@@ -145,6 +92,7 @@ def main():
     ships, steps, device = a.ships, a.steps, a.device
     fleet = started_fleet(sc, device, ships, steps, False)
     truth_block = truth_block_kernel(fleet.motion_kind)
+    nav_block = advance_kernel_of(Variant(truth=PRECOMPUTED))
     saved = fleet.checkpoint()
     hs = 0.5 * sc.dt
     fused_rate = median_rate(
@@ -178,21 +126,24 @@ def main():
                         ],
                     )
                 if which in ("nav", "both"):
+                    own = ShipTruth()
+                    own.steps, own.epochs = step_buf, epoch_buf
+                    own.epoch0 = j0 // sc.output_every
+                    own.to_epoch = sc.output_every - j0 % sc.output_every
                     wp.launch(
                         nav_block,
                         dim=ships,
                         block_dim=128,
                         device=device,
                         inputs=[
+                            own,
                             fleet.imu,
                             fleet.config,
                             fleet.state,
                             j0,
                             n,
-                            j0,
-                            step_buf,
-                            epoch_buf,
                             fleet.output,
+                            fleet.correction,
                         ],
                     )
 

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from gpu_check import ROOT, median_rate, started_fleet  # noqa: E402
 from fleetins.engine.devices import warp  # noqa: E402
-from fleetins.engine.parameters import build_imu  # noqa: E402
+from fleetins.engine.build.imu import build_imu  # noqa: E402
 from fleetins.engine.scenario import load_scenario  # noqa: E402
 
 
@@ -49,11 +49,8 @@ def main():
 
     def launch(kernel, shared, block, imu=None):
         f = fleets[shared]
-        inputs = (
-            [imu or f.imu, f.config, f.state, 0, steps, truth, f.output]
-            if shared
-            else [f.motion, imu or f.imu, f.config, f.state, 0, steps, f.output]
-        )
+        inputs = f.launch_inputs(0, steps, truth if shared else None)
+        inputs[1] = imu or f.imu
         wp.launch(kernel, dim=ships, block_dim=block, inputs=inputs, device=device)
 
     # cost split of the default shared kernel: without white noise (no Philox, no Box-Muller)

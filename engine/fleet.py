@@ -16,19 +16,18 @@ import numpy as np
 
 from .devices import load_kernel, warp
 from .errors import RunError
-from .parameters import (
-    build_config,
-    build_imu,
-    build_motion,
+from .build.config import build_config
+from .build.imu import build_imu
+from .build.motion import build_motion, motion_kind
+from .physics.channels import N_OUTPUT_CHANNELS, aided_channels
+from .physics.choices import Algorithm
+from .physics.draws import (
     draw_dispersion,
     draw_initial_errors,
     draw_sensors,
     drawn_in_blocks,
-    motion_kind,
     ship_ids,
 )
-from .physics.channels import N_OUTPUT_CHANNELS, aided_channels
-from .physics.choices import Algorithm
 from .physics.sensor_model import uses_full_model
 from .scenario import Scenario
 
@@ -116,22 +115,31 @@ class SharedTruthSource:
 
 
 def advance_kernel_for(sc: Scenario, truth: str):
-    """The advance kernel of a scenario, the one place it is chosen: aided, damped or free-inertial,
-    built for the scenario's strapdown algorithm, sensor model and, with per-ship truth, its kind of
-    motion."""
-    from fleetins.kernels.fleet import advance_kernel
+    """The advance kernel of a scenario, the one place its variant is chosen (kernels/fleet.py
+    `Variant`): the estimator, damping or no correction, the scenario's strapdown algorithm and
+    sensor model and, with per-ship truth, its kind of motion."""
+    from fleetins.kernels.fleet import (
+        DAMPING,
+        DEFAULT,
+        ESTIMATOR,
+        FULL,
+        NONE,
+        PER_SHIP,
+        SHARED,
+        Variant,
+        advance_kernel_of,
+    )
 
-    full = uses_full_model(sc.gyro, sc.accel)
-    algorithm = Algorithm.from_label(sc.algorithm)
-    if sc.aided:
-        from fleetins.kernels.fleet import aided_kernel
-
-        return aided_kernel(full, algorithm, motion_kind(sc))
-    if sc.damping is not None:
-        from fleetins.kernels.damping import damped_kernel
-
-        return damped_kernel(full, algorithm, motion_kind(sc))
-    return advance_kernel(truth == "shared", full=full, algorithm=algorithm, motion=motion_kind(sc))
+    correct = ESTIMATOR if sc.aided else DAMPING if sc.damping is not None else NONE
+    return advance_kernel_of(
+        Variant(
+            truth=SHARED if truth == "shared" and correct == NONE else PER_SHIP,
+            sense=FULL if uses_full_model(sc.gyro, sc.accel) else DEFAULT,
+            correct=correct,
+            algorithm=Algorithm.from_label(sc.algorithm),
+            motion=motion_kind(sc),
+        )
+    )
 
 
 class Fleet:
@@ -149,7 +157,7 @@ class Fleet:
         record_ships=(),
     ):
         wp = warp()
-        from fleetins.kernels.fleet import FleetOutput, FleetState
+        from fleetins.kernels.fleet import FleetOutput, FleetState, NoCorrection
         from fleetins.kernels.imu import SensorState
         from fleetins.kernels.strapdown import NavState
         from fleetins.kernels.trajectory import TruthState
@@ -194,26 +202,39 @@ class Fleet:
                 len(aided_channels(sc.filter.scale_factor_states)) if sc.aided else 0
             )
             self.output.epochs = wp.empty((channels, self.chunk_epochs, n), dtype=wp.float64)
-            self.filter_model = self.filter = None
+            # the correction stage's arguments (kernels/fleet.py EstimatorArgs, DampingArgs)
+            self.filter = None
+            self.correction = NoCorrection()
             if sc.aided:
-                from fleetins.kernels.filter import N_ENTRIES, FilterArrays, FilterState
+                from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
+                from fleetins.kernels.fleet import EstimatorArgs
 
-                from .parameters import build_filter
+                from .build.aiding import build_aiding
+                from .build.navigation import build_alignment, build_estimator
 
-                self.filter_model = build_filter(sc, device, ids)
                 self.filter = FilterArrays()
                 self.filter.state = wp.zeros(n, dtype=FilterState)
                 self.filter.cov = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
                 self.filter.work_a = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
                 self.filter.work_b = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
-            self.damping_model = self.damping_refs = self.damping_state = None
+                self.correction = EstimatorArgs()
+                self.correction.model = build_estimator(sc)
+                self.correction.aiding = build_aiding(sc, device, ids)
+                self.correction.alignment = build_alignment(sc)
+                self.correction.arrays = self.filter
+            self.damping_state = None
             if sc.damping is not None:
-                from fleetins.kernels.damping import DampingState
+                from fleetins.kernels.damping import DampingArgs, DampingState
 
-                from .parameters import build_damping
+                from .build.aiding import build_body_velocity, build_depth
+                from .build.navigation import build_damping
 
-                self.damping_refs, self.damping_model = build_damping(sc, device)
                 self.damping_state = wp.zeros(n, dtype=DampingState)
+                self.correction = DampingArgs()
+                self.correction.body_velocity = build_body_velocity(sc)
+                self.correction.depth = build_depth(sc)
+                self.correction.model = build_damping(sc, device)
+                self.correction.state = self.damping_state
             self.output.record_slot = wp.array(slots, dtype=wp.int32)
             samples = 2 * self.chunk_epochs * every if self.record_ships else 1
             self.output.record = wp.empty(
@@ -273,39 +294,39 @@ class Fleet:
                 filter_init,
                 dim=self.ships,
                 device=self.device,
-                inputs=[
-                    self.imu,
-                    self.config,
-                    self.filter_model,
-                    self.state,
-                    self.filter,
-                    self.output,
-                ],
+                inputs=[self.imu, self.config, self.correction, self.state, self.output],
             )
 
     def advance(self, step0: int, n_steps: int) -> None:
         """Updates [step0, step0 + n_steps): epoch e of the launch lands in row e of the epoch
         buffer, the recorded ships' sub-samples in `output.record` from row 0."""
         wp = warp()
-        if self.shared is not None:
-            inputs = [
-                self.imu,
-                self.config,
-                self.state,
-                step0,
-                n_steps,
-                self.shared.fill(step0, n_steps),
-                self.output,
-            ]
-        else:
-            inputs = [self.motion, self.imu, self.config, self.state, step0, n_steps, self.output]
-        if self.filter is not None:
-            inputs += [self.filter_model, self.filter]
-        if self.damping_state is not None:
-            inputs += [self.damping_refs, self.damping_model, self.damping_state]
         wp.launch(
-            self.kernel, dim=self.ships, device=self.device, inputs=inputs, block_dim=self.block_dim
+            self.kernel,
+            dim=self.ships,
+            device=self.device,
+            inputs=self.launch_inputs(step0, n_steps),
+            block_dim=self.block_dim,
         )
+
+    def launch_inputs(self, step0: int, n_steps: int, truth=None) -> list:
+        """The advance kernel's arguments for updates [step0, step0 + n_steps) (kernels/fleet.py
+        `_advance`): in shared-truth mode the truth chunk `truth`, or the shard's own filled for
+        them."""
+        if self.shared is not None:
+            src = self.shared.fill(step0, n_steps) if truth is None else truth
+        else:
+            src = self.motion
+        return [
+            src,
+            self.imu,
+            self.config,
+            self.state,
+            step0,
+            n_steps,
+            self.output,
+            self.correction,
+        ]
 
     def copy_epochs(
         self, dest, col0: int, n_epochs: int, ship_offset: int = 0, width: int | None = None

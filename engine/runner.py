@@ -34,7 +34,7 @@ from .physics.channels import (
     OUTPUT_CHANNELS,
     row,
 )
-from .parameters import sensor_term_fields
+from .physics.draws import sensor_term_fields
 from .progress import BackgroundWriter, Progress
 from .staging import ChunkStager, wrap_longitude
 from .scenario import POLE_LIMIT_DEG, Scenario, parse_scenario

@@ -1,7 +1,7 @@
 """Classical marine damping of a ship's INS ([damping]): a velocity-damped Schuler loop with the EM
 log (or DVL) velocity as reference, and a damped vertical channel with the depth sensor as height
 reference, instead of a Kalman filter. The reference readings are those of the aided kernels
-(kernels/filter.py measured_body_velocity, measured_depth: the same noise, scale factor,
+(kernels/aiding.py measured_body_velocity, measured_depth: the same noise, scale factor,
 misalignment and lever arm, from the same counter-RNG streams), so a damped and a filtered run of
 one scenario see the same sensors.
 
@@ -11,7 +11,7 @@ equations: Qin Yongyuan, Inertial Navigation (Science Press, Beijing, 2006), the
 damping of the Schuler loop (external horizontal damping); Kayton & Fried, Avionics Navigation
 Systems, 2nd ed. (Wiley, 1997), the chapter on inertial navigation, the Doppler-damped Schuler
 loop). The sources give the structure; the gains and closed forms below are derived here from the
-linear SINS error model (engine/physics/linear_error.py, the F of kernels/filter.py): with
+linear SINS error model (engine/physics/linear_error.py, the F of kernels/estimator.py): with
 C_b^n(nav) = (I
 - [phi x]) C_b^n, level specific force f = (0, 0, -g) and dv the velocity error, the north channel
   is
@@ -63,46 +63,22 @@ w_v^2 + 3 / tau^2, k3 = 1 / tau^3; a second-order loop (damping.vertical_order =
 places a double root: k1 = 2 / tau, k2 = w_v^2 + 1 / tau^2. Static gain under a constant
 up-acceleration error nabla_U: third order dh -> 0 (a -> nabla_U); second order dh -> nabla_U tau^2,
 dv_U -> 2 nabla_U tau. w_v^2 is the normal-gravity gradient at the navigated point
-(kernels/filter.py earth_derivatives), so the closed loop is the stated polynomial."""
-
-import functools
+(kernels/estimator.py earth_derivatives), so the closed loop is the stated polynomial."""
 
 import warp as wp
 
-from fleetins.engine.physics.choices import Algorithm
-
+from .aiding import BodyVelocitySource, DepthSource, earth_rate_body, sensor_body_velocity
 from .attitude import dcm_from_quat, quat_from_rotvec, quat_mul, quat_normalize
 from .earth import earth_point
-from .error import write_epoch
-from .filter import (
-    FilterModel,
-    aiding_due,
-    earth_derivatives,
-    earth_rate_body,
-    measured_body_velocity,
-    measured_depth,
-    sensor_body_velocity,
-)
-from .fleet import (
-    FleetOutput,
-    FleetState,
-    RunConfig,
-    hold_vertical,
-    measure,
-    measure_full,
-    recording_slot,
-    true_update_for,
-)
-from .imu import ImuModel, ship_constants, term_constants
-from .strapdown import UPDATES, NavState, without_residues
-from .trajectory import GENERIC, Motion, MotionKind
+from .estimator import earth_derivatives
+from .strapdown import NavState, without_residues
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.struct
 class DampingModel:
-    """The loops and their gains (engine/parameters.py build_damping)."""
+    """The loops and their gains (engine/build/navigation.py build_damping)."""
 
     horizontal: wp.int32  # 1: Schuler damping with the log / DVL velocity
     damping_ratio: wp.float64  # zeta
@@ -125,6 +101,17 @@ class DampingState:
     accel_up: wp.float64  # third-order vertical loop: estimated up-acceleration error a (m/s^2)
 
 
+@wp.struct
+class DampingArgs:
+    """The damping stage's arguments (kernels/fleet.py): the reference sources, the loops and each
+    ship's loop state."""
+
+    body_velocity: BodyVelocitySource
+    depth: DepthSource
+    model: DampingModel
+    state: wp.array(dtype=DampingState)
+
+
 @wp.func
 def horizontal_on(dm: DampingModel, k: wp.int64):
     """False inside a damping.horizontal_off window."""
@@ -137,7 +124,7 @@ def horizontal_on(dm: DampingModel, k: wp.int64):
 
 @wp.func
 def reference_velocity_difference(
-    refs: FilterModel, nav: NavState, reading: wp.vec3d, w_ib_nav: wp.vec3d
+    bv: BodyVelocitySource, nav: NavState, reading: wp.vec3d, w_ib_nav: wp.vec3d
 ):
     """D = v_ins - v_ref, north and east (down 0): the INS's velocity of the sensor point (C_n^b v +
     w_eb^b x l) minus the reference in body axes, rotated to NED. A log (one axis) has reference
@@ -145,10 +132,10 @@ def reference_velocity_difference(
     C = dcm_from_quat(nav.q)
     C_nb = wp.transpose(C)
     predicted = sensor_body_velocity(
-        C_nb, nav.v, w_ib_nav - earth_rate_body(C_nb, nav.lat), refs.bv_lever
+        C_nb, nav.v, w_ib_nav - earth_rate_body(C_nb, nav.lat), bv.lever_arm
     )
     diff_b = predicted - reading
-    if refs.bv_axes == 1:
+    if bv.axes == 1:
         diff_b = wp.vec3d(predicted[0] - reading[0], predicted[1], wp.float64(0.0))
     diff_n = C * diff_b
     return wp.vec3d(diff_n[0], diff_n[1], wp.float64(0.0))
@@ -189,108 +176,3 @@ def height_damping(
     out.h = nav.h - dm.k1 * e * T
     out.v = wp.vec3d(nav.v[0], nav.v[1], nav.v[2] + (k2 * e + ds_out.accel_up) * T)  # v_D = -v_U
     return without_residues(out), ds_out
-
-
-def _fleet_advance_damped(
-    full: bool = False,
-    algorithm: Algorithm = Algorithm.TWO_SAMPLE,
-    motion_kind: MotionKind = GENERIC,
-):
-    update = UPDATES[algorithm]
-    true_update = true_update_for(motion_kind)
-
-    def fleet_advance_damped(
-        motion: Motion,
-        imu: ImuModel,
-        cfg: RunConfig,
-        state: FleetState,
-        step0: wp.int64,
-        n_steps: wp.int32,
-        out: FleetOutput,
-        refs: FilterModel,
-        dm: DampingModel,
-        damping_state: wp.array(dtype=DampingState),
-    ):
-        i = wp.tid()
-        st = state.truth[i]
-        nav = state.nav[i]
-        ds = damping_state[i]
-        hs = cfg.dt * wp.float64(0.5)
-        ship_global = cfg.ship0 + wp.int64(i)
-        consts = ship_constants(imu, i, hs)
-        slot = recording_slot(cfg, out.record_slot, i)
-        t_bv = wp.float64(refs.bv_every) * cfg.dt
-        t_depth = wp.float64(refs.depth_every) * cfg.dt
-        if wp.static(full):
-            sensor = state.sensor[i]
-            kg = term_constants(imu.gyro_terms, i)
-            ka = term_constants(imu.accel_terms, i)
-        for j in range(n_steps):
-            step = step0 + wp.int64(j)
-            st, true_inc = wp.static(true_update)(motion, i, st, step, hs)
-            if wp.static(full):
-                meas, sensor = measure_full(
-                    imu,
-                    consts,
-                    kg,
-                    ka,
-                    sensor,
-                    cfg,
-                    ship_global,
-                    step,
-                    true_inc,
-                    slot,
-                    out.record,
-                    j,
-                )
-            else:
-                meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
-            nav = hold_vertical(
-                wp.static(update)(nav, meas, cfg.dt), cfg.vertical, st.h, st.node.vel[2]
-            )
-            k = step + wp.int64(1)
-            # the off windows are looked up only at a reading (`and` short-circuits in Warp)
-            if aiding_due(refs.bv_every, refs.bv_first, refs.bv_last, k) and horizontal_on(dm, k):
-                # body rate at the end of the update from its two half-increments (a linear rate)
-                w_ib = (wp.float64(3.0) * meas.dtheta2 - meas.dtheta1) / cfg.dt
-                reading = measured_body_velocity(refs, imu.key, ship_global, k, st)
-                nav = schuler_damping(
-                    nav, dm, reference_velocity_difference(refs, nav, reading, w_ib), t_bv
-                )
-                nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-            if dm.vertical != 0 and aiding_due(
-                refs.depth_every, refs.depth_first, refs.depth_last, k
-            ):
-                h_ref = -measured_depth(refs, imu.key, ship_global, k, st.h)
-                nav, ds = height_damping(nav, ds, dm, h_ref, t_depth)
-            if (j + 1) % cfg.output_every == 0:
-                write_epoch(out.epochs, (j + 1) / cfg.output_every - 1, i, st, nav)
-        state.truth[i] = st
-        state.nav[i] = nav
-        damping_state[i] = ds
-        if wp.static(full):
-            state.sensor[i] = sensor
-
-    return fleet_advance_damped
-
-
-@functools.cache
-def damped_kernel(
-    full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE, motion: MotionKind = GENERIC
-):
-    """The damped advance kernel of one strapdown algorithm (per-ship truth; `full`: the full sensor
-    model; `motion`: the truth compiled for that MotionKind), in a module of its own (the
-    free-inertial and aided kernels' modules are never rebuilt)."""
-    algorithm = Algorithm(algorithm)
-    name = (
-        "fleet_advance_damped"
-        + ("_full" if full else "")
-        + (f"_{algorithm.name.lower()}" if algorithm != Algorithm.TWO_SAMPLE else "")
-        + (f"_{motion.tag}" if motion.tag else "")
-    )
-    return wp.kernel(
-        _fleet_advance_damped(full, algorithm, motion),
-        name=name,
-        module="unique",
-        enable_backward=False,
-    )

@@ -7,27 +7,51 @@ Kernel parameters are grouped as model (Motion, ImuModel, RunConfig), data in/ou
 is carried between launches) and data out (FleetOutput: the epoch buffer and recorded increments).
 
 `fleet_init` sets every ship at t = 0 (truth and an exactly initialised INS) and writes epoch 0;
-`fleet_advance` runs `n_steps` updates from `step0`, carrying the state across launches bit-exactly,
-so any time-chunking gives identical results. The `_full` kernels run the full sensor model
-(kernels/imu.py `sense_full`: Gauss-Markov and random-walk biases, misalignment, g-sensitivity,
-scale-factor asymmetry, quantization) and carry its state in `FleetState.sensor` (set by
-`sensor_init`); a scenario without those terms runs the default kernels, whose code is the same as
-before the full model existed. `truth_init` starts the truth alone (shared truth, truth profile);
-`mechanize_replay` runs the same strapdown on user increments. The per-ship advance kernels a run
-uses are compiled for its kind of motion (`advance_kernel(..., motion=...)`, `aided_kernel`;
-kernels/trajectory.py `MotionKind`): same bits as the generic kernels of this module, without their
-run-time switches. Variants of the advance kernels for benchmarks (register caps, constants reloaded
-every update) come from the same cached factory. A scenario with [initial_error] perturbs each
-ship's INS after `fleet_init` (`apply_initial_error`); one with a [filter] runs the aided kernels of
-`aided_kernel` instead (per-ship truth, the Kalman filter of kernels/filter.py, GNSS, log / DVL and
-depth fixes, alignment), each in a module of its own, started by `filter_init`."""
+the advance kernel runs `n_steps` updates from `step0`, carrying the state across launches
+bit-exactly, so any time-chunking gives identical results. The per-ship time loop is written once
+(`_advance`), composed of stages chosen at compile time by `Variant` (mujoco_warp forward.py's named
+stages, variants from one cached builder, `advance_kernel_of`, named by one rule, `kernel_name`):
 
+- truth: "per-ship" (each thread integrates its ship's truth, compiled for the scenario's kind of
+  motion, kernels/trajectory.py `MotionKind`), "shared" (every ship reads one truth chunk,
+  `truth_chunk`) or "precomputed" (each ship reads its own truth, integrated by another kernel:
+  benchmarks/gpu_split.py);
+- sense: "default" (scale factor, bias, white noise) or "full" (kernels/imu.py `sense_full`:
+  Gauss-Markov and random-walk biases, misalignment, g-sensitivity, scale-factor asymmetry,
+  quantization, its state carried in `FleetState.sensor`, set by `sensor_init`);
+- correct: "none" (free inertial), "estimator" (the per-ship Kalman filter of kernels/estimator.py
+  with the aiding sources of kernels/aiding.py and the alignment of kernels/alignment.py, started
+  by `filter_init`) or "damping" (the loops of kernels/damping.py).
+
+The advance kernel's parameters are (truth source, imu, cfg, state, step0, n_steps, out,
+correction): the truth source a Motion (per-ship), a SharedTruth or a ShipTruth, the correction's
+arguments a NoCorrection, EstimatorArgs or DampingArgs struct. The generic two-sample free-inertial
+kernels live in this module; every other variant compiles into a module of its own on first use, so
+the product module is never rebuilt. Benchmark variants (register caps, constants reloaded every
+update) come from the same builder. `truth_init` starts the truth alone (shared truth, truth
+profile); `mechanize_replay` runs the same strapdown on user increments. A scenario with
+[initial_error] perturbs each ship's INS after `fleet_init` (`apply_initial_error`)."""
+
+import dataclasses
 import functools
 
 import warp as wp
 
 from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 
+from .aiding import (
+    Aiding,
+    aiding_due,
+    body_velocity_fix,
+    depth_fix,
+    fix_due,
+    gnss_bias_advance,
+    gnss_fix,
+    heading_fix,
+    log_misalignment_truth,
+    log_scale_truth,
+)
+from .alignment import AlignmentModel, coarse_alignment, half_way, inertial_sums, moored_update
 from .attitude import (
     dcm_from_quat,
     euler_from_dcm,
@@ -36,26 +60,22 @@ from .attitude import (
     quat_mul,
     quat_normalize,
 )
+from .damping import (
+    DampingArgs,
+    height_damping,
+    horizontal_on,
+    reference_velocity_difference,
+    schuler_damping,
+)
+from .aiding import BodyVelocitySource, measured_body_velocity, measured_depth
 from .earth import earth_point
 from .error import write_epoch
-from .filter import (
+from .estimator import (
+    EstimatorModel,
     FilterArrays,
-    FilterModel,
     FilterState,
     ScaleFactors,
-    aiding_due,
-    body_velocity_fix,
-    coarse_alignment,
-    depth_fix,
-    fix_due,
-    gnss_bias_advance,
-    gnss_fix,
-    heading_fix,
-    inertial_sums,
     initial_covariance,
-    log_misalignment_truth,
-    log_scale_truth,
-    moored_update,
     propagate_covariance,
     reset_covariance,
     write_filter_epoch,
@@ -306,7 +326,7 @@ def perturbed_nav(nav: NavState, st: TruthState, att: wp.vec3d, vel: wp.vec3d, p
 
 @wp.kernel
 def apply_initial_error(state: FleetState, errors: wp.array2d(dtype=wp.float64), out: FleetOutput):
-    """After `fleet_init`: each ship's drawn initialisation error [ship, 9] (engine/parameters.py
+    """After `fleet_init`: each ship's drawn initialisation error [ship, 9] (engine/physics/draws.py
     draw_initial_errors) applied to its INS, and epoch 0 written again."""
     i = wp.tid()
     st = state.truth[i]
@@ -321,83 +341,27 @@ def apply_initial_error(state: FleetState, errors: wp.array2d(dtype=wp.float64),
     write_epoch(out.epochs, 0, i, st, nav)
 
 
-def _fleet_advance(
-    reload_constants: bool,
-    full: bool = False,
-    algorithm: Algorithm = Algorithm.TWO_SAMPLE,
-    motion_kind: MotionKind = GENERIC,
-):
-    update = UPDATES[algorithm]
-    true_update = true_update_for(motion_kind)
-
-    def fleet_advance(
-        motion: Motion,
-        imu: ImuModel,
-        cfg: RunConfig,
-        state: FleetState,
-        step0: wp.int64,
-        n_steps: wp.int32,
-        out: FleetOutput,
-    ):
-        i = wp.tid()
-        st = state.truth[i]
-        nav = state.nav[i]
-        hs = cfg.dt * wp.float64(0.5)
-        ship_global = cfg.ship0 + wp.int64(i)
-        consts = ship_constants(imu, i, hs)
-        slot = recording_slot(cfg, out.record_slot, i)
-        if wp.static(full):
-            sensor = state.sensor[i]
-            kg = term_constants(imu.gyro_terms, i)
-            ka = term_constants(imu.accel_terms, i)
-        to_epoch = cfg.output_every
-        epoch = wp.int32(0)
-        for j in range(n_steps):
-            if wp.static(reload_constants):
-                consts = ship_constants(imu, i, hs)
-            step = step0 + wp.int64(j)
-            st, true_inc = wp.static(true_update)(motion, i, st, step, hs)
-            if wp.static(full):
-                meas, sensor = measure_full(
-                    imu,
-                    consts,
-                    kg,
-                    ka,
-                    sensor,
-                    cfg,
-                    ship_global,
-                    step,
-                    true_inc,
-                    slot,
-                    out.record,
-                    j,
-                )
-            else:
-                meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
-            nav = hold_vertical(
-                wp.static(update)(nav, meas, cfg.dt), cfg.vertical, st.h, st.node.vel[2]
-            )
-            to_epoch -= 1
-            if to_epoch == 0:  # (j + 1) % output_every == 0, without an integer division per update
-                write_epoch(out.epochs, epoch, i, st, nav)
-                epoch += 1
-                to_epoch = cfg.output_every
-        state.truth[i] = st
-        state.nav[i] = nav
-        if wp.static(full):
-            state.sensor[i] = sensor
-
-    return fleet_advance
+# ------------------------------------------------------------------------------------------------
+# The estimator stage (kernels/estimator.py, aiding.py, alignment.py): per-ship truth, the IMU
+# increments corrected by the filter's bias estimates, covariance propagation every `prop_every`
+# updates, the aiding sources' fixes with closed-loop feedback. Scenarios without a [filter] never
+# run it.
 
 
-fleet_advance = wp.kernel(_fleet_advance(False), name="fleet_advance")
-fleet_advance_full = wp.kernel(_fleet_advance(False, True), name="fleet_advance_full")
+@wp.struct
+class EstimatorArgs:
+    """The estimator stage's arguments: the filter's model, its sources, the alignment and the
+    per-ship filter arrays."""
+
+    model: EstimatorModel
+    aiding: Aiding
+    alignment: AlignmentModel
+    arrays: FilterArrays
 
 
-# ------------------------------------------------------------------------------------------------------------
-# Aided kernels (kernels/filter.py): per-ship truth, the IMU increments corrected by the filter's
-# bias estimates, covariance propagation every `prop_every` updates, GNSS fixes with closed-loop
-# feedback. Scenarios without a [filter] never run them.
+@wp.struct
+class NoCorrection:
+    """The arguments of the free-inertial stage: none."""
 
 
 @wp.func
@@ -407,7 +371,7 @@ def scale_divisor(k: wp.vec3d):
 
 
 @wp.func
-def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64, model: FilterModel):
+def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64, est: EstimatorModel):
     """The increments less the bias estimates, divided first by 1 + the scale-factor estimates where
     those are filter states (the sensor model is (1 + k) (true + bias h + noise),
     kernels/imu.py)."""
@@ -418,11 +382,11 @@ def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64, model: Fil
     out.dtheta2 = meas.dtheta2 - g
     out.dv1 = meas.dv1 - a
     out.dv2 = meas.dv2 - a
-    if model.sf_gyro > 0:
+    if est.sf_gyro > 0:
         s = scale_divisor(fs.gyro_scale)
         out.dtheta1 = wp.cw_mul(meas.dtheta1, s) - g
         out.dtheta2 = wp.cw_mul(meas.dtheta2, s) - g
-    if model.sf_accel > 0:
+    if est.sf_accel > 0:
         s = scale_divisor(fs.accel_scale)
         out.dv1 = wp.cw_mul(meas.dv1, s) - a
         out.dv2 = wp.cw_mul(meas.dv2, s) - a
@@ -431,39 +395,37 @@ def bias_corrected(meas: Increments, fs: FilterState, hs: wp.float64, model: Fil
 
 @wp.func
 def true_scale_factors(
-    model: FilterModel, key: wp.vec2ui, ship_global: wp.int64, gyro: wp.vec3d, accel: wp.vec3d
+    bv: BodyVelocitySource, key: wp.vec2ui, ship_global: wp.int64, gyro: wp.vec3d, accel: wp.vec3d
 ):
     sf = ScaleFactors()
     sf.gyro = gyro
     sf.accel = accel
-    sf.log = log_scale_truth(model, key, ship_global)
-    sf.log_misalignment = log_misalignment_truth(model, key, ship_global)
+    sf.log = log_scale_truth(bv, key, ship_global)
+    sf.log_misalignment = log_misalignment_truth(bv, key, ship_global)
     return sf
-
-
-@wp.func
-def half_way(fs: FilterState):
-    out = fs
-    out.align_v1 = fs.align_v
-    return out
 
 
 @wp.kernel
 def filter_init(
     imu: ImuModel,
     cfg: RunConfig,
-    model: FilterModel,
+    corr: EstimatorArgs,
     state: FleetState,
-    farr: FilterArrays,
     out: FleetOutput,
 ):
     """After `fleet_init` (and the initial errors): P0 and zero estimates; epoch 0 of the filter's
     channels."""
     i = wp.tid()
+    model = corr.model
+    farr = corr.arrays
     nav = state.nav[i]
     initial_covariance(farr, i, model, nav.lat, nav.h)
     sf = true_scale_factors(
-        model, imu.key, cfg.ship0 + wp.int64(i), imu.gyro_scale[i], imu.accel_scale[i]
+        corr.aiding.body_velocity,
+        imu.key,
+        cfg.ship0 + wp.int64(i),
+        imu.gyro_scale[i],
+        imu.accel_scale[i],
     )
     write_filter_epoch(
         out.epochs,
@@ -478,187 +440,6 @@ def filter_init(
         imu.accel_bias[i],
         model,
         sf,
-    )
-
-
-def _fleet_advance_aided(
-    full: bool = False,
-    algorithm: Algorithm = Algorithm.TWO_SAMPLE,
-    motion_kind: MotionKind = GENERIC,
-):
-    update = UPDATES[algorithm]
-    true_update = true_update_for(motion_kind)
-
-    def fleet_advance_aided(
-        motion: Motion,
-        imu: ImuModel,
-        cfg: RunConfig,
-        state: FleetState,
-        step0: wp.int64,
-        n_steps: wp.int32,
-        out: FleetOutput,
-        model: FilterModel,
-        farr: FilterArrays,
-    ):
-        i = wp.tid()
-        st = state.truth[i]
-        nav = state.nav[i]
-        fs = farr.state[i]
-        sum_dv = fs.sum_dv
-        sum_dtheta = fs.sum_dtheta
-        hs = cfg.dt * wp.float64(0.5)
-        ship_global = cfg.ship0 + wp.int64(i)
-        consts = ship_constants(imu, i, hs)
-        sf = true_scale_factors(model, imu.key, ship_global, consts.gyro_scale, consts.accel_scale)
-        slot = recording_slot(cfg, out.record_slot, i)
-        if wp.static(full):
-            sensor = state.sensor[i]
-            kg = term_constants(imu.gyro_terms, i)
-            ka = term_constants(imu.accel_terms, i)
-        for j in range(n_steps):
-            step = step0 + wp.int64(j)
-            st, true_inc = wp.static(true_update)(motion, i, st, step, hs)
-            if wp.static(full):
-                meas, sensor = measure_full(
-                    imu,
-                    consts,
-                    kg,
-                    ka,
-                    sensor,
-                    cfg,
-                    ship_global,
-                    step,
-                    true_inc,
-                    slot,
-                    out.record,
-                    j,
-                )
-            else:
-                meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
-            corrected = bias_corrected(meas, fs, hs, model)
-            nav = hold_vertical(
-                wp.static(update)(nav, corrected, cfg.dt), cfg.vertical, st.h, st.node.vel[2]
-            )
-            sum_dv = sum_dv + corrected.dv1 + corrected.dv2
-            sum_dtheta = sum_dtheta + corrected.dtheta1 + corrected.dtheta2
-            k = step + wp.int64(1)
-            if k <= model.align_coarse:
-                fs = inertial_sums(fs, meas.dtheta1, meas.dtheta2, meas.dv1, meas.dv2)
-                if k == model.align_coarse / wp.int64(2):
-                    fs = half_way(fs)
-                if k == model.align_coarse:
-                    nav = coarse_alignment(
-                        nav,
-                        fs,
-                        wp.float64(model.align_coarse / wp.int64(2)) * cfg.dt,
-                        wp.float64(k) * cfg.dt,
-                        motion.ship_start[i, SHIP_LAT0],
-                        motion.ship_start[i, SHIP_LON0],
-                        motion.ship_start[i, SHIP_H0],
-                    )
-                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-                    reset_covariance(
-                        farr,
-                        i,
-                        model,
-                        nav.lat,
-                        nav.h,
-                        model.align_p0_att,
-                        model.align_p0_vel,
-                        model.align_p0_pos,
-                    )
-                    sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-                    sum_dtheta = sum_dv
-            if k % wp.int64(model.prop_every) == wp.int64(0):
-                propagate_covariance(
-                    farr,
-                    i,
-                    model,
-                    nav,
-                    dcm_from_quat(nav.q),
-                    sum_dv / model.prop_dt,
-                    sum_dtheta / model.prop_dt,
-                )
-                sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-                sum_dtheta = sum_dv
-                if k > model.align_coarse and k <= model.align_end:
-                    nav, fs = moored_update(
-                        farr,
-                        i,
-                        model,
-                        nav,
-                        fs,
-                        motion.ship_start[i, SHIP_LAT0],
-                        motion.ship_start[i, SHIP_LON0],
-                        motion.ship_start[i, SHIP_H0],
-                    )
-                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-                # body rate at the end of the update from its two corrected half-increments (a
-                # linear rate)
-                w_ib = (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt
-                fs = gnss_bias_advance(model, fs, imu.key, ship_global, k)
-                if fix_due(model, k, i):
-                    nav, fs = gnss_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st, w_ib)
-                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-                if aiding_due(model.bv_every, model.bv_first, model.bv_last, k):
-                    nav, fs = body_velocity_fix(
-                        farr, i, model, imu.key, ship_global, k, nav, fs, st, w_ib
-                    )
-                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-                if aiding_due(model.depth_every, model.depth_first, model.depth_last, k):
-                    nav, fs = depth_fix(farr, i, model, imu.key, ship_global, k, nav, fs, st.h)
-                if aiding_due(model.hd_every, model.hd_first, model.hd_last, k):
-                    nav, fs = heading_fix(
-                        farr, i, model, imu.key, ship_global, k, nav, fs, st.node.rpy[2]
-                    )
-                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
-            if (j + 1) % cfg.output_every == 0:
-                e = (j + 1) / cfg.output_every - 1
-                write_epoch(out.epochs, e, i, st, nav)
-                write_filter_epoch(
-                    out.epochs,
-                    e,
-                    i,
-                    model.n_states,
-                    farr,
-                    nav,
-                    st,
-                    fs,
-                    consts.gyro_bias,
-                    consts.accel_bias,
-                    model,
-                    sf,
-                )
-        state.truth[i] = st
-        state.nav[i] = nav
-        fs.sum_dv = sum_dv
-        fs.sum_dtheta = sum_dtheta
-        farr.state[i] = fs
-        if wp.static(full):
-            state.sensor[i] = sensor
-
-    return fleet_advance_aided
-
-
-@functools.cache
-def aided_kernel(
-    full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE, motion: MotionKind = GENERIC
-):
-    """The aided advance kernel of one strapdown algorithm (per-ship truth; `full`: the full sensor
-    model; `motion`: the truth compiled for that MotionKind), each in a module of its own so the
-    free-inertial kernels' module is never rebuilt."""
-    algorithm = Algorithm(algorithm)
-    name = (
-        "fleet_advance_aided"
-        + ("_full" if full else "")
-        + (f"_{algorithm.name.lower()}" if algorithm != Algorithm.TWO_SAMPLE else "")
-        + (f"_{motion.tag}" if motion.tag else "")
-    )
-    return wp.kernel(
-        _fleet_advance_aided(full, algorithm, motion),
-        name=name,
-        module="unique",
-        enable_backward=False,
     )
 
 
@@ -785,7 +566,7 @@ def truth_profile(
     truth_states[i] = st
 
 
-# ------------------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # Shared truth: when every ship follows one trajectory (a sensor Monte Carlo), the truth is computed
 # once per time chunk by `truth_chunk` and every ship thread of `fleet_advance_shared` reads the
 # same increments. Per ship: noise, sensor model, strapdown and errors only. Each ship's results
@@ -863,37 +644,166 @@ def shared_increments(steps: wp.array2d(dtype=wp.float64), j: wp.int32):
     return inc
 
 
-def _fleet_advance_shared(
-    reload_constants: bool, full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE
-):
-    update = UPDATES[algorithm]
+@wp.struct
+class ShipTruth:
+    """Each ship's truth of one launch, integrated beforehand by another kernel (the split
+    variant of benchmarks/gpu_split.py), in the shared layout with the ship the fastest index; the
+    launch starts `to_epoch` updates before epoch row `epoch0`."""
 
-    def fleet_advance_shared(
-        imu: ImuModel,
-        cfg: RunConfig,
-        state: FleetState,
-        step0: wp.int64,
-        n_steps: wp.int32,
-        truth: SharedTruth,
-        out: FleetOutput,
-    ):
+    steps: wp.array3d(dtype=wp.float64)  # [update of the launch, SHARED_STEP, ship]
+    epochs: wp.array3d(dtype=wp.float64)  # [epoch, SHARED_EPOCH, ship]
+    epoch0: wp.int32
+    to_epoch: wp.int32
+
+
+@wp.func
+def ship_truth_at_epoch(epochs: wp.array3d(dtype=wp.float64), e: wp.int32, i: wp.int32):
+    st = TruthState()
+    st.lat = epochs[e, 0, i]
+    st.lon = epochs[e, 1, i]
+    st.h = epochs[e, 2, i]
+    st.node.sin_lat = epochs[e, 3, i]
+    st.node.cos_lat = epochs[e, 4, i]
+    st.node.vel = wp.vec3d(epochs[e, 5, i], epochs[e, 6, i], epochs[e, 7, i])
+    st.node.rpy = wp.vec3d(epochs[e, 8, i], epochs[e, 9, i], epochs[e, 10, i])
+    return st
+
+
+@wp.func
+def ship_increments(steps: wp.array3d(dtype=wp.float64), j: wp.int32, i: wp.int32):
+    inc = Increments()
+    inc.dtheta1 = wp.vec3d(steps[j, 0, i], steps[j, 1, i], steps[j, 2, i])
+    inc.dtheta2 = wp.vec3d(steps[j, 3, i], steps[j, 4, i], steps[j, 5, i])
+    inc.dv1 = wp.vec3d(steps[j, 6, i], steps[j, 7, i], steps[j, 8, i])
+    inc.dv2 = wp.vec3d(steps[j, 9, i], steps[j, 10, i], steps[j, 11, i])
+    return inc
+
+
+# ------------------------------------------------------------------------------------------------
+# The advance kernel: the per-ship time loop, written once. Each stage is chosen at compile time
+# (`wp.static`), so a variant's code is its stages' alone.
+
+PER_SHIP, SHARED, PRECOMPUTED = "per-ship", "shared", "precomputed"
+DEFAULT, FULL = "default", "full"
+NONE, ESTIMATOR, DAMPING = "none", "estimator", "damping"
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """One advance kernel: its stages, the strapdown algorithm, the kind of motion its per-ship
+    truth is compiled for (GENERIC reads the choices from the Motion struct at run time; ignored
+    with shared truth) and the benchmark options (the per-ship sensor constants reloaded every
+    update instead of once per launch; a CUDA register cap)."""
+
+    truth: str = PER_SHIP  # PER_SHIP | SHARED | PRECOMPUTED
+    sense: str = DEFAULT  # DEFAULT | FULL
+    correct: str = NONE  # NONE | ESTIMATOR | DAMPING
+    algorithm: Algorithm = Algorithm.TWO_SAMPLE
+    motion: MotionKind = GENERIC
+    reload_constants: bool = False
+    max_registers: int | None = None
+
+    def __post_init__(self):
+        if self.truth not in (PER_SHIP, SHARED, PRECOMPUTED):
+            raise ValueError(f"Variant: truth must be {PER_SHIP!r}, {SHARED!r} or {PRECOMPUTED!r}")
+        if self.sense not in (DEFAULT, FULL):
+            raise ValueError(f"Variant: sense must be {DEFAULT!r} or {FULL!r}")
+        if self.correct not in (NONE, ESTIMATOR, DAMPING):
+            raise ValueError(f"Variant: correct must be {NONE!r}, {ESTIMATOR!r} or {DAMPING!r}")
+        if self.truth != PER_SHIP and self.correct != NONE:
+            raise ValueError("Variant: the estimator and damping stages need per-ship truth")
+        object.__setattr__(self, "algorithm", Algorithm(self.algorithm))
+        object.__setattr__(
+            self, "motion", MotionKind(*self.motion) if self.truth == PER_SHIP else GENERIC
+        )
+
+    @property
+    def product(self) -> bool:
+        """A generic two-sample free-inertial kernel without benchmark options: one of this
+        module's own."""
+        return (
+            self.correct == NONE
+            and self.algorithm == Algorithm.TWO_SAMPLE
+            and self.motion == GENERIC
+            and not self.reload_constants
+            and self.max_registers is None
+        )
+
+
+def kernel_name(v: Variant) -> str:
+    """The one naming rule: fleet_advance, then _shared, _aided or _damped, _full, the algorithm
+    other than two-sample, the motion's tag, then the benchmark options."""
+    return (
+        "fleet_advance"
+        + ("" if v.truth == PER_SHIP else f"_{v.truth}")
+        + {NONE: "", ESTIMATOR: "_aided", DAMPING: "_damped"}[v.correct]
+        + ("_full" if v.sense == FULL else "")
+        + (f"_{v.algorithm.name.lower()}" if v.algorithm != Algorithm.TWO_SAMPLE else "")
+        + (f"_{v.motion.tag}" if v.motion.tag else "")
+        + ("_reload" if v.reload_constants else "")
+        + (f"_r{v.max_registers}" if v.max_registers else "")
+    )
+
+
+def _advance(v: Variant):
+    """The advance body of one variant (the module docstring lists the stages)."""
+    update = UPDATES[v.algorithm]
+    true_update = true_update_for(v.motion)
+    per_ship = v.truth == PER_SHIP
+    shared = v.truth == SHARED
+    precomputed = v.truth == PRECOMPUTED
+    full = v.sense == FULL
+    estimator = v.correct == ESTIMATOR
+    damping = v.correct == DAMPING
+    reload_constants = v.reload_constants
+
+    def fleet_advance(src, imu, cfg, state, step0, n_steps, out, corr):
         i = wp.tid()
+        if wp.static(per_ship):
+            st = state.truth[i]
         nav = state.nav[i]
+        if wp.static(estimator):
+            model = corr.model
+            aid = corr.aiding
+            align = corr.alignment
+            farr = corr.arrays
+            fs = farr.state[i]
+            sum_dv = fs.sum_dv
+            sum_dtheta = fs.sum_dtheta
+        if wp.static(damping):
+            ds = corr.state[i]
         hs = cfg.dt * wp.float64(0.5)
         ship_global = cfg.ship0 + wp.int64(i)
         consts = ship_constants(imu, i, hs)
+        if wp.static(estimator):
+            sf = true_scale_factors(
+                aid.body_velocity, imu.key, ship_global, consts.gyro_scale, consts.accel_scale
+            )
         slot = recording_slot(cfg, out.record_slot, i)
+        if wp.static(damping):
+            t_bv = wp.float64(corr.body_velocity.schedule.every) * cfg.dt
+            t_depth = wp.float64(corr.depth.schedule.every) * cfg.dt
         if wp.static(full):
             sensor = state.sensor[i]
             kg = term_constants(imu.gyro_terms, i)
             ka = term_constants(imu.accel_terms, i)
         to_epoch = cfg.output_every
         epoch = wp.int32(0)
+        if wp.static(precomputed):
+            to_epoch = src.to_epoch
+            epoch = src.epoch0
         for j in range(n_steps):
             if wp.static(reload_constants):
                 consts = ship_constants(imu, i, hs)
             step = step0 + wp.int64(j)
-            true_inc = shared_increments(truth.steps, j)
+            # truth
+            if wp.static(shared):
+                true_inc = shared_increments(src.steps, j)
+            elif wp.static(precomputed):
+                true_inc = ship_increments(src.steps, j, i)
+            else:
+                st, true_inc = wp.static(true_update)(src, i, st, step, hs)
+            # sense
             if wp.static(full):
                 meas, sensor = measure_full(
                     imu,
@@ -911,28 +821,223 @@ def _fleet_advance_shared(
                 )
             else:
                 meas = measure(imu, consts, cfg, ship_global, step, true_inc, slot, out.record, j)
-            nav = hold_vertical(
-                wp.static(update)(nav, meas, cfg.dt),
-                cfg.vertical,
-                truth.steps[j, 12],
-                truth.steps[j, 13],
-            )
+            # navigate and correct
+            if wp.static(estimator):
+                corrected = bias_corrected(meas, fs, hs, model)
+                nav = hold_vertical(
+                    wp.static(update)(nav, corrected, cfg.dt), cfg.vertical, st.h, st.node.vel[2]
+                )
+                sum_dv = sum_dv + corrected.dv1 + corrected.dv2
+                sum_dtheta = sum_dtheta + corrected.dtheta1 + corrected.dtheta2
+                k = step + wp.int64(1)
+                if k <= align.coarse:
+                    fs = inertial_sums(fs, meas.dtheta1, meas.dtheta2, meas.dv1, meas.dv2)
+                    if k == align.coarse / wp.int64(2):
+                        fs = half_way(fs)
+                    if k == align.coarse:
+                        nav = coarse_alignment(
+                            nav,
+                            fs,
+                            wp.float64(align.coarse / wp.int64(2)) * cfg.dt,
+                            wp.float64(k) * cfg.dt,
+                            src.ship_start[i, SHIP_LAT0],
+                            src.ship_start[i, SHIP_LON0],
+                            src.ship_start[i, SHIP_H0],
+                        )
+                        nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                        reset_covariance(
+                            farr,
+                            i,
+                            model,
+                            nav.lat,
+                            nav.h,
+                            align.p0_att,
+                            align.p0_vel,
+                            align.p0_pos,
+                        )
+                        sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+                        sum_dtheta = sum_dv
+                if k % wp.int64(model.prop_every) == wp.int64(0):
+                    propagate_covariance(
+                        farr,
+                        i,
+                        model,
+                        nav,
+                        dcm_from_quat(nav.q),
+                        sum_dv / model.prop_dt,
+                        sum_dtheta / model.prop_dt,
+                    )
+                    sum_dv = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+                    sum_dtheta = sum_dv
+                    if k > align.coarse and k <= align.end:
+                        nav, fs = moored_update(
+                            farr,
+                            i,
+                            model,
+                            align,
+                            nav,
+                            fs,
+                            src.ship_start[i, SHIP_LAT0],
+                            src.ship_start[i, SHIP_LON0],
+                            src.ship_start[i, SHIP_H0],
+                        )
+                        nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                    # the aiding sources, dispatched here alone (kernels/aiding.py); the body rate
+                    # at the end of the update from its two corrected half-increments (a linear
+                    # rate)
+                    w_ib = (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt
+                    fs = gnss_bias_advance(aid.gnss, fs, imu.key, ship_global, k)
+                    if fix_due(aid.gnss, k, i):
+                        nav, fs = gnss_fix(
+                            farr, i, model, aid.gnss, imu.key, ship_global, k, nav, fs, st, w_ib
+                        )
+                        nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                    bv = aid.body_velocity.schedule
+                    if aiding_due(bv.every, bv.first, bv.last, k):
+                        nav, fs = body_velocity_fix(
+                            farr,
+                            i,
+                            model,
+                            aid.body_velocity,
+                            imu.key,
+                            ship_global,
+                            k,
+                            nav,
+                            fs,
+                            st,
+                            w_ib,
+                        )
+                        nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                    dp = aid.depth.schedule
+                    if aiding_due(dp.every, dp.first, dp.last, k):
+                        nav, fs = depth_fix(
+                            farr, i, model, aid.depth, imu.key, ship_global, k, nav, fs, st.h
+                        )
+                    hd = aid.heading.schedule
+                    if aiding_due(hd.every, hd.first, hd.last, k):
+                        nav, fs = heading_fix(
+                            farr,
+                            i,
+                            model,
+                            aid.heading,
+                            imu.key,
+                            ship_global,
+                            k,
+                            nav,
+                            fs,
+                            st.node.rpy[2],
+                        )
+                        nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+            elif wp.static(shared):
+                nav = hold_vertical(
+                    wp.static(update)(nav, meas, cfg.dt),
+                    cfg.vertical,
+                    src.steps[j, 12],
+                    src.steps[j, 13],
+                )
+            elif wp.static(precomputed):
+                nav = hold_vertical(
+                    wp.static(update)(nav, meas, cfg.dt),
+                    cfg.vertical,
+                    src.steps[j, 12, i],
+                    src.steps[j, 13, i],
+                )
+            else:
+                nav = hold_vertical(
+                    wp.static(update)(nav, meas, cfg.dt), cfg.vertical, st.h, st.node.vel[2]
+                )
+            if wp.static(damping):
+                k = step + wp.int64(1)
+                bv = corr.body_velocity.schedule
+                # the off windows are looked up only at a reading (`and` short-circuits in Warp)
+                if aiding_due(bv.every, bv.first, bv.last, k) and horizontal_on(corr.model, k):
+                    # body rate at the end of the update from its two half-increments (a linear
+                    # rate)
+                    w_ib = (wp.float64(3.0) * meas.dtheta2 - meas.dtheta1) / cfg.dt
+                    reading = measured_body_velocity(
+                        corr.body_velocity, imu.key, ship_global, k, st
+                    )
+                    nav = schuler_damping(
+                        nav,
+                        corr.model,
+                        reference_velocity_difference(corr.body_velocity, nav, reading, w_ib),
+                        t_bv,
+                    )
+                    nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
+                dp = corr.depth.schedule
+                if corr.model.vertical != 0 and aiding_due(dp.every, dp.first, dp.last, k):
+                    h_ref_depth = -measured_depth(corr.depth, imu.key, ship_global, k, st.h)
+                    nav, ds = height_damping(nav, ds, corr.model, h_ref_depth, t_depth)
+            # outputs
             to_epoch -= 1
-            if to_epoch == 0:  # as in fleet_advance
-                write_epoch(out.epochs, epoch, i, shared_truth_at_epoch(truth.epochs, epoch), nav)
+            if to_epoch == 0:  # (j + 1) % output_every == 0, without an integer division per update
+                if wp.static(shared):
+                    write_epoch(out.epochs, epoch, i, shared_truth_at_epoch(src.epochs, epoch), nav)
+                elif wp.static(precomputed):
+                    write_epoch(
+                        out.epochs, epoch, i, ship_truth_at_epoch(src.epochs, epoch, i), nav
+                    )
+                else:
+                    write_epoch(out.epochs, epoch, i, st, nav)
+                if wp.static(estimator):
+                    write_filter_epoch(
+                        out.epochs,
+                        epoch,
+                        i,
+                        model.n_states,
+                        farr,
+                        nav,
+                        st,
+                        fs,
+                        consts.gyro_bias,
+                        consts.accel_bias,
+                        model,
+                        sf,
+                    )
                 epoch += 1
                 to_epoch = cfg.output_every
+        if wp.static(per_ship):
+            state.truth[i] = st
         state.nav[i] = nav
+        if wp.static(estimator):
+            fs.sum_dv = sum_dv
+            fs.sum_dtheta = sum_dtheta
+            farr.state[i] = fs
+        if wp.static(damping):
+            corr.state[i] = ds
         if wp.static(full):
             state.sensor[i] = sensor
 
-    return fleet_advance_shared
+    fleet_advance.__annotations__ = {
+        "src": {PER_SHIP: Motion, SHARED: SharedTruth, PRECOMPUTED: ShipTruth}[v.truth],
+        "imu": ImuModel,
+        "cfg": RunConfig,
+        "state": FleetState,
+        "step0": wp.int64,
+        "n_steps": wp.int32,
+        "out": FleetOutput,
+        "corr": {NONE: NoCorrection, ESTIMATOR: EstimatorArgs, DAMPING: DampingArgs}[v.correct],
+    }
+    return fleet_advance
 
 
-fleet_advance_shared = wp.kernel(_fleet_advance_shared(False), name="fleet_advance_shared")
-fleet_advance_shared_full = wp.kernel(
-    _fleet_advance_shared(False, True), name="fleet_advance_shared_full"
-)
+@functools.cache
+def advance_kernel_of(v: Variant):
+    """The cached builder of advance kernels (mujoco_warp warp_util.py `cache_kernel`): the
+    product's generic kernels in this module, every other variant in a module of its own."""
+    return wp.kernel(
+        _advance(v),
+        name=kernel_name(v),
+        module=None if v.product else "unique",
+        cuda_max_registers=v.max_registers,
+        enable_backward=False,
+    )
+
+
+fleet_advance = advance_kernel_of(Variant())
+fleet_advance_full = advance_kernel_of(Variant(sense=FULL))
+fleet_advance_shared = advance_kernel_of(Variant(truth=SHARED))
+fleet_advance_shared_full = advance_kernel_of(Variant(truth=SHARED, sense=FULL))
 
 
 def advance_kernel(
@@ -943,53 +1048,39 @@ def advance_kernel(
     algorithm: Algorithm = Algorithm.TWO_SAMPLE,
     motion: MotionKind = GENERIC,
 ):
-    """The advance kernel for one strapdown algorithm (shared truth or per-ship; `full`: with the
-    full sensor model; `motion`: the per-ship truth compiled for that MotionKind, ignored with
-    shared truth), or a benchmark variant of it: the per-ship sensor constants reloaded every update
-    instead of once per launch, and/or a CUDA register cap. The generic two-sample kernels live in
-    this module; every other one compiles into a module of its own, on first use, so the product
-    module is never rebuilt."""
-    return _advance_kernel(
-        bool(shared),
-        reload_constants,
-        max_registers,
-        bool(full),
-        Algorithm(algorithm),
-        GENERIC if shared else MotionKind(*motion),
+    """The free-inertial advance kernel for one strapdown algorithm (shared truth or per-ship;
+    `full`: with the full sensor model; `motion`: the per-ship truth compiled for that MotionKind,
+    ignored with shared truth), or a benchmark variant of it (`Variant`)."""
+    return advance_kernel_of(
+        Variant(
+            truth=SHARED if shared else PER_SHIP,
+            sense=FULL if full else DEFAULT,
+            algorithm=Algorithm(algorithm),
+            motion=motion,
+            reload_constants=bool(reload_constants),
+            max_registers=max_registers,
+        )
     )
 
 
-@functools.cache
-def _advance_kernel(
-    shared: bool,
-    reload_constants: bool,
-    max_registers: int | None,
-    full: bool,
-    algorithm: Algorithm,
-    motion: MotionKind,
+def aided_kernel(
+    full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE, motion: MotionKind = GENERIC
 ):
-    if (
-        not reload_constants
-        and max_registers is None
-        and algorithm == Algorithm.TWO_SAMPLE
-        and motion == GENERIC
-    ):
-        if full:
-            return fleet_advance_shared_full if shared else fleet_advance_full
-        return fleet_advance_shared if shared else fleet_advance
-    body = (
-        _fleet_advance_shared(reload_constants, full, algorithm)
-        if shared
-        else _fleet_advance(reload_constants, full, algorithm, motion)
+    """The estimator's advance kernel (per-ship truth; `full`: the full sensor model; `motion`: the
+    truth compiled for that MotionKind)."""
+    return advance_kernel_of(
+        Variant(
+            correct=ESTIMATOR, sense=FULL if full else DEFAULT, algorithm=algorithm, motion=motion
+        )
     )
-    name = (
-        ("fleet_advance_shared" if shared else "fleet_advance")
-        + ("_full" if full else "")
-        + (f"_{algorithm.name.lower()}" if algorithm != Algorithm.TWO_SAMPLE else "")
-        + (f"_{motion.tag}" if motion.tag else "")
-        + ("_reload" if reload_constants else "")
-        + (f"_r{max_registers}" if max_registers else "")
-    )
-    return wp.kernel(
-        body, name=name, module="unique", cuda_max_registers=max_registers, enable_backward=False
+
+
+def damped_kernel(
+    full: bool = False, algorithm: Algorithm = Algorithm.TWO_SAMPLE, motion: MotionKind = GENERIC
+):
+    """The damping loops' advance kernel (per-ship truth; `full`, `motion` as `aided_kernel`)."""
+    return advance_kernel_of(
+        Variant(
+            correct=DAMPING, sense=FULL if full else DEFAULT, algorithm=algorithm, motion=motion
+        )
     )

@@ -1,6 +1,6 @@
-"""Initial errors, aiding and the per-ship Kalman filter (kernels/filter.py) against independent
-references: the linear SINS error model of engine/physics/linear_error.py (numpy, no code shared
-with the kernels) and chi-square statistics of the fleet."""
+"""Initial errors, aiding and the per-ship Kalman filter (kernels/estimator.py, aiding.py) against
+independent references: the linear SINS error model of engine/physics/linear_error.py (numpy, no
+code shared with the kernels) and chi-square statistics of the fleet."""
 
 import numpy as np
 import pytest
@@ -11,60 +11,20 @@ from fleetins.engine.physics.linear_error import propagate, sensors_from_scenari
 from fleetins.engine.scenario import parse_scenario
 from fleetins.engine.theory import initial_covariance
 from fleetins.reports.theory import chi2_band
-
-CRUISE = """
-[run]
-duration = "{duration}"
-dt = "{dt}"
-output_interval = "{output}"
-vertical_channel = "{vertical}"
-[fleet]
-ships = {ships}
-seed = 915
-[initial]
-latitude = "40 deg"
-longitude = "10 deg"
-course = "30 deg"
-speed = "10 m/s"
-[[motion.segment]]
-kind = "straight"
-duration = "{duration}"
-[oscillation]
-roll = [ {{ amplitude = "2 deg", period = "9 s" }} ]
-pitch = [ {{ amplitude = "1 deg", period = "7 s" }} ]
-{extra}
-"""
-
-INITIAL_ERROR = """
-[initial_error]
-attitude = ["1 arcmin", "1 arcmin", "10 arcmin"]
-velocity = ["0.1 m/s", "0.1 m/s", "0.1 m/s"]
-position = ["10 m", "10 m", "5 m"]
-"""
-
-
-def cruise(extra="", *, ships=300, duration="600 s", dt="10 ms", output="20 s", vertical="truth"):
-    return parse_scenario(
-        CRUISE.format(
-            ships=ships, duration=duration, dt=dt, output=output, vertical=vertical, extra=extra
-        ),
-        "cruise.toml",
-    )
-
-
-def run_epochs(sc, device="cpu"):
-    """(channels, epochs, ships) of a whole run in one Fleet."""
-    fleet = Fleet(sc, 0, sc.ships, device, truth="per-ship", chunk_epochs=sc.epochs)
-    fleet.start()
-    first = fleet.output.epochs.numpy()[:, :1].copy()
-    fleet.advance(0, sc.steps)
-    return np.concatenate([first, fleet.output.epochs.numpy()[:, : sc.epochs - 1]], axis=1)
+from aided_fixtures import (
+    INITIAL_ERROR,
+    LINEAR_GAUSSIAN,
+    aided_buffers,
+    cruise,
+    nees_band,
+    run_epochs,
+)
 
 
 def test_initial_errors_are_the_drawn_ones(device):
     """Epoch 0 of the stored errors is each ship's draw from DOMAIN_INITIAL_ERROR (sigma x N(0,
     1))."""
-    from fleetins.engine.parameters import draw_initial_errors, ship_ids
+    from fleetins.engine.physics.draws import draw_initial_errors, ship_ids
 
     sc = cruise(INITIAL_ERROR, ships=64, duration="1 s", output="1 s", vertical="free")
     fleet = Fleet(sc, 0, sc.ships, device, chunk_epochs=1)
@@ -114,11 +74,11 @@ def test_initial_error_growth_matches_linear_theory():
 
 import warp as wp  # noqa: E402
 
-from fleetins.kernels.filter import (  # noqa: E402
+from fleetins.kernels.estimator import (  # noqa: E402
     N_ENTRIES,
     N_MAX,
+    EstimatorModel,
     FilterArrays,
-    FilterModel,
     FilterState,
     propagate_covariance,
     write_error_model,
@@ -155,7 +115,7 @@ def _one_propagation(
     q: wp.array(dtype=wp.quatd),
     f_b: wp.array(dtype=wp.vec3d),
     w_b: wp.array(dtype=wp.vec3d),
-    model: FilterModel,
+    model: EstimatorModel,
     arr: FilterArrays,
 ):
     i = wp.tid()
@@ -215,10 +175,10 @@ def unstrided(a, n):
     [("free", ""), ("truth", ""), ("free", "accel"), ("free", "gyro"), ("truth", "gyro accel")],
 )
 def test_kernel_error_model_is_linear_errors_F(vertical, scale_factors):
-    """kernels/filter.py write_error_model equals linear_error.system_matrices at random navigation
-    states (latitude, height, velocity, attitude, specific force, body rate), entry by entry: its
-    first 15 x 15, and with the scale-factor states its DKG (-C diag(w_ib^b)) and DKA (C diag(f^b))
-    columns where the filter puts them."""
+    """kernels/estimator.py write_error_model equals linear_error.system_matrices at random
+    navigation states (latitude, height, velocity, attitude, specific force, body rate), entry by
+    entry: its first 15 x 15, and with the scale-factor states its DKG (-C diag(w_ib^b)) and DKA
+    (C diag(f^b)) columns where the filter puts them."""
     from fleetins.engine.physics.linear_error import DKA, DKG, system_matrices
 
     prof = _random_states()
@@ -263,7 +223,7 @@ def test_propagation_matches_matrix_exponential():
     for k in range(K):
         G = rng.normal(size=(15, 15))
         P0[k] = (G @ G.T / 15 + np.eye(15)) * np.outer(scales, scales)
-    model = FilterModel()
+    model = EstimatorModel()
     model.n_states, model.prop_dt, model.vertical_free = 15, 0.1, 1
     for name in ("q_gyro", "q_accel", "q_gyro_bias", "q_accel_bias"):
         setattr(model, name, wp.vec3d(0.0, 0.0, 0.0))
@@ -288,46 +248,11 @@ def test_propagation_matches_matrix_exponential():
 # --- consistency of the filter on a linear-Gaussian case
 # --------------------------------------------------------
 
-LINEAR_GAUSSIAN = """
-[initial_error]
-attitude = ["20 arcsec", "20 arcsec", "2 arcmin"]
-velocity = ["0.05 m/s", "0.05 m/s", "0 m/s"]
-position = ["3 m", "3 m", "0 m"]
-[[aiding]]
-kind = "gnss"
-rate = "1 Hz"
-position_noise = "2 m"
-velocity_noise = "0.05 m/s"
-{outage}
-[filter]
-[imu.gyro]
-bias_sigma = "0.01 deg/h"
-noise = "0.002 deg/sqrt(h)"
-[imu.accel]
-bias_sigma = "50 ug"
-noise = "20 ug/sqrt(Hz)"
-"""
-
-
-def aided_buffers(buf):
-    from fleetins.engine.physics.channels import AIDED_CHANNELS, N_OUTPUT_CHANNELS
-
-    return {f"{c.group}/{c.name}": buf[N_OUTPUT_CHANNELS + k] for k, c in enumerate(AIDED_CHANNELS)}
-
 
 @pytest.fixture(scope="module")
 def consistent_fleet():
     sc = cruise(LINEAR_GAUSSIAN.format(outage=""), ships=200, duration="300 s", output="10 s")
     return sc, run_epochs(sc)
-
-
-def nees_band(ships: int, dof: int, level: float = 0.99):
-    """Central `level` interval of the fleet-mean NEES of `ships` independent chi-square(dof)
-    draws."""
-    from scipy.stats import chi2
-
-    tail = 0.5 * (1.0 - level)
-    return chi2.ppf(tail, ships * dof) / ships, chi2.ppf(1.0 - tail, ships * dof) / ships
 
 
 def test_fleet_nees_inside_chi_square_band(consistent_fleet):
@@ -349,7 +274,7 @@ def test_sample_covariance_matches_filter_sigma(consistent_fleet):
     the epochs. The band is 99.9% per channel: 13 channels are tested, and a bias the motion hardly
     observes keeps its one initial draw at every epoch (here the gyro x sample sigma sits at 0.87 of
     the prior from t = 0), so the epochs are no independent retries."""
-    from fleetins.engine.parameters import draw_sensors, ship_ids
+    from fleetins.engine.physics.draws import draw_sensors, ship_ids
 
     sc, buf = consistent_fleet
     aid = aided_buffers(buf)
@@ -664,7 +589,7 @@ def test_moored_alignment_reaches_the_gyrocompass_limit():
     navigation attitude carries the noise-driven error the same fixes correct, so the gains
     correlate with the innovations: an EKF effect at second order, not a wrong formula (F is tested
     entry by entry against linear_error)."""
-    from fleetins.engine.parameters import draw_sensors, ship_ids
+    from fleetins.engine.physics.draws import draw_sensors, ship_ids
     from fleetins.engine.physics.constants import EARTH_RATE
     from fleetins.engine.physics.earth import earth_model
 

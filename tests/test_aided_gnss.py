@@ -1,5 +1,5 @@
 """GNSS antenna lever arm, GNSS position bias (Gauss-Markov / random walk), per-ship drawn outages
-and the heading reference of the per-ship Kalman filter (kernels/filter.py antenna_update,
+and the heading reference of the per-ship Kalman filter (kernels/aiding.py antenna_update,
 gnss_bias_advance, fix_due, heading_fix): measurement Jacobians against finite differences of the
 exact measurement functions (float64 numpy, exact rotations, no code shared with the kernel), the
 fleet's consistency (NEES against its chi-square band) with the lever arm modelled and ignored, the
@@ -12,8 +12,7 @@ import pytest
 from fleetins.engine.physics import philox
 from fleetins.engine.physics.channels import row
 from fleetins.engine.scenario import ScenarioError, parse_scenario
-from test_aided import aided_buffers, cruise, nees_band, run_epochs
-from test_aided_log import _rot
+from aided_fixtures import aided_buffers, cruise, nees_band, rot as _rot, run_epochs
 
 GNSS = """
 [initial_error]
@@ -56,7 +55,7 @@ def fraction_inside(sc, buf, dof=13):
 def _kernel_rows(C, lever, w_eb, r_m, to_east):
     import warp as wp
 
-    from fleetins.kernels.filter import (
+    from fleetins.kernels.aiding import (
         antenna_position_jacobian,
         antenna_velocity_jacobian,
         heading_jacobian,
@@ -173,7 +172,7 @@ def test_mast_lever_arm_modelled_is_consistent_and_ignored_is_biased():
 
 
 def bias_twin(sc, ships, k_end):
-    """The numpy twin of kernels/filter.py gnss_bias_advance: each ship's bias (ships, fix slots, 3)
+    """The numpy twin of kernels/aiding.py gnss_bias_advance: each ship's bias (ships, fix slots, 3)
     at the fix slots k = fix_every .. k_end, from the Philox draws 8-9 (start) and 10-11 (driving
     noise) of domain 7."""
     import math
@@ -256,7 +255,7 @@ def test_drawn_outage_starts_are_uniform_and_keyed_by_ship():
     window is the same drawn alone or in any block of ships (keyed by the global ship id)."""
     from scipy.stats import kstest
 
-    from fleetins.engine.parameters import draw_outages
+    from fleetins.engine.physics.draws import draw_outages
 
     sc = gnss_cruise(
         'outage = [ { start_within = ["1800 s", "2400 s"], duration_within = ["200 s", "400 s"] '
@@ -276,10 +275,10 @@ def test_drawn_outage_starts_are_uniform_and_keyed_by_ship():
 def test_drawn_outages_drop_each_ships_own_fixes_whatever_the_chunking():
     """8 ships with an outage drawn in [8 s, 16 s] for 4 s: the epochs (1 s, each a fix instant)
     whose filter position sigma grows instead of shrinking are exactly each ship's fix instants
-    inside its own drawn window (engine/parameters.py draw_outages); the run advanced one epoch per
-    launch is bit-identical to one launch."""
+    inside its own drawn window (engine/physics/draws.py draw_outages); the run advanced one epoch
+    per launch is bit-identical to one launch."""
     from fleetins.engine.fleet import Fleet
-    from fleetins.engine.parameters import draw_outages
+    from fleetins.engine.physics.draws import draw_outages
 
     sc = gnss_cruise(DRAWN, ships=8, duration="30 s", output="1 s")
     whole = run_epochs(sc)
@@ -519,7 +518,7 @@ def test_outage_report_follows_each_ships_own_drawn_start(tmp_path):
     0.99). A common start at the envelope's 60 s (as the report had it) mixes ships still aided for
     up to 40 s: the same ratio is then below 0.75 (measured 0.53)."""
     from fleetins.engine import load_run, runner
-    from fleetins.engine.parameters import draw_outages
+    from fleetins.engine.physics.draws import draw_outages
     from fleetins.reports.aided import outage_prediction, outages
 
     sc = gnss_cruise(

@@ -1,4 +1,4 @@
-"""Log, DVL and depth aiding of the per-ship Kalman filter (kernels/filter.py body_velocity_fix,
+"""Log, DVL and depth aiding of the per-ship Kalman filter (kernels/aiding.py body_velocity_fix,
 depth_fix): the measurement Jacobian against finite differences of the measurement function (float64
 numpy, exact rotations, no code shared with the kernel), the consistency of a fleet aided by DVL and
 depth only, and bad input."""
@@ -7,50 +7,18 @@ import numpy as np
 import pytest
 
 from fleetins.engine.scenario import ScenarioError
-from test_aided import aided_buffers, cruise, nees_band, run_epochs
-
-DVL_AIDED = """
-[initial_error]
-attitude = ["20 arcsec", "20 arcsec", "2 arcmin"]
-velocity = ["0.05 m/s", "0.05 m/s", "0.02 m/s"]
-position = ["3 m", "3 m", "1 m"]
-[[aiding]]
-kind = "dvl"
-rate = "1 Hz"
-velocity_noise = "0.01 m/s"
-lever_arm = ["5 m", "1 m", "3 m"]
-{errors}
-[[aiding]]
-kind = "depth"
-rate = "1 Hz"
-depth_noise = "0.1 m"
-[filter]
-[imu.gyro]
-bias_sigma = "0.01 deg/h"
-noise = "0.002 deg/sqrt(h)"
-[imu.accel]
-bias_sigma = "50 ug"
-noise = "20 ug/sqrt(Hz)"
-"""
-
-
-def dvl_cruise(errors="", **kw):
-    kw.setdefault("vertical", "free")
-    return cruise(DVL_AIDED.format(errors=errors), **kw)
-
+from aided_fixtures import (
+    DVL_AIDED,
+    aided_buffers,
+    cruise,
+    dvl_cruise,
+    nees_band,
+    rot as _rot,
+    run_epochs,
+)
 
 # --- measurement Jacobian
 # --------------------------------------------------------------------------------------
-
-
-def _rot(axis_angle):
-    """Exact rotation matrix exp([a x]) (Rodrigues)."""
-    a = np.asarray(axis_angle, float)
-    t = np.linalg.norm(a)
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    if t == 0.0:
-        return np.eye(3)
-    return np.eye(3) + np.sin(t) / t * k + (1 - np.cos(t)) / t**2 * k @ k
 
 
 def _predicted(C_true, v_true, phi, dv):
@@ -64,7 +32,7 @@ def _predicted(C_true, v_true, phi, dv):
 def _kernel_jacobian_rows(C, v):
     import warp as wp
 
-    from fleetins.kernels.filter import body_velocity_jacobian
+    from fleetins.kernels.aiding import body_velocity_jacobian
 
     @wp.kernel
     def rows(
@@ -323,7 +291,7 @@ def test_cli_rejects_a_bad_log_with_one_line_and_exit_2(tmp_path):
     import subprocess
     import sys
 
-    from test_aided import CRUISE
+    from aided_fixtures import CRUISE
 
     path = tmp_path / "bad.toml"
     path.write_text(

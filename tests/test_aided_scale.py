@@ -1,8 +1,9 @@
 """Optional scale-factor states of the per-ship filter ([filter] scale_factor_states;
-kernels/filter.py): F's scale-factor columns are checked against linear_error in test_aided.py; here
-the closed-loop filter is judged on fleets against the scale factors each ship was drawn
-(engine/parameters.py draw_sensors, the numpy Philox twin of the kernels' constants; the log's from
-philox.normal_pair), by chi-square consistency and observability, and the store and bad input."""
+kernels/estimator.py): F's scale-factor columns are checked against linear_error in
+test_aided.py; here the closed-loop filter is judged on fleets against the scale factors each ship
+was drawn (engine/physics/draws.py draw_sensors, the numpy Philox twin of the kernels' constants;
+the log's from philox.normal_pair), by chi-square consistency and observability, and the store
+and bad input."""
 
 import subprocess
 import sys
@@ -10,12 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from fleetins.engine.parameters import draw_sensors
+from fleetins.engine.physics.draws import draw_sensors
 from fleetins.engine.physics import philox
 from fleetins.engine.physics.channels import N_OUTPUT_CHANNELS, aided_channels
 from fleetins.engine.scenario import ScenarioError, parse_scenario
-from test_aided import CRUISE, LINEAR_GAUSSIAN, cruise, nees_band, run_epochs
-from test_aided_log import DVL_AIDED
+from aided_fixtures import CRUISE, DVL_AIDED, LINEAR_GAUSSIAN, cruise, nees_band, run_epochs
 
 
 def filter_buffers(sc, buf):

@@ -473,7 +473,7 @@ def test_standard_normals_layout():
 def test_draws_in_ship_blocks_equal_one_draw():
     """A large fleet's per-ship draws run over blocks of ships on threads; the values are those of
     one draw."""
-    from fleetins.engine.parameters import (
+    from fleetins.engine.physics.draws import (
         DRAW_BLOCK,
         draw_dispersion,
         draw_sensors,

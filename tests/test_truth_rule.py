@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import fleetins.engine.parameters as parameters
+import fleetins.engine.build.motion as parameters
 from fleetins.engine.fleet import Fleet
 from fleetins.engine.physics.choices import Algorithm, TruthRule
 from fleetins.engine.scenario import load_scenario, parse_scenario

@@ -70,7 +70,7 @@ class VelocityModel(Choice):
 
 class TruthRule(Choice):
     """Quadrature of the per-ship truth over one strapdown update (kernels/trajectory.py
-    `truth_update`), chosen from the scenario by engine/parameters.py `truth_rule`."""
+    `truth_update`), chosen from the scenario by engine/build/motion.py `truth_rule`."""
 
     LOBATTO4_PAIR = (
         0  # 4-point Lobatto IIIA per sub-interval: six new nodes per update (any motion)
@@ -88,3 +88,13 @@ class MeanMotion(Choice):
     SMOOTH = 1  # segments joined by C2 transitions: speed and course polynomials in time per piece
     # a C2 cubic spline of latitude, longitude and heading in time (imported or waypoint track)
     TRACK = 2
+
+
+class AidingKind(Choice):
+    """An aiding source ([[aiding]] kind; kernels/aiding.py has one struct per source)."""
+
+    GNSS = 0  # position and / or velocity fixes
+    LOG = 1  # the velocity over ground along the forward axis (EM log)
+    DVL = 2  # the velocity over ground in three body axes (Doppler velocity log)
+    DEPTH = 3  # the depth of the IMU point
+    HEADING = 4  # a heading reference (gyrocompass)

@@ -7,6 +7,8 @@ All word arithmetic is done in uint64 holding 32-bit values, so products are exa
 
 import numpy as np
 
+from .streams import DOMAINS, DRAWS_PER_DOMAIN
+
 PHILOX_M0 = np.uint64(0xD2511F53)
 PHILOX_M1 = np.uint64(0xCD9E8D57)
 PHILOX_W0 = np.uint64(0x9E3779B9)
@@ -17,27 +19,16 @@ SHIFT12 = np.uint64(12)
 TWO_POW_M52 = 2.0**-52
 TWO_PI = 6.283185307179586
 
-DOMAIN_SENSOR_NOISE = 0
-DOMAIN_SHIP_CONSTANTS = 1
-DOMAIN_FLEET_DISPERSION = 2
-DOMAIN_OSCILLATION_PHASE = 3
-DOMAIN_SENSOR_TERMS = (
-    4  # per-ship constants of the datasheet terms (asymmetry, misalignment, g-sensitivity,
-)
-# Gauss-Markov start), step 0 (layout: engine/parameters.py SENSOR_TERM_DRAWS)
-DOMAIN_SENSOR_PROCESS = (
-    5  # driving noise of the Gauss-Markov and random-walk states, by (ship, update)
-)
-DOMAIN_SEA_PHASE = 6  # phases of the [sea] wave components, per (ship, component), step 0
-#                              (engine/physics/sea.py `phases`)
-DOMAIN_AIDING_NOISE = 7  # measurement noise of the aiding sources, by (ship, update of the fix)
-# draws 0-2 GNSS, 3-4 log / DVL, 5 depth; 6-7 the per-ship log / DVL scale factor and misalignment
-# at step 0 (kernels/filter.py); 8-9 the GNSS position bias at t = 0 (step 0), 10-11 its driving
-# noise (step: the update of each fix slot); 12 the heading reference's white noise (step: the fix's
-# update), 13 its per-ship bias (step 0); 16 + o the start and duration of drawn GNSS outage o (step
-# 0, two uniforms; engine/parameters.py draw_outages)
-DOMAIN_INITIAL_ERROR = 9  # per-ship initial attitude, velocity, position errors of the INS, step 0
-DRAWS_PER_DOMAIN = 1 << 16
+# the domains of the stream words (what each stream of a domain is: engine/physics/streams.py)
+DOMAIN_SENSOR_NOISE = DOMAINS["sensor_noise"]
+DOMAIN_SHIP_CONSTANTS = DOMAINS["ship_constants"]
+DOMAIN_FLEET_DISPERSION = DOMAINS["fleet_dispersion"]
+DOMAIN_OSCILLATION_PHASE = DOMAINS["oscillation_phase"]
+DOMAIN_SENSOR_TERMS = DOMAINS["sensor_terms"]
+DOMAIN_SENSOR_PROCESS = DOMAINS["sensor_process"]
+DOMAIN_SEA_PHASE = DOMAINS["sea_phase"]
+DOMAIN_AIDING_NOISE = DOMAINS["aiding"]
+DOMAIN_INITIAL_ERROR = DOMAINS["initial_error"]
 
 
 def _words(a: np.ndarray, n: int) -> list[np.ndarray]:
