@@ -206,6 +206,8 @@ class Fleet:
             self.filter = None
             self.correction = NoCorrection()
             if sc.aided:
+                from fleetins.kernels.aiding import AidingState
+                from fleetins.kernels.alignment import AlignmentState
                 from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
                 from fleetins.kernels.fleet import EstimatorArgs
 
@@ -222,6 +224,8 @@ class Fleet:
                 self.correction.aiding = build_aiding(sc, device, ids)
                 self.correction.alignment = build_alignment(sc)
                 self.correction.arrays = self.filter
+                self.correction.aiding_state = wp.zeros(n, dtype=AidingState)
+                self.correction.alignment_state = wp.zeros(n, dtype=AlignmentState)
             self.damping_state = None
             if sc.damping is not None:
                 from fleetins.kernels.damping import DampingArgs, DampingState
@@ -368,7 +372,12 @@ class Fleet:
         wp = warp()
         saved = (wp.clone(self.state.truth), wp.clone(self.state.nav), wp.clone(self.state.sensor))
         if self.filter is not None:
-            saved += (wp.clone(self.filter.state), wp.clone(self.filter.cov))
+            saved += (
+                wp.clone(self.filter.state),
+                wp.clone(self.filter.cov),
+                wp.clone(self.correction.aiding_state),
+                wp.clone(self.correction.alignment_state),
+            )
         if self.damping_state is not None:
             saved += (wp.clone(self.damping_state),)
         return saved
@@ -381,6 +390,8 @@ class Fleet:
         if self.filter is not None:
             wp.copy(self.filter.state, saved[3])
             wp.copy(self.filter.cov, saved[4])
+            wp.copy(self.correction.aiding_state, saved[5])
+            wp.copy(self.correction.alignment_state, saved[6])
         if self.damping_state is not None:
             wp.copy(self.damping_state, saved[-1])
 

@@ -127,6 +127,13 @@ class HeadingSource:
 
 
 @wp.struct
+class AidingState:
+    """What one ship's sources carry between updates."""
+
+    gnss_bias: wp.vec3d  # the GNSS position bias at the last fix slot, N, E, D (m)
+
+
+@wp.struct
 class Aiding:
     """Every source of a scenario (one that is absent has schedule.every 0 and is never due)."""
 
@@ -247,15 +254,15 @@ def position_velocity_update(
 
 @wp.func
 def gnss_bias_advance(
-    gnss: GnssSource, fs: FilterState, key: wp.vec2ui, ship_global: wp.int64, k: wp.int64
+    gnss: GnssSource, ais: AidingState, key: wp.vec2ui, ship_global: wp.int64, k: wp.int64
 ):
     """The GNSS position bias at fix slot k (every fix interval from t = 0, outages included, so
     that it does not depend on which fixes are taken): b(k) = a b(k - fix interval) + sigma_step
     w(k), from b(0) = sigma_0 z drawn at index 0; a first-order Gauss-Markov process (sigma_step =
     sigma sqrt(1 - a^2)) or a random walk (a = 1)."""
-    out = fs
+    out = ais
     if gnss.bias_on != 0 and k % wp.int64(gnss.schedule.every) == wp.int64(0):
-        prev = fs.gnss_bias
+        prev = ais.gnss_bias
         if k == wp.int64(gnss.schedule.every):
             z1 = normal_pair(key, ship_global, wp.int64(0), GNSS_BIAS_START_STREAM)
             z2 = normal_pair(key, ship_global, wp.int64(0), GNSS_BIAS_START_STREAM + wp.uint32(1))
@@ -279,6 +286,7 @@ def gnss_fix(
     k: wp.int64,
     nav: NavState,
     fs: FilterState,
+    gnss_bias: wp.vec3d,
     truth: TruthState,
     w_ib_nav: wp.vec3d,
 ):
@@ -292,7 +300,7 @@ def gnss_fix(
     vel_noise = wp.cw_mul(wp.vec3d(n2[1], n3[0], n3[1]), gnss.velocity_noise)
     if gnss.antenna != 0:
         return antenna_update(
-            arr, i, est, gnss, nav, fs, truth, w_ib_nav, pos_noise + fs.gnss_bias, vel_noise
+            arr, i, est, gnss, nav, fs, truth, w_ib_nav, pos_noise + gnss_bias, vel_noise
         )
     return position_velocity_update(
         arr,

@@ -30,17 +30,36 @@ class AlignmentModel:
     p0_pos: wp.vec3d
 
 
+@wp.struct
+class AlignmentState:
+    """What one ship's coarse alignment carries."""
+
+    q: wp.quatd  # body attitude in the body-inertial frame b0 of t = 0
+    v: wp.vec3d  # integrated specific force in b0 since t = 0
+    v_half: wp.vec3d  # the same at half the coarse alignment
+
+
 @wp.func
-def half_way(fs: FilterState):
+def initial_alignment_state():
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    a = AlignmentState()
+    a.q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
+    a.v = zero
+    a.v_half = zero
+    return a
+
+
+@wp.func
+def half_way(als: AlignmentState):
     """The specific-force integral at half the coarse alignment, kept for the TRIAD."""
-    out = fs
-    out.align_v1 = fs.align_v
+    out = als
+    out.v_half = als.v
     return out
 
 
 @wp.func
 def inertial_sums(
-    fs: FilterState, dtheta1: wp.vec3d, dtheta2: wp.vec3d, dv1: wp.vec3d, dv2: wp.vec3d
+    als: AlignmentState, dtheta1: wp.vec3d, dtheta2: wp.vec3d, dv1: wp.vec3d, dv2: wp.vec3d
 ):
     """One update of the inertial-frame coarse alignment: the body attitude in the body-inertial
     frame b0 (the two-sample rotation vector) and the specific force integrated in b0 (rotation and
@@ -52,10 +71,10 @@ def inertial_sums(
         + wp.float64(0.5) * wp.cross(dtheta, dv)
         + TWO_THIRDS * (wp.cross(dtheta1, dv2) + wp.cross(dv1, dtheta2))
     )
-    out = fs
-    out.align_v = fs.align_v + dcm_from_quat(fs.align_q) * dv_body
-    out.align_q = quat_normalize(
-        quat_mul(fs.align_q, quat_from_rotvec(dtheta + TWO_THIRDS * wp.cross(dtheta1, dtheta2)))
+    out = als
+    out.v = als.v + dcm_from_quat(als.q) * dv_body
+    out.q = quat_normalize(
+        quat_mul(als.q, quat_from_rotvec(dtheta + TWO_THIRDS * wp.cross(dtheta1, dtheta2)))
     )
     return out
 
@@ -96,7 +115,7 @@ def triad(a1: wp.vec3d, a2: wp.vec3d):
 @wp.func
 def coarse_alignment(
     nav: NavState,
-    fs: FilterState,
+    als: AlignmentState,
     t1: wp.float64,
     t2: wp.float64,
     lat: wp.float64,
@@ -114,8 +133,8 @@ def coarse_alignment(
     r = wp.vec3d(wp.float64(0.0), wp.float64(0.0), -p.gravity)
     b1 = gravity_integral(u, r, EARTH_RATE, t1)
     b2 = gravity_integral(u, r, EARTH_RATE, t2)
-    c_b0_n0 = triad(b1, b2) * wp.transpose(triad(fs.align_v1, fs.align_v))
-    c_bn = wp.transpose(earth_rotation(u, EARTH_RATE * t2)) * c_b0_n0 * dcm_from_quat(fs.align_q)
+    c_b0_n0 = triad(b1, b2) * wp.transpose(triad(als.v_half, als.v))
+    c_bn = wp.transpose(earth_rotation(u, EARTH_RATE * t2)) * c_b0_n0 * dcm_from_quat(als.q)
     out = nav
     out.q = quat_normalize(wp.quat_from_matrix(c_bn))
     zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))

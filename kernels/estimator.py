@@ -128,10 +128,6 @@ class FilterState:
     gyro_bias: wp.vec3d  # bias estimates removed from every increment (rad/s, m/s^2)
     accel_bias: wp.vec3d
     sum_dv: wp.vec3d  # corrected velocity increments since the last propagation
-    align_q: wp.quatd  # coarse alignment: body attitude in the body-inertial frame b0 of t = 0
-    align_v: wp.vec3d  # integrated specific force in b0 since t = 0
-    align_v1: wp.vec3d  # the same at half the coarse alignment
-    gnss_bias: wp.vec3d  # the GNSS position bias at the last fix slot, N, E, D (m)
     gyro_scale: wp.vec3d  # scale-factor estimates k: the INS divides the increments by 1 + k
     accel_scale: wp.vec3d
     log_scale: (
@@ -511,10 +507,6 @@ def initial_covariance(
     fs.gyro_bias = zero
     fs.accel_bias = zero
     fs.sum_dv = zero
-    fs.align_q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
-    fs.align_v = zero
-    fs.align_v1 = zero
-    fs.gnss_bias = zero
     fs.gyro_scale = zero
     fs.accel_scale = zero
     fs.log_scale = wp.float64(0.0)

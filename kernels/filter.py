@@ -14,6 +14,7 @@ from .aiding import (
     HEADING_STREAM,
     Aiding,
     aiding_due,
+    AidingState,
     antenna_position_jacobian,
     antenna_update,
     antenna_velocity_jacobian,
@@ -41,11 +42,13 @@ from .aiding import (
 
 from .alignment import (
     AlignmentModel,
+    AlignmentState,
     coarse_alignment,
     earth_rotation,
     gravity_integral,
     half_way,
     inertial_sums,
+    initial_alignment_state,
     moored_update,
     triad,
 )
@@ -97,7 +100,9 @@ from .estimator import (
 __all__ = [
     "AIDING_STREAM",
     "Aiding",
+    "AidingState",
     "AlignmentModel",
+    "AlignmentState",
     "BASE",
     "BODY_VELOCITY_ERROR_STREAM",
     "BODY_VELOCITY_STREAM",
@@ -151,6 +156,7 @@ __all__ = [
     "heading_fix",
     "heading_jacobian",
     "inertial_sums",
+    "initial_alignment_state",
     "initial_covariance",
     "ix",
     "log_misalignment_truth",

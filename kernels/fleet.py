@@ -41,6 +41,7 @@ from fleetins.engine.physics.choices import Algorithm, VerticalChannel
 
 from .aiding import (
     Aiding,
+    AidingState,
     aiding_due,
     body_velocity_fix,
     depth_fix,
@@ -51,7 +52,15 @@ from .aiding import (
     log_misalignment_truth,
     log_scale_truth,
 )
-from .alignment import AlignmentModel, coarse_alignment, half_way, inertial_sums, moored_update
+from .alignment import (
+    AlignmentModel,
+    AlignmentState,
+    coarse_alignment,
+    half_way,
+    initial_alignment_state,
+    inertial_sums,
+    moored_update,
+)
 from .attitude import (
     dcm_from_quat,
     euler_from_dcm,
@@ -357,6 +366,8 @@ class EstimatorArgs:
     aiding: Aiding
     alignment: AlignmentModel
     arrays: FilterArrays
+    aiding_state: wp.array(dtype=AidingState)
+    alignment_state: wp.array(dtype=AlignmentState)
 
 
 @wp.struct
@@ -420,6 +431,8 @@ def filter_init(
     farr = corr.arrays
     nav = state.nav[i]
     initial_covariance(farr, i, model, nav.lat, nav.h)
+    corr.aiding_state[i] = AidingState()
+    corr.alignment_state[i] = initial_alignment_state()
     sf = true_scale_factors(
         corr.aiding.body_velocity,
         imu.key,
@@ -768,6 +781,8 @@ def _advance(v: Variant):
             align = corr.alignment
             farr = corr.arrays
             fs = farr.state[i]
+            ais = corr.aiding_state[i]
+            als = corr.alignment_state[i]
             sum_dv = fs.sum_dv
             sum_dtheta = fs.sum_dtheta
         if wp.static(damping):
@@ -831,13 +846,13 @@ def _advance(v: Variant):
                 sum_dtheta = sum_dtheta + corrected.dtheta1 + corrected.dtheta2
                 k = step + wp.int64(1)
                 if k <= align.coarse:
-                    fs = inertial_sums(fs, meas.dtheta1, meas.dtheta2, meas.dv1, meas.dv2)
+                    als = inertial_sums(als, meas.dtheta1, meas.dtheta2, meas.dv1, meas.dv2)
                     if k == align.coarse / wp.int64(2):
-                        fs = half_way(fs)
+                        als = half_way(als)
                     if k == align.coarse:
                         nav = coarse_alignment(
                             nav,
-                            fs,
+                            als,
                             wp.float64(align.coarse / wp.int64(2)) * cfg.dt,
                             wp.float64(k) * cfg.dt,
                             src.ship_start[i, SHIP_LAT0],
@@ -886,10 +901,21 @@ def _advance(v: Variant):
                     # at the end of the update from its two corrected half-increments (a linear
                     # rate)
                     w_ib = (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt
-                    fs = gnss_bias_advance(aid.gnss, fs, imu.key, ship_global, k)
+                    ais = gnss_bias_advance(aid.gnss, ais, imu.key, ship_global, k)
                     if fix_due(aid.gnss, k, i):
                         nav, fs = gnss_fix(
-                            farr, i, model, aid.gnss, imu.key, ship_global, k, nav, fs, st, w_ib
+                            farr,
+                            i,
+                            model,
+                            aid.gnss,
+                            imu.key,
+                            ship_global,
+                            k,
+                            nav,
+                            fs,
+                            ais.gnss_bias,
+                            st,
+                            w_ib,
                         )
                         nav = hold_vertical(nav, cfg.vertical, st.h, st.node.vel[2])
                     bv = aid.body_velocity.schedule
@@ -1003,6 +1029,8 @@ def _advance(v: Variant):
             fs.sum_dv = sum_dv
             fs.sum_dtheta = sum_dtheta
             farr.state[i] = fs
+            corr.aiding_state[i] = ais
+            corr.alignment_state[i] = als
         if wp.static(damping):
             corr.state[i] = ds
         if wp.static(full):

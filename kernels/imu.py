@@ -46,29 +46,30 @@ Gaussian, and it is sampled exactly from two N(0, 1) per axis:
 arithmetic, engine/physics/sensor_model.py.) So the state is the exact discrete form b_{k+1} =
 exp(-h/tau) b_k + sigma sqrt(1 - exp(-2h/tau)) w_k, and the increment is its exact integral, not a
 mid-point or trapezoid value: there is no discretisation error of any order. The driving normals
-come from the DOMAIN_SENSOR_PROCESS streams, the Gauss-Markov start (stationary: N(0, sigma^2), or
-zero) from the per-ship constants; the states and the quantization residuals are carried between
-launches in `SensorState`."""
+come from the "gyro_process" and "accel_process" streams (engine/physics/streams.py), the
+Gauss-Markov start (stationary: N(0, sigma^2), or zero) from the per-ship constants; the states and
+the quantization residuals are carried between launches in `SensorState`."""
 
 import warp as wp
 
-from fleetins.engine.physics.philox import DOMAIN_SENSOR_NOISE, DOMAIN_SENSOR_PROCESS, stream_id
+from fleetins.engine.physics import streams
 
 from .rng import normal_lanes6, vec12d
 
 wp.set_module_options({"enable_backward": False})
 
-# stream words of the sensor-noise domain: 3 pairs of normals per sensor and update (both
-# sub-samples)
-NOISE_STREAM_GYRO = int(stream_id(DOMAIN_SENSOR_NOISE, 0))  # streams +0..+2: gyro noise
-NOISE_STREAM_ACCEL = int(stream_id(DOMAIN_SENSOR_NOISE, 3))  # streams +0..+2: accelerometer noise
-# white_noise draws both triads' six streams in one normal_lanes6 from NOISE_STREAM_GYRO
-assert NOISE_STREAM_ACCEL == NOISE_STREAM_GYRO + 3
-# stream words of the process-noise domain: per triad 6 pairs (2 sub-samples x 3 axes, (z1, z2)
-# each) for the Gauss-Markov state from +0, 6 for the random walk from +6
-PROCESS_STREAM_GYRO = int(stream_id(DOMAIN_SENSOR_PROCESS, 0))  # +0..+11
-PROCESS_STREAM_ACCEL = int(stream_id(DOMAIN_SENSOR_PROCESS, 12))  # +0..+11
+# stream words (engine/physics/streams.py) of the sensor noise: 3 pairs of normals per sensor and
+# update (both sub-samples), streams +0..+2 of each triad
+NOISE_STREAM_GYRO = streams.word("gyro_noise")
+NOISE_STREAM_ACCEL = streams.word("accel_noise")
+# white_noise draws both triads' six streams in one normal_lanes6 from NOISE_STREAM_GYRO (the table
+# asserts NOISE_STREAM_ACCEL == NOISE_STREAM_GYRO + 3)
+# ... of the process noise: per triad 6 pairs (2 sub-samples x 3 axes, (z1, z2) each) for the
+# Gauss-Markov state from +0, 6 for the random walk from +6
+PROCESS_STREAM_GYRO = streams.word("gyro_process")  # +0..+11
+PROCESS_STREAM_ACCEL = streams.word("accel_process")  # +0..+11
 PROCESS_STREAM_RW = 6
+assert streams.stream("gyro_process").count == 2 * PROCESS_STREAM_RW
 
 
 @wp.struct
@@ -209,7 +210,7 @@ def sense(
     return out
 
 
-# ------------------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # The full model (module docstring).
 
 
