@@ -768,6 +768,7 @@ def _advance(v: Variant):
     full = v.sense == FULL
     estimator = v.correct == ESTIMATOR
     damping = v.correct == DAMPING
+    correcting = v.correct != NONE
     reload_constants = v.reload_constants
 
     def fleet_advance(src, imu, cfg, state, step0, n_steps, out, corr):
@@ -802,8 +803,9 @@ def _advance(v: Variant):
             sensor = state.sensor[i]
             kg = term_constants(imu.gyro_terms, i)
             ka = term_constants(imu.accel_terms, i)
-        to_epoch = cfg.output_every
-        epoch = wp.int32(0)
+        if wp.static(not correcting):
+            to_epoch = cfg.output_every
+            epoch = wp.int32(0)
         if wp.static(precomputed):
             to_epoch = src.to_epoch
             epoch = src.epoch0
@@ -994,34 +996,42 @@ def _advance(v: Variant):
                 if corr.model.vertical != 0 and aiding_due(dp.every, dp.first, dp.last, k):
                     h_ref_depth = -measured_depth(corr.depth, imu.key, ship_global, k, st.h)
                     nav, ds = height_damping(nav, ds, corr.model, h_ref_depth, t_depth)
-            # outputs
-            to_epoch -= 1
-            if to_epoch == 0:  # (j + 1) % output_every == 0, without an integer division per update
-                if wp.static(shared):
-                    write_epoch(out.epochs, epoch, i, shared_truth_at_epoch(src.epochs, epoch), nav)
-                elif wp.static(precomputed):
-                    write_epoch(
-                        out.epochs, epoch, i, ship_truth_at_epoch(src.epochs, epoch, i), nav
-                    )
-                else:
-                    write_epoch(out.epochs, epoch, i, st, nav)
-                if wp.static(estimator):
-                    write_filter_epoch(
-                        out.epochs,
-                        epoch,
-                        i,
-                        model.n_states,
-                        farr,
-                        nav,
-                        st,
-                        fs,
-                        consts.gyro_bias,
-                        consts.accel_bias,
-                        model,
-                        sf,
-                    )
-                epoch += 1
-                to_epoch = cfg.output_every
+            # outputs: the free-inertial stages count down to the next epoch; the correcting ones
+            # keep their modulo test (fewer live values across their corrections on sm_90)
+            if wp.static(correcting):
+                if (j + 1) % cfg.output_every == 0:
+                    e = (j + 1) / cfg.output_every - 1
+                    write_epoch(out.epochs, e, i, st, nav)
+                    if wp.static(estimator):
+                        write_filter_epoch(
+                            out.epochs,
+                            e,
+                            i,
+                            model.n_states,
+                            farr,
+                            nav,
+                            st,
+                            fs,
+                            consts.gyro_bias,
+                            consts.accel_bias,
+                            model,
+                            sf,
+                        )
+            else:
+                to_epoch -= 1
+                if to_epoch == 0:  # (j + 1) % output_every == 0 without an integer division
+                    if wp.static(shared):
+                        write_epoch(
+                            out.epochs, epoch, i, shared_truth_at_epoch(src.epochs, epoch), nav
+                        )
+                    elif wp.static(precomputed):
+                        write_epoch(
+                            out.epochs, epoch, i, ship_truth_at_epoch(src.epochs, epoch, i), nav
+                        )
+                    else:
+                        write_epoch(out.epochs, epoch, i, st, nav)
+                    epoch += 1
+                    to_epoch = cfg.output_every
         if wp.static(per_ship):
             state.truth[i] = st
         state.nav[i] = nav
