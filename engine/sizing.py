@@ -13,7 +13,7 @@ import time
 
 from .devices import cpu_threads, load_kernels
 from .fleet import PROFILE_INTERVAL, Fleet, truth_mode
-from .parameters import sensor_term_fields
+from .physics.draws import sensor_term_fields
 from .physics.channels import N_OUTPUT_CHANNELS, aided_channels
 from .scenario import Scenario
 from .store import SENSOR_FIELDS

@@ -495,7 +495,7 @@ def layout(meta: dict) -> list[ArraySpec]:
                     },
                 )
             )
-    if meta.get("aided"):  # the filter's estimates, sqrt(diag P) and NEES (kernels/filter.py)
+    if meta.get("aided"):  # the filter's estimates, sqrt(diag P) and NEES (kernels/estimator.py)
         for c in aided_channels(meta.get("scale_factor_states", ())):
             specs.append(
                 ArraySpec(

@@ -17,9 +17,9 @@ sub-interval [t_k, t_k + h]:
     out  = (1 + dK) raw + (a / 2) |raw|
     y    = LSB round((out + r) / LSB),  r <- out + r - y
 
-out: per axis, scale 1 + dK + a/2 for positive and 1 + dK - a/2 for negative input; a = (K+ - K-) / K
-is the scale-factor asymmetry. y: the quantized output; the residual r below one LSB is carried, so
-sum y tracks sum out within LSB / 2.
+out: per axis, scale 1 + dK + a/2 for positive and 1 + dK - a/2 for negative input, with the
+scale-factor asymmetry a = (K+ - K-) / K. y: the quantized output; the residual r below one LSB is
+carried, so sum y tracks sum out within LSB / 2.
 
 M: small-angle misalignment / non-orthogonality (row: sensor axis, column: body axis), G: gyro
 g-sensitivity (rad/s per m/s^2) applied to the true velocity increment dv = int f^b dt of the same

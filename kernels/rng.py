@@ -36,31 +36,34 @@ UNIFORM_CPP = """
 LOG_GRID_CPP = """
         // lg = log(u1), u1 = (2x + 1) 2^-53 the open-grid uniform of (hi, lo) (uniform_open01).
 #if defined(__CUDA_ARCH__)
-        // CUDA: the device's log (inline code; the CPU's series below would add a double division per normal)
+        // CUDA: the device's log (inline code; the CPU's series below would add a double division
+        // per normal)
 %(uniform)s        double lg = log(u);
 #else
-        // CPU, library-free so that the lanes vectorize: n = 2x + 1 < 2^53 converts exactly; its exponent e and
-        // mantissa m in [1, 2) are read from the bits, m moved into [sqrt(1/2), sqrt(2)), and log m = 2 atanh(s),
-        // s = (m - 1)/(m + 1), |s| <= 0.172, by its series to s^21 (the first omitted term is below 2^-54 of the
-        // sum); log 2 in fdlibm's two parts
+        // CPU, library-free so that the lanes vectorize: n = 2x + 1 < 2^53 converts exactly; its
+        // exponent e and mantissa m in [1, 2) are read from the bits, m moved into [sqrt(1/2),
+        // sqrt(2)), and log m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.172, by its series to
+        // s^21 (the first omitted term is below 2^-54 of the sum); log 2 in fdlibm's two parts
         uint64_t n = (((((hi) << 32) | (lo)) >> 12) << 1) | 1ull;
         uint64_t bits = __builtin_bit_cast(uint64_t, (double)n);
         int64_t e = (int64_t)(bits >> 52) - 1023;
-        double m = __builtin_bit_cast(double, (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull);
+        double m = __builtin_bit_cast(double,
+                                      (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull);
         bool big = m > 1.4142135623730951;
         m = big ? 0.5 * m : m;
         double k = (double)(big ? e - 52 : e - 53);
         double s = (m - 1.0) / (m + 1.0);
         double z = s * s;
         double p = %(log_poly)s;
-        double lg = k * 6.93147180369123816490e-01 + ((2.0 * s + s * (z * p)) + k * 1.90821492927058770002e-10);
+        double lg = k * 6.93147180369123816490e-01
+                    + ((2.0 * s + s * (z * p)) + k * 1.90821492927058770002e-10);
 #endif
 """
 
 SIN_COS_TURNS_CPP = """
-        // (sin_v, cos_v) of 2 pi u, branch-free: the nearest quarter turn q is removed exactly (4u - q exact),
-        // the remainder |a| <= pi/4 goes through Taylor polynomials (truncated below 1e-19), and the quarter turns
-        // come back as a swap and signs
+        // (sin_v, cos_v) of 2 pi u, branch-free: the nearest quarter turn q is removed exactly (4u
+        // - q exact), the remainder |a| <= pi/4 goes through Taylor polynomials (truncated below
+        // 1e-19), and the quarter turns come back as a swap and signs
         double x4 = 4.0 * (u);
         double q = floor(x4 + 0.5);
         double ang = (x4 - q) * 1.5707963267948966;

@@ -27,7 +27,7 @@ strapdown update (two sub-intervals, six new nodes) at a time (`truth_update`): 
 the attitude's sin/cos are evaluated at the update's end only, every other node of the update by
 exact angle addition (the sinusoids, with per-term constants) or the series shift (the attitude, the
 course, sub-interval 1's end latitude) from it, re-anchored every update so rounding does not
-accumulate. Where the motion is slow enough (engine/parameters.py `truth_rule`, a bound on the
+accumulate. Where the motion is slow enough (engine/build/motion.py `truth_rule`, a bound on the
 rule's error; the seed's sinusoids at 2 ms), a 5-point Lobatto IIIA rule over the whole update
 replaces the two 4-point ones (`collocate5`): its middle node is the sub-interval boundary, so four
 new nodes per update instead of six give both sub-intervals' increments (the degree-4 interpolant

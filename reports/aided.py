@@ -1,4 +1,4 @@
-"""The statistics of an aided run (a [filter] in the scenario; kernels/filter.py): is the
+"""The statistics of an aided run (a [filter] in the scenario; kernels/estimator.py): is the
 filter's covariance the truth?
 
 * consistency: per channel, the fleet's RMS of the true estimation error (navigation error after
@@ -22,6 +22,7 @@ import numpy as np
 from fleetins.engine.physics import philox
 from fleetins.engine.physics.channels import SCALE_FACTOR_BLOCKS
 from fleetins.engine.physics.constants import EARTH_RATE
+from fleetins.engine.physics.draws import draw_outages
 from fleetins.engine.physics.earth import earth_model
 from fleetins.engine.physics.linear_error import propagate, sensors_from_scenario
 
@@ -146,12 +147,9 @@ def nees_statistics(run, level: float = 0.99) -> dict:
 def outages(run) -> list[dict]:
     """The GNSS outages the navigation spends free-inertial, each {"start", "stop": its envelope
     (s), "starts", "stops": each ship's own window (ships,)}: a fixed window is every ship's, a
-    drawn one (start_within, duration_within) each ship's draw (engine/parameters.py draw_outages
+    drawn one (start_within, duration_within) each ship's draw (engine/physics/draws.py draw_outages
     from the stored scenario's seed, global ship ids 0..ships-1). One that a log or DVL aids in part
     is left out (the free-inertial prediction does not apply to it)."""
-    # engine/parameters.py brings Warp with it: imported here, where an aided run needs it
-    from fleetins.engine.parameters import draw_outages
-
     sc = scenario_of(run)
     velocity_aided = [(a.start, a.stop) for a in sc.aiding if a.velocity]
     out = []

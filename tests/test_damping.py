@@ -321,8 +321,7 @@ def test_damped_run_is_chunking_invariant():
     np.testing.assert_array_equal(run_epochs(sc, 1), run_epochs(sc, 5))
 
 
-# --- bad input
-# ---------------------------------------------------------------------------------------------------
+# --- bad input ---
 
 BAD = [
     (LOG.format(log="") + "[damping]\n[filter]\n", "damping", "not both"),

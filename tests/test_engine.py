@@ -26,7 +26,7 @@ from fleetins.engine.cli import main
 from fleetins.engine.export import COLUMNS, TRUTH_COLUMNS
 from conftest import DEVICES
 from reference import radii
-from fleetins.engine.parameters import draw_sensors
+from fleetins.engine.physics.draws import draw_sensors
 from fleetins.engine.runner import (
     RunRequest,
     complete_run,

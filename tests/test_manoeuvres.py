@@ -17,9 +17,9 @@ from scipy.integrate import quad
 from reference import A_WGS, E2, OMEGA_E, gamma, qrot, radii
 
 from fleetins.engine.fleet import truth_blocks
-from fleetins.engine.parameters import piece_table
+from fleetins.engine.build.motion import piece_table
 from fleetins.engine.physics.choices import MeanMotion
-from fleetins.engine.parameters import mean_model
+from fleetins.engine.build.motion import mean_model
 from fleetins.engine.scenario import ScenarioError, parse_scenario
 from test_floors import error_free_errors
 

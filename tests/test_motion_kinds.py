@@ -1,7 +1,7 @@
 """Per-ship truth kernels compiled per kind of motion (kernels/trajectory.py MotionKind,
-engine/parameters.py motion_kind): the same bits as the generic kernel, which reads the same choices
-from the Motion struct at run time; and the truth profile, which steps whole updates, gives the same
-samples whatever its block boundaries."""
+engine/build/motion.py motion_kind): the same bits as the generic kernel, which reads the same
+choices from the Motion struct at run time; and the truth profile, which steps whole updates, gives
+the same samples whatever its block boundaries."""
 
 from pathlib import Path
 

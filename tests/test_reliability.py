@@ -400,7 +400,7 @@ def test_near_pole_run_is_refused_before_anything_is_written(tmp_path, capsys):
 def test_ship_leaving_the_domain_mid_run_stops_the_run(tmp_path, capsys):
     """Per-ship truth: the host checks every chunk's true latitude; the run stops naming the ship
     and the time, and keeps its complete shards."""
-    from fleetins.engine.parameters import draw_dispersion
+    from fleetins.engine.physics.draws import draw_dispersion
     from fleetins.engine.scenario import parse_scenario
 
     text = edited(
@@ -487,7 +487,7 @@ def test_two_runs_on_one_directory_cannot_mix(tmp_path):
     seed = (111, 222)[winner]
     run = load_run(out)
     assert run.meta["seed"] == seed and run.meta["complete"] is True
-    from fleetins.engine.parameters import draw_sensors
+    from fleetins.engine.physics.draws import draw_sensors
     from fleetins.engine.scenario import load_scenario
 
     expected = draw_sensors(load_scenario(CRUISE, ships=4, seed=seed, duration=30), np.arange(4))

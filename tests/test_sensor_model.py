@@ -36,7 +36,7 @@ from scipy.optimize import minimize_scalar
 from fleetins.engine import load_run
 from fleetins.engine.cli import main
 from fleetins.engine.fleet import Fleet
-from fleetins.engine.parameters import draw_sensors
+from fleetins.engine.physics.draws import draw_sensors
 from fleetins.engine.physics.constants import G0
 from fleetins.engine.physics.sensor_model import gauss_markov_coefficients, random_walk_coefficients
 from fleetins.engine.runner import run_fleet

@@ -17,7 +17,7 @@ import pytest
 from reference import qrot, radii
 
 from fleetins.engine.fleet import truth_blocks
-from fleetins.engine.parameters import mean_model
+from fleetins.engine.build.motion import mean_model
 from fleetins.engine.physics.choices import MeanMotion
 from fleetins.engine.scenario import ScenarioError, load_scenario, parse_scenario
 from test_floors import error_free_errors

@@ -25,7 +25,7 @@ from conftest import DEVICES
 from reference import A_WGS, E2, OMEGA_E, gamma, q_axis, qconj, qmul, radii
 from reference import qrot as rotate
 
-from fleetins.engine.parameters import draw_dispersion
+from fleetins.engine.physics.draws import draw_dispersion
 from fleetins.engine.runner import run_fleet
 from fleetins.engine.scenario import load_scenario, parse_scenario
 from fleetins.engine.store import load_run

@@ -1,12 +1,12 @@
-"""The truth's quadrature rule per scenario (engine/parameters.py `truth_rule`,
+"""The truth's quadrature rule per scenario (engine/build/motion.py `truth_rule`,
 kernels/trajectory.py `collocate5`): where the 5-point rule over the whole update is chosen, its
 increments equal those of the 4-point rule per sub-interval to rounding; where its error bound fails
 (a 10 ms update, a sea) the 4-point rule is kept, and forcing the 5-point rule there shows the error
 the bound guards against.
 
 Both rules run in the generic per-ship kernel, which reads the rule from the Motion struct
-(engine/parameters.py build_motion), so they differ by the rule only. Measured on the seed case (20
-s, CPU), max |difference| over the run per channel, relative to the channel's largest increment:
+(engine/build/motion.py build_motion), so they differ by the rule only. Measured on the seed case
+(20 s, CPU), max |difference| over the run per channel, relative to the channel's largest increment:
 dtheta 0.9e-15..1.0e-15, dv 1.0e-15..1.2e-15 (a few units in the last place of the node values times
 the step: rounding, the rule's own bound there is 1.5e-17)."""
 

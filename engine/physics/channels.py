@@ -66,9 +66,9 @@ DISPLAY_UNITS = {
 }  # factor, label
 
 
-# The aided kernels (kernels/filter.py) write these rows after the free-inertial ones: the filter's
-# bias estimates, the square roots of the diagonal of its P (position in metres N, E, D) and its
-# NEES against the true errors.
+# The aided kernels (kernels/estimator.py) write these rows after the free-inertial ones: the
+# filter's bias estimates, the square roots of the diagonal of its P (position in metres N, E, D)
+# and its NEES against the true errors.
 _AXES = ("x", "y", "z")
 _FILTER_STATES = (
     ("att_n", "rad", "phi about north"),

@@ -17,7 +17,7 @@ from .limits import MAX_LEVER_ARM
 AIDING_KINDS = ("gnss", "log", "dvl", "depth", "heading")
 BODY_VELOCITY_AXES = ("forward", "xyz")
 # outage windows per source that may be drawn (DOMAIN_AIDING_NOISE draws 16 + the window's index at
-# step 0, 16..79; engine/parameters.py draw_outages)
+# step 0, 16..79; engine/physics/draws.py draw_outages)
 MAX_DRAWN_OUTAGES = 64
 _GNSS_BIAS_KEYS = (
     "position_bias_sigma",
@@ -32,7 +32,7 @@ _HEADING_KEYS = ("heading_noise", "heading_bias_sigma")
 @dataclass(frozen=True)
 class Outage:
     """A window without fixes: fixed (start, stop), or drawn per ship (start uniform in
-    start_within, the duration fixed or uniform in duration_within; engine/parameters.py
+    start_within, the duration fixed or uniform in duration_within; engine/physics/draws.py
     draw_outages). start and stop are then the envelope of every ship's window."""
 
     start: float
@@ -117,7 +117,7 @@ OUTAGE = k.tables(
             "time",
             (
                 "[lo, hi]: the start drawn per ship uniformly in it (counter RNG domain 7, draw"
-                " 16 + the outage's index at step 0, first uniform; engine/parameters.py "
+                " 16 + the outage's index at step 0, first uniform; engine/physics/draws.py "
                 "draw_outages)"
             ),
             example='["1800 s", "2400 s"]',
@@ -136,8 +136,9 @@ OUTAGE = k.tables(
 
 AIDING = k.tables(
     "aiding",
-    "aiding sources; with a [filter] each fix is a Kalman measurement update (kernels/filter.py), "
-    "with a [damping] the log / dvl and depth readings are the references of its loops (no gnss)",
+    "aiding sources; with a [filter] each fix is a Kalman measurement update "
+    "(kernels/estimator.py), with a [damping] the log / dvl and depth readings are the references "
+    "of its loops (no gnss)",
     [
         k.string(
             "kind",

@@ -109,7 +109,7 @@ class Scenario:
 
     @property
     def aided(self) -> bool:
-        """True when a Kalman filter runs (kernels/filter.py): the aided kernels instead of the
+        """True when a Kalman filter runs (kernels/estimator.py): the aided kernels instead of the
         free-inertial ones."""
         return self.filter is not None
 

@@ -1,5 +1,5 @@
-"""[filter]: the error-state Kalman filter of kernels/filter.py and the models it assumes, each by
-default the scenario's own (set one to mis-tune the filter on purpose)."""
+"""[filter]: the error-state Kalman filter of kernels/estimator.py and the models it assumes, each
+by default the scenario's own (set one to mis-tune the filter on purpose)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class InitialError:
 
 @dataclass(frozen=True)
 class FilterSpec:
-    """The error-state Kalman filter of kernels/filter.py and the models it assumes (which may be
+    """The error-state Kalman filter of kernels/estimator.py and the models it assumes (which may be
     mis-tuned)."""
 
     states: int
