@@ -440,6 +440,14 @@ def filter_init(
         imu.gyro_scale[i],
         imu.accel_scale[i],
     )
+    gyro_true = imu.gyro_bias[i]
+    accel_true = imu.accel_bias[i]
+    # a Gauss-Markov bias that starts stationary is part of the world's bias at t = 0 (as in
+    # kernels/imu.py initial_sensor_state)
+    if imu.gyro_terms.gm_on != 0:
+        gyro_true = gyro_true + imu.gyro_terms.gm_start[i]
+    if imu.accel_terms.gm_on != 0:
+        accel_true = accel_true + imu.accel_terms.gm_start[i]
     write_filter_epoch(
         out.epochs,
         0,
@@ -449,8 +457,8 @@ def filter_init(
         nav,
         state.truth[i],
         farr.state[i],
-        imu.gyro_bias[i],
-        imu.accel_bias[i],
+        gyro_true,
+        accel_true,
         model,
         sf,
     )
@@ -1003,6 +1011,13 @@ def _advance(v: Variant):
                     e = (j + 1) / cfg.output_every - 1
                     write_epoch(out.epochs, e, i, st, nav)
                     if wp.static(estimator):
+                        # the world's bias as the filter's bias state sees it: the ship's constant,
+                        # and with the full sensor model its Gauss-Markov and random-walk states
+                        gyro_true = consts.gyro_bias
+                        accel_true = consts.accel_bias
+                        if wp.static(full):
+                            gyro_true = consts.gyro_bias + sensor.gyro_gm + sensor.gyro_rw
+                            accel_true = consts.accel_bias + sensor.accel_gm + sensor.accel_rw
                         write_filter_epoch(
                             out.epochs,
                             e,
@@ -1012,8 +1027,8 @@ def _advance(v: Variant):
                             nav,
                             st,
                             fs,
-                            consts.gyro_bias,
-                            consts.accel_bias,
+                            gyro_true,
+                            accel_true,
                             model,
                             sf,
                         )
