@@ -11,7 +11,7 @@ Later stages then only load from the cache (WARP_CACHE_PATH).
 import argparse
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -61,8 +61,10 @@ def main() -> int:
     jobs = modules_to_build()
     t = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs) as pool:
-        for line in pool.map(build, jobs, [a.device] * len(jobs)):
-            print(line, flush=True)
+        # each module as it finishes: in submission order the slow fleet module hid all the others
+        futures = [pool.submit(build, job, a.device) for job in jobs]
+        for future in as_completed(futures):
+            print(future.result(), flush=True)
     print(
         f"{len(jobs)} modules in {time.perf_counter() - t:.1f} s ({a.jobs} processes)", flush=True
     )
