@@ -25,11 +25,12 @@ stages, variants from one cached builder, `advance_kernel_of`, named by one rule
 
 The advance kernel's parameters are (truth source, imu, cfg, state, step0, n_steps, out,
 correction): the truth source a Motion (per-ship), a SharedTruth or a ShipTruth, the correction's
-arguments a NoCorrection, EstimatorArgs or DampingArgs struct. The generic two-sample free-inertial
-kernels live in this module; every other variant compiles into a module of its own on first use, so
-the product module is never rebuilt. Benchmark variants (register caps, constants reloaded every
-update) come from the same builder. `truth_init` starts the truth alone (shared truth, truth
-profile); `mechanize_replay` runs the same strapdown on user increments. A scenario with
+arguments a NoCorrection, EstimatorArgs or DampingArgs struct. Every variant, the generic two-sample
+free-inertial kernels too, compiles into a module of its own on first use, so this module (the init,
+truth and replay kernels every run loads) never carries a kernel the run does not launch. Benchmark
+variants (register caps, constants reloaded every update) come from the same builder. `truth_init`
+starts the truth alone (shared truth, truth profile); `mechanize_replay` runs the same strapdown on
+user increments. A scenario with
 [initial_error] perturbs each ship's INS after `fleet_init` (`apply_initial_error`)."""
 
 import dataclasses
@@ -740,8 +741,8 @@ class Variant:
 
     @property
     def product(self) -> bool:
-        """A generic two-sample free-inertial kernel without benchmark options: one of this
-        module's own."""
+        """A generic two-sample free-inertial kernel without benchmark options (the product's
+        module-level kernels `fleet_advance` ...)."""
         return (
             self.correct == NONE
             and self.algorithm == Algorithm.TWO_SAMPLE
@@ -1076,12 +1077,15 @@ def _advance(v: Variant):
 
 @functools.cache
 def advance_kernel_of(v: Variant):
-    """The cached builder of advance kernels (mujoco_warp warp_util.py `cache_kernel`): the
-    product's generic kernels in this module, every other variant in a module of its own."""
+    """The cached builder of advance kernels (mujoco_warp warp_util.py `cache_kernel`): every
+    variant in a module of its own, the generic ones too, so that this module keeps only the small
+    init, truth and replay kernels that every run loads (a CUDA build compiles a module whole: with
+    the four generic advance kernels in it, it did not finish in 450 s on an H100 host, against
+    35-130 s for the one advance kernel a run launches; BENCHMARKS.md)."""
     return wp.kernel(
         _advance(v),
         name=kernel_name(v),
-        module=None if v.product else "unique",
+        module="unique",
         cuda_max_registers=v.max_registers,
         enable_backward=False,
     )
