@@ -7,9 +7,9 @@ A Philox4x32-10 counter is (step lo32, stream, ship lo32, ship hi32) under the r
 domain holds 2^16 draw indices and each draw index is one Philox call (two normals by Box-Muller, or
 two uniforms). A stream below is a run of `count` consecutive draw indices of one domain, counted
 at `step`: "update" (the update index of the increments it perturbs), "fix" (the update count of
-the aiding fix it perturbs), or "0" (a per-ship constant, drawn once at step 0). Per-ship constants
-drawn by `philox.standard_normals(seed, ships, domain, n)` take the n normals of draws 0, 1, ...
-in pairs, so their `count` is ceil(n / 2).
+the aiding fix it perturbs), "knot" (the index of a flexure knot), or "0" (a per-ship constant,
+drawn once at step 0). Per-ship constants drawn by `philox.standard_normals(seed, ships, domain,
+n)` take the n normals of draws 0, 1, ... in pairs, so their `count` is ceil(n / 2).
 
 Two streams never share a draw index of a domain (asserted below), so a term switched on or off
 never changes the numbers of another, and a new stream is one line here."""
@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 DRAWS_PER_DOMAIN = 1 << 16
 
-# domain numbers (the high 16 bits of the stream word); 8 is unused
+# domain numbers (the high 16 bits of the stream word); 8 is unused. A slave IMU of transfer
+# alignment draws every sensor stream as its own unit: slave s of ship i is the unit
+# i + (s + 1) * SLAVE_UNIT (engine/physics/draws.py slave_units), beyond every ship id
 DOMAINS = {
     "sensor_noise": 0,  # white noise of the gyro and accelerometer increments
     "ship_constants": 1,  # random-constant biases and scale factors
@@ -31,6 +33,7 @@ DOMAINS = {
     "sea_phase": 6,  # phases of the [sea] wave components
     "aiding": 7,  # the aiding sources' noise and per-ship errors, drawn outages
     "initial_error": 9,  # the INS initialisation error
+    "transfer": 10,  # transfer alignment: slave mountings, deck flexure, the master's link
 }
 
 
@@ -41,7 +44,7 @@ class Stream:
     domain: str
     first: int
     count: int
-    step: str  # "update", "fix" or "0"
+    step: str  # "update", "fix", "knot" or "0"
     doc: str
 
     @property
@@ -53,6 +56,7 @@ class Stream:
 MAX_OSCILLATION_TERMS = 4096  # sinusoids of one scenario with drawn phases (one draw each)
 MAX_SEA_COMPONENTS = 4096  # wave components of a [sea] (one draw each)
 MAX_DRAWN_OUTAGES = 64  # drawn outage windows of a source (one draw each)
+SLAVE_UNIT = 1 << 40  # unit id offset of each slave (ship ids stay below it: MAX_SHIPS)
 
 STREAMS = {
     "gyro_noise": Stream(
@@ -117,6 +121,29 @@ STREAMS = {
     "initial_error": Stream(
         "initial_error", 0, 5, "0", "9 normals: attitude N, E, D, velocity, position"
     ),
+    # transfer alignment: the unit is the slave's (SLAVE_UNIT above) except for the link
+    "slave_mounting": Stream(
+        "transfer", 0, 2, "0", "4 normals of a slave unit: mounting misalignment x, y, z"
+    ),
+    "flexure_start": Stream(
+        "transfer", 2, 3, "0", "6 normals of a slave unit: stationary flexure angle, rate x, y, z"
+    ),
+    "flexure_drive": Stream(
+        "transfer",
+        5,
+        3,
+        "knot",
+        "6 normals of a slave unit at each flexure knot (the knot index as the step): the exact "
+        "discrete driving noise of angle and rate x, y, z",
+    ),
+    "link_noise": Stream(
+        "transfer",
+        8,
+        3,
+        "update",
+        "6 normals of a ship at each link message (its update count as the step): velocity N, E, "
+        "D and attitude N, E, D noise of what the master sends",
+    ),
 }
 
 
@@ -142,7 +169,7 @@ def _check_layout() -> None:
     assert all(0 <= d < 1 << 16 for d in DOMAINS.values())
     for name, s in STREAMS.items():
         assert s.domain in DOMAINS, name
-        assert s.step in ("update", "fix", "0"), name
+        assert s.step in ("update", "fix", "knot", "0"), name
         assert s.count > 0 and 0 <= s.first and s.first + s.count <= DRAWS_PER_DOMAIN, name
     for a, sa in STREAMS.items():
         for b, sb in STREAMS.items():
