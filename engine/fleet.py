@@ -50,6 +50,7 @@ def shared_trajectory(sc: Scenario) -> bool:
         and same_sea
         and not sc.aided
         and sc.damping is None
+        and sc.transfer is None
     )
 
 
@@ -58,7 +59,7 @@ def truth_mode(sc: Scenario, requested: str = "auto") -> str:
         raise RunError(f"--truth {requested}: expected one of {', '.join(TRUTH_MODES)}")
     if requested == "auto":
         return "shared" if shared_trajectory(sc) else "per-ship"
-    if requested == "shared" and (sc.aided or sc.damping is not None):
+    if requested == "shared" and (sc.aided or sc.damping is not None or sc.transfer is not None):
         raise RunError(
             "--truth shared: the aided and damped kernels integrate each ship's truth (use "
             "per-ship or "
@@ -138,6 +139,7 @@ def advance_kernel_for(sc: Scenario, truth: str):
             correct=correct,
             algorithm=Algorithm.from_label(sc.algorithm),
             motion=motion_kind(sc),
+            link=sc.transfer is not None,
         )
     )
 
@@ -157,7 +159,7 @@ class Fleet:
         record_ships=(),
     ):
         wp = warp()
-        from fleetins.kernels.fleet import FleetOutput, FleetState, NoCorrection
+        from fleetins.kernels.fleet import LINK_WIDTH, FleetOutput, FleetState, NoCorrection
         from fleetins.kernels.imu import SensorState
         from fleetins.kernels.strapdown import NavState
         from fleetins.kernels.trajectory import TruthState
@@ -168,8 +170,8 @@ class Fleet:
             sc = sc.for_ships(ship0, ship1)  # a sweep: the one value's scenario these ships run
         except ValueError as exc:
             raise RunError(f"Fleet: {exc}; give one Fleet per value") from None
-        if truth == "shared" and (sc.aided or sc.damping is not None):
-            raise RunError("Fleet: the aided and damped kernels need per-ship truth")
+        if truth == "shared" and (sc.aided or sc.damping is not None or sc.transfer is not None):
+            raise RunError("Fleet: the aided, damped and transfer kernels need per-ship truth")
         self.sc, self.ship0, self.ship1, self.device, self.truth = (
             sc,
             int(ship0),
@@ -187,7 +189,8 @@ class Fleet:
         )  # the kernels with kernels/imu.py sense_full
         every = sc.output_every
         with wp.ScopedDevice(device):
-            self.motion = build_motion(sc, drawn_in_blocks(draw_dispersion, sc, ids), device)
+            self.dispersion = drawn_in_blocks(draw_dispersion, sc, ids)
+            self.motion = build_motion(sc, self.dispersion, device)
             self.imu = build_imu(sc, self.sensors, device)
             self.config = build_config(sc, self.ship0, bool(self.record_ships))
             self.state = FleetState()
@@ -201,6 +204,14 @@ class Fleet:
             channels = N_OUTPUT_CHANNELS + (
                 len(aided_channels(sc.filter.scale_factor_states)) if sc.aided else 0
             )
+            # the slaves of transfer alignment (engine/transfer.py), their rows after the master's
+            self.slaves = None
+            self.output.link = wp.empty((1, LINK_WIDTH, 1), dtype=wp.float64)
+            if sc.transfer is not None:
+                from .transfer import Slaves
+
+                self.slaves = Slaves(self, channels)
+                channels += self.slaves.channels
             self.output.epochs = wp.empty((channels, self.chunk_epochs, n), dtype=wp.float64)
             # the correction stage's arguments (kernels/fleet.py EstimatorArgs, DampingArgs)
             self.filter = None
@@ -300,6 +311,8 @@ class Fleet:
                 device=self.device,
                 inputs=[self.imu, self.config, self.correction, self.state, self.output],
             )
+        if self.slaves is not None:
+            self.slaves.start()
 
     def advance(self, step0: int, n_steps: int) -> None:
         """Updates [step0, step0 + n_steps): epoch e of the launch lands in row e of the epoch
@@ -312,6 +325,8 @@ class Fleet:
             inputs=self.launch_inputs(step0, n_steps),
             block_dim=self.block_dim,
         )
+        if self.slaves is not None:
+            self.slaves.advance(step0, n_steps)
 
     def launch_inputs(self, step0: int, n_steps: int, truth=None) -> list:
         """The advance kernel's arguments for updates [step0, step0 + n_steps) (kernels/fleet.py

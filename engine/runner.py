@@ -514,6 +514,11 @@ def create_run(
         )
         if sc.filter.scale_factor_states:  # and its scale-factor channels (aided_channels)
             meta["scale_factor_states"] = list(sc.filter.scale_factor_states)
+    if sc.transfer is not None:  # each slave's block (engine.physics.channels epoch_channels)
+        meta["transfer"] = [
+            {"name": slave.name, "flexure_states": slave.flexure_states}
+            for slave in sc.transfer.slaves
+        ]
     t = np.arange(sc.epochs) * sc.output_interval
     profile = stored_profile(sc)
     return RunWriter.create(

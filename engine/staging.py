@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .devices import warp
-from .physics.channels import OUTPUT_CHANNELS, aided_channels
+from .physics.channels import OUTPUT_CHANNELS, epoch_channels
 
 _WRAPPED = {
     k for k, ch in enumerate(OUTPUT_CHANNELS) if ch.name == "lon" and ch.group in ("truth", "nav")
@@ -63,7 +63,7 @@ class ChunkStager:
     ):
         wp = warp()
         self.writer, self.ship0 = writer, int(ship0)
-        self.channels = OUTPUT_CHANNELS + aided_channels(writer.meta.get("scale_factor_states", ()))
+        self.channels = [path for path, _ in epoch_channels(writer.meta)]
         pinned = device != "cpu"
         self.arrays = [
             wp.empty(shape, dtype=wp.float64, device="cpu", pinned=pinned) for _ in range(2)
@@ -84,9 +84,9 @@ class ChunkStager:
         """Write epochs [0, n_epochs) of chunk k's buffer to the store at epoch0, one task per
         channel."""
         buf = self.buffers[k % 2]
-        for c, ch in enumerate(self.channels[: buf.shape[0]]):  # an aided run's filter rows
+        for c, path in enumerate(self.channels[: buf.shape[0]]):
             self.pending[k % 2].append(
-                self.pool.submit(self._write, buf, c, f"{ch.group}/{ch.name}", epoch0, n_epochs)
+                self.pool.submit(self._write, buf, c, path, epoch0, n_epochs)
             )
 
     def _write(self, buf, c, name, epoch0, n_epochs):

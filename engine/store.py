@@ -101,6 +101,7 @@ import zarr
 from .physics.channels import (
     CHANNEL_UNITS,
     aided_channels,
+    epoch_channels,
     aided_group_channels,
     GROUP_CHANNELS,
     OUTPUT_CHANNELS,
@@ -500,6 +501,17 @@ def layout(meta: dict) -> list[ArraySpec]:
             specs.append(
                 ArraySpec(
                     f"{c.group}/{c.name}",
+                    (ships, epochs),
+                    (rows, cols),
+                    ("ship", "epoch"),
+                    {"units": c.units, "long_name": c.long_name, "coordinates": "t"},
+                )
+            )
+    for path, c in epoch_channels(meta):  # the slaves' blocks (the others are declared above)
+        if path.startswith("transfer/"):
+            specs.append(
+                ArraySpec(
+                    path,
                     (ships, epochs),
                     (rows, cols),
                     ("ship", "epoch"),

@@ -350,7 +350,6 @@ def propagate_covariance(
     T = est.prop_dt
     half_t2 = wp.float64(0.5) * T * T
     F = arr.work_a
-    A = arr.work_b
     P = arr.cov
     write_error_model(
         F,
@@ -366,13 +365,33 @@ def propagate_covariance(
         est.sf_gyro,
         est.sf_accel,
     )
+    transition_minus_identity(arr, i, n, T, half_t2)
+    add_process_noise(P, i, est, C, wp.float64(0.5) * T)
+    propagate_by_transition(arr, i, n)
+    add_process_noise(P, i, est, C, wp.float64(0.5) * T)
+
+
+@wp.func
+def transition_minus_identity(
+    arr: FilterArrays, i: wp.int32, n: wp.int32, T: wp.float64, half_t2: wp.float64
+):
+    """A = Phi - I = F T + (F T)^2 / 2 into work_b, from F in work_a (n x n)."""
+    F = arr.work_a
+    A = arr.work_b
     for r in range(n):
         for c in range(n):
             s = wp.float64(0.0)
             for k in range(n):
                 s += F[ix(r, k), i] * F[ix(k, c), i]
             A[ix(r, c), i] = F[ix(r, c), i] * T + s * half_t2
-    add_process_noise(P, i, est, C, wp.float64(0.5) * T)
+
+
+@wp.func
+def propagate_by_transition(arr: FilterArrays, i: wp.int32, n: wp.int32):
+    """P <- Phi P Phi^T = P + A P + (A P)^T + A P A^T with A = Phi - I in work_b (work_a is
+    overwritten)."""
+    A = arr.work_b
+    P = arr.cov
     M = arr.work_a  # F is no longer needed: M = A P
     for r in range(n):
         for c in range(n):
@@ -388,7 +407,6 @@ def propagate_covariance(
             value = P[ix(r, c), i] + M[ix(r, c), i] + M[ix(c, r), i] + s
             P[ix(r, c), i] = value
             P[ix(c, r), i] = value
-    add_process_noise(P, i, est, C, wp.float64(0.5) * T)
 
 
 @wp.func

@@ -39,6 +39,7 @@ import functools
 import warp as wp
 
 from fleetins.engine.physics.choices import Algorithm, VerticalChannel
+from fleetins.engine.physics.streams import word as stream_word
 
 from .aiding import (
     Aiding,
@@ -90,6 +91,7 @@ from .estimator import (
     reset_covariance,
     write_filter_epoch,
 )
+from .rng import normal_pair
 from .imu import (
     ImuModel,
     Increments,
@@ -127,6 +129,13 @@ class RunConfig:
     vertical: wp.int32
     output_every: wp.int32  # updates per output epoch
     record: wp.int32  # 1 when some ship records its increments
+    # the master's link to its slaves (transfer alignment; read by the "link" stage alone): a
+    # message every `link_every` updates, the navigation solution (or with `link_perfect` the
+    # truth of the master point) plus white noise of these sigmas (velocity N E D, attitude N E D)
+    link_every: wp.int32
+    link_perfect: wp.int32
+    link_sigma_vel: wp.vec3d
+    link_sigma_att: wp.vec3d
 
 
 @wp.struct
@@ -149,6 +158,7 @@ class FleetOutput:
     record: wp.array3d(
         dtype=wp.float64
     )  # [row, sub-sample of the launch, measured dtheta dv, true dtheta dv]
+    link: wp.array3d(dtype=wp.float64)  # [message of the launch, LINK_* component, ship]
 
 
 @wp.func
@@ -183,6 +193,60 @@ def record_increments(
         record[slot, r, a + 9] = true_inc.dv1[a]
         record[slot, r + 1, a + 6] = true_inc.dtheta2[a]
         record[slot, r + 1, a + 9] = true_inc.dv2[a]
+
+
+# one link message: position, NED velocity, attitude quaternion (body to NED, x y z w) and the body
+# rate w_ib^b, in this order (kernels/transfer.py reads it)
+LINK_WIDTH = 13
+LINK_LAT, LINK_VEL, LINK_Q, LINK_RATE = 0, 3, 6, 10
+LINK_NOISE_STREAM = wp.constant(stream_word("link_noise"))
+
+
+@wp.func
+def write_link(
+    link: wp.array3d(dtype=wp.float64),
+    m: wp.int32,
+    i: wp.int32,
+    cfg: RunConfig,
+    key: wp.vec2ui,
+    ship_global: wp.int64,
+    k: wp.int64,
+    nav: NavState,
+    st: TruthState,
+    w_ib: wp.vec3d,
+):
+    """Message m of the launch at update count k: what the master sends (the solution, or the truth
+    of its point with `link_perfect`), with the link's white noise: the velocity plus n_v, the
+    attitude rotated by n_a (C = (I - [n_a x]) C_sent, as an attitude error)."""
+    q = nav.q
+    v = nav.v
+    lat = nav.lat
+    lon = nav.lon
+    h = nav.h
+    w = w_ib
+    if cfg.link_perfect != 0:
+        rpy = st.node.rpy
+        q = quat_from_euler(rpy[0], rpy[1], rpy[2])
+        v = st.node.vel
+        lat = st.lat
+        lon = st.lon
+        h = st.h
+        w = st.node.w_ib_b
+    z1 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM))
+    z2 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM + 1))
+    z3 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM + 2))
+    n_v = wp.cw_mul(cfg.link_sigma_vel, wp.vec3d(z1[0], z1[1], z2[0]))
+    n_a = wp.cw_mul(cfg.link_sigma_att, wp.vec3d(z2[1], z3[0], z3[1]))
+    q = quat_normalize(quat_mul(quat_from_rotvec(-n_a), q))
+    v = v + n_v
+    link[m, LINK_LAT, i] = lat
+    link[m, LINK_LAT + 1, i] = lon
+    link[m, LINK_LAT + 2, i] = h
+    for a in range(3):
+        link[m, LINK_VEL + a, i] = v[a]
+        link[m, LINK_RATE + a, i] = w[a]
+    for a in range(4):
+        link[m, LINK_Q + a, i] = q[a]
 
 
 @wp.func
@@ -724,6 +788,7 @@ class Variant:
     motion: MotionKind = GENERIC
     reload_constants: bool = False
     max_registers: int | None = None
+    link: bool = False  # the master's link messages to its slaves (transfer alignment)
 
     def __post_init__(self):
         if self.truth not in (PER_SHIP, SHARED, PRECOMPUTED):
@@ -734,6 +799,8 @@ class Variant:
             raise ValueError(f"Variant: correct must be {NONE!r}, {ESTIMATOR!r} or {DAMPING!r}")
         if self.truth != PER_SHIP and self.correct != NONE:
             raise ValueError("Variant: the estimator and damping stages need per-ship truth")
+        if self.truth != PER_SHIP and self.link:
+            raise ValueError("Variant: the link stage needs per-ship truth")
         object.__setattr__(self, "algorithm", Algorithm(self.algorithm))
         object.__setattr__(
             self, "motion", MotionKind(*self.motion) if self.truth == PER_SHIP else GENERIC
@@ -749,6 +816,7 @@ class Variant:
             and self.motion == GENERIC
             and not self.reload_constants
             and self.max_registers is None
+            and not self.link
         )
 
 
@@ -762,6 +830,7 @@ def kernel_name(v: Variant) -> str:
         + ("_full" if v.sense == FULL else "")
         + (f"_{v.algorithm.name.lower()}" if v.algorithm != Algorithm.TWO_SAMPLE else "")
         + (f"_{v.motion.tag}" if v.motion.tag else "")
+        + ("_link" if v.link else "")
         + ("_reload" if v.reload_constants else "")
         + (f"_r{v.max_registers}" if v.max_registers else "")
     )
@@ -779,6 +848,7 @@ def _advance(v: Variant):
     damping = v.correct == DAMPING
     correcting = v.correct != NONE
     reload_constants = v.reload_constants
+    link = v.link
 
     def fleet_advance(src, imu, cfg, state, step0, n_steps, out, corr):
         i = wp.tid()
@@ -1005,6 +1075,26 @@ def _advance(v: Variant):
                 if corr.model.vertical != 0 and aiding_due(dp.every, dp.first, dp.last, k):
                     h_ref_depth = -measured_depth(corr.depth, imu.key, ship_global, k, st.h)
                     nav, ds = height_damping(nav, ds, corr.model, h_ref_depth, t_depth)
+            # the link to the slaves: the master's message at the end of every link_every-th update
+            # (a launch starts on a message boundary: engine/transfer.py)
+            if wp.static(link):
+                if (j + 1) % cfg.link_every == 0:
+                    if wp.static(estimator):
+                        w_link = (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt
+                    else:
+                        w_link = (wp.float64(3.0) * meas.dtheta2 - meas.dtheta1) / cfg.dt
+                    write_link(
+                        out.link,
+                        (j + 1) / cfg.link_every - 1,
+                        i,
+                        cfg,
+                        imu.key,
+                        ship_global,
+                        step + wp.int64(1),
+                        nav,
+                        st,
+                        w_link,
+                    )
             # outputs: the free-inertial stages count down to the next epoch; the correcting ones
             # keep their modulo test (fewer live values across their corrections on sm_90)
             if wp.static(correcting):

@@ -44,4 +44,16 @@ def build_config(sc: Scenario, ship0: int, recording: bool):
     cfg.vertical = int(VerticalChannel.from_label(sc.vertical_channel))
     cfg.output_every = sc.output_every
     cfg.record = int(recording)
+    t = sc.transfer
+    cfg.link_every = t.every if t is not None else 0
+    cfg.link_perfect = int(t is not None and t.master == "perfect")
+    zero = (0.0, 0.0, 0.0)
+    cfg.link_sigma_vel = wp_vec(t.link_velocity_noise if t is not None else zero)
+    cfg.link_sigma_att = wp_vec(t.link_attitude_noise if t is not None else zero)
     return cfg
+
+
+def wp_vec(values):
+    from ..devices import warp
+
+    return warp().vec3d(*(float(v) for v in values))

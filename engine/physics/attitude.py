@@ -73,3 +73,28 @@ def quat_from_euler(rpy: np.ndarray) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+def quat_from_rotvec(phi: np.ndarray) -> np.ndarray:
+    """exp of rotation vectors (..., 3) as quaternions (..., 4) stored (x, y, z, w)."""
+    phi = np.asarray(phi, float)
+    n = np.linalg.norm(phi, axis=-1, keepdims=True)
+    small = n < 1e-8
+    s = np.where(small, 0.5 - n * n / 48.0, np.sin(0.5 * n) / np.where(small, 1.0, n))
+    return np.concatenate([s * phi, np.cos(0.5 * n)], axis=-1)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a (x) b of quaternions (..., 4) stored (x, y, z, w): C(a b) = C(a) C(b)."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    ax, ay, az, aw = (a[..., k] for k in range(4))
+    bx, by, bz, bw = (b[..., k] for k in range(4))
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )

@@ -186,3 +186,75 @@ def block(group: str, names: tuple[str, ...]) -> int:
     if tuple(row(group, n) for n in names) != tuple(range(first, first + len(names))):
         raise AssertionError(f"channels {group}/{names} are not contiguous in the output table")
     return first
+
+
+# Transfer alignment (kernels/transfer.py): each slave's block of rows after the master's, in this
+# order; stored as transfer/<slave>/<group>/<name>. The flexure rows follow only when the filter
+# models the flexure.
+_NED = ("n", "e", "d")
+
+
+def _triple(group, name, units, what, axes=_AXES):
+    return tuple(Channel(group, f"{name}_{a}", units, f"{what}, {a}") for a in axes)
+
+
+TRANSFER_CHANNELS = (
+    *_triple("estimate", "mis", "rad", "filter's constant misalignment estimate (rotation vector)"),
+    *_triple("estimate", "gyro_bias", "rad/s", "filter's slave gyro bias estimate"),
+    *_triple("estimate", "accel_bias", "m/s^2", "filter's slave accelerometer bias estimate"),
+    *_triple("truth", "mis", "rad", "true constant misalignment (mounting, then static flexure)"),
+    *_triple("truth", "flex", "rad", "true dynamic flexure angle"),
+    *_triple("truth", "flex_rate", "rad/s", "true dynamic flexure rate"),
+    *_triple("error", "mis", "rad", "misalignment left after the estimate"),
+    *_triple("error", "att", "rad", "slave INS attitude error phi", _NED),
+    *_triple("error", "vel", "m/s", "slave INS velocity error", _NED),
+    *_triple("sigma", "att", "rad", "filter's 1-sigma of the slave attitude error", _NED),
+    *_triple("sigma", "vel", "m/s", "filter's 1-sigma of the slave velocity error", _NED),
+    *_triple("sigma", "gyro_bias", "rad/s", "filter's 1-sigma of the slave gyro bias"),
+    *_triple("sigma", "accel_bias", "m/s^2", "filter's 1-sigma of the slave accelerometer bias"),
+    *_triple("sigma", "mis", "rad", "filter's 1-sigma of the misalignment"),
+    Channel("consistency", "nees", "1", "NEES over the filter's states"),
+    Channel("consistency", "nees_mis", "1", "NEES of the 3 misalignment states"),
+)
+TRANSFER_FLEXURE_CHANNELS = (
+    *_triple("estimate", "flex", "rad", "filter's flexure angle estimate"),
+    *_triple("estimate", "flex_rate", "rad/s", "filter's flexure rate estimate"),
+    *_triple("sigma", "flex", "rad", "filter's 1-sigma of the flexure angle"),
+    *_triple("sigma", "flex_rate", "rad/s", "filter's 1-sigma of the flexure rate"),
+)
+TRANSFER_ROWS = {
+    f"{c.group}/{c.name}": k for k, c in enumerate(TRANSFER_CHANNELS + TRANSFER_FLEXURE_CHANNELS)
+}
+
+
+def transfer_channels(flexure_states: bool) -> tuple[Channel, ...]:
+    """One slave's rows, in buffer order."""
+    return TRANSFER_CHANNELS + (TRANSFER_FLEXURE_CHANNELS if flexure_states else ())
+
+
+def _check_transfer_rows() -> None:
+    rows = TRANSFER_ROWS
+    # the kernel writes these as contiguous blocks
+    sigma = [rows[f"sigma/{n}"] for n in ("att_n", "vel_n", "gyro_bias_x", "accel_bias_x", "mis_x")]
+    assert sigma == list(range(sigma[0], sigma[0] + 15, 3))
+    assert rows["sigma/flex_rate_x"] == rows["sigma/flex_x"] + 3
+
+
+_check_transfer_rows()
+
+
+def epoch_channels(meta: dict) -> list[tuple[str, Channel]]:
+    """(store path, channel) of every row of a run's epoch buffer, in buffer order: the
+    free-inertial rows, an aided run's filter rows, then each slave's block (run.json "transfer":
+    [{"name", "flexure_states"}, ...])."""
+    rows = [(f"{c.group}/{c.name}", c) for c in OUTPUT_CHANNELS]
+    if meta.get("aided"):
+        rows += [
+            (f"{c.group}/{c.name}", c) for c in aided_channels(meta.get("scale_factor_states", ()))
+        ]
+    for slave in meta.get("transfer") or ():
+        rows += [
+            (f"transfer/{slave['name']}/{c.group}/{c.name}", c)
+            for c in transfer_channels(bool(slave["flexure_states"]))
+        ]
+    return rows

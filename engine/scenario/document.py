@@ -23,6 +23,7 @@ from .run import RUN, read_run
 from .sea import SEA, read_sea
 from .sweep import SWEEP, Sweep
 from .track import Track, read_track
+from .transfer import TRANSFER, TransferSpec, read_transfer
 
 ROOT = k.table(
     "",
@@ -40,6 +41,7 @@ ROOT = k.table(
         FILTER,
         ALIGNMENT,
         DAMPING,
+        TRANSFER,
         SWEEP,
     ],
 )
@@ -100,6 +102,8 @@ class Scenario:
     filter: FilterSpec | None = None
     alignment: Alignment | None = None
     damping: DampingSpec | None = None
+    transfer: TransferSpec | None = None
+    """[transfer]: slave IMUs aligned from this INS (kernels/transfer.py)"""
     warnings: tuple[tuple[str, str], ...] = ()
     """(key, message): legal but questionable (one stderr line each)"""
 
@@ -172,4 +176,6 @@ def parse_fields(root: Table, path: str, overrides: Overrides) -> dict[str, Any]
     fields["accel"] = read_sensor(imu.table("accel"), "accel", grade, h)
     duration_key = "--duration" if overrides.duration is not None else "run.duration"
     fields.update(read_navigation(root, fields, duration_key))
+    if root.has("transfer"):
+        fields["transfer"] = read_transfer(root.table("transfer"), fields)
     return fields

@@ -1,0 +1,158 @@
+"""The slaves of a [transfer] scenario on a device (kernels/transfer.py): each slave's world (its
+sensors, mounting, flexure, and the trajectory model of its deck point) and its filter's model."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..devices import warp
+from ..physics import philox, streams
+from ..physics.attitude import quat_from_rotvec, quat_mul
+from ..physics.draws import draw_sensors
+from ..physics.flexure import FlexureSpec as FlexureProcess
+from ..physics.flexure import discretize, flexure_model
+from ..physics.sensor_model import uses_full_model
+from ..scenario import Scenario
+from ..scenario.estimator import bias_drift, initial_bias_sigma
+from ..scenario.transfer import SlaveSpec
+from .imu import build_imu
+from .motion import build_motion
+
+
+def slave_units(ships: np.ndarray, s: int) -> np.ndarray:
+    """Unit ids of slave s of the given ships: every stream of the slave is its own."""
+    return np.asarray(ships, dtype=np.int64) + (s + 1) * streams.SLAVE_UNIT
+
+
+def slave_scenario(sc: Scenario, slave: SlaveSpec) -> Scenario:
+    """The scenario as the slave's sensors and deck point see it: its triads and its lever arm
+    from the centre of rotation (the master's plus the slave's, the static flexure's deflection
+    included)."""
+    arm = np.asarray(sc.lever_arm) + np.asarray(slave.lever_arm)
+    arm = arm + slave.arm_factor * np.cross(np.asarray(slave.static_flexure), slave.lever_arm)
+    return dataclasses.replace(
+        sc, gyro=slave.gyro, accel=slave.accel, lever_arm=tuple(float(x) for x in arm)
+    )
+
+
+def flexure_process(slave: SlaveSpec, interval: float | None = None) -> FlexureProcess:
+    """The slave's flexure as a second-order Gauss-Markov spec over its knot interval (or the
+    given interval)."""
+    f = slave.flexure
+    tau = [t if t > 0.0 else 1.0 for t in f.correlation_time]  # axes without flexure: any tau
+    return FlexureProcess.from_correlation_time(
+        f.sigma, tau, f.knot_interval if interval is None else interval
+    )
+
+
+def draw_mounting(sc: Scenario, slave: SlaveSpec, units: np.ndarray) -> np.ndarray:
+    """Each unit's mounting misalignment (a rotation vector, rad), drawn from its own stream."""
+    z = philox.standard_normals(sc.seed, units, streams.domain("slave_mounting"), 3)
+    return z * np.asarray(slave.mounting_sigma)[None, :]
+
+
+def constant_misalignment(mounting: np.ndarray, slave: SlaveSpec) -> np.ndarray:
+    """C_c = C(mu) C(theta_s) as quaternions [unit, 4]."""
+    return quat_mul(quat_from_rotvec(mounting), quat_from_rotvec(np.asarray(slave.static_flexure)))
+
+
+def build_slave(sc: Scenario, slave: SlaveSpec, s: int, ships: np.ndarray, device: str):
+    """(SlaveWorld, the slave's Motion, its drawn sensor constants, full sensor model) of slave s
+    of the given ships."""
+    wp = warp()
+    from fleetins.kernels.flexure import FlexureModel, model_struct
+    from fleetins.kernels.transfer import SlaveWorld
+
+    ssc = slave_scenario(sc, slave)
+    units = slave_units(ships, s)
+    sensors = draw_sensors(ssc, units)
+    world = SlaveWorld()
+    world.imu = build_imu(ssc, sensors, device)
+    world.unit0 = int(units[0])
+    q = constant_misalignment(draw_mounting(sc, slave, units), slave)
+    world.mounting = wp.array(np.ascontiguousarray(q), dtype=wp.quatd, device=device)
+    world.lever = wp.vec3d(*slave.lever_arm)
+    world.arm_factor = float(slave.arm_factor)
+    world.flexure = (
+        model_struct(flexure_model(flexure_process(slave), sc.dt))
+        if slave.flexure.on
+        else FlexureModel()
+    )
+    return world, ssc, sensors, uses_full_model(slave.gyro, slave.accel)
+
+
+def slave_motion(ssc: Scenario, dispersion: dict, device: str):
+    """The trajectory model of the slave's deck point (its own sea cache)."""
+    return build_motion(ssc, dispersion, device)
+
+
+def _vec(values) -> object:
+    wp = warp()
+    return wp.vec3d(*(float(v) for v in values))
+
+
+def build_transfer_model(sc: Scenario, slave: SlaveSpec):
+    """What the slave's filter assumes: the configured sensor terms (as the aided filter's
+    defaults: engine/scenario/estimator.py), the link and master errors, the mounting and the
+    flexure as the world has them (the filter's flexure model matches the world's)."""
+    from fleetins.kernels.transfer import N_FLEX, N_RIGID, TransferModel
+
+    t = sc.transfer
+    m = TransferModel()
+    m.n_states = N_FLEX if slave.flexure_states else N_RIGID
+    m.attitude = int(t.attitude_matching)
+    m.link_every = t.every
+    m.link_dt = t.interval
+    m.lever = _vec(slave.lever_arm)
+    m.arm_factor = float(slave.arm_factor)
+    r_vel, r_att = t.measurement_variances()
+    m.r_vel = _vec(r_vel)
+    m.r_att = _vec(r_att)
+    m.q_gyro = _vec(np.square(slave.gyro.noise_density))
+    m.q_accel = _vec(np.square(slave.accel.noise_density))
+    m.q_gyro_bias = _vec(np.square(bias_drift(slave.gyro)))
+    m.q_accel_bias = _vec(np.square(bias_drift(slave.accel)))
+    m.p0_att = _vec(np.square(t.link_attitude_noise) + np.square(t.master_attitude_sigma))
+    m.p0_vel = _vec(np.square(t.link_velocity_noise) + np.square(t.initial_velocity_sigma))
+    m.p0_gyro_bias = _vec(np.square(initial_bias_sigma(slave.gyro)))
+    m.p0_accel_bias = _vec(np.square(initial_bias_sigma(slave.accel)))
+    m.p0_mis = _vec(np.square(slave.mounting_sigma))
+    zero = (0.0, 0.0, 0.0)
+    for name in ("p0_angle", "p0_rate", "f00", "f01", "f10", "f11", "qd00", "qd01", "qd11"):
+        setattr(m, name, _vec(zero))
+    if slave.flexure.on:
+        d = discretize(flexure_process(slave, t.interval))
+        m.p0_angle = _vec(d.p_stat[:, 0, 0])
+        m.p0_rate = _vec(d.p_stat[:, 1, 1])
+        m.f00, m.f01 = _vec(d.phi[:, 0, 0]), _vec(d.phi[:, 0, 1])
+        m.f10, m.f11 = _vec(d.phi[:, 1, 0]), _vec(d.phi[:, 1, 1])
+        m.qd00, m.qd01, m.qd11 = _vec(d.qd[:, 0, 0]), _vec(d.qd[:, 0, 1]), _vec(d.qd[:, 1, 1])
+    return m
+
+
+def slave_arrays(n: int, full: bool, device: str):
+    """A slave's carried state for n ships (kernels/transfer.py SlaveArrays)."""
+    wp = warp()
+    from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
+    from fleetins.kernels.flexure import FlexureState
+    from fleetins.kernels.imu import SensorState
+    from fleetins.kernels.strapdown import NavState
+    from fleetins.kernels.trajectory import TruthState
+    from fleetins.kernels.transfer import SlaveArrays, TransferState
+
+    with wp.ScopedDevice(device):
+        a = SlaveArrays()
+        a.truth = wp.empty(n, dtype=TruthState)
+        a.nav = wp.empty(n, dtype=NavState)
+        a.sensor = wp.zeros(n, dtype=SensorState)
+        a.flex = wp.zeros(n, dtype=FlexureState)
+        a.est = wp.zeros(n, dtype=TransferState)
+        f = FilterArrays()
+        f.state = wp.zeros(1, dtype=FilterState)
+        f.cov = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
+        f.work_a = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
+        f.work_b = wp.zeros((N_ENTRIES, n), dtype=wp.float64)
+        a.filt = f
+    return a

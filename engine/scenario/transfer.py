@@ -1,0 +1,333 @@
+"""[transfer] and [[transfer.slave]]: transfer alignment of slave IMUs from the ship's master INS
+(kernels/transfer.py).
+
+The master is the ship's INS as the rest of the scenario defines it (free, damped or aided); it
+sends its solution over a link every `1 / rate` seconds. Each slave is an IMU on the deck at a
+lever arm from the master, with its own sensor model (the keys of [imu.gyro] / [imu.accel]), a
+mounting misalignment drawn per ship and slave, a static flexure and a dynamic deck flexure (a
+second-order Gauss-Markov process per axis, engine/physics/flexure.py). Its own strapdown INS starts
+from the master's message at t = 0 with the nominal (zero) mounting, and a Kalman filter per slave
+(velocity or velocity-plus-attitude matching) estimates its attitude, velocity, biases, mounting
+misalignment and, when modelled, the flexure angle and rate."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from . import keys as k
+from .aiding import rate_interval
+from .imu import ACCEL, GYRO, GRADES, SensorSpec, read_sensor
+from .keys import Invalid, Table
+
+MATCHING = ("velocity", "velocity+attitude")
+MASTERS = ("ins", "perfect")
+MAX_SLAVES = 8
+MAX_SLAVE_ARM = 500.0  # m, master to slave (a carrier's deck is about 330 m long)
+MAX_FLEXURE = math.radians(1.0)  # rad, flexure sigma: beyond it the small-angle model fails
+MAX_MOUNTING = math.radians(10.0)  # rad, mounting sigma (the filter is linearised about zero)
+KNOT_INTERVAL = 0.02  # s, default flexure knot interval (the link interval where shorter)
+
+
+@dataclass(frozen=True)
+class FlexureSpec:
+    """The dynamic deck flexure of one slave, per slave axis: sigma (rad) and correlation time (s)
+    of the critically damped second-order Gauss-Markov process (engine/physics/flexure.py), and
+    the knot interval of its truth (a cubic Hermite through the exact discrete process)."""
+
+    sigma: tuple[float, float, float]
+    correlation_time: tuple[float, float, float]
+    knot_interval: float
+
+    @property
+    def on(self) -> bool:
+        return any(s > 0.0 for s in self.sigma)
+
+
+@dataclass(frozen=True)
+class SlaveSpec:
+    name: str
+    lever_arm: tuple[float, float, float]
+    """m, master to slave, body axes (forward, starboard, down)"""
+    gyro: SensorSpec
+    accel: SensorSpec
+    mounting_sigma: tuple[float, float, float]
+    """rad, 1-sigma per axis of the mounting misalignment (a rotation vector drawn per ship)"""
+    static_flexure: tuple[float, float, float]
+    """rad, fixed deck bend at the slave (a rotation vector after the mounting)"""
+    arm_factor: float
+    """the slave point moves by arm_factor * (theta x l) under a flexure angle theta"""
+    flexure: FlexureSpec
+    flexure_states: bool
+    """the filter models the flexure angle and rate (6 states)"""
+
+
+@dataclass(frozen=True)
+class TransferSpec:
+    matching: str
+    interval: float
+    """s, between link messages (and filter steps)"""
+    every: int
+    """updates per link message"""
+    master: str
+    link_velocity_noise: tuple[float, float, float]
+    link_attitude_noise: tuple[float, float, float]
+    master_velocity_sigma: tuple[float, float, float]
+    master_attitude_sigma: tuple[float, float, float]
+    initial_velocity_sigma: tuple[float, float, float]
+    slaves: tuple[SlaveSpec, ...]
+
+    @property
+    def attitude_matching(self) -> bool:
+        return self.matching == "velocity+attitude"
+
+    def measurement_variances(self) -> tuple[tuple, tuple]:
+        """What the filter is told of each matching row: the link's noise plus the master's error
+        (white, a stated approximation for an INS error that wanders slowly)."""
+        return (
+            tuple(
+                a * a + b * b for a, b in zip(self.link_velocity_noise, self.master_velocity_sigma)
+            ),
+            tuple(
+                a * a + b * b for a, b in zip(self.link_attitude_noise, self.master_attitude_sigma)
+            ),
+        )
+
+
+FLEXURE = k.table(
+    "flexure",
+    "the slave's dynamic deck flexure: per slave axis a critically damped second-order "
+    "Gauss-Markov angle (theta'' + 2 beta theta' + beta^2 theta = w, beta = 2.146 / tau, the "
+    "classical transfer-alignment model; engine/physics/flexure.py); absent or sigma 0: none",
+    [
+        k.triad("sigma", "angle", "1-sigma of the flexure angle per axis", example="2 arcmin"),
+        k.triad(
+            "correlation_time",
+            "time",
+            "tau per axis (the autocorrelation falls to 1/e at tau)",
+            example="2 s",
+        ),
+        k.quantity(
+            "knot_interval",
+            "time",
+            "interval of the flexure truth's knots (exact discrete process values; a cubic "
+            "between them); a whole multiple of run.dt dividing the link interval",
+            default_text=f"{KNOT_INTERVAL:g} s, or the link interval where shorter",
+            example="20 ms",
+        ),
+    ],
+)
+SLAVE = k.tables(
+    "slave",
+    f"a slave IMU on the deck (at most {MAX_SLAVES})",
+    [
+        k.string("name", "the slave's name (store group transfer/NAME)", required=True),
+        k.triad(
+            "lever_arm",
+            "length",
+            "position from the master IMU in body axes (forward, starboard, down)",
+            example="100 m",
+        ),
+        k.string(
+            "grade",
+            f"class preset of both triads ({', '.join(GRADES)}), as [imu] grade",
+            choices=GRADES,
+            example="tactical",
+        ),
+        k.triad(
+            "mounting_sigma",
+            "angle",
+            "1-sigma per axis of the mounting misalignment, drawn per ship (a rotation vector)",
+            example="1 deg",
+        ),
+        k.triad(
+            "static_flexure",
+            "angle",
+            "fixed deck bend at the slave, after the mounting (part of the misalignment the "
+            "filter estimates)",
+            example="1 arcmin",
+        ),
+        k.number(
+            "arm_factor",
+            "kappa: a flexure angle theta moves the slave point by kappa theta x l (0.5: a "
+            "uniformly bent beam of length |l|, whose end turns by theta and deflects by theta l "
+            "/ 2; 0: the arm stays rigid)",
+            default=0.5,
+        ),
+        k.string(
+            "flexure_states",
+            "'on': the filter models the flexure angle and rate (6 states, with the world's "
+            "parameters); 'off': 15 states, flexure unmodelled",
+            default="on",
+            choices=("on", "off"),
+        ),
+        GYRO,
+        ACCEL,
+        FLEXURE,
+    ],
+)
+TRANSFER = k.table(
+    "transfer",
+    "transfer alignment of slave IMUs from the master INS (kernels/transfer.py): each slave's "
+    "own INS and Kalman filter, the master's solution sent over a link as the reference",
+    [
+        k.string(
+            "matching",
+            "'velocity' (the lever-arm compensated velocity difference) or 'velocity+attitude' "
+            "(Kain and Cloutier's rapid transfer alignment: the attitude difference as well)",
+            default="velocity+attitude",
+            choices=MATCHING,
+        ),
+        k.quantity(
+            "rate",
+            "frequency",
+            "link message rate (and filter step); its interval a whole multiple of run.dt "
+            "dividing run.output_interval",
+            default="10 Hz",
+        ),
+        k.string(
+            "master",
+            "'ins': the master's solution (its errors reach the slaves); 'perfect': the truth "
+            "of the master point",
+            default="ins",
+            choices=MASTERS,
+        ),
+        k.triad(
+            "link_velocity_noise",
+            "speed",
+            "white noise on each sent velocity component (N, E, D)",
+            example="0.01 m/s",
+        ),
+        k.triad(
+            "link_attitude_noise",
+            "angle",
+            "white noise on the sent attitude (a rotation about N, E, D)",
+            example="0.1 mrad",
+        ),
+        k.triad(
+            "master_velocity_sigma",
+            "speed",
+            "the master's velocity error as the filter is told it (added to the link noise as "
+            "white measurement noise)",
+            example="0.05 m/s",
+        ),
+        k.triad(
+            "master_attitude_sigma",
+            "angle",
+            "the master's attitude error as the filter is told it",
+            example="10 arcsec",
+        ),
+        k.triad(
+            "initial_velocity_sigma",
+            "speed",
+            "the slave's initial velocity error beyond the link noise and the modelled flexure "
+            "(the master's initial velocity error)",
+            example="0.01 m/s",
+        ),
+        SLAVE,
+    ],
+)
+
+
+def _flexure(table: Table, fields: dict, interval: float, every: int, dt: float) -> FlexureSpec:
+    sigma = table.triad("sigma")
+    tau = table.triad("correlation_time")
+    key = table.child("correlation_time")
+    for a in range(3):
+        if sigma[a] > MAX_FLEXURE:
+            raise Invalid(
+                table.child("sigma"),
+                f"{math.degrees(sigma[a]) * 60:.3g} arcmin is beyond the small-angle flexure model "
+                f"(at most {math.degrees(MAX_FLEXURE) * 60:g} arcmin)",
+            )
+        if sigma[a] > 0.0 and not tau[a] > 0.0:
+            raise Invalid(key, "missing required key (sigma is set: give its correlation time)")
+        if sigma[a] > 0.0 and 2.146 / tau[a] * dt > 0.05:
+            raise Invalid(key, f"{tau[a]:g} s is too short for run.dt = {dt:g} s (tau >= 43 dt)")
+    knot = table.quantity("knot_interval")
+    if knot is None:
+        knot = min(KNOT_INTERVAL, interval)
+    knot_every = k.multiple(knot, dt)
+    if knot_every is None or knot_every < 1 or every % knot_every:
+        raise Invalid(
+            table.child("knot_interval"),
+            f"{knot:g} s must be a whole multiple of run.dt ({dt:g} s) dividing the link "
+            f"interval ({interval:g} s)",
+        )
+    return FlexureSpec(sigma, tau, knot_every * dt)
+
+
+def _slave(table: Table, fields: dict, interval: float, every: int) -> SlaveSpec:
+    name = table.string("name")
+    if not name or not name.replace("_", "").replace("-", "").isalnum() or len(name) > 32:
+        raise Invalid(
+            table.child("name"), f"{name!r}: letters, digits, '-' and '_' only, at most 32"
+        )
+    lever = table.triad("lever_arm")
+    if math.sqrt(sum(x * x for x in lever)) > MAX_SLAVE_ARM:
+        raise Invalid(table.child("lever_arm"), f"longer than {MAX_SLAVE_ARM:g} m")
+    grade = table.string("grade")
+    h = 0.5 * fields["dt"]
+    gyro = read_sensor(table.table("gyro"), "gyro", grade, h)
+    accel = read_sensor(table.table("accel"), "accel", grade, h)
+    mounting = table.triad("mounting_sigma")
+    if max(mounting) > MAX_MOUNTING:
+        raise Invalid(
+            table.child("mounting_sigma"),
+            f"at most {math.degrees(MAX_MOUNTING):g} deg (the filter is linearised about zero)",
+        )
+    static = table.triad("static_flexure")
+    if max(abs(x) for x in static) > MAX_FLEXURE:
+        raise Invalid(
+            table.child("static_flexure"), f"at most {math.degrees(MAX_FLEXURE) * 60:g} arcmin"
+        )
+    kappa = table.number("arm_factor")
+    if not 0.0 <= kappa <= 1.0:
+        raise Invalid(table.child("arm_factor"), f"{kappa:g}: must be in [0, 1]")
+    flexure = _flexure(table.table("flexure"), fields, interval, every, fields["dt"])
+    states = table.string("flexure_states") == "on" and flexure.on
+    return SlaveSpec(name, lever, gyro, accel, mounting, static, kappa, flexure, states)
+
+
+def read_transfer(table: Table, fields: dict) -> TransferSpec:
+    interval, every = rate_interval(table, "rate", fields["dt"])
+    if fields["output_every"] % every:
+        raise Invalid(
+            table.child("rate"),
+            f"its interval {interval:g} s must divide run.output_interval "
+            f"({fields['output_interval']:g} s)",
+        )
+    slaves = tuple(_slave(t, fields, interval, every) for t in table.tables("slave"))
+    if not slaves:
+        raise Invalid(table.child("slave"), "missing: at least one [[transfer.slave]]")
+    if len(slaves) > MAX_SLAVES:
+        raise Invalid(table.child("slave"), f"{len(slaves)} slaves: at most {MAX_SLAVES}")
+    names = [s.name for s in slaves]
+    for j, n in enumerate(names):
+        if n in names[:j]:
+            raise Invalid(f"{table.child('slave')}[{j}].name", f"{n!r} is given twice")
+    spec = TransferSpec(
+        table.string("matching"),
+        interval,
+        every,
+        table.string("master"),
+        table.triad("link_velocity_noise"),
+        table.triad("link_attitude_noise"),
+        table.triad("master_velocity_sigma"),
+        table.triad("master_attitude_sigma"),
+        table.triad("initial_velocity_sigma"),
+        slaves,
+    )
+    r_vel, r_att = spec.measurement_variances()
+    if min(r_vel) <= 0.0:
+        raise Invalid(
+            table.child("link_velocity_noise"),
+            "must be > 0 on every axis (with master_velocity_sigma: the filter's measurement "
+            "noise)",
+        )
+    if spec.attitude_matching and min(r_att) <= 0.0:
+        raise Invalid(
+            table.child("link_attitude_noise"),
+            "must be > 0 on every axis for attitude matching (with master_attitude_sigma)",
+        )
+    return spec

@@ -1,0 +1,906 @@
+"""Transfer alignment of a slave IMU from the ship's master INS: the slave's truth on a flexing
+deck, its sensors and strapdown INS, and its Kalman filter, one thread per ship and slave.
+
+    ship truth at the slave point -> + mounting, flexure -> slave IMU -> slave INS -> filter
+                                                                 master's link message ^
+
+**The slave's truth.** The ship is a rigid body (kernels/trajectory.py) but for the deck flexure.
+The slave point lies at l = l_m + L + kappa theta_s x L from the centre of rotation (l_m: the
+master IMU's arm, L: the slave's nominal arm from the master, theta_s: the static flexure, kappa
+the arm factor), so its rigid truth (position, velocity, the specific force f_b and the body rate
+w_ib^b at every node, the exact increments of both) is the trajectory's own lever-arm truth at l,
+computed by the same functions from a Motion whose lever arm is l. The slave's axes are the ship's
+turned by the constant C_c = C(mu) C(theta_s) (mu: the mounting misalignment, a rotation vector
+drawn per ship and slave) and by the dynamic flexure R(theta(t)) (kernels/flexure.py, a cubic in
+time between the knots of the discrete second-order Gauss-Markov process): C_s^b = C_c R(theta).
+The flexure moves the slave point too, by dl = kappa (C_c theta) x L (body axes), so
+
+    w_is^s = R^T C_c^T w_ib^b + J_r(theta) theta'
+    f^s    = R^T C_c^T (f_b + dl'' + 2 w x dl' + w' x dl + w x (w x dl)),   w = w_ib^b
+
+(the acceleration of a point moving in the body frame, seen from inertial space; the gravity at the
+moving point differs from that at l by the gravity gradient times |dl|, below 1e-7 m/s^2 for the
+few centimetres of a deck's flexure, and is left out). The increments over each sub-interval are
+C_c^T times the rigid truth's exact increments plus the flexure's part, the integral of
+(R^T - I) C_c^T w + J_r theta' (and likewise for f) by 3-point Gauss-Legendre quadrature, with w
+and f inside the sub-interval the quadratic through their end values whose integral is the exact
+increment: the rigid part is exact and the flexure part, a product with |theta| ~ 1e-3, is accurate
+to rounding (its error is |theta| times the quadratic's, O(h^4 w''') h).
+
+**The link.** The master kernel writes a message every `link_every` updates (kernels/fleet.py
+`write_link`): its solution (or the truth of the master point), with white noise, and its body rate.
+
+**The filter** (error state, closed loop, the estimator core of kernels/estimator.py: its
+transition, Joseph rows and NEES), states in this order::
+
+    x = [phi(3) | dv(3) | eps(3) | nabla(3) | dmu(3) | theta(3) | theta'(3)]
+         0:3      3:6     6:9     9:12       12:15    15:18      18:21 (the last 6 when modelled)
+
+phi, dv: the slave INS's attitude (C_nav = (I - [phi x]) C_true, NED) and velocity errors; eps,
+nabla: its gyro and accelerometer biases left after the estimates; dmu: the constant misalignment
+left after the estimate (C_c = C(mu_est) C(dmu)); theta, theta': the dynamic flexure (slave axes),
+whose estimates are propagated by the exact discrete transition and never fed back. F is the
+slave's SINS error model without position (phi' = -[w_in x] phi - C eps, dv' = [f^n x] phi - [(2
+w_ie + w_en) x] dv + C nabla), the flexure block exact. Measurements at each message, with B the
+master's sent attitude, C_p = B C(mu_est) and w_nb^b = w_ib^b(sent) - B^T w_in^n:
+
+    velocity  z_v = v_slave - (v_master + B (w_nb^b x L))
+                  = dv - kappa B [L x] C(mu_est) theta' - kappa B [w_nb x][L x] C(mu_est) theta + n
+    attitude  z_a = phi of C_slave against C_p = phi - C_p (dmu + theta) + n
+
+The slave's position is reset to the master's, carried along the arm, at each message (the filter
+has no position states)."""
+
+import dataclasses
+import functools
+
+import warp as wp
+
+from fleetins.engine.physics.channels import TRANSFER_ROWS
+from fleetins.engine.physics.choices import Algorithm
+
+from .attitude import (
+    dcm_from_quat,
+    quat_conj,
+    quat_from_euler,
+    quat_from_rotvec,
+    quat_mul,
+    quat_normalize,
+    rotvec_from_quat,
+)
+from .earth import earth_point, earth_rate_ned, transport_rate_ned
+from .error import attitude_error
+from .estimator import (
+    FilterArrays,
+    ix,
+    nees,
+    propagate_by_transition,
+    row_update,
+    skew_mat,
+    symmetrize,
+    transition_minus_identity,
+    vecx,
+)
+from .fleet import LINK_LAT, LINK_Q, LINK_RATE, LINK_VEL, RunConfig, initial_truth
+from .flexure import FlexureModel, FlexureState, flexure_at, flexure_next, flexure_start
+from .imu import (
+    ImuModel,
+    Increments,
+    SensorState,
+    initial_sensor_state,
+    sense,
+    sense_full,
+    ship_constants,
+    term_constants,
+)
+from .strapdown import UPDATES, NavState, without_residues
+from .trajectory import GENERIC, Motion, MotionKind, TruthNode, TruthState, truth_model
+
+wp.set_module_options({"enable_backward": False})
+
+PHI, DV, EPS, NABLA, MU, TH, THD = 0, 3, 6, 9, 12, 15, 18
+N_RIGID = 15  # states without the flexure
+N_FLEX = 21
+
+# 3-point Gauss-Legendre on [0, 1]
+GL_S0 = wp.constant(wp.float64(0.5 - 0.1 * 15.0**0.5))
+GL_S2 = wp.constant(wp.float64(0.5 + 0.1 * 15.0**0.5))
+GL_W0 = wp.constant(wp.float64(5.0 / 18.0))
+GL_W1 = wp.constant(wp.float64(8.0 / 18.0))
+INV_6 = wp.constant(wp.float64(1.0 / 6.0))
+INV_24 = wp.constant(wp.float64(1.0 / 24.0))
+INV_120 = wp.constant(wp.float64(1.0 / 120.0))
+INV_720 = wp.constant(wp.float64(1.0 / 720.0))
+INV_5040 = wp.constant(wp.float64(1.0 / 5040.0))
+
+# output rows of one slave's block (engine/physics/channels.py TRANSFER_ROWS)
+R_EST_MIS = wp.constant(TRANSFER_ROWS["estimate/mis_x"])
+R_EST_GB = wp.constant(TRANSFER_ROWS["estimate/gyro_bias_x"])
+R_EST_AB = wp.constant(TRANSFER_ROWS["estimate/accel_bias_x"])
+R_TRUE_MIS = wp.constant(TRANSFER_ROWS["truth/mis_x"])
+R_TRUE_FLEX = wp.constant(TRANSFER_ROWS["truth/flex_x"])
+R_TRUE_RATE = wp.constant(TRANSFER_ROWS["truth/flex_rate_x"])
+R_ERR_MIS = wp.constant(TRANSFER_ROWS["error/mis_x"])
+R_ERR_ATT = wp.constant(TRANSFER_ROWS["error/att_n"])
+R_ERR_VEL = wp.constant(TRANSFER_ROWS["error/vel_n"])
+R_SIGMA = wp.constant(TRANSFER_ROWS["sigma/att_n"])  # the 15 states' sigmas in state order
+R_NEES = wp.constant(TRANSFER_ROWS["consistency/nees"])
+R_NEES_MIS = wp.constant(TRANSFER_ROWS["consistency/nees_mis"])
+R_EST_FLEX = wp.constant(TRANSFER_ROWS["estimate/flex_x"])  # rows of the modelled flexure
+R_EST_FLEX_RATE = wp.constant(TRANSFER_ROWS["estimate/flex_rate_x"])
+R_SIGMA_FLEX = wp.constant(TRANSFER_ROWS["sigma/flex_x"])  # then flex_rate_x.., state order
+
+
+@wp.struct
+class TransferModel:
+    """What one slave's filter assumes (engine/build/transfer.py build_transfer_model)."""
+
+    n_states: wp.int32  # 15, or 21 with the flexure modelled
+    attitude: wp.int32  # 1: attitude matching rows after the velocity rows
+    link_every: wp.int32  # updates per message (and filter step)
+    link_dt: wp.float64
+    lever: wp.vec3d  # L, master to slave, body axes (nominal)
+    arm_factor: wp.float64
+    r_vel: wp.vec3d  # measurement variances
+    r_att: wp.vec3d
+    q_gyro: wp.vec3d  # white-noise PSDs of the slave's sensors
+    q_accel: wp.vec3d
+    q_gyro_bias: wp.vec3d  # random-walk PSDs of its bias states
+    q_accel_bias: wp.vec3d
+    p0_att: wp.vec3d  # initial variances: the master's attitude (NED) and velocity at t = 0
+    p0_vel: wp.vec3d
+    p0_gyro_bias: wp.vec3d
+    p0_accel_bias: wp.vec3d
+    p0_mis: wp.vec3d  # the constant misalignment, per slave axis
+    p0_angle: wp.vec3d  # the flexure's stationary variances (also in phi0, dv0 when unmodelled)
+    p0_rate: wp.vec3d
+    f00: wp.vec3d  # the flexure's transition over link_dt, per axis
+    f01: wp.vec3d
+    f10: wp.vec3d
+    f11: wp.vec3d
+    qd00: wp.vec3d  # and its driving covariance
+    qd01: wp.vec3d
+    qd11: wp.vec3d
+
+
+@wp.struct
+class SlaveWorld:
+    """One slave as it is (engine/build/transfer.py build_slave)."""
+
+    imu: ImuModel
+    unit0: wp.int64  # the unit id of launch-local ship 0 (engine/physics/streams.py SLAVE_UNIT)
+    mounting: wp.array(dtype=wp.quatd)  # per ship: C_c = C(mu) C(theta_s) as a quaternion
+    lever: wp.vec3d  # L
+    arm_factor: wp.float64
+    flexure: FlexureModel
+
+
+@wp.struct
+class TransferState:
+    gyro_bias: wp.vec3d  # bias estimates removed from the slave's increments
+    accel_bias: wp.vec3d
+    q_mis: wp.quatd  # C(mu_est)
+    flex_angle: wp.vec3d  # flexure estimates (modelled flexure)
+    flex_rate: wp.vec3d
+    sum_dv: wp.vec3d  # corrected velocity increments since the last filter step
+
+
+@wp.struct
+class SlaveArrays:
+    truth: wp.array(dtype=TruthState)  # the slave point's rigid truth
+    nav: wp.array(dtype=NavState)
+    sensor: wp.array(dtype=SensorState)
+    flex: wp.array(dtype=FlexureState)
+    est: wp.array(dtype=TransferState)
+    filt: FilterArrays
+
+
+@wp.func
+def zero3():
+    return wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+
+
+@wp.func
+def right_jacobian_times(theta: wp.vec3d, rate: wp.vec3d):
+    """J_r(theta) rate, with R(theta)^T dR/dt = [J_r theta' x]: J_r = I - a [theta x] + b [theta
+    x]^2, a = (1 - cos t) / t^2, b = (t - sin t) / t^3 (series below 0.01 rad)."""
+    t2 = wp.dot(theta, theta)
+    a = wp.float64(0.0)
+    b = wp.float64(0.0)
+    if t2 < wp.float64(1.0e-4):
+        a = wp.float64(0.5) - t2 * (INV_24 - t2 * INV_720)
+        b = INV_6 - t2 * (INV_120 - t2 * INV_5040)
+    else:
+        t = wp.sqrt(t2)
+        a = (wp.float64(1.0) - wp.cos(t)) / t2
+        b = (t - wp.sin(t)) / (t2 * t)
+    c1 = wp.cross(theta, rate)
+    return rate - a * c1 + b * wp.cross(theta, c1)
+
+
+@wp.func
+def flexed_point(
+    w: SlaveWorld, Cc: wp.mat33d, fl_angle: wp.vec3d, fl_rate: wp.vec3d, fl_accel: wp.vec3d
+):
+    """The flexure's displacement of the slave point and its first two derivatives (body axes)."""
+    k = w.arm_factor
+    d = wp.cross(Cc * fl_angle, w.lever) * k
+    d1 = wp.cross(Cc * fl_rate, w.lever) * k
+    d2 = wp.cross(Cc * fl_accel, w.lever) * k
+    return d, d1, d2
+
+
+@wp.func
+def quadratic_at(y0: wp.vec3d, p: wp.vec3d, q: wp.vec3d, s: wp.float64):
+    return y0 + p * s + q * (s * s)
+
+
+@wp.func
+def flexure_part(
+    w: SlaveWorld,
+    Cc: wp.mat33d,
+    fs: FlexureState,
+    tau: wp.float64,
+    s: wp.float64,
+    h: wp.float64,
+    w0: wp.vec3d,
+    pw: wp.vec3d,
+    qw: wp.vec3d,
+    f0: wp.vec3d,
+    pf: wp.vec3d,
+    qf: wp.vec3d,
+):
+    """The flexure's part of the slave's rate and specific force at local time s h of a
+    sub-interval that starts at flexure time tau (module docstring)."""
+    fl = flexure_at(w.flexure, fs, tau + s * h)
+    rate = quadratic_at(w0, pw, qw, s)
+    rate_dot = (pw + qw * (wp.float64(2.0) * s)) / h
+    force = quadratic_at(f0, pf, qf, s)
+    R = dcm_from_quat(quat_from_rotvec(fl.angle))
+    RT_I = wp.transpose(R) - wp.identity(n=3, dtype=wp.float64)
+    CcT = wp.transpose(Cc)
+    d, d1, d2 = flexed_point(w, Cc, fl.angle, fl.rate, fl.accel)
+    a_flex = d2 + wp.float64(2.0) * wp.cross(rate, d1) + wp.cross(rate_dot, d)
+    a_flex = a_flex + wp.cross(rate, wp.cross(rate, d))
+    g = RT_I * (CcT * rate) + right_jacobian_times(fl.angle, fl.rate)
+    f = RT_I * (CcT * force) + wp.transpose(R) * (CcT * a_flex)
+    return g, f
+
+
+@wp.func
+def slave_increment(
+    w: SlaveWorld,
+    Cc: wp.mat33d,
+    fs: FlexureState,
+    tau: wp.float64,
+    h: wp.float64,
+    a: TruthNode,
+    b: TruthNode,
+    dtheta: wp.vec3d,
+    dv: wp.vec3d,
+):
+    """The slave's exact increments over one sub-interval [a, b] of the rigid truth at its point
+    (module docstring): C_c^T times the rigid increments plus the flexure's part by quadrature."""
+    CcT = wp.transpose(Cc)
+    out_dtheta = CcT * dtheta
+    out_dv = CcT * dv
+    if w.flexure.on != 0:
+        # y(s) = y0 + p s + q s^2 through y0, y1 with the exact integral h (y0 + p / 2 + q / 3)
+        mw = dtheta / h - a.w_ib_b
+        dw = b.w_ib_b - a.w_ib_b
+        pw = mw * wp.float64(6.0) - dw * wp.float64(2.0)
+        qw = (dw - mw * wp.float64(2.0)) * wp.float64(3.0)
+        mf = dv / h - a.f_b
+        df = b.f_b - a.f_b
+        pf = mf * wp.float64(6.0) - df * wp.float64(2.0)
+        qf = (df - mf * wp.float64(2.0)) * wp.float64(3.0)
+        g0, f0 = flexure_part(w, Cc, fs, tau, GL_S0, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
+        g1, f1 = flexure_part(w, Cc, fs, tau, wp.float64(0.5), h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
+        g2, f2 = flexure_part(w, Cc, fs, tau, GL_S2, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
+        out_dtheta = out_dtheta + ((g0 + g2) * GL_W0 + g1 * GL_W1) * h
+        out_dv = out_dv + ((f0 + f2) * GL_W0 + f1 * GL_W1) * h
+    return out_dtheta, out_dv
+
+
+@wp.struct
+class SlaveTruth:
+    """The slave's truth at one instant: attitude, velocity and position of the flexed point."""
+
+    q: wp.quatd  # C_s^n
+    vel: wp.vec3d
+    lat: wp.float64
+    lon: wp.float64
+    h: wp.float64
+    flex_angle: wp.vec3d
+    flex_rate: wp.vec3d
+
+
+@wp.func
+def slave_truth(
+    w: SlaveWorld, Cc: wp.mat33d, qc: wp.quatd, st: TruthState, fs: FlexureState, tau: wp.float64
+):
+    rpy = st.node.rpy
+    q_b = quat_from_euler(rpy[0], rpy[1], rpy[2])
+    out = SlaveTruth()
+    out.flex_angle = zero3()
+    out.flex_rate = zero3()
+    out.vel = st.node.vel
+    out.lat = st.lat
+    out.lon = st.lon
+    out.h = st.h
+    q = quat_mul(q_b, qc)
+    if w.flexure.on != 0:
+        fl = flexure_at(w.flexure, fs, tau)
+        out.flex_angle = fl.angle
+        out.flex_rate = fl.rate
+        q = quat_mul(q, quat_from_rotvec(fl.angle))
+        d, d1, d2 = flexed_point(w, Cc, fl.angle, fl.rate, fl.accel)
+        C = dcm_from_quat(q_b)
+        p = earth_point(st.node.sin_lat, st.node.cos_lat, st.h)
+        w_in = earth_rate_ned(p) + transport_rate_ned(p, st.node.vel)
+        w_nb = st.node.w_ib_b - wp.transpose(C) * w_in
+        out.vel = st.node.vel + C * (d1 + wp.cross(w_nb, d))
+        dn = C * d
+        out.lat = st.lat + dn[0] * p.inv_r_meridian
+        out.lon = st.lon + dn[1] * p.inv_r_normal * p.sec_lat
+        out.h = st.h - dn[2]
+    out.q = q
+    return out
+
+
+@wp.func
+def true_error(
+    nav: NavState,
+    truth: SlaveTruth,
+    ts: TransferState,
+    qc: wp.quatd,
+    gyro_bias: wp.vec3d,
+    accel_bias: wp.vec3d,
+):
+    """The filter's states as they truly are (module docstring)."""
+    e = vecx()
+    phi = attitude_error(nav.q, truth.q)
+    dv = nav.v - truth.vel
+    eps = gyro_bias - ts.gyro_bias
+    nab = accel_bias - ts.accel_bias
+    dmu = rotvec_from_quat(quat_mul(quat_conj(ts.q_mis), qc))
+    for a in range(3):
+        e[PHI + a] = phi[a]
+        e[DV + a] = dv[a]
+        e[EPS + a] = eps[a]
+        e[NABLA + a] = nab[a]
+        e[MU + a] = dmu[a]
+        e[TH + a] = truth.flex_angle[a] - ts.flex_angle[a]
+        e[THD + a] = truth.flex_rate[a] - ts.flex_rate[a]
+    return e
+
+
+@wp.func
+def block_nees(P: wp.array2d(dtype=wp.float64), i: wp.int32, first: wp.int32, e: vecx):
+    """e^T P^-1 e over the 3 states from `first`."""
+    M = wp.mat33d()
+    v = wp.vec3d()
+    for r in range(3):
+        v[r] = e[first + r]
+        for c in range(3):
+            M[r, c] = P[ix(first + r, first + c), i]
+    return wp.dot(v, wp.inverse(M) * v)
+
+
+@wp.func
+def write_transfer_epoch(
+    out: wp.array3d(dtype=wp.float64),
+    row0: wp.int32,
+    ep: wp.int32,
+    i: wp.int32,
+    model: TransferModel,
+    farr: FilterArrays,
+    nav: NavState,
+    ts: TransferState,
+    truth: SlaveTruth,
+    qc: wp.quatd,
+    gyro_bias: wp.vec3d,
+    accel_bias: wp.vec3d,
+):
+    n = model.n_states
+    P = farr.cov
+    e = true_error(nav, truth, ts, qc, gyro_bias, accel_bias)
+    mis = rotvec_from_quat(ts.q_mis)
+    mis_true = rotvec_from_quat(qc)
+    for a in range(3):
+        out[row0 + R_EST_MIS + a, ep, i] = mis[a]
+        out[row0 + R_EST_GB + a, ep, i] = ts.gyro_bias[a]
+        out[row0 + R_EST_AB + a, ep, i] = ts.accel_bias[a]
+        out[row0 + R_TRUE_MIS + a, ep, i] = mis_true[a]
+        out[row0 + R_TRUE_FLEX + a, ep, i] = truth.flex_angle[a]
+        out[row0 + R_TRUE_RATE + a, ep, i] = truth.flex_rate[a]
+        out[row0 + R_ERR_MIS + a, ep, i] = e[MU + a]
+        out[row0 + R_ERR_ATT + a, ep, i] = e[PHI + a]
+        out[row0 + R_ERR_VEL + a, ep, i] = e[DV + a]
+    for k in range(N_RIGID):
+        out[row0 + R_SIGMA + k, ep, i] = wp.sqrt(wp.max(P[ix(k, k), i], wp.float64(0.0)))
+    if n > N_RIGID:
+        for a in range(3):
+            out[row0 + R_EST_FLEX + a, ep, i] = ts.flex_angle[a]
+            out[row0 + R_EST_FLEX_RATE + a, ep, i] = ts.flex_rate[a]
+        for k in range(N_RIGID, N_FLEX):
+            out[row0 + R_SIGMA_FLEX + k - N_RIGID, ep, i] = wp.sqrt(
+                wp.max(P[ix(k, k), i], wp.float64(0.0))
+            )
+    out[row0 + R_NEES, ep, i] = nees(farr, i, n, e)
+    out[row0 + R_NEES_MIS, ep, i] = block_nees(P, i, MU, e)
+
+
+@wp.func
+def initial_transfer_covariance(
+    P: wp.array2d(dtype=wp.float64), i: wp.int32, model: TransferModel, B: wp.mat33d, w_nb: wp.vec3d
+):
+    """P0 = D + G S G^T: the slave starts from the master's message with the nominal mounting, so
+    its attitude error is the master's plus B (mu + theta) and its velocity error the master's
+    minus the flexure's arm velocity (module docstring); y = (mu, theta, theta') with variances S,
+    G its sensitivities, D the independent variances (master, link, biases)."""
+    n = model.n_states
+    for r in range(N_FLEX):
+        for c in range(N_FLEX):
+            P[ix(r, c), i] = wp.float64(0.0)
+    k = model.arm_factor
+    Lx = skew_mat(model.lever)
+    Gd = B * Lx * k  # dv0 = Gd theta' + Ga theta + the master's
+    Ga = B * skew_mat(w_nb) * Lx * k
+    # the rows of G in the full 21-state layout: phi <- B (mu + theta), dv <- Ga theta + Gd theta'
+    for r in range(3):
+        for c in range(3):
+            mu_part = wp.float64(0.0)
+            th_part = wp.float64(0.0)
+            dv_part = wp.float64(0.0)
+            cross = wp.float64(0.0)
+            for m in range(3):
+                mu_part += B[r, m] * model.p0_mis[m] * B[c, m]
+                th_part += B[r, m] * model.p0_angle[m] * B[c, m]
+                dv_part += Ga[r, m] * model.p0_angle[m] * Ga[c, m]
+                dv_part += Gd[r, m] * model.p0_rate[m] * Gd[c, m]
+                cross += B[r, m] * model.p0_angle[m] * Ga[c, m]
+            P[ix(PHI + r, PHI + c), i] = mu_part + th_part
+            P[ix(DV + r, DV + c), i] = dv_part
+            P[ix(PHI + r, DV + c), i] = cross
+            P[ix(DV + c, PHI + r), i] = cross
+            P[ix(PHI + r, MU + c), i] = B[r, c] * model.p0_mis[c]
+            P[ix(MU + c, PHI + r), i] = B[r, c] * model.p0_mis[c]
+            if n > N_RIGID:
+                P[ix(PHI + r, TH + c), i] = B[r, c] * model.p0_angle[c]
+                P[ix(TH + c, PHI + r), i] = B[r, c] * model.p0_angle[c]
+                P[ix(DV + r, TH + c), i] = Ga[r, c] * model.p0_angle[c]
+                P[ix(TH + c, DV + r), i] = Ga[r, c] * model.p0_angle[c]
+                P[ix(DV + r, THD + c), i] = Gd[r, c] * model.p0_rate[c]
+                P[ix(THD + c, DV + r), i] = Gd[r, c] * model.p0_rate[c]
+    for a in range(3):
+        P[ix(PHI + a, PHI + a), i] = P[ix(PHI + a, PHI + a), i] + model.p0_att[a]
+        P[ix(DV + a, DV + a), i] = P[ix(DV + a, DV + a), i] + model.p0_vel[a]
+        P[ix(EPS + a, EPS + a), i] = model.p0_gyro_bias[a]
+        P[ix(NABLA + a, NABLA + a), i] = model.p0_accel_bias[a]
+        P[ix(MU + a, MU + a), i] = model.p0_mis[a]
+        if n > N_RIGID:
+            P[ix(TH + a, TH + a), i] = model.p0_angle[a]
+            P[ix(THD + a, THD + a), i] = model.p0_rate[a]
+
+
+@wp.func
+def carried_along_arm(
+    nav: NavState, lat: wp.float64, lon: wp.float64, h: wp.float64, d_ned: wp.vec3d
+):
+    out = nav
+    p = earth_point(wp.sin(lat), wp.cos(lat), h)
+    out.lat = lat + d_ned[0] * p.inv_r_meridian
+    out.lon = lon + d_ned[1] * p.inv_r_normal * p.sec_lat
+    out.h = h - d_ned[2]
+    return out
+
+
+@wp.func
+def arm_velocity(
+    B: wp.mat33d, w_ib: wp.vec3d, lat: wp.float64, h: wp.float64, v: wp.vec3d, lever: wp.vec3d
+):
+    """B (w_nb^b x L), w_nb^b = w_ib^b - B^T (w_ie + w_en) at the master's solution."""
+    p = earth_point(wp.sin(lat), wp.cos(lat), h)
+    w_in = earth_rate_ned(p) + transport_rate_ned(p, v)
+    w_nb = w_ib - wp.transpose(B) * w_in
+    return B * wp.cross(w_nb, lever), w_nb
+
+
+@wp.func
+def slave_from_master(
+    q_m: wp.quatd,
+    v_m: wp.vec3d,
+    lat: wp.float64,
+    lon: wp.float64,
+    h: wp.float64,
+    w_ib: wp.vec3d,
+    lever: wp.vec3d,
+):
+    """The slave INS started from a master solution with the nominal (zero) mounting."""
+    zero = wp.float64(0.0)
+    B = dcm_from_quat(q_m)
+    v_arm, w_nb = arm_velocity(B, w_ib, lat, h, v_m, lever)
+    nav = NavState()
+    nav.q = q_m
+    nav.v = v_m + v_arm
+    nav.dv_prev = zero3()
+    nav.dtheta_prev = zero3()
+    nav.dv_sub_prev = zero3()
+    nav.has_prev = 0
+    nav = carried_along_arm(nav, lat, lon, h, B * lever)
+    nav.h_hold = nav.h
+    nav.lat_c = zero
+    return without_residues(nav), w_nb
+
+
+@wp.func
+def true_biases(w: SlaveWorld, i: wp.int32, sensor: SensorState, full: wp.int32):
+    g = w.imu.gyro_bias[i]
+    a = w.imu.accel_bias[i]
+    if full != 0:
+        g = g + sensor.gyro_gm + sensor.gyro_rw
+        a = a + sensor.accel_gm + sensor.accel_rw
+    return g, a
+
+
+@wp.kernel
+def transfer_init(
+    motion: Motion,
+    world: SlaveWorld,
+    model: TransferModel,
+    cfg: RunConfig,
+    arr: SlaveArrays,
+    master_nav: wp.array(dtype=NavState),
+    master_truth: wp.array(dtype=TruthState),
+    full: wp.int32,
+    out: wp.array3d(dtype=wp.float64),
+    row0: wp.int32,
+):
+    """t = 0: the slave point's truth, the flexure's first knots, the sensors' start, the slave INS
+    from the master's solution (or the truth of its point with link_perfect) and P0."""
+    i = wp.tid()
+    st = initial_truth(motion, i)
+    arr.truth[i] = st
+    unit = world.unit0 + wp.int64(i)
+    fs = FlexureState()
+    if world.flexure.on != 0:
+        fs = flexure_start(world.flexure, world.imu.key, unit)
+    arr.flex[i] = fs
+    sensor = initial_sensor_state(world.imu, i)
+    arr.sensor[i] = sensor
+    m = master_nav[i]
+    mt = master_truth[i]
+    q_m = m.q
+    v_m = m.v
+    lat = m.lat
+    lon = m.lon
+    h = m.h
+    if cfg.link_perfect != 0:
+        rpy = mt.node.rpy
+        q_m = quat_from_euler(rpy[0], rpy[1], rpy[2])
+        v_m = mt.node.vel
+        lat = mt.lat
+        lon = mt.lon
+        h = mt.h
+    nav, w_nb = slave_from_master(q_m, v_m, lat, lon, h, mt.node.w_ib_b, world.lever)
+    arr.nav[i] = nav
+    ts = TransferState()
+    ts.gyro_bias = zero3()
+    ts.accel_bias = zero3()
+    ts.q_mis = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
+    ts.flex_angle = zero3()
+    ts.flex_rate = zero3()
+    ts.sum_dv = zero3()
+    arr.est[i] = ts
+    initial_transfer_covariance(arr.filt.cov, i, model, dcm_from_quat(q_m), w_nb)
+    qc = world.mounting[i]
+    truth = slave_truth(world, dcm_from_quat(qc), qc, st, fs, wp.float64(0.0))
+    g, a = true_biases(world, i, sensor, full)
+    write_transfer_epoch(out, row0, 0, i, model, arr.filt, nav, ts, truth, qc, g, a)
+
+
+@wp.func
+def write_transfer_model(
+    F: wp.array2d(dtype=wp.float64),
+    i: wp.int32,
+    n: wp.int32,
+    nav: NavState,
+    C: wp.mat33d,
+    f_b: wp.vec3d,
+):
+    """Continuous-time F of the slave's error states (the flexure block is set in A exactly)."""
+    zero = wp.float64(0.0)
+    for r in range(n):
+        for c in range(n):
+            F[ix(r, c), i] = zero
+    p = earth_point(wp.sin(nav.lat), wp.cos(nav.lat), nav.h)
+    w_ie = earth_rate_ned(p)
+    w_en = transport_rate_ned(p, nav.v)
+    a_phi = -skew_mat(w_ie + w_en)
+    a_dv = -skew_mat(wp.float64(2.0) * w_ie + w_en)
+    f_x = skew_mat(C * f_b)
+    for r in range(3):
+        for c in range(3):
+            F[ix(PHI + r, PHI + c), i] = a_phi[r, c]
+            F[ix(PHI + r, EPS + c), i] = -C[r, c]
+            F[ix(DV + r, PHI + c), i] = f_x[r, c]
+            F[ix(DV + r, DV + c), i] = a_dv[r, c]
+            F[ix(DV + r, NABLA + c), i] = C[r, c]
+
+
+@wp.func
+def add_transfer_noise(
+    P: wp.array2d(dtype=wp.float64),
+    i: wp.int32,
+    model: TransferModel,
+    C: wp.mat33d,
+    scale: wp.float64,
+):
+    q_att = C * wp.diag(model.q_gyro) * wp.transpose(C)
+    q_vel = C * wp.diag(model.q_accel) * wp.transpose(C)
+    for r in range(3):
+        for c in range(3):
+            P[ix(PHI + r, PHI + c), i] = P[ix(PHI + r, PHI + c), i] + q_att[r, c] * scale
+            P[ix(DV + r, DV + c), i] = P[ix(DV + r, DV + c), i] + q_vel[r, c] * scale
+        P[ix(EPS + r, EPS + r), i] = P[ix(EPS + r, EPS + r), i] + model.q_gyro_bias[r] * scale
+        P[ix(NABLA + r, NABLA + r), i] = (
+            P[ix(NABLA + r, NABLA + r), i] + model.q_accel_bias[r] * scale
+        )
+
+
+@wp.func
+def propagate_transfer(
+    farr: FilterArrays, i: wp.int32, model: TransferModel, nav: NavState, f_b: wp.vec3d
+):
+    """P <- Phi (P + Qc T/2) Phi^T + Qc T/2 (+ the flexure's exact Qd), as the aided filter's."""
+    n = model.n_states
+    T = model.link_dt
+    C = dcm_from_quat(nav.q)
+    write_transfer_model(farr.work_a, i, n, nav, C, f_b)
+    transition_minus_identity(farr, i, n, T, wp.float64(0.5) * T * T)
+    P = farr.cov
+    A = farr.work_b
+    if n > N_RIGID:
+        one = wp.float64(1.0)
+        for a in range(3):
+            A[ix(TH + a, TH + a), i] = model.f00[a] - one
+            A[ix(TH + a, THD + a), i] = model.f01[a]
+            A[ix(THD + a, TH + a), i] = model.f10[a]
+            A[ix(THD + a, THD + a), i] = model.f11[a] - one
+    add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
+    propagate_by_transition(farr, i, n)
+    add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
+    if n > N_RIGID:
+        for a in range(3):
+            P[ix(TH + a, TH + a), i] = P[ix(TH + a, TH + a), i] + model.qd00[a]
+            P[ix(TH + a, THD + a), i] = P[ix(TH + a, THD + a), i] + model.qd01[a]
+            P[ix(THD + a, TH + a), i] = P[ix(THD + a, TH + a), i] + model.qd01[a]
+            P[ix(THD + a, THD + a), i] = P[ix(THD + a, THD + a), i] + model.qd11[a]
+
+
+@wp.func
+def transfer_update(
+    farr: FilterArrays,
+    i: wp.int32,
+    model: TransferModel,
+    nav: NavState,
+    ts: TransferState,
+    f_b: wp.vec3d,
+    link: wp.array3d(dtype=wp.float64),
+    m: wp.int32,
+):
+    """One filter step at message m: propagation over the message interval (f_b: the mean
+    corrected specific force of the interval), the matching rows, the closed-loop correction and
+    the position reset (module docstring)."""
+    n = model.n_states
+    propagate_transfer(farr, i, model, nav, f_b)
+    out_ts = ts
+    # the flexure estimates over the interval (the exact discrete transition)
+    ang = wp.cw_mul(model.f00, ts.flex_angle) + wp.cw_mul(model.f01, ts.flex_rate)
+    rat = wp.cw_mul(model.f10, ts.flex_angle) + wp.cw_mul(model.f11, ts.flex_rate)
+    lat = link[m, LINK_LAT, i]
+    lon = link[m, LINK_LAT + 1, i]
+    h = link[m, LINK_LAT + 2, i]
+    v_m = wp.vec3d(link[m, LINK_VEL, i], link[m, LINK_VEL + 1, i], link[m, LINK_VEL + 2, i])
+    w_m = wp.vec3d(link[m, LINK_RATE, i], link[m, LINK_RATE + 1, i], link[m, LINK_RATE + 2, i])
+    q_m = wp.quatd(
+        link[m, LINK_Q, i], link[m, LINK_Q + 1, i], link[m, LINK_Q + 2, i], link[m, LINK_Q + 3, i]
+    )
+    B = dcm_from_quat(q_m)
+    v_arm, w_nb = arm_velocity(B, w_m, lat, h, v_m, model.lever)
+    z_v = nav.v - (v_m + v_arm)
+    Cm = dcm_from_quat(ts.q_mis)
+    Lx = skew_mat(model.lever)
+    Hd = B * Lx * Cm * (-model.arm_factor)
+    Ha = B * skew_mat(w_nb) * Lx * Cm * (-model.arm_factor)
+    dx = vecx()
+    if n > N_RIGID:
+        for a in range(3):
+            dx[TH + a] = ang[a]
+            dx[THD + a] = rat[a]
+    P = farr.cov
+    for r in range(3):
+        hv = vecx()
+        hv[DV + r] = wp.float64(1.0)
+        if n > N_RIGID:
+            for c in range(3):
+                hv[TH + c] = Ha[r, c]
+                hv[THD + c] = Hd[r, c]
+        dx = row_update(P, i, n, dx, hv, z_v[r], model.r_vel[r])
+    if model.attitude != 0:
+        q_pred = quat_mul(q_m, ts.q_mis)
+        Cp = dcm_from_quat(q_pred)
+        z_a = attitude_error(nav.q, q_pred)
+        for r in range(3):
+            ha = vecx()
+            ha[PHI + r] = wp.float64(1.0)
+            for c in range(3):
+                ha[MU + c] = -Cp[r, c]
+                if n > N_RIGID:
+                    ha[TH + c] = -Cp[r, c]
+            dx = row_update(P, i, n, dx, ha, z_a[r], model.r_att[r])
+    symmetrize(P, i, n)
+    fixed = nav
+    fixed.q = quat_normalize(quat_mul(quat_from_rotvec(wp.vec3d(dx[0], dx[1], dx[2])), nav.q))
+    fixed.v = nav.v - wp.vec3d(dx[DV], dx[DV + 1], dx[DV + 2])
+    out_ts.gyro_bias = ts.gyro_bias + wp.vec3d(dx[EPS], dx[EPS + 1], dx[EPS + 2])
+    out_ts.accel_bias = ts.accel_bias + wp.vec3d(dx[NABLA], dx[NABLA + 1], dx[NABLA + 2])
+    out_ts.q_mis = quat_normalize(
+        quat_mul(ts.q_mis, quat_from_rotvec(wp.vec3d(dx[MU], dx[MU + 1], dx[MU + 2])))
+    )
+    if n > N_RIGID:
+        out_ts.flex_angle = wp.vec3d(dx[TH], dx[TH + 1], dx[TH + 2])
+        out_ts.flex_rate = wp.vec3d(dx[THD], dx[THD + 1], dx[THD + 2])
+    fixed = carried_along_arm(fixed, lat, lon, h, B * model.lever)
+    return without_residues(fixed), out_ts
+
+
+@dataclasses.dataclass(frozen=True)
+class TransferVariant:
+    """One slave kernel: the kind of motion its truth is compiled for (with the lever arm on), the
+    slave's sensor model (full or default) and the strapdown algorithm."""
+
+    motion: MotionKind = GENERIC
+    full: bool = False
+    algorithm: Algorithm = Algorithm.TWO_SAMPLE
+
+    def __post_init__(self):
+        object.__setattr__(self, "motion", MotionKind(*self.motion)._replace(lever=True))
+        object.__setattr__(self, "algorithm", Algorithm(self.algorithm))
+
+
+def transfer_kernel_name(v: TransferVariant) -> str:
+    return (
+        "transfer_advance"
+        + ("_full" if v.full else "")
+        + (f"_{v.algorithm.name.lower()}" if v.algorithm != Algorithm.TWO_SAMPLE else "")
+        + (f"_{v.motion.tag}" if v.motion.tag else "")
+    )
+
+
+def _transfer_advance(v: TransferVariant):
+    update = UPDATES[v.algorithm]
+    true_update = truth_model(v.motion).truth_update
+    full = v.full
+
+    def transfer_advance(
+        motion: Motion,
+        world: SlaveWorld,
+        model: TransferModel,
+        cfg: RunConfig,
+        arr: SlaveArrays,
+        link: wp.array3d(dtype=wp.float64),
+        step0: wp.int64,
+        n_steps: wp.int32,
+        out: wp.array3d(dtype=wp.float64),
+        row0: wp.int32,
+    ):
+        i = wp.tid()
+        st = arr.truth[i]
+        nav = arr.nav[i]
+        fs = arr.flex[i]
+        ts = arr.est[i]
+        sensor = arr.sensor[i]
+        hs = cfg.dt * wp.float64(0.5)
+        unit = world.unit0 + wp.int64(i)
+        consts = ship_constants(world.imu, i, hs)
+        if wp.static(full):
+            kg = term_constants(world.imu.gyro_terms, i)
+            ka = term_constants(world.imu.accel_terms, i)
+        qc = world.mounting[i]
+        Cc = dcm_from_quat(qc)
+        knot_every = wp.int64(world.flexure.knot_every)
+        sum_dv = ts.sum_dv
+        for j in range(n_steps):
+            step = step0 + wp.int64(j)
+            tau = wp.float64(0.0)
+            if world.flexure.on != 0:
+                if step >= (fs.knot + wp.int64(1)) * knot_every:
+                    fs = flexure_next(world.flexure, fs, world.imu.key, unit)
+                tau = wp.float64(step - fs.knot * knot_every) * cfg.dt
+            u = wp.static(true_update)(motion, i, st, step, hs)
+            dtheta1, dv1 = slave_increment(
+                world, Cc, fs, tau, hs, st.node, u.first.state.node, u.first.dtheta, u.first.dv
+            )
+            dtheta2, dv2 = slave_increment(
+                world,
+                Cc,
+                fs,
+                tau + hs,
+                hs,
+                u.first.state.node,
+                u.second.state.node,
+                u.second.dtheta,
+                u.second.dv,
+            )
+            true_inc = Increments()
+            true_inc.dtheta1 = dtheta1
+            true_inc.dtheta2 = dtheta2
+            true_inc.dv1 = dv1
+            true_inc.dv2 = dv2
+            st = u.second.state
+            if wp.static(full):
+                meas, sensor = sense_full(
+                    world.imu, consts, kg, ka, sensor, unit, step, true_inc, hs
+                )
+            else:
+                meas = sense(world.imu, consts, unit, step, true_inc, hs)
+            g = ts.gyro_bias * hs
+            a = ts.accel_bias * hs
+            corrected = Increments()
+            corrected.dtheta1 = meas.dtheta1 - g
+            corrected.dtheta2 = meas.dtheta2 - g
+            corrected.dv1 = meas.dv1 - a
+            corrected.dv2 = meas.dv2 - a
+            nav = wp.static(update)(nav, corrected, cfg.dt)
+            sum_dv = sum_dv + corrected.dv1 + corrected.dv2
+            if (j + 1) % model.link_every == 0:
+                nav, ts = transfer_update(
+                    arr.filt,
+                    i,
+                    model,
+                    nav,
+                    ts,
+                    sum_dv / model.link_dt,
+                    link,
+                    (j + 1) / model.link_every - 1,
+                )
+                sum_dv = zero3()
+            if (j + 1) % cfg.output_every == 0:
+                truth = slave_truth(world, Cc, qc, st, fs, tau + cfg.dt)
+                gb = consts.gyro_bias
+                ab = consts.accel_bias
+                if wp.static(full):
+                    gb = gb + sensor.gyro_gm + sensor.gyro_rw
+                    ab = ab + sensor.accel_gm + sensor.accel_rw
+                write_transfer_epoch(
+                    out,
+                    row0,
+                    (j + 1) / cfg.output_every - 1,
+                    i,
+                    model,
+                    arr.filt,
+                    nav,
+                    ts,
+                    truth,
+                    qc,
+                    gb,
+                    ab,
+                )
+        ts.sum_dv = sum_dv
+        arr.truth[i] = st
+        arr.nav[i] = nav
+        arr.flex[i] = fs
+        arr.est[i] = ts
+        arr.sensor[i] = sensor
+
+    return transfer_advance
+
+
+@functools.cache
+def transfer_kernel_of(v: TransferVariant):
+    """The cached builder of slave kernels, each in a module of its own."""
+    return wp.kernel(
+        _transfer_advance(v), name=transfer_kernel_name(v), module="unique", enable_backward=False
+    )
