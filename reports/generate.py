@@ -1,6 +1,7 @@
 """`fleetins report RUN_DIR [--out DIR] [--memory MIB] [--quiet]`: epochs.csv, ships.csv, bounds.csv
-and report.pdf of a stored run (MIB bounds the memory of the statistics, see stats.py), and for a
-sweep sweep.csv (sweep.py).
+and report.pdf of a stored run (MIB bounds the memory of the statistics, see stats.py), for a
+sweep sweep.csv (sweep.py), and for a run with transfer-alignment slaves transfer_<slave>.csv,
+each ship's time to 1 arcmin and 1 mrad of misalignment (transfer.py write_accuracy_csv).
 
 CSV files have one header row of column names and SI values (rad, m/s, m, s) written with 17
 significant digits (float64 round trip); the units of every channel are in bounds.csv (`units`) and
@@ -26,6 +27,7 @@ from fleetins.engine.store import StoreError, atomic_file, load_run
 
 from . import bounds as bounds_mod
 from . import pdf
+from . import transfer as transfer_mod
 from .imu import load_imu
 from .prediction import build_prediction
 from .stored import scenario_of
@@ -398,6 +400,10 @@ def generate_report(
     write_numeric_csv(paths["ships_csv"], unit_names(ships), ship_formats(ships))
     write_bounds_csv(paths["bounds_csv"], stats)
     steps.stage("epochs.csv, ships.csv, bounds.csv")
+    transfer_csvs = transfer_mod.write_csvs(out, run)
+    if transfer_csvs:
+        paths.update(transfer_csvs)
+        steps.stage(f"time to accuracy of {len(transfer_csvs)} slave(s): transfer_<slave>.csv")
     with atomic_file(paths["pdf"], "wb") as f:
         pages = pdf.write_pdf(f, run, stats, extra_pages)
     steps.stage(f"report.pdf: {len(pages)} pages")
@@ -459,6 +465,8 @@ def main(argv=None) -> int:
     for key in ("epochs_csv", "ships_csv", "bounds_csv", "sweep_csv", "pdf"):
         if key in result:
             print(result[key])
+    for key in sorted(k for k in result if k.startswith("transfer_")):
+        print(result[key])
     return 0
 
 

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 
 from .draw import A4_LANDSCAPE, A4_PORTRAIT, plain
 from .pages import aided, budget, cover, errors, listing, motion, seedpaper, sensors, sweep
+from .pages import transfer as transfer_pages
 from .pages import theory as theory_pages
 
 RC = {
@@ -80,6 +81,8 @@ def report_pages(run, extra_pages=()) -> list:
         pages.index((sweep.sweep_page, False)) + 1
     )  # a sweep: each value's theory page after its table
     pages[after:after] = [(page, False) for page in sweep.theory_pages(run)]
+    after = pages.index((aided.alignment_page, False)) + 1  # each slave's pages after the aided
+    pages[after:after] = [(page, False) for page in transfer_pages.transfer_pages(run)]
     pages += [(page, False) for page in extra_pages]
     pages += [(page, False) for page in listing.scenario_pages(run)]
     return pages

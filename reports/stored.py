@@ -5,9 +5,9 @@ Every field a report page reads is named here, and each default is declared once
 default: a key the stored dict lacks takes it. A field without a default is required: where the
 stored dict lacks it, `scenario_of` raises StoredScenarioError naming the run's run.json and the
 key (a renamed field never silently reads a default). Sections the scenario format makes optional
-([sea], [initial_error], [filter], [damping], [alignment]) are None where absent or null. A run
-without motion keys at all (the synthetic runs of bench_report and the tests) has `motion` None;
-one with some motion keys must have every required one.
+([sea], [initial_error], [filter], [damping], [alignment], [transfer]) are None where absent or
+null. A run without motion keys at all (the synthetic runs of bench_report and the tests) has
+`motion` None; one with some motion keys must have every required one.
 
 The untouched dict stays in `raw` for the engine's own readers of it
 (linear_error.sensors_from_scenario, parameters.draw_outages)."""
@@ -190,6 +190,40 @@ class Damping:
 
 
 @dataclass(frozen=True)
+class TransferFlexure:
+    """A slave's dynamic deck flexure per slave axis (engine FlexureSpec)."""
+
+    sigma: Vec3  # rad
+    correlation_time: Vec3  # s
+
+
+@dataclass(frozen=True)
+class TransferSlave:
+    """One [[transfer.slave]] (engine SlaveSpec)."""
+
+    name: str
+    lever_arm: Vec3  # m, master to slave, body axes
+    mounting_sigma: Vec3  # rad, drawn per ship
+    flexure_states: bool
+    static_flexure: Vec3 = ZERO3  # rad
+    flexure: TransferFlexure | None = None
+    gyro: Triad | None = None
+    accel: Triad | None = None
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """The [transfer] table (engine TransferSpec)."""
+
+    matching: str  # "velocity" or "velocity+attitude"
+    interval: float  # s between link messages
+    master: str  # "ins" or "perfect"
+    slaves: tuple[TransferSlave, ...]
+    link_velocity_noise: Vec3 = ZERO3  # m/s
+    link_attitude_noise: Vec3 = ZERO3  # rad
+
+
+@dataclass(frozen=True)
 class StoredScenario:
     name: str
     seed: int  # the scenario's (run.json's own `seed` where the dict has none: synthetic runs)
@@ -205,6 +239,7 @@ class StoredScenario:
     filter: Filter | None = None
     alignment: Alignment | None = None
     damping: Damping | None = None
+    transfer: Transfer | None = None
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -314,6 +349,9 @@ CLASSES = {
         Filter,
         Alignment,
         Damping,
+        TransferFlexure,
+        TransferSlave,
+        Transfer,
         StoredScenario,
     )
 }

@@ -1,0 +1,243 @@
+"""Transfer alignment (kernels/transfer.py) against what must hold independently of the code:
+an error-free slave on a rigid deck navigates on its own truth, a known misalignment is estimated
+to within its reported sigma, the fleet NEES sits in its chi-square band, the yaw misalignment is
+unobservable to velocity matching on a calm straight course, and any chunking gives the same
+bits. The flexure process itself: tests/test_flexure.py."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from fleetins.engine.fleet import Fleet
+from fleetins.engine.physics.channels import N_OUTPUT_CHANNELS, TRANSFER_ROWS
+from fleetins.engine.runner import run_fleet
+from fleetins.engine.scenario import ScenarioError, parse_scenario
+from fleetins.engine.store import load_run
+
+ARCMIN = math.radians(1.0 / 60.0)
+
+SHIP = """
+[run]
+duration = "{duration}"
+dt = "2 ms"
+output_interval = "1 s"
+vertical_channel = "truth"
+[fleet]
+ships = {ships}
+seed = 2626
+[initial]
+latitude = "30 deg"
+longitude = "120 deg"
+course = "20 deg"
+speed = "10 kn"
+[[motion.segment]]
+kind = "straight"
+duration = "{duration}"
+{motion}
+[imu]
+{master}
+[transfer]
+matching = "{matching}"
+rate = "10 Hz"
+master = "{master_kind}"
+link_velocity_noise = "{v_noise}"
+link_attitude_noise = "{a_noise}"
+[[transfer.slave]]
+name = "slave"
+lever_arm = ["80 m", "10 m", "-12 m"]
+mounting_sigma = "{mounting}"
+static_flexure = "{static}"
+{slave}
+"""
+ROLLING = """
+[oscillation]
+roll = [ { amplitude = "5 deg", period = "9 s" } ]
+pitch = [ { amplitude = "2 deg", period = "7 s" } ]
+yaw = [ { amplitude = "1 deg", period = "11 s" } ]
+"""
+SLAVE_SENSORS = """
+[transfer.slave.gyro]
+bias_sigma = "1 deg/h"
+noise = "0.05 deg/sqrt(h)"
+[transfer.slave.accel]
+bias_sigma = "100 ug"
+noise = "50 ug/sqrt(Hz)"
+"""
+FLEXURE = """
+[transfer.slave.flexure]
+sigma = "2 arcmin"
+correlation_time = "2 s"
+"""
+
+
+def scenario(
+    *,
+    ships=8,
+    duration="60 s",
+    motion=ROLLING,
+    master='grade = "navigation"',
+    matching="velocity+attitude",
+    master_kind="perfect",
+    v_noise="0.01 m/s",
+    a_noise="0.1 mrad",
+    mounting="1 deg",
+    static="0 arcmin",
+    slave=SLAVE_SENSORS + FLEXURE,
+):
+    text = SHIP.format(**locals())
+    return parse_scenario(text, "transfer.toml")
+
+
+def slave_rows(sc):
+    """{channel: (ships, epochs)} of slave 0 from one Fleet over the whole run."""
+    fleet = Fleet(sc, 0, sc.ships, "cpu", truth="per-ship", chunk_epochs=sc.epochs)
+    fleet.start()
+    first = fleet.output.epochs.numpy()[:, :1].copy()
+    fleet.advance(0, sc.steps)
+    buf = np.concatenate([first, fleet.output.epochs.numpy()[:, : sc.epochs - 1]], axis=1)
+    base = N_OUTPUT_CHANNELS
+    rows = {}
+    for name, k in TRANSFER_ROWS.items():
+        if base + k < buf.shape[0]:
+            rows[name] = buf[base + k].T  # (ships, epochs)
+    return rows
+
+
+def mean_nees_band(dof: int, ships: int, p: float = 0.99):
+    lo = chi2.ppf((1 - p) / 2, dof * ships) / ships
+    hi = chi2.ppf(1 - (1 - p) / 2, dof * ships) / ships
+    return lo, hi
+
+
+def test_error_free_slave_on_a_rigid_deck_navigates_on_its_own_truth():
+    """Exact increments: a slave without sensor errors, mounting or flexure, started from a perfect
+    master, follows the slave point's own truth (its attitude and the lever-arm velocity of a
+    rolling, pitching, yawing ship, 80 m away) to the strapdown's precision; the filter, told
+    link noise of 1e-6 m/s and 1e-8 rad, has nothing to correct. A missing lever-arm term (the
+    tangential w' x l is 0.3 m/s^2 here) would leave millimetres per second."""
+    rows = slave_rows(
+        scenario(mounting="0 deg", slave="", v_noise="1e-6 m/s", a_noise="1e-8 rad", ships=2)
+    )
+    att = np.abs(np.stack([rows[f"error/att_{a}"] for a in "ned"]))
+    vel = np.abs(np.stack([rows[f"error/vel_{a}"] for a in "ned"]))
+    assert att.max() < 2e-8, att.max()
+    assert vel.max() < 2e-5, vel.max()
+
+
+def test_known_misalignment_is_estimated_within_its_sigma():
+    """Flexure and sensor noise off: a drawn 0.1 deg mounting misalignment per axis is estimated
+    within its reported sigma (every ship and axis inside 4 sigma at every epoch after the first
+    second, the RMS of error / sigma near 1) and converges to the truth (the sigma falls below
+    0.01 arcmin in x, y and 0.05 arcmin in z within the minute). At 1 deg the same filter carries a
+    linearisation transient (the slave INS starts 1 deg off, and its velocity error grows with the
+    second-order terms of the attitude error): the NEES test below runs at 1 deg and starts after
+    the first minute."""
+    rows = slave_rows(
+        scenario(slave="", v_noise="0.001 m/s", a_noise="0.01 mrad", ships=8, mounting="0.1 deg")
+    )
+    ratios = []
+    for a in "xyz":
+        err = rows[f"error/mis_{a}"][:, 1:]
+        sig = rows[f"sigma/mis_{a}"][:, 1:]
+        ratios.append(err / sig)
+        limit = (0.01 if a != "z" else 0.05) * ARCMIN
+        assert np.all(sig[:, -1] < limit), (a, sig[:, -1] / ARCMIN)
+        true = rows[f"truth/mis_{a}"][:, -1]
+        est = rows[f"estimate/mis_{a}"][:, -1]
+        assert np.all(np.abs(est - true) < 4.0 * sig[:, -1])
+    r = np.stack(ratios)
+    assert np.abs(r).max() < 4.0, np.abs(r).max()
+    assert 0.5 < np.sqrt(np.mean(r**2)) < 1.5, np.sqrt(np.mean(r**2))
+
+
+def test_fleet_nees_in_band_after_the_first_minute_with_flexure():
+    """The world's flexure is the filter's model: the fleet-mean NEES of 21 states inside its 99%
+    chi-square band at (nearly) every epoch after the first minute (the first seconds carry the
+    linearisation transient of a 1 deg initial misalignment), and the misalignment block's NEES
+    likewise against 3 degrees of freedom."""
+    ships = 24
+    rows = slave_rows(scenario(ships=ships, duration="120 s"))
+    nees = rows["consistency/nees"][:, 60:].mean(axis=0)
+    nees_mis = rows["consistency/nees_mis"][:, 60:].mean(axis=0)
+    lo, hi = mean_nees_band(21, ships)
+    inside = np.mean((nees > lo) & (nees < hi))
+    assert inside >= 0.9, (inside, nees.min(), nees.max(), lo, hi)
+    lo3, hi3 = mean_nees_band(3, ships)
+    inside3 = np.mean((nees_mis > lo3) & (nees_mis < hi3))
+    assert inside3 >= 0.9, (inside3, nees_mis.min(), nees_mis.max(), lo3, hi3)
+
+
+def test_yaw_misalignment_unobservable_on_a_calm_straight_course():
+    """Velocity matching without motion sees the tilt through gravity but not the misalignment
+    about the vertical: its sigma stays near the prior while x, y converge; the roll and pitch of
+    a sea (here sinusoids) make it converge."""
+    calm = slave_rows(
+        scenario(motion="", matching="velocity", slave=SLAVE_SENSORS, ships=4, duration="120 s")
+    )
+    prior = 60.0 * ARCMIN
+    assert np.all(calm["sigma/mis_z"][:, -1] > 0.7 * prior), calm["sigma/mis_z"][:, -1] / ARCMIN
+    for a in "xy":
+        assert np.all(calm[f"sigma/mis_{a}"][:, -1] < 0.1 * prior)
+    rolling = slave_rows(
+        scenario(matching="velocity", slave=SLAVE_SENSORS, ships=4, duration="120 s")
+    )
+    assert np.all(rolling["sigma/mis_z"][:, -1] < 0.1 * prior), rolling["sigma/mis_z"][:, -1]
+
+
+def test_transfer_store_is_chunking_invariant(tmp_path):
+    """Same scenario and seed: the stored slave arrays are bit-identical whatever the shards and
+    epoch chunks."""
+    sc = scenario(ships=5, duration="12 s")
+    a = run_fleet(sc, tmp_path / "a", device="cpu", shard_ships=2, epoch_chunk=4, progress=False)
+    b = run_fleet(sc, tmp_path / "b", device="cpu", shard_ships=5, epoch_chunk=7, progress=False)
+    ra, rb = load_run(a), load_run(b)
+    names = [n for n in TRANSFER_ROWS if not n.startswith(("estimate/flex", "sigma/flex"))]
+    names += ["estimate/flex_x", "sigma/flex_rate_z"]
+    for name in names:
+        x = ra.read(f"transfer/slave/{name}")
+        y = rb.read(f"transfer/slave/{name}")
+        assert x.shape == (5, 13)
+        assert np.array_equal(x, y, equal_nan=True), name
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (
+            ('lever_arm = ["80 m", "10 m", "-12 m"]', 'lever_arm = ["600 m", "0 m", "0 m"]'),
+            "transfer.slave[0].lever_arm",
+        ),
+        (('rate = "10 Hz"', 'rate = "3 Hz"'), "transfer.rate"),
+        (
+            ('link_velocity_noise = "0.01 m/s"', 'link_velocity_noise = "0 m/s"'),
+            "transfer.link_velocity_noise",
+        ),
+        (('correlation_time = "2 s"', ""), "transfer.slave[0].flexure.correlation_time"),
+        (
+            ('mounting_sigma = "1 deg"', 'mounting_sigma = "20 deg"'),
+            "transfer.slave[0].mounting_sigma",
+        ),
+        (('name = "slave"', 'name = "a/b"'), "transfer.slave[0].name"),
+    ],
+)
+def test_bad_transfer_input_names_its_key(change, key):
+    text = SHIP.format(
+        duration="10 s",
+        ships=2,
+        motion="",
+        master="",
+        matching="velocity",
+        master_kind="ins",
+        v_noise="0.01 m/s",
+        a_noise="0.1 mrad",
+        mounting="1 deg",
+        static="0 arcmin",
+        slave=FLEXURE,
+    )
+    old, new = change
+    assert old in text
+    with pytest.raises(ScenarioError) as exc:
+        parse_scenario(text.replace(old, new), "bad.toml")
+    assert exc.value.key == key, str(exc.value)
