@@ -146,6 +146,16 @@ def _parser() -> argparse.ArgumentParser:
         "--no-estimate", action="store_true", help="validate only (no calibration launch)"
     )
 
+    x = sub.add_parser(
+        "export-transfer",
+        help="export a recorded ship's transfer-alignment data (slave increments, the master's "
+        "link messages, the true flexure) to CSV or NPZ",
+    )
+    x.add_argument("run_dir")
+    x.add_argument("--ship", type=int, required=True)
+    x.add_argument("--slave", required=True, help="the slave's name ([[transfer.slave]] name)")
+    x.add_argument("--out", required=True, help="FILE.csv or FILE.npz")
+
     e = sub.add_parser("export-imu", help="export a recorded ship's increments to CSV or NPZ")
     e.add_argument("run_dir")
     e.add_argument("--ship", type=int, required=True)
@@ -675,6 +685,14 @@ def cmd_export_imu(args) -> int:
     return 0
 
 
+def cmd_export_transfer(args) -> int:
+    from .export_transfer import export_transfer
+
+    for path in export_transfer(args.run_dir, args.ship, args.slave, args.out):
+        print(path)
+    return 0
+
+
 def cmd_report(args) -> int:
     if args.memory is not None and args.memory <= 0:
         raise CliError(f"--memory must be a positive number of MiB, got {args.memory}")
@@ -713,6 +731,7 @@ COMMANDS = {
     "run": cmd_run,
     "check": cmd_check,
     "export-imu": cmd_export_imu,
+    "export-transfer": cmd_export_transfer,
     "report": cmd_report,
     "covariance": cmd_covariance,
     "bench": cmd_bench,

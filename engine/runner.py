@@ -200,6 +200,16 @@ def simulate_shard(
 
             for fleet in fleets:
                 fleet.start()
+                if fleet.slaves is not None and fleet.record_ships:
+                    for k, s in enumerate(fleet.record_ships):
+                        imu_writer.submit(
+                            writer.write_transfer_record,
+                            record_rows[s],
+                            0,
+                            fleet.slaves.start_messages[k : k + 1],
+                            [],
+                            True,
+                        )
             arr, host = stager.buffer(0)
             event = copy_out(arr, 0, 1)
             if event is not None:
@@ -258,6 +268,17 @@ def simulate_shard(
                                 2 * step0,
                                 rec[k, : 2 * n_ep * every],
                             )
+                        if fleet.slaves is not None:
+                            records = fleet.slaves.records(n_ep * every)
+                            for k, s in enumerate(fleet.record_ships):
+                                link, per_slave = records[k]
+                                imu_writer.submit(
+                                    writer.write_transfer_record,
+                                    record_rows[s],
+                                    step0,
+                                    link,
+                                    per_slave,
+                                )
                 clock.lap("launch")
                 if pending is not None:
                     settle(pending)  # overlaps the launch just queued on a GPU
@@ -519,6 +540,7 @@ def create_run(
             {"name": slave.name, "flexure_states": slave.flexure_states}
             for slave in sc.transfer.slaves
         ]
+        meta["transfer_link_every"] = sc.transfer.every
     t = np.arange(sc.epochs) * sc.output_interval
     profile = stored_profile(sc)
     return RunWriter.create(

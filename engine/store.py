@@ -413,7 +413,103 @@ def read_meta(run_dir) -> dict:
     samples = meta.get("imu_samples", 0)
     if isinstance(samples, bool) or not isinstance(samples, int) or not 0 <= samples < 2**48:
         raise StoreError(f"{path}: damaged run metadata: imu_samples = {samples!r}")
+    problem = _transfer_problem(meta)
+    if problem:
+        raise StoreError(f"{path}: damaged run metadata: {problem}")
     return meta
+
+
+TRANSFER_LINK_COLUMNS = (
+    "lat_rad",
+    "lon_rad",
+    "h_m",
+    "vel_n_m_s",
+    "vel_e_m_s",
+    "vel_d_m_s",
+    "q_x",
+    "q_y",
+    "q_z",
+    "q_w",
+    "w_ib_x_rad_s",
+    "w_ib_y_rad_s",
+    "w_ib_z_rad_s",
+)  # one master message (kernels/fleet.py LINK_*): position, NED velocity, C_b^n, body rate
+TRANSFER_FLEXURE_ARRAYS = (("flexure_angle", "rad"), ("flexure_rate", "rad/s"))
+MAX_SLAVES = 8
+
+
+def transfer_record_specs(meta: dict, record: list, samples: int, every: int) -> list:
+    """The recorded ships' transfer-alignment data: the master's messages transfer/link/message
+    [recorded ship, message, 13] (message 0 the start at t = 0, then one every `every` updates),
+    and per slave its measured and true increments transfer/NAME/imu/... and its true flexure at
+    the end of every update transfer/NAME/imu/flexure_angle, flexure_rate."""
+    steps = samples // 2
+    messages = steps // every + 1
+    specs = [
+        ArraySpec(
+            "transfer/link/message",
+            (len(record), messages, len(TRANSFER_LINK_COLUMNS)),
+            (1, min(messages, IMU_CHUNK), len(TRANSFER_LINK_COLUMNS)),
+            ("recorded_ship", "message", "component"),
+            {
+                "units": "see columns",
+                "long_name": "the master's link messages to its slaves",
+                "columns": list(TRANSFER_LINK_COLUMNS),
+                "ships": record,
+                "every_updates": every,
+            },
+        )
+    ]
+    for slave in meta["transfer"]:
+        base = f"transfer/{slave['name']}/imu"
+        for name, units in IMU_ARRAYS:
+            specs.append(
+                ArraySpec(
+                    f"{base}/{name}",
+                    (len(record), samples, 3),
+                    (1, min(samples, IMU_CHUNK), 3),
+                    ("recorded_ship", "sample", "axis"),
+                    {"units": units, "long_name": "slave " + IMU_LONG_NAMES[name], "ships": record},
+                )
+            )
+        for name, units in TRANSFER_FLEXURE_ARRAYS:
+            specs.append(
+                ArraySpec(
+                    f"{base}/{name}",
+                    (len(record), steps, 3),
+                    (1, min(steps, IMU_CHUNK), 3),
+                    ("recorded_ship", "update", "axis"),
+                    {
+                        "units": units,
+                        "long_name": f"true dynamic deck {name.replace('_', ' ')} at the end of "
+                        "each update (slave axes)",
+                        "ships": record,
+                    },
+                )
+            )
+    return specs
+
+
+def _transfer_problem(meta: dict) -> str | None:
+    """run.json's transfer entries that no run writes."""
+    slaves = meta.get("transfer")
+    if slaves is not None:
+        if not isinstance(slaves, list) or not 1 <= len(slaves) <= MAX_SLAVES:
+            return f"transfer = {slaves!r}"
+        for sl in slaves:
+            name = sl.get("name") if isinstance(sl, dict) else None
+            if (
+                not isinstance(name, str)
+                or not 0 < len(name) <= 32
+                or not name.replace("_", "").replace("-", "").isalnum()
+                or not isinstance(sl.get("flexure_states"), bool)
+                or set(sl) != {"name", "flexure_states"}
+            ):
+                return f"transfer = {slaves!r}"
+    every = meta.get("transfer_link_every", 0)
+    if isinstance(every, bool) or not isinstance(every, int) or not 0 <= every < 2**32:
+        return f"transfer_link_every = {every!r}"
+    return None
 
 
 def _shape_problem(shapes, with_units: bool) -> str | None:
@@ -555,6 +651,9 @@ def layout(meta: dict) -> list[ArraySpec]:
                     {"units": units, "long_name": IMU_LONG_NAMES[name], "ships": record},
                 )
             )
+    every = int(meta.get("transfer_link_every", 0))
+    if record and samples and meta.get("transfer") and every:
+        specs += transfer_record_specs(meta, record, samples, every)
     for name, shape in (meta.get("profile_shapes") or {}).items():
         units, long_name, component = PROFILE_ATTRS.get(
             name, ("1", f"truth profile {name}", "component")
@@ -1455,6 +1554,26 @@ class RunWriter:
         for name, values in sensors.items():
             self.array(f"sensors/{name}")[ship0 : ship0 + values.shape[0]] = values
 
+    def write_transfer_record(
+        self, slot: int, step0: int, link: np.ndarray, slaves: list, start: bool = False
+    ) -> None:
+        """A recorded ship's transfer data of updates [step0, ...): its link messages [m, 13]
+        (with `start`, the start message alone, at message 0) and per slave (name, increments
+        [2 n, 12], flexure [n, 6])."""
+        every = int(self.meta["transfer_link_every"])
+        m0 = 0 if start else step0 // every + 1
+        self.array("transfer/link/message")[slot, m0 : m0 + link.shape[0]] = link
+        for name, inc, flex in slaves:
+            n = inc.shape[0]
+            for k, (array, _) in enumerate(IMU_ARRAYS):
+                self.array(f"transfer/{name}/imu/{array}")[slot, 2 * step0 : 2 * step0 + n] = inc[
+                    :, 3 * k : 3 * k + 3
+                ]
+            for k, (array, _) in enumerate(TRANSFER_FLEXURE_ARRAYS):
+                self.array(f"transfer/{name}/imu/{array}")[slot, step0 : step0 + flex.shape[0]] = (
+                    flex[:, 3 * k : 3 * k + 3]
+                )
+
     def write_imu(self, slot: int, sample0: int, increments: np.ndarray) -> None:
         """increments (n, 12): measured dtheta, dv, then the true (error-free) dtheta, dv of
         sub-samples."""
@@ -1884,6 +2003,12 @@ class Run:
                 f"{self.path}: data.zarr/{path} unreadable ({type(exc).__name__}: {exc})"
             ) from None
 
+    def transfer_data(self, slave: str, ship: int) -> dict[str, np.ndarray]:
+        """A recorded ship's transfer-alignment data: "link" [message, 13] (the master's messages,
+        message 0 the start; columns TRANSFER_LINK_COLUMNS), the slave's "dtheta", "dv",
+        "dtheta_true", "dv_true" [sub-sample, 3] and "flexure_angle", "flexure_rate" [update, 3]."""
+        return _transfer_data(self, slave, ship)
+
     def imu(
         self, ship: int, *, true: bool = False, samples: slice = slice(None)
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -1902,6 +2027,23 @@ class Run:
             self.read(f"imu/dtheta{suffix}", (slot, samples)),
             self.read(f"imu/dv{suffix}", (slot, samples)),
         )
+
+
+def _transfer_data(run, slave: str, ship: int) -> dict[str, np.ndarray]:
+    ships = run.recorded_ships
+    names = [sl["name"] for sl in run.meta.get("transfer") or ()]
+    if slave not in names:
+        raise StoreError(f"{run.path}: no slave {slave!r} (slaves: {', '.join(names) or 'none'})")
+    if ship not in ships:
+        raise StoreError(
+            f"{run.path}: ship {ship} was not recorded (recorded: {ships or 'none'}; run with "
+            "--record-imu)"
+        )
+    slot = ships.index(ship)
+    out = {"link": run.read("transfer/link/message", slot)}
+    for name, _ in IMU_ARRAYS + TRANSFER_FLEXURE_ARRAYS:
+        out[name] = run.read(f"transfer/{slave}/imu/{name}", slot)
+    return out
 
 
 def _names(root, group):

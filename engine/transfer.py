@@ -1,13 +1,18 @@
 """The slaves of one Fleet (transfer alignment, kernels/transfer.py): built with the Fleet, started
 after its master and advanced after each master launch, reading the link messages the master wrote
-in that launch and writing their rows of the same epoch buffer."""
+in that launch and writing their rows of the same epoch buffer; for the recorded ships, their
+increments, flexure and the link messages for the store. `replay_transfer` runs the same filter
+on recorded or exported data."""
 
 from __future__ import annotations
 
-from .build.transfer import build_slave, build_transfer_model, slave_arrays, slave_motion
+import numpy as np
+
 from .build.motion import motion_kind
+from .build.transfer import build_slave, build_transfer_model, slave_arrays, slave_motion
 from .devices import load_kernel, warp
-from .physics.channels import transfer_channels
+from .errors import RunError
+from .physics.channels import TRANSFER_ROWS, transfer_channels
 from .physics.choices import Algorithm
 from .physics.draws import ship_ids
 
@@ -16,7 +21,8 @@ class Slave:
     """One slave of every ship of the fleet: its models, carried state, kernel and buffer rows."""
 
     def __init__(self, fleet, s: int, row0: int):
-        from fleetins.kernels.transfer import TransferVariant, transfer_kernel_of
+        wp = warp()
+        from fleetins.kernels.transfer import SlaveRecord, TransferVariant, transfer_kernel_of
 
         sc = fleet.sc
         spec = sc.transfer.slaves[s]
@@ -35,6 +41,11 @@ class Slave:
         )
         load_kernel(self.kernel, fleet.device)
         self.rows = len(transfer_channels(spec.flexure_states))
+        steps = fleet.chunk_epochs * sc.output_every if fleet.record_ships else 1
+        rows = max(1, len(fleet.record_ships))
+        self.record = SlaveRecord()
+        self.record.inc = wp.empty((rows, 2 * steps, 12), dtype=wp.float64, device=fleet.device)
+        self.record.flex = wp.empty((rows, steps, 6), dtype=wp.float64, device=fleet.device)
 
 
 class Slaves:
@@ -44,6 +55,7 @@ class Slaves:
 
         self.fleet = fleet
         t = fleet.sc.transfer
+        self.every = t.every
         messages = fleet.chunk_epochs * fleet.sc.output_every // t.every
         fleet.output.link = wp.empty(
             (max(1, messages), LINK_WIDTH, fleet.ships), dtype=wp.float64, device=fleet.device
@@ -55,13 +67,24 @@ class Slaves:
             self.slaves.append(slave)
             row += slave.rows
         self.channels = row - row0
+        self.start_messages = None
 
     def start(self) -> None:
-        """t = 0, after the master's start (its solution and truth at t = 0 start the slaves)."""
+        """t = 0, after the master's start: the start message (row 0 of the link buffer) from the
+        master's solution, then each slave from it."""
         wp = warp()
-        from fleetins.kernels.transfer import transfer_init
+        from fleetins.kernels.transfer import start_message, transfer_init
 
         f = self.fleet
+        wp.launch(
+            start_message,
+            dim=f.ships,
+            device=f.device,
+            inputs=[f.config, f.state.nav, f.state.truth, f.output.link],
+        )
+        if f.record_ships:
+            local = [s - f.ship0 for s in f.record_ships]
+            self.start_messages = f.output.link.numpy()[0][:, local].T.copy()
         for s in self.slaves:
             wp.launch(
                 transfer_init,
@@ -71,10 +94,8 @@ class Slaves:
                     s.motion,
                     s.world,
                     s.model,
-                    f.config,
                     s.arrays,
-                    f.state.nav,
-                    f.state.truth,
+                    f.output.link,
                     int(s.full),
                     f.output.epochs,
                     s.row0,
@@ -102,6 +123,99 @@ class Slaves:
                     n_steps,
                     f.output.epochs,
                     s.row0,
+                    f.output.record_slot,
+                    s.record,
                 ],
                 block_dim=f.block_dim,
             )
+
+    def records(self, n_steps: int):
+        """What the last launch recorded, per recorded ship k (the fleet's record rows): the link
+        messages [message, 13] and per slave (name, increments [2 n_steps, 12], flexure [n_steps,
+        6]). Copies: the next launch reuses the buffers."""
+        f = self.fleet
+        local = [s - f.ship0 for s in f.record_ships]
+        link = f.output.link.numpy()[: n_steps // self.every][:, :, local]
+        per_slave = [
+            (s.spec.name, s.record.inc.numpy().copy(), s.record.flex.numpy().copy())
+            for s in self.slaves
+        ]
+        out = []
+        for k in range(len(local)):
+            out.append(
+                (
+                    link[:, :, k].copy(),
+                    [
+                        (name, inc[k, : 2 * n_steps], flex[k, :n_steps])
+                        for name, inc, flex in per_slave
+                    ],
+                )
+            )
+        return out
+
+
+def replay_transfer(sc, slave_name: str, link: np.ndarray, dtheta: np.ndarray, dv: np.ndarray):
+    """The transfer-alignment filter of `sc`'s slave `slave_name` on recorded or exported data,
+    without a truth: link [ship, message, 13] (message 0 the start message, then one every
+    transfer.rate interval; columns of kernels/fleet.py LINK_*), the slave's measured increments
+    dtheta, dv [ship, sub-sample, 3]. Returns {channel: (ship, epoch)} of the filter's estimate
+    and sigma channels (engine/physics/channels.py TRANSFER_CHANNELS) at every output epoch of the
+    data, epoch 0 the start."""
+    wp = warp()
+    from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
+    from fleetins.kernels.transfer import TransferReplayInput, transfer_replay_kernel
+
+    if sc.transfer is None:
+        raise RunError(f"{sc.path}: no [transfer] table: nothing to replay")
+    names = [s.name for s in sc.transfer.slaves]
+    if slave_name not in names:
+        raise RunError(f"{sc.path}: no slave {slave_name!r} (slaves: {', '.join(names)})")
+    spec = sc.transfer.slaves[names.index(slave_name)]
+    link = np.ascontiguousarray(link, dtype=np.float64)
+    dtheta = np.ascontiguousarray(dtheta, dtype=np.float64)
+    dv = np.ascontiguousarray(dv, dtype=np.float64)
+    ships, samples = dtheta.shape[:2]
+    if dv.shape != dtheta.shape or dtheta.shape[2:] != (3,) or samples % 2:
+        raise RunError("replay: dtheta and dv must be [ship, sub-sample, 3] with whole updates")
+    steps = samples // 2
+    every = sc.transfer.every
+    if link.shape != (ships, steps // every + 1, 13):
+        raise RunError(
+            f"replay: link must be [ship, {steps // every + 1}, 13] for {steps} updates (the start "
+            f"message and one every {every} updates), got {list(link.shape)}"
+        )
+    model = build_transfer_model(sc, spec)
+    epochs = steps // sc.output_every + 1
+    chans = transfer_channels(spec.flexure_states)
+    with wp.ScopedDevice("cpu"):
+        inp = TransferReplayInput()
+        inp.link = wp.array(np.ascontiguousarray(link.transpose(1, 2, 0)), dtype=wp.float64)
+        inp.dtheta = wp.array(dtheta, dtype=wp.float64)
+        inp.dv = wp.array(dv, dtype=wp.float64)
+        farr = FilterArrays()
+        farr.state = wp.zeros(1, dtype=FilterState)
+        farr.cov = wp.zeros((N_ENTRIES, ships), dtype=wp.float64)
+        farr.work_a = wp.zeros((N_ENTRIES, ships), dtype=wp.float64)
+        farr.work_b = wp.zeros((N_ENTRIES, ships), dtype=wp.float64)
+        out = wp.array(np.full((len(chans), epochs, ships), np.nan), dtype=wp.float64)
+        kernel = transfer_replay_kernel(Algorithm.from_label(sc.algorithm))
+        wp.launch(
+            kernel,
+            dim=ships,
+            inputs=[
+                model,
+                wp.vec3d(*spec.lever_arm),
+                inp,
+                steps,
+                sc.dt,
+                sc.output_every,
+                farr,
+                out,
+            ],
+        )
+        buf = out.numpy()
+    return {
+        f"{c.group}/{c.name}": buf[TRANSFER_ROWS[f"{c.group}/{c.name}"]].T
+        for c in chans
+        if c.group in ("estimate", "sigma")
+    }

@@ -81,7 +81,16 @@ from .estimator import (
     transition_minus_identity,
     vecx,
 )
-from .fleet import LINK_LAT, LINK_Q, LINK_RATE, LINK_VEL, RunConfig, initial_truth
+from .fleet import (
+    LINK_LAT,
+    LINK_Q,
+    LINK_RATE,
+    LINK_VEL,
+    RunConfig,
+    initial_truth,
+    record_increments,
+    recording_slot,
+)
 from .flexure import FlexureModel, FlexureState, flexure_at, flexure_next, flexure_start
 from .imu import (
     ImuModel,
@@ -388,6 +397,36 @@ def block_nees(P: wp.array2d(dtype=wp.float64), i: wp.int32, first: wp.int32, e:
 
 
 @wp.func
+def write_estimates(
+    out: wp.array3d(dtype=wp.float64),
+    row0: wp.int32,
+    ep: wp.int32,
+    i: wp.int32,
+    model: TransferModel,
+    farr: FilterArrays,
+    ts: TransferState,
+):
+    """The filter's rows at epoch ep: estimates and sqrt(diag P) (what a replay writes too)."""
+    n = model.n_states
+    P = farr.cov
+    mis = rotvec_from_quat(ts.q_mis)
+    for a in range(3):
+        out[row0 + R_EST_MIS + a, ep, i] = mis[a]
+        out[row0 + R_EST_GB + a, ep, i] = ts.gyro_bias[a]
+        out[row0 + R_EST_AB + a, ep, i] = ts.accel_bias[a]
+    for k in range(N_RIGID):
+        out[row0 + R_SIGMA + k, ep, i] = wp.sqrt(wp.max(P[ix(k, k), i], wp.float64(0.0)))
+    if n > N_RIGID:
+        for a in range(3):
+            out[row0 + R_EST_FLEX + a, ep, i] = ts.flex_angle[a]
+            out[row0 + R_EST_FLEX_RATE + a, ep, i] = ts.flex_rate[a]
+        for k in range(N_RIGID, N_FLEX):
+            out[row0 + R_SIGMA_FLEX + k - N_RIGID, ep, i] = wp.sqrt(
+                wp.max(P[ix(k, k), i], wp.float64(0.0))
+            )
+
+
+@wp.func
 def write_transfer_epoch(
     out: wp.array3d(dtype=wp.float64),
     row0: wp.int32,
@@ -402,31 +441,20 @@ def write_transfer_epoch(
     gyro_bias: wp.vec3d,
     accel_bias: wp.vec3d,
 ):
+    """Every row of the slave's block at epoch ep: the estimates and sigmas, the truth, the true
+    errors and the NEES."""
     n = model.n_states
     P = farr.cov
+    write_estimates(out, row0, ep, i, model, farr, ts)
     e = true_error(nav, truth, ts, qc, gyro_bias, accel_bias)
-    mis = rotvec_from_quat(ts.q_mis)
     mis_true = rotvec_from_quat(qc)
     for a in range(3):
-        out[row0 + R_EST_MIS + a, ep, i] = mis[a]
-        out[row0 + R_EST_GB + a, ep, i] = ts.gyro_bias[a]
-        out[row0 + R_EST_AB + a, ep, i] = ts.accel_bias[a]
         out[row0 + R_TRUE_MIS + a, ep, i] = mis_true[a]
         out[row0 + R_TRUE_FLEX + a, ep, i] = truth.flex_angle[a]
         out[row0 + R_TRUE_RATE + a, ep, i] = truth.flex_rate[a]
         out[row0 + R_ERR_MIS + a, ep, i] = e[MU + a]
         out[row0 + R_ERR_ATT + a, ep, i] = e[PHI + a]
         out[row0 + R_ERR_VEL + a, ep, i] = e[DV + a]
-    for k in range(N_RIGID):
-        out[row0 + R_SIGMA + k, ep, i] = wp.sqrt(wp.max(P[ix(k, k), i], wp.float64(0.0)))
-    if n > N_RIGID:
-        for a in range(3):
-            out[row0 + R_EST_FLEX + a, ep, i] = ts.flex_angle[a]
-            out[row0 + R_EST_FLEX_RATE + a, ep, i] = ts.flex_rate[a]
-        for k in range(N_RIGID, N_FLEX):
-            out[row0 + R_SIGMA_FLEX + k - N_RIGID, ep, i] = wp.sqrt(
-                wp.max(P[ix(k, k), i], wp.float64(0.0))
-            )
     out[row0 + R_NEES, ep, i] = nees(farr, i, n, e)
     out[row0 + R_NEES_MIS, ep, i] = block_nees(P, i, MU, e)
 
@@ -544,21 +572,95 @@ def true_biases(w: SlaveWorld, i: wp.int32, sensor: SensorState, full: wp.int32)
     return g, a
 
 
+@wp.struct
+class LinkMessage:
+    lat: wp.float64
+    lon: wp.float64
+    h: wp.float64
+    v: wp.vec3d
+    q: wp.quatd
+    w_ib: wp.vec3d
+
+
+@wp.func
+def read_message(link: wp.array3d(dtype=wp.float64), m: wp.int32, i: wp.int32):
+    """Message m of ship i from a link buffer [message, LINK_* component, ship]."""
+    msg = LinkMessage()
+    msg.lat = link[m, LINK_LAT, i]
+    msg.lon = link[m, LINK_LAT + 1, i]
+    msg.h = link[m, LINK_LAT + 2, i]
+    msg.v = wp.vec3d(link[m, LINK_VEL, i], link[m, LINK_VEL + 1, i], link[m, LINK_VEL + 2, i])
+    msg.w_ib = wp.vec3d(link[m, LINK_RATE, i], link[m, LINK_RATE + 1, i], link[m, LINK_RATE + 2, i])
+    msg.q = wp.quatd(
+        link[m, LINK_Q, i], link[m, LINK_Q + 1, i], link[m, LINK_Q + 2, i], link[m, LINK_Q + 3, i]
+    )
+    return msg
+
+
+@wp.kernel
+def start_message(
+    cfg: RunConfig,
+    master_nav: wp.array(dtype=NavState),
+    master_truth: wp.array(dtype=TruthState),
+    link: wp.array3d(dtype=wp.float64),
+):
+    """Row 0 of the link buffer at t = 0: what every slave starts from, the master's solution (or
+    the truth of its point with link_perfect) and the true body rate, without link noise."""
+    i = wp.tid()
+    m = master_nav[i]
+    mt = master_truth[i]
+    q = m.q
+    v = m.v
+    lat = m.lat
+    lon = m.lon
+    h = m.h
+    if cfg.link_perfect != 0:
+        rpy = mt.node.rpy
+        q = quat_from_euler(rpy[0], rpy[1], rpy[2])
+        v = mt.node.vel
+        lat = mt.lat
+        lon = mt.lon
+        h = mt.h
+    link[0, LINK_LAT, i] = lat
+    link[0, LINK_LAT + 1, i] = lon
+    link[0, LINK_LAT + 2, i] = h
+    for a in range(3):
+        link[0, LINK_VEL + a, i] = v[a]
+        link[0, LINK_RATE + a, i] = mt.node.w_ib_b[a]
+    for a in range(4):
+        link[0, LINK_Q + a, i] = q[a]
+
+
+@wp.func
+def filter_start(
+    farr: FilterArrays, i: wp.int32, model: TransferModel, msg: LinkMessage, lever: wp.vec3d
+):
+    """The slave INS from the start message with the nominal mounting, zero estimates and P0."""
+    nav, w_nb = slave_from_master(msg.q, msg.v, msg.lat, msg.lon, msg.h, msg.w_ib, lever)
+    ts = TransferState()
+    ts.gyro_bias = zero3()
+    ts.accel_bias = zero3()
+    ts.q_mis = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
+    ts.flex_angle = zero3()
+    ts.flex_rate = zero3()
+    ts.sum_dv = zero3()
+    initial_transfer_covariance(farr.cov, i, model, dcm_from_quat(msg.q), w_nb)
+    return nav, ts
+
+
 @wp.kernel
 def transfer_init(
     motion: Motion,
     world: SlaveWorld,
     model: TransferModel,
-    cfg: RunConfig,
     arr: SlaveArrays,
-    master_nav: wp.array(dtype=NavState),
-    master_truth: wp.array(dtype=TruthState),
+    link: wp.array3d(dtype=wp.float64),
     full: wp.int32,
     out: wp.array3d(dtype=wp.float64),
     row0: wp.int32,
 ):
-    """t = 0: the slave point's truth, the flexure's first knots, the sensors' start, the slave INS
-    from the master's solution (or the truth of its point with link_perfect) and P0."""
+    """t = 0, after `start_message`: the slave point's truth, the flexure's first knots, the
+    sensors' start, the slave INS and its filter."""
     i = wp.tid()
     st = initial_truth(motion, i)
     arr.truth[i] = st
@@ -569,31 +671,9 @@ def transfer_init(
     arr.flex[i] = fs
     sensor = initial_sensor_state(world.imu, i)
     arr.sensor[i] = sensor
-    m = master_nav[i]
-    mt = master_truth[i]
-    q_m = m.q
-    v_m = m.v
-    lat = m.lat
-    lon = m.lon
-    h = m.h
-    if cfg.link_perfect != 0:
-        rpy = mt.node.rpy
-        q_m = quat_from_euler(rpy[0], rpy[1], rpy[2])
-        v_m = mt.node.vel
-        lat = mt.lat
-        lon = mt.lon
-        h = mt.h
-    nav, w_nb = slave_from_master(q_m, v_m, lat, lon, h, mt.node.w_ib_b, world.lever)
+    nav, ts = filter_start(arr.filt, i, model, read_message(link, 0, i), world.lever)
     arr.nav[i] = nav
-    ts = TransferState()
-    ts.gyro_bias = zero3()
-    ts.accel_bias = zero3()
-    ts.q_mis = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
-    ts.flex_angle = zero3()
-    ts.flex_rate = zero3()
-    ts.sum_dv = zero3()
     arr.est[i] = ts
-    initial_transfer_covariance(arr.filt.cov, i, model, dcm_from_quat(q_m), w_nb)
     qc = world.mounting[i]
     truth = slave_truth(world, dcm_from_quat(qc), qc, st, fs, wp.float64(0.0))
     g, a = true_biases(world, i, sensor, full)
@@ -699,14 +779,13 @@ def transfer_update(
     # the flexure estimates over the interval (the exact discrete transition)
     ang = wp.cw_mul(model.f00, ts.flex_angle) + wp.cw_mul(model.f01, ts.flex_rate)
     rat = wp.cw_mul(model.f10, ts.flex_angle) + wp.cw_mul(model.f11, ts.flex_rate)
-    lat = link[m, LINK_LAT, i]
-    lon = link[m, LINK_LAT + 1, i]
-    h = link[m, LINK_LAT + 2, i]
-    v_m = wp.vec3d(link[m, LINK_VEL, i], link[m, LINK_VEL + 1, i], link[m, LINK_VEL + 2, i])
-    w_m = wp.vec3d(link[m, LINK_RATE, i], link[m, LINK_RATE + 1, i], link[m, LINK_RATE + 2, i])
-    q_m = wp.quatd(
-        link[m, LINK_Q, i], link[m, LINK_Q + 1, i], link[m, LINK_Q + 2, i], link[m, LINK_Q + 3, i]
-    )
+    msg = read_message(link, m, i)
+    lat = msg.lat
+    lon = msg.lon
+    h = msg.h
+    v_m = msg.v
+    w_m = msg.w_ib
+    q_m = msg.q
     B = dcm_from_quat(q_m)
     v_arm, w_nb = arm_velocity(B, w_m, lat, h, v_m, model.lever)
     z_v = nav.v - (v_m + v_arm)
@@ -756,6 +835,28 @@ def transfer_update(
     return without_residues(fixed), out_ts
 
 
+@wp.func
+def bias_corrected_slave(ts: TransferState, meas: Increments, hs: wp.float64):
+    """The slave's increments less the filter's bias estimates (the slave INS's vertical channel
+    is left free: the velocity matching holds it)."""
+    g = ts.gyro_bias * hs
+    a = ts.accel_bias * hs
+    corrected = Increments()
+    corrected.dtheta1 = meas.dtheta1 - g
+    corrected.dtheta2 = meas.dtheta2 - g
+    corrected.dv1 = meas.dv1 - a
+    corrected.dv2 = meas.dv2 - a
+    return corrected
+
+
+@wp.struct
+class SlaveRecord:
+    """A recorded ship's slave data of one launch (the ship's row: FleetOutput.record_slot)."""
+
+    inc: wp.array3d(dtype=wp.float64)  # [row, sub-sample, measured dtheta dv, true dtheta dv]
+    flex: wp.array3d(dtype=wp.float64)  # [row, update, flexure angle, rate at its end]
+
+
 @dataclasses.dataclass(frozen=True)
 class TransferVariant:
     """One slave kernel: the kind of motion its truth is compiled for (with the lever arm on), the
@@ -795,8 +896,11 @@ def _transfer_advance(v: TransferVariant):
         n_steps: wp.int32,
         out: wp.array3d(dtype=wp.float64),
         row0: wp.int32,
+        record_slot: wp.array(dtype=wp.int32),
+        rec: SlaveRecord,
     ):
         i = wp.tid()
+        slot = recording_slot(cfg, record_slot, i)
         st = arr.truth[i]
         nav = arr.nav[i]
         fs = arr.flex[i]
@@ -846,14 +950,14 @@ def _transfer_advance(v: TransferVariant):
                 )
             else:
                 meas = sense(world.imu, consts, unit, step, true_inc, hs)
-            g = ts.gyro_bias * hs
-            a = ts.accel_bias * hs
-            corrected = Increments()
-            corrected.dtheta1 = meas.dtheta1 - g
-            corrected.dtheta2 = meas.dtheta2 - g
-            corrected.dv1 = meas.dv1 - a
-            corrected.dv2 = meas.dv2 - a
+            corrected = bias_corrected_slave(ts, meas, hs)
             nav = wp.static(update)(nav, corrected, cfg.dt)
+            if slot >= 0:
+                record_increments(rec.inc, slot, 2 * j, meas, true_inc)
+                fl = slave_truth(world, Cc, qc, st, fs, tau + cfg.dt)
+                for c in range(3):
+                    rec.flex[slot, j, c] = fl.flex_angle[c]
+                    rec.flex[slot, j, 3 + c] = fl.flex_rate[c]
             sum_dv = sum_dv + corrected.dv1 + corrected.dv2
             if (j + 1) % model.link_every == 0:
                 nav, ts = transfer_update(
@@ -904,3 +1008,77 @@ def transfer_kernel_of(v: TransferVariant):
     return wp.kernel(
         _transfer_advance(v), name=transfer_kernel_name(v), module="unique", enable_backward=False
     )
+
+
+# ------------------------------------------------------------------------------------------------
+# Replay: the same filter on recorded or exported data (the slave's measured increments and the
+# master's messages), without a truth: engine/transfer.py replay_transfer.
+
+
+@wp.struct
+class TransferReplayInput:
+    link: wp.array3d(dtype=wp.float64)  # [message (0: the start message), LINK_* component, ship]
+    dtheta: wp.array3d(dtype=wp.float64)  # [ship, sub-sample, axis] measured
+    dv: wp.array3d(dtype=wp.float64)
+
+
+def _transfer_replay(algorithm: Algorithm):
+    update = UPDATES[Algorithm(algorithm)]
+
+    def transfer_replay(
+        model: TransferModel,
+        lever: wp.vec3d,
+        inp: TransferReplayInput,
+        n_updates: wp.int32,
+        dt: wp.float64,
+        output_every: wp.int32,
+        farr: FilterArrays,
+        out: wp.array3d(dtype=wp.float64),
+    ):
+        """The filter's rows (write_estimates) at every output epoch of a replay, epoch 0 the
+        start; the other rows of `out` are left as they are."""
+        i = wp.tid()
+        nav, ts = filter_start(farr, i, model, read_message(inp.link, 0, i), lever)
+        write_estimates(out, 0, 0, i, model, farr, ts)
+        hs = dt * wp.float64(0.5)
+        sum_dv = zero3()
+        for j in range(n_updates):
+            meas = Increments()
+            meas.dtheta1 = wp.vec3d(
+                inp.dtheta[i, 2 * j, 0], inp.dtheta[i, 2 * j, 1], inp.dtheta[i, 2 * j, 2]
+            )
+            meas.dtheta2 = wp.vec3d(
+                inp.dtheta[i, 2 * j + 1, 0],
+                inp.dtheta[i, 2 * j + 1, 1],
+                inp.dtheta[i, 2 * j + 1, 2],
+            )
+            meas.dv1 = wp.vec3d(inp.dv[i, 2 * j, 0], inp.dv[i, 2 * j, 1], inp.dv[i, 2 * j, 2])
+            meas.dv2 = wp.vec3d(
+                inp.dv[i, 2 * j + 1, 0], inp.dv[i, 2 * j + 1, 1], inp.dv[i, 2 * j + 1, 2]
+            )
+            corrected = bias_corrected_slave(ts, meas, hs)
+            nav = wp.static(update)(nav, corrected, dt)
+            sum_dv = sum_dv + corrected.dv1 + corrected.dv2
+            if (j + 1) % model.link_every == 0:
+                nav, ts = transfer_update(
+                    farr,
+                    i,
+                    model,
+                    nav,
+                    ts,
+                    sum_dv / model.link_dt,
+                    inp.link,
+                    (j + 1) / model.link_every,
+                )
+                sum_dv = zero3()
+            if (j + 1) % output_every == 0:
+                write_estimates(out, 0, (j + 1) / output_every, i, model, farr, ts)
+
+    return transfer_replay
+
+
+@functools.cache
+def transfer_replay_kernel(algorithm: Algorithm = Algorithm.TWO_SAMPLE):
+    a = Algorithm(algorithm)
+    name = "transfer_replay" + (f"_{a.name.lower()}" if a != Algorithm.TWO_SAMPLE else "")
+    return wp.kernel(_transfer_replay(a), name=name, module="unique", enable_backward=False)

@@ -187,19 +187,62 @@ def test_yaw_misalignment_unobservable_on_a_calm_straight_course():
 
 
 def test_transfer_store_is_chunking_invariant(tmp_path):
-    """Same scenario and seed: the stored slave arrays are bit-identical whatever the shards and
-    epoch chunks."""
+    """Same scenario and seed: the stored slave arrays and the recorded ships' transfer data are
+    bit-identical whatever the shards and epoch chunks."""
     sc = scenario(ships=5, duration="12 s")
-    a = run_fleet(sc, tmp_path / "a", device="cpu", shard_ships=2, epoch_chunk=4, progress=False)
-    b = run_fleet(sc, tmp_path / "b", device="cpu", shard_ships=5, epoch_chunk=7, progress=False)
-    ra, rb = load_run(a), load_run(b)
-    names = [n for n in TRANSFER_ROWS if not n.startswith(("estimate/flex", "sigma/flex"))]
-    names += ["estimate/flex_x", "sigma/flex_rate_z"]
+    runs = [
+        load_run(
+            run_fleet(
+                sc,
+                tmp_path / name,
+                device="cpu",
+                shard_ships=shard,
+                epoch_chunk=chunk,
+                record_imu=(1, 3),
+                progress=False,
+            )
+        )
+        for name, shard, chunk in (("a", 2, 4), ("b", 5, 7))
+    ]
+    names = [f"transfer/slave/{n}" for n in TRANSFER_ROWS]
+    names += ["transfer/link/message"]
+    names += [f"transfer/slave/imu/{n}" for n in ("dtheta", "dv_true", "flexure_rate")]
     for name in names:
-        x = ra.read(f"transfer/slave/{name}")
-        y = rb.read(f"transfer/slave/{name}")
-        assert x.shape == (5, 13)
+        x, y = runs[0].read(name), runs[1].read(name)
         assert np.array_equal(x, y, equal_nan=True), name
+    assert runs[0].read("transfer/slave/error/mis_x").shape == (5, 13)
+    assert runs[0].read("transfer/link/message").shape == (2, 121, 13)
+
+
+def test_replay_of_an_export_gives_the_run_s_filter_bit_for_bit(tmp_path):
+    """The exported link messages and slave increments, replayed through the filter alone
+    (engine/transfer.py replay_transfer), give the stored estimates and sigmas exactly; the CSV
+    export names every column with its unit and times the rows."""
+    from fleetins.engine.export_transfer import export_transfer
+    from fleetins.engine.runner import scenario_for
+    from fleetins.engine.transfer import replay_transfer
+
+    sc = scenario(ships=3, duration="8 s")
+    run_dir = run_fleet(sc, tmp_path / "r", device="cpu", record_imu=(2,), progress=False)
+    export_transfer(run_dir, 2, "slave", tmp_path / "x.npz")
+    data = np.load(tmp_path / "x.npz")
+    run = load_run(run_dir)
+    out = replay_transfer(
+        scenario_for(run.meta), "slave", data["link"][None], data["dtheta"][None], data["dv"][None]
+    )
+    assert "estimate/mis_x" in out and "sigma/flex_rate_z" in out
+    for name, value in out.items():
+        assert np.array_equal(value[0], run.read(f"transfer/slave/{name}", 2)), name
+    paths = export_transfer(run_dir, 2, "slave", tmp_path / "x.csv")
+    link = np.loadtxt(tmp_path / "x.link.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "x.link.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t_s", "lat_rad", "lon_rad", "h_m"] and header[-1] == "w_ib_z_rad_s"
+    assert np.array_equal(link[:, 1:], data["link"])
+    assert np.allclose(link[:, 0], np.arange(81) * 0.1)
+    flex = np.loadtxt(tmp_path / "x.flexure.csv", delimiter=",", skiprows=1)
+    assert flex.shape == (4000, 7) and np.array_equal(flex[:, 1:4], data["flexure_angle"])
+    info = (tmp_path / "x.csv.json").read_text()
+    assert "true_constant_misalignment_rad" in info and paths[-1].name == "x.csv.json"
 
 
 @pytest.mark.parametrize(
