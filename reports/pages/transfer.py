@@ -1,0 +1,316 @@
+"""The transfer-alignment pages, three per slave (reports/transfer.py's statistics): the
+misalignment left after the estimate against the filter's sigma, the time each ship takes to reach
+1 arcmin and 1 mrad for good, and the fleet NEES against its chi-square band."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.ticker import MaxNLocator
+
+from .. import transfer as tr
+from ..draw import AXIS_COLORS, DEG, lean_axes, paragraph, plain, plural, text_table, time_axis
+
+MASTER_WORDS = {
+    "ins": "the master INS (its errors reach the slave)",
+    "perfect": "a perfect master (the truth of the master point)",
+}
+
+
+def log_axes(ax) -> None:
+    """draw.lean_axes for a log y axis (whose locator takes no nbins): grid, small ticks, at most
+    ~5 time ticks."""
+    ax.grid(True, lw=0.3, alpha=0.6)
+    ax.tick_params(labelsize=7)
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+
+
+def _vec(values, scale: float, unit: str) -> str:
+    values = [v / scale for v in values]
+    if all(v == values[0] for v in values):
+        return f"{values[0]:.3g} {unit} per axis"
+    return "(" + ", ".join(f"{v:.3g}" for v in values) + f") {unit}"
+
+
+def header(fig, run, slave: dict, what: str) -> float:
+    """Title (slave, matching, master) and the slave's configuration; returns the y below it."""
+    name = slave["name"]
+    spec, transfer = tr.slave_spec(run, name)
+    matching = transfer.matching if transfer is not None else "n/a"
+    master = transfer.master if transfer is not None else "n/a"
+    plain(
+        fig,
+        0.05,
+        0.965,
+        f"Transfer alignment of slave '{name}': {what}",
+        fontsize=13,
+        weight="bold",
+    )
+    plain(
+        fig,
+        0.05,
+        0.945,
+        f"{matching} matching · master: {master} · {plural(run.ships, 'ship')} · "
+        f"{tr.state_count(bool(slave['flexure_states']))} filter states",
+        fontsize=9,
+        color="0.25",
+    )
+    link = (
+        f"Link: {matching} matching every {transfer.interval:g} s from "
+        f"{MASTER_WORDS.get(master, master)}."
+        if transfer is not None
+        else "The stored scenario has no [transfer] table."
+    )
+    words = []
+    if spec is not None:
+        words.append(f"lever arm ({', '.join(f'{v:g}' for v in spec.lever_arm)}) m from the master")
+        words.append(f"mounting misalignment {_vec(spec.mounting_sigma, DEG, 'deg')} (1 sigma)")
+        if any(spec.static_flexure):
+            words.append(f"static flexure {_vec(spec.static_flexure, tr.ARCMIN, 'arcmin')}")
+        flex = spec.flexure
+        if flex is not None and any(flex.sigma):
+            words.append(
+                f"deck flexure {_vec(flex.sigma, tr.ARCMIN, 'arcmin')}, correlation time "
+                f"{_vec(flex.correlation_time, 1.0, 's')}, "
+                + ("modelled by 6 filter states" if spec.flexure_states else "not modelled")
+            )
+        else:
+            words.append("no dynamic flexure")
+    slave_words = (" Slave: " + "; ".join(words) + ".") if words else ""
+    return paragraph(fig, 0.05, 0.93, link + slave_words, width=118)
+
+
+def misalignment_page(fig, run, slave: dict) -> bool:
+    name = slave["name"]
+    ms = tr.misalignment_statistics(run, name)
+    y = header(fig, run, slave, "misalignment")
+    y = paragraph(
+        fig,
+        0.05,
+        y,
+        "Per slave axis: solid, the fleet RMS of the misalignment left after the filter's "
+        "estimate (error/mis: the rotation from the estimated to the true constant "
+        "misalignment, exact, not linearized); dashed, the fleet median of the filter's 1-sigma "
+        "(sigma/mis); dotted, 3 x that median sigma. A consistent filter keeps 99.7% of the "
+        "ships' |error| within 3 x their own sigma on each axis; each panel's title counts the "
+        "ships beyond it at the last epoch. Log scale, arcmin. "
+        f"Over {plural(ms['ships'], 'ship')}"
+        + (
+            f" ({plural(ms['nonfinite'], 'ship')} with a non-finite error or sigma left out)."
+            if ms["nonfinite"]
+            else "."
+        ),
+        width=118,
+    )
+    t, tlabel, _ = time_axis(run.t)
+    top, bottom = y - 0.01, 0.06
+    h = (top - bottom) / 3
+    for k, a in enumerate(tr.AXES):
+        ax = fig.add_axes([0.11, top - (k + 1) * h + 0.045, 0.84, h - 0.075])
+        rms, sig = ms[a]["rms"] / tr.ARCMIN, ms[a]["sigma"] / tr.ARCMIN
+        color = AXIS_COLORS[k]
+        ax.plot(t, rms, color=color, lw=1.2, label="fleet RMS of the error")
+        ax.plot(t, sig, "--", color="0.2", lw=0.9, label="median filter sigma")
+        ax.plot(t, 3 * sig, ":", color="0.2", lw=0.9, label="3 x median filter sigma")
+        ax.set_yscale("log")
+        outside = ms[a]["outside"][-1]
+        ax.set_title(
+            f"mis_{a}: at t = {run.t[-1]:g} s RMS {rms[-1]:.3g} arcmin, median sigma "
+            f"{sig[-1]:.3g} arcmin; ships beyond 3 x their own sigma: "
+            f"{int(round(outside * ms['ships']))} of {ms['ships']}",
+            fontsize=8,
+        )
+        ax.set_ylabel(f"mis_{a} (arcmin)", fontsize=8)
+        ax.set_xlabel(tlabel, fontsize=8)
+        log_axes(ax)
+        if k == 0:
+            ax.legend(fontsize=7, loc="upper right")
+    return True
+
+
+def _time(value: float, missing: str) -> str:
+    return missing if not np.isfinite(value) else f"{value:g} s"
+
+
+def accuracy_page(fig, run, slave: dict) -> bool:
+    name = slave["name"]
+    acc = tr.accuracy(run, name)
+    ships = int(acc.finite.sum())
+    y = header(fig, run, slave, "time to accuracy")
+    dt = float(np.median(np.diff(run.t))) if run.t.size > 1 else 0.0
+    y = paragraph(
+        fig,
+        0.05,
+        y,
+        "For each ship, the first epoch from which the misalignment left after the estimate "
+        "stays below 1 arcmin (0.29 mrad) and below 1 mrad (3.44 arcmin) at every later epoch of "
+        f"the run (to the {dt:g} s output interval; 'stays' is known only to the end of the run, "
+        f"t = {acc.t_end:g} s): norm = |error/mis| over the three axes, x, y, z = each axis. "
+        "Curves: the fraction of the ships that have reached it by each time (a curve that ends "
+        "below 1: ships that do not reach it within the run). Table: the median and p95 are the "
+        "times by which 50% and 95% of the ships have reached it (empirical quantiles, ships "
+        "that never do ranked last); where fewer do, the table says so. Per ship: "
+        f"transfer_{name}.csv."
+        + (
+            f" {plural(int((~acc.finite).sum()), 'ship')} with a non-finite error left out."
+            if not acc.finite.all()
+            else ""
+        ),
+        width=118,
+    )
+    t, tlabel, per = time_axis(run.t)
+    for j, (label, _, _) in enumerate(tr.THRESHOLDS):
+        ax = fig.add_axes([0.09 + j * 0.48, y - 0.33, 0.38, 0.28])
+        for part, color in zip(tr.PARTS, ("black",) + AXIS_COLORS):
+            times = acc.times[(label, part)][acc.finite]
+            reached = np.sort(times[np.isfinite(times)]) / per
+            frac = np.arange(1, reached.size + 1) / max(ships, 1)
+            xs = np.concatenate([[t[0]], reached, [t[-1]]])
+            ys = np.concatenate([[0.0], frac, [frac[-1] if frac.size else 0.0]])
+            lw = 1.4 if part == "norm" else 0.9
+            ax.step(xs, ys, where="post", color=color, lw=lw, label=part)
+        ax.set_xlim(t[0], t[-1])
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"below {label} for good", fontsize=9)
+        ax.set_xlabel(tlabel, fontsize=8)
+        ax.set_ylabel("fraction of the ships", fontsize=8)
+        lean_axes(ax)
+        ax.legend(fontsize=7, loc="best")
+    rows = []
+    for label, _, _ in tr.THRESHOLDS:
+        for part in tr.PARTS:
+            r = acc.row(label, part)
+            rows.append(
+                [
+                    label,
+                    part,
+                    f"{r['reached']} of {r['ships']}",
+                    _time(r["p50"], "< 50% reach it"),
+                    _time(r["p95"], "< 95% reach it"),
+                    f"{r['never']}",
+                ]
+            )
+    text_table(
+        fig,
+        0.09,
+        y - 0.40,
+        ["accuracy", "part", "ships reaching it", "median", "p95", "never within the run"],
+        rows,
+        [0.11, 0.08, 0.17, 0.15, 0.15, 0.18],
+        fontsize=8,
+        aligns="llrrrr",
+    )
+    return True
+
+
+def _band_words(key: str, st: dict) -> str:
+    tb, ab = st["bands"]["transient"], st["bands"]["after"]
+    first = (
+        f"in the first minute (0 < t <= {tr.TRANSIENT_S:g} s; t = 0, the initial covariance, "
+        f"not counted) {tb['inside']} of "
+        f"{tb['epochs']} epochs inside, {tb['above']} above, {tb['below']} below"
+    )
+    if ab["epochs"]:
+        after = (
+            f"after it {100 * ab['fraction']:.1f}% of {ab['epochs']} epochs inside "
+            f"({ab['above']} above, {ab['below']} below)"
+        )
+    else:
+        after = "the run ends within the first minute: no epochs after it"
+    return f"{key}: {first}; {after}."
+
+
+def transient_words(run, slave: dict, ns: dict) -> str:
+    """Words on the first minute, only where the run shows it: the fleet mean above the band in the
+    first minute and inside after it (at least 95% of the epochs, none above), with an initial
+    misalignment of 0.25 deg or more, the linearization transient of the filter (its model is
+    first order in the misalignment it starts from)."""
+    spec, _ = tr.slave_spec(run, slave["name"])
+    if spec is None or max(spec.mounting_sigma) < 0.25 * DEG:
+        return ""
+    shown = []
+    for key in ("nees", "nees_mis"):
+        tb, ab = ns[key]["bands"]["transient"], ns[key]["bands"]["after"]
+        if tb["above"] == 0 or not ab["epochs"] or ab["above"] or ab["fraction"] < 0.95:
+            return ""
+        st = ns[key]
+        above = run.t[(run.t > 0) & (run.t <= tr.TRANSIENT_S) & (st["mean"] > st["hi"])]
+        shown.append(f"{key} until t = {above.max():g} s")
+    return (
+        "The fleet mean is above the band early in the first minute ("
+        + ", ".join(shown)
+        + f") and inside it after: the linearization transient of a filter that starts from a "
+        f"{max(spec.mounting_sigma) / DEG:.3g} deg (1 sigma) initial misalignment, which its "
+        "first-order error model does not describe until the estimate has taken most of it out."
+    )
+
+
+def nees_page(fig, run, slave: dict) -> bool:
+    name = slave["name"]
+    ns = tr.nees_statistics(run, name, bool(slave["flexure_states"]))
+    y = header(fig, run, slave, "consistency (NEES)")
+    n, dof = ns["nees"]["ships"], ns["nees"]["dof"]
+    text = (
+        "NEES = e^T P^-1 e per ship and epoch (e: the true error of the filter's states), over "
+        f"its {dof} states (nees) and over its 3 misalignment states (nees_mis, their 3 x 3 block "
+        f"of P), averaged over {plural(n, 'ship')}. A consistent filter's fleet mean lies in the "
+        f"two-sided {100 * tr.LEVEL:g}% chi-square band of the mean of {n} (chi-square of "
+        f"{n} x dof degrees of freedom, divided by {n}) at each epoch with probability "
+        f"{tr.LEVEL:g}: "
+        f"nees [{ns['nees']['lo']:.4g}, {ns['nees']['hi']:.4g}] (dof {dof}), nees_mis "
+        f"[{ns['nees_mis']['lo']:.4g}, {ns['nees_mis']['hi']:.4g}] (dof 3). "
+        + " ".join(_band_words(k, ns[k]) for k in ("nees", "nees_mis"))
+    )
+    left_out = max(ns["nees"]["nonfinite"], ns["nees_mis"]["nonfinite"])
+    if left_out:
+        text += f" {plural(left_out, 'ship')} with a non-finite NEES left out."
+    y = paragraph(fig, 0.05, y, text, width=118)
+    note = transient_words(run, slave, ns)
+    if note:
+        y = paragraph(fig, 0.05, y, note, width=118, color="tab:blue")
+    t, tlabel, _ = time_axis(run.t)
+    top, bottom = y - 0.005, 0.06
+    h = (top - bottom) / 2
+    for k, key in enumerate(("nees", "nees_mis")):
+        st = ns[key]
+        ax = fig.add_axes([0.11, top - (k + 1) * h + 0.045, 0.84, h - 0.08])
+        ax.fill_between(
+            t, st["lo"], st["hi"], color="0.85", lw=0, label=f"{100 * tr.LEVEL:g}% band"
+        )
+        ax.axhline(st["dof"], color="0.4", lw=0.8, label=f"dof = {st['dof']}")
+        ax.plot(t, st["mean"], color="tab:red", lw=1.0, label=f"fleet-mean {key}")
+        shown = np.concatenate([st["mean"][np.isfinite(st["mean"])], [st["lo"], st["hi"]]])
+        if shown.min() > 0 and shown.max() / shown.min() > 20:  # a wide range: log scale
+            ax.set_yscale("log")
+        ab = st["bands"]["after"]
+        ax.set_title(
+            f"{key}: {st['dof']} states"
+            + (
+                f"; after the first minute {100 * ab['fraction']:.1f}% of the epochs inside"
+                if ab["epochs"]
+                else "; no epochs after the first minute"
+            ),
+            fontsize=8,
+        )
+        ax.set_ylabel(key, fontsize=8)
+        ax.set_xlabel(tlabel, fontsize=8)
+        lean_axes(ax) if ax.get_yscale() == "linear" else log_axes(ax)
+        ax.legend(fontsize=7, loc="upper right")
+    return True
+
+
+def transfer_pages(run) -> list:
+    """Three pages per slave, in the order of the scenario's slaves ([] without slaves)."""
+    pages = []
+    for slave in tr.slaves(run):
+        for kind, draw in (
+            ("misalignment", misalignment_page),
+            ("accuracy", accuracy_page),
+            ("nees", nees_page),
+        ):
+
+            def page(fig, run, stats=None, slave=slave, draw=draw) -> bool:
+                return draw(fig, run, slave)
+
+            page.__name__ = f"transfer_{kind}_page_{slave['name']}"
+            pages.append(page)
+    return pages

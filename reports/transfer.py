@@ -1,0 +1,252 @@
+"""The statistics of a transfer-alignment run ([transfer] in the scenario; kernels/transfer.py): how
+well and how fast each slave's filter finds its misalignment, and whether its covariance is the
+truth.
+
+* misalignment: per slave axis, the fleet's RMS of the misalignment left after the estimate
+  (error/mis_*, exact) against the fleet median of the filter's 1-sigma (sigma/mis_*);
+* time to accuracy: per ship, the first epoch from which |error/mis| (the norm over the three axes,
+  and each axis) stays below a threshold to the end of the run; ships that never get there are
+  counted as such, never given a time;
+* NEES: the fleet mean of consistency/nees (the filter's 15 or 21 states) and nees_mis (the 3
+  misalignment states) against the two-sided chi-square band of the mean of N consistent ships.
+
+Pure numpy (scipy for the chi-square quantiles) over the store; the pages that draw them:
+pages/transfer.py. The per-ship times go to transfer_<slave>.csv (`write_accuracy_csv`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleetins.engine.store import atomic_file
+
+from .stored import scenario_of
+
+AXES = ("x", "y", "z")
+ARCMIN = np.pi / 180.0 / 60.0
+MRAD = 1e-3
+THRESHOLDS = (("1 arcmin", ARCMIN, "1arcmin"), ("1 mrad", MRAD, "1mrad"))
+PARTS = ("norm",) + AXES  # the norm over the three axes, then each axis
+LEVEL = 0.99  # two-sided chi-square band
+TRANSIENT_S = 60.0  # "after the first minute"
+RIGID_STATES, FLEXURE_STATES = 15, 21
+
+
+def slaves(run) -> list[dict]:
+    """run.json's `transfer`: [{"name", "flexure_states"}, ...] ([] for a run without slaves)."""
+    return list(run.meta.get("transfer") or ())
+
+
+def has_transfer(run) -> bool:
+    return bool(slaves(run))
+
+
+def slave_spec(run, name: str):
+    """The stored scenario's [[transfer.slave]] of that name, and the [transfer] table (both None
+    where the stored scenario has none)."""
+    spec = scenario_of(run).transfer
+    if spec is None:
+        return None, None
+    return next((s for s in spec.slaves if s.name == name), None), spec
+
+
+def state_count(flexure_states: bool) -> int:
+    return FLEXURE_STATES if flexure_states else RIGID_STATES
+
+
+def read(run, name: str, path: str) -> np.ndarray:
+    return np.asarray(run.read(f"transfer/{name}/{path}"), dtype=np.float64)
+
+
+# -- time to accuracy -----------------------------------------------------------------------------
+def time_to_accuracy(t: np.ndarray, magnitude: np.ndarray, threshold: float) -> np.ndarray:
+    """(ships,) the first epoch time t[k] of each ship from which magnitude[ship, k:] < threshold at
+    every epoch to the end of the run; nan where the last epoch is not below it (never within the
+    run). A non-finite value counts as not below. magnitude: (ships, epochs), >= 0."""
+    t = np.asarray(t, dtype=np.float64)
+    below = np.asarray(magnitude, dtype=np.float64) < threshold  # nan compares False
+    epochs = below.shape[1]
+    above_from_end = np.argmax(~below[:, ::-1], axis=1)  # epochs since the last one not below
+    any_above = ~below.all(axis=1)
+    first = np.where(any_above, epochs - above_from_end, 0)  # first epoch of the final run below
+    out = np.full(below.shape[0], np.nan)
+    reached = first < epochs
+    out[reached] = t[first[reached]]
+    return out
+
+
+def quantile_reached(times: np.ndarray, q: float) -> float:
+    """The smallest time by which at least a fraction q of the ships have reached the accuracy (the
+    empirical quantile, inverted CDF, ships that never reach it ranked last); nan where fewer than
+    q of the ships reach it within the run."""
+    times = np.asarray(times, dtype=np.float64)
+    n = times.size
+    if n == 0:
+        return float("nan")
+    rank = int(np.ceil(q * n - 1e-12))  # 1-based rank of the order statistic
+    ordered = np.sort(np.where(np.isnan(times), np.inf, times))
+    value = ordered[max(rank, 1) - 1]
+    return float(value) if np.isfinite(value) else float("nan")
+
+
+@dataclass
+class Accuracy:
+    """Time to accuracy of one slave: times[(label, part)] (ships,) s (nan: never), over the finite
+    ships (`finite`, a mask over all ships)."""
+
+    times: dict
+    finite: np.ndarray
+    t_end: float
+
+    def row(self, label: str, part: str) -> dict:
+        times = self.times[(label, part)][self.finite]
+        return {
+            "ships": int(times.size),
+            "reached": int(np.isfinite(times).sum()),
+            "never": int(np.isnan(times).sum()),
+            "p50": quantile_reached(times, 0.5),
+            "p95": quantile_reached(times, 0.95),
+        }
+
+
+def misalignment_errors(run, name: str) -> np.ndarray:
+    """(3, ships, epochs) error/mis_x, _y, _z (rad)."""
+    return np.stack([read(run, name, f"error/mis_{a}") for a in AXES])
+
+
+def accuracy(run, name: str, errors: np.ndarray | None = None) -> Accuracy:
+    """One slave's time to accuracy, computed once per run and slave (kept with the run: the CSV
+    and the page read the same)."""
+    cache = getattr(run, "__dict__", None)
+    key = ("_fleetins_transfer_accuracy", name)
+    if errors is None and cache is not None and key in cache:
+        return cache[key]
+    err = misalignment_errors(run, name) if errors is None else errors
+    finite = np.all(np.isfinite(err), axis=(0, 2))
+    parts = {"norm": np.sqrt(np.sum(err**2, axis=0))}
+    parts.update({a: np.abs(err[k]) for k, a in enumerate(AXES)})
+    times = {
+        (label, part): time_to_accuracy(run.t, parts[part], value)
+        for label, value, _ in THRESHOLDS
+        for part in PARTS
+    }
+    acc = Accuracy(times, finite, float(run.t[-1]) if run.t.size else 0.0)
+    if errors is None and cache is not None:
+        cache[key] = acc
+    return acc
+
+
+def accuracy_columns(acc: Accuracy) -> dict:
+    columns = {"ship": np.arange(acc.finite.size)}
+    for label, _, tag in THRESHOLDS:
+        for part in PARTS:
+            columns[f"t_{tag}_{part}_s"] = acc.times[(label, part)]
+    columns["nonfinite"] = (~acc.finite).astype(int)
+    return columns
+
+
+def write_accuracy_csv(path, run, name: str, acc: Accuracy | None = None) -> None:
+    """transfer_<name>.csv: a header row of column names with their units (generate.py's CSV
+    conventions), then one row per ship, values as the shortest text that reads back to the same
+    float64: ship; t_<threshold>_<part>_s (threshold 1arcmin or 1mrad, part norm, x, y or z) the
+    first epoch time in s from which that |error/mis| stays below the threshold to the end of the
+    run, nan where it does not within the run; nonfinite 0/1."""
+    acc = accuracy(run, name) if acc is None else acc
+    columns = accuracy_columns(acc)
+    names = list(columns)
+    ints = {"ship", "nonfinite"}
+    cells = [
+        np.asarray(columns[n]).astype(np.int64 if n in ints else np.float64).tolist() for n in names
+    ]
+    with atomic_file(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for row in zip(*cells):
+            f.write(",".join(map(repr, row)) + "\n")
+
+
+def write_csvs(out_dir, run) -> dict:
+    """{"transfer_<name>_csv": path} of every slave's time-to-accuracy CSV, written."""
+    paths = {}
+    for slave in slaves(run):
+        path = out_dir / f"transfer_{slave['name']}.csv"
+        write_accuracy_csv(path, run, slave["name"])
+        paths[f"transfer_{slave['name']}_csv"] = path
+    return paths
+
+
+# -- misalignment against sigma -------------------------------------------------------------------
+def misalignment_statistics(run, name: str, errors: np.ndarray | None = None) -> dict:
+    """Per axis over the finite ships: "rms" of error/mis (epochs,), "sigma" the fleet median of
+    sigma/mis (epochs,), and "outside" the fraction of ships with |error| > 3 own sigma at each
+    epoch; "ships" the finite ships, "nonfinite" the others."""
+    err = misalignment_errors(run, name) if errors is None else errors
+    sig = np.stack([read(run, name, f"sigma/mis_{a}") for a in AXES])
+    ok = np.all(np.isfinite(err), axis=(0, 2)) & np.all(np.isfinite(sig), axis=(0, 2))
+    out = {"ships": int(ok.sum()), "nonfinite": int((~ok).sum())}
+    for k, a in enumerate(AXES):
+        e, s = err[k][ok], sig[k][ok]
+        n = e.shape[1]
+        out[a] = {
+            "rms": np.sqrt(np.mean(e**2, axis=0)) if e.size else np.full(n, np.nan),
+            "sigma": np.median(s, axis=0) if s.size else np.full(n, np.nan),
+            "outside": np.mean(np.abs(e) > 3 * s, axis=0) if e.size else np.full(n, np.nan),
+        }
+    return out
+
+
+# -- NEES -----------------------------------------------------------------------------------------
+def chi2_band(ships: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
+    """Two-sided `level` band of the mean of `ships` independent chi-square(dof) values: the sum is
+    chi-square(ships x dof), so its quantiles over the ships."""
+    from scipy.stats import chi2
+
+    if ships < 1:
+        return float("nan"), float("nan")
+    tail = 0.5 * (1.0 - level)
+    n = ships * dof
+    return float(chi2.ppf(tail, n) / ships), float(chi2.ppf(1.0 - tail, n) / ships)
+
+
+def band_fractions(t: np.ndarray, mean: np.ndarray, lo: float, hi: float, after: float) -> dict:
+    """Epochs of the fleet mean inside / above / below [lo, hi] in the first `after` s (t > 0,
+    t <= after) and after it (t > after): counts and fractions (nan where there are none)."""
+    t = np.asarray(t, dtype=np.float64)
+    out = {}
+    for key, sel in (("transient", (t > 0) & (t <= after)), ("after", t > after)):
+        m = mean[sel]
+        n = int(m.size)
+        inside = int(np.sum((m >= lo) & (m <= hi)))
+        above = int(np.sum(m > hi))
+        below = int(np.sum(m < lo))
+        out[key] = {
+            "epochs": n,
+            "inside": inside,
+            "above": above,
+            "below": below,
+            "fraction": inside / n if n else float("nan"),
+        }
+    return out
+
+
+def nees_statistics(run, name: str, flexure_states: bool, level: float = LEVEL) -> dict:
+    """The fleet-mean NEES of one slave over its filter's states ("nees") and its 3 misalignment
+    states ("nees_mis"), each with its band and the epochs inside it in the first minute and after
+    it, over the ships whose NEES is finite at every epoch."""
+    out = {}
+    for key, dof in (("nees", state_count(flexure_states)), ("nees_mis", 3)):
+        nees = read(run, name, f"consistency/{key}")
+        ok = np.all(np.isfinite(nees), axis=1)
+        n = int(ok.sum())
+        mean = nees[ok].mean(axis=0) if n else np.full(nees.shape[1], np.nan)
+        lo, hi = chi2_band(n, dof, level)
+        out[key] = {
+            "mean": mean,
+            "lo": lo,
+            "hi": hi,
+            "dof": dof,
+            "ships": n,
+            "nonfinite": int((~ok).sum()),
+            "bands": band_fractions(run.t, mean, lo, hi, TRANSIENT_S),
+        }
+    return out
