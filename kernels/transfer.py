@@ -47,6 +47,9 @@ master's sent attitude, C_p = B C(mu_est) and w_nb^b = w_ib^b(sent) - B^T w_in^n
     velocity  z_v = v_slave - (v_master + B (w_nb^b x L))
                   = dv - kappa B [L x] C(mu_est) theta' - kappa B [w_nb x][L x] C(mu_est) theta + n
     attitude  z_a = phi of C_slave against C_p = phi - C_p (dmu + theta) + n
+    rate      z_w = w_slave - C(mu_est)^T w_ib^b(sent) = eps + [w~ x] (dmu + theta) + theta' + n
+
+(w_slave: the slave's corrected rate at the end of the update, (3 dtheta2 - dtheta1) / dt).
 
 The slave's position is reset to the master's, carried along the arm, at each message (the filter
 has no position states)."""
@@ -146,12 +149,14 @@ class TransferModel:
 
     n_states: wp.int32  # 15, or 21 with the flexure modelled
     attitude: wp.int32  # 1: attitude matching rows after the velocity rows
+    rate: wp.int32  # 1: angular-rate matching rows after those
     link_every: wp.int32  # updates per message (and filter step)
     link_dt: wp.float64
     lever: wp.vec3d  # L, master to slave, body axes (nominal)
     arm_factor: wp.float64
     r_vel: wp.vec3d  # measurement variances
     r_att: wp.vec3d
+    r_rate: wp.vec3d
     q_gyro: wp.vec3d  # white-noise PSDs of the slave's sensors
     q_accel: wp.vec3d
     q_gyro_bias: wp.vec3d  # random-walk PSDs of its bias states
@@ -767,11 +772,13 @@ def transfer_update(
     nav: NavState,
     ts: TransferState,
     f_b: wp.vec3d,
+    w_s: wp.vec3d,
     link: wp.array3d(dtype=wp.float64),
     m: wp.int32,
 ):
     """One filter step at message m: propagation over the message interval (f_b: the mean
-    corrected specific force of the interval), the matching rows, the closed-loop correction and
+    corrected specific force of the interval; w_s: the slave's corrected body rate at its end),
+    the matching rows, the closed-loop correction and
     the position reset (module docstring)."""
     n = model.n_states
     propagate_transfer(farr, i, model, nav, f_b)
@@ -819,6 +826,22 @@ def transfer_update(
                 if n > N_RIGID:
                     ha[TH + c] = -Cp[r, c]
             dx = row_update(P, i, n, dx, ha, z_a[r], model.r_att[r])
+    if model.rate != 0:
+        # the slave's rate against the master's turned into the slave's axes, w~ = C(mu_est)^T
+        # w_ib^b: w_s = w~ + [w~ x] (dmu + theta) + theta' + eps (module docstring)
+        w_t = wp.transpose(Cm) * w_m
+        Wx = skew_mat(w_t)
+        z_w = w_s - w_t
+        for r in range(3):
+            hw = vecx()
+            hw[EPS + r] = wp.float64(1.0)
+            for c in range(3):
+                hw[MU + c] = Wx[r, c]
+                if n > N_RIGID:
+                    hw[TH + c] = Wx[r, c]
+            if n > N_RIGID:
+                hw[THD + r] = wp.float64(1.0)
+            dx = row_update(P, i, n, dx, hw, z_w[r], model.r_rate[r])
     symmetrize(P, i, n)
     fixed = nav
     fixed.q = quat_normalize(quat_mul(quat_from_rotvec(wp.vec3d(dx[0], dx[1], dx[2])), nav.q))
@@ -967,6 +990,7 @@ def _transfer_advance(v: TransferVariant):
                     nav,
                     ts,
                     sum_dv / model.link_dt,
+                    (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / cfg.dt,
                     link,
                     (j + 1) / model.link_every - 1,
                 )
@@ -1067,6 +1091,7 @@ def _transfer_replay(algorithm: Algorithm):
                     nav,
                     ts,
                     sum_dv / model.link_dt,
+                    (wp.float64(3.0) * corrected.dtheta2 - corrected.dtheta1) / dt,
                     inp.link,
                     (j + 1) / model.link_every,
                 )

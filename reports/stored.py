@@ -221,6 +221,8 @@ class Transfer:
     slaves: tuple[TransferSlave, ...]
     link_velocity_noise: Vec3 = ZERO3  # m/s
     link_attitude_noise: Vec3 = ZERO3  # rad
+    master_velocity_sigma: Vec3 = ZERO3  # m/s, the master's error as the filter is told it
+    master_attitude_sigma: Vec3 = ZERO3  # rad
 
 
 @dataclass(frozen=True)

@@ -196,34 +196,43 @@ def misalignment_statistics(run, name: str, errors: np.ndarray | None = None) ->
 
 
 # -- NEES -----------------------------------------------------------------------------------------
-def chi2_band(ships: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
+def chi2_band(ships, dof: int, level: float = LEVEL):
     """Two-sided `level` band of the mean of `ships` independent chi-square(dof) values: the sum is
-    chi-square(ships x dof), so its quantiles over the ships."""
+    chi-square(ships x dof), so its quantiles over the ships. `ships` a count (floats returned) or
+    an array of counts (arrays); nan where it is below 1."""
     from scipy.stats import chi2
 
-    if ships < 1:
-        return float("nan"), float("nan")
+    n = np.asarray(ships, dtype=np.float64)
     tail = 0.5 * (1.0 - level)
-    n = ships * dof
-    return float(chi2.ppf(tail, n) / ships), float(chi2.ppf(1.0 - tail, n) / ships)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lo = np.where(n >= 1, chi2.ppf(tail, np.maximum(n, 1) * dof) / np.maximum(n, 1), np.nan)
+        hi = np.where(
+            n >= 1, chi2.ppf(1.0 - tail, np.maximum(n, 1) * dof) / np.maximum(n, 1), np.nan
+        )
+    if lo.ndim == 0:
+        return float(lo), float(hi)
+    return lo, hi
 
 
-def band_fractions(t: np.ndarray, mean: np.ndarray, lo: float, hi: float, after: float) -> dict:
-    """Epochs of the fleet mean inside / above / below [lo, hi] in the first `after` s (t > 0,
-    t <= after) and after it (t > after): counts and fractions (nan where there are none)."""
+def band_fractions(t: np.ndarray, mean: np.ndarray, lo, hi, after: float) -> dict:
+    """Epochs of the fleet mean inside / above / below [lo, hi] (scalars or per epoch) in the first
+    `after` s (t > 0, t <= after) and after it (t > after): counts, and the fraction inside of the
+    epochs with a finite mean (nan where there are none); "missing": epochs without one."""
     t = np.asarray(t, dtype=np.float64)
+    mean = np.asarray(mean, dtype=np.float64)
+    lo, hi = np.broadcast_to(lo, mean.shape), np.broadcast_to(hi, mean.shape)
     out = {}
     for key, sel in (("transient", (t > 0) & (t <= after)), ("after", t > after)):
-        m = mean[sel]
+        have = sel & np.isfinite(mean)
+        m, a, b = mean[have], lo[have], hi[have]
         n = int(m.size)
-        inside = int(np.sum((m >= lo) & (m <= hi)))
-        above = int(np.sum(m > hi))
-        below = int(np.sum(m < lo))
+        inside = int(np.sum((m >= a) & (m <= b)))
         out[key] = {
             "epochs": n,
             "inside": inside,
-            "above": above,
-            "below": below,
+            "above": int(np.sum(m > b)),
+            "below": int(np.sum(m < a)),
+            "missing": int(np.sum(sel) - n),
             "fraction": inside / n if n else float("nan"),
         }
     return out
@@ -231,22 +240,48 @@ def band_fractions(t: np.ndarray, mean: np.ndarray, lo: float, hi: float, after:
 
 def nees_statistics(run, name: str, flexure_states: bool, level: float = LEVEL) -> dict:
     """The fleet-mean NEES of one slave over its filter's states ("nees") and its 3 misalignment
-    states ("nees_mis"), each with its band and the epochs inside it in the first minute and after
-    it, over the ships whose NEES is finite at every epoch."""
+    states ("nees_mis"): at each epoch the mean over the ships whose NEES is finite there
+    ("ships_at", (epochs,)), with the band of that many ships ("lo_at", "hi_at"; "lo", "hi" that of
+    the whole fleet), and the epochs inside it in the first minute and after it. "nonfinite": the
+    (ship, epoch) values left out, "nonfinite_t": the epochs they are at."""
     out = {}
     for key, dof in (("nees", state_count(flexure_states)), ("nees_mis", 3)):
         nees = read(run, name, f"consistency/{key}")
-        ok = np.all(np.isfinite(nees), axis=1)
-        n = int(ok.sum())
-        mean = nees[ok].mean(axis=0) if n else np.full(nees.shape[1], np.nan)
-        lo, hi = chi2_band(n, dof, level)
+        finite = np.isfinite(nees)
+        n_at = finite.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(n_at > 0, np.where(finite, nees, 0.0).sum(axis=0) / n_at, np.nan)
+        lo_at, hi_at = chi2_band(n_at, dof, level)
+        lo, hi = chi2_band(nees.shape[0], dof, level)
         out[key] = {
             "mean": mean,
             "lo": lo,
             "hi": hi,
+            "lo_at": lo_at,
+            "hi_at": hi_at,
             "dof": dof,
-            "ships": n,
-            "nonfinite": int((~ok).sum()),
-            "bands": band_fractions(run.t, mean, lo, hi, TRANSIENT_S),
+            "ships": int(nees.shape[0]),
+            "ships_at": n_at,
+            "nonfinite": int((~finite).sum()),
+            "nonfinite_t": np.asarray(run.t)[~finite.all(axis=0)],
+            "bands": band_fractions(run.t, mean, lo_at, hi_at, TRANSIENT_S),
         }
+    return out
+
+
+def master_note_values(run) -> dict | None:
+    """For a master "ins": the fleet RMS of the master's own velocity error (error/vel_n, vel_e)
+    and attitude error (error/att_n, att_e, att_d) at the last epoch, the errors the slaves
+    inherit through the link (None for a perfect master or a run without them)."""
+    spec = scenario_of(run).transfer
+    if spec is None or spec.master != "ins" or not run.t.size:
+        return None
+    out = {}
+    for ch in ("vel_n", "vel_e", "att_n", "att_e", "att_d"):
+        try:
+            v = np.asarray(run.read(f"error/{ch}", (slice(None), -1)), dtype=np.float64)
+        except KeyError:
+            return None
+        v = v[np.isfinite(v)]
+        out[ch] = float(np.sqrt(np.mean(v**2))) if v.size else float("nan")
     return out

@@ -152,13 +152,20 @@ def test_known_misalignment_is_estimated_within_its_sigma():
     assert 0.5 < np.sqrt(np.mean(r**2)) < 1.5, np.sqrt(np.mean(r**2))
 
 
-def test_fleet_nees_in_band_after_the_first_minute_with_flexure():
+@pytest.mark.parametrize(
+    "matching, mounting",
+    [("velocity+attitude", "1 deg"), ("velocity", "1 deg"), ("velocity+rate", "0.1 deg")],
+)
+def test_fleet_nees_in_band_after_the_first_minute_with_flexure(matching, mounting):
     """The world's flexure is the filter's model: the fleet-mean NEES of 21 states inside its 99%
     chi-square band at (nearly) every epoch after the first minute (the first seconds carry the
-    linearisation transient of a 1 deg initial misalignment), and the misalignment block's NEES
-    likewise against 3 degrees of freedom."""
+    linearisation transient of a 1 deg initial misalignment; rate matching, which sees the
+    misalignment more slowly, keeps it longer and is tested at 0.1 deg), and the misalignment
+    block's NEES likewise against 3 degrees of freedom."""
     ships = 24
-    rows = slave_rows(scenario(ships=ships, duration="120 s"))
+    rows = slave_rows(
+        scenario(ships=ships, duration="120 s", matching=matching, mounting=mounting)
+    )
     nees = rows["consistency/nees"][:, 60:].mean(axis=0)
     nees_mis = rows["consistency/nees_mis"][:, 60:].mean(axis=0)
     lo, hi = mean_nees_band(21, ships)

@@ -103,6 +103,7 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     m = TransferModel()
     m.n_states = N_FLEX if slave.flexure_states else N_RIGID
     m.attitude = int(t.attitude_matching)
+    m.rate = int(t.rate_matching)
     m.link_every = t.every
     m.link_dt = t.interval
     m.lever = _vec(slave.lever_arm)
@@ -110,6 +111,10 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     r_vel, r_att = t.measurement_variances()
     m.r_vel = _vec(r_vel)
     m.r_att = _vec(r_att)
+    # the rate at the end of an update from its two half-increments, (3 dtheta2 - dtheta1) / dt:
+    # white noise of variance (9 + 1) N^2 (dt / 2) / dt^2 = 5 N^2 / dt per gyro, slave and master
+    master_noise = np.zeros(3) if t.master == "perfect" else np.square(sc.gyro.noise_density)
+    m.r_rate = _vec(5.0 * (np.square(slave.gyro.noise_density) + master_noise) / sc.dt)
     m.q_gyro = _vec(np.square(slave.gyro.noise_density))
     m.q_accel = _vec(np.square(slave.accel.noise_density))
     m.q_gyro_bias = _vec(np.square(bias_drift(slave.gyro)))

@@ -20,7 +20,7 @@ from .aiding import rate_interval
 from .imu import ACCEL, GYRO, GRADES, SensorSpec, read_sensor
 from .keys import Invalid, Table
 
-MATCHING = ("velocity", "velocity+attitude")
+MATCHING = ("velocity", "velocity+attitude", "velocity+rate")
 MASTERS = ("ins", "perfect")
 MAX_SLAVES = 8
 MAX_SLAVE_ARM = 500.0  # m, master to slave (a carrier's deck is about 330 m long)
@@ -80,6 +80,10 @@ class TransferSpec:
     @property
     def attitude_matching(self) -> bool:
         return self.matching == "velocity+attitude"
+
+    @property
+    def rate_matching(self) -> bool:
+        return self.matching == "velocity+rate"
 
     def measurement_variances(self) -> tuple[tuple, tuple]:
         """What the filter is told of each matching row: the link's noise plus the master's error
@@ -173,8 +177,10 @@ TRANSFER = k.table(
     [
         k.string(
             "matching",
-            "'velocity' (the lever-arm compensated velocity difference) or 'velocity+attitude' "
-            "(Kain and Cloutier's rapid transfer alignment: the attitude difference as well)",
+            "'velocity' (the lever-arm compensated velocity difference), 'velocity+attitude' "
+            "(Kain and Cloutier's rapid transfer alignment: the attitude difference as well) or "
+            "'velocity+rate' (the slave's body rate against the master's, turned by the "
+            "misalignment estimate: its noise is the two gyros' white noise at one update)",
             default="velocity+attitude",
             choices=MATCHING,
         ),
