@@ -735,15 +735,68 @@ def add_transfer_noise(
 
 
 @wp.func
+def block_product(
+    X: wp.array2d(dtype=wp.float64),
+    A: wp.array2d(dtype=wp.float64),
+    i: wp.int32,
+    r: wp.int32,
+    c: wp.int32,
+    transposed: wp.int32,
+):
+    """sum_k X[r, k] A[c, k] (transposed = 1) or sum_k A[r, k] X[k, c] (0) over the nonzero
+    columns k of A's row (c or r): the 15 INS states, or a flexure axis's angle and rate."""
+    row = r
+    if transposed != 0:
+        row = c
+    s = wp.float64(0.0)
+    if row < N_RIGID:
+        for k in range(N_RIGID):
+            if transposed != 0:
+                s += X[ix(r, k), i] * A[ix(c, k), i]
+            else:
+                s += A[ix(r, k), i] * X[ix(k, c), i]
+    else:
+        a = (row - N_RIGID) % 3
+        for k in range(2):
+            col = TH + a + 3 * k
+            if transposed != 0:
+                s += X[ix(r, col), i] * A[ix(c, col), i]
+            else:
+                s += A[ix(r, col), i] * X[ix(col, c), i]
+    return s
+
+
+@wp.func
+def propagate_by_blocks(farr: FilterArrays, i: wp.int32, n: wp.int32):
+    """estimator.propagate_by_transition for the block-diagonal A of the 21 states."""
+    A = farr.work_b
+    P = farr.cov
+    M = farr.work_a
+    for r in range(n):
+        for c in range(n):
+            M[ix(r, c), i] = block_product(P, A, i, r, c, 0)
+    for r in range(n):
+        for c in range(r, n):
+            value = P[ix(r, c), i] + M[ix(r, c), i] + M[ix(c, r), i]
+            value = value + block_product(M, A, i, r, c, 1)
+            P[ix(r, c), i] = value
+            P[ix(c, r), i] = value
+
+
+@wp.func
 def propagate_transfer(
     farr: FilterArrays, i: wp.int32, model: TransferModel, nav: NavState, f_b: wp.vec3d
 ):
-    """P <- Phi (P + Qc T/2) Phi^T + Qc T/2 (+ the flexure's exact Qd), as the aided filter's."""
+    """P <- Phi (P + Qc T/2) Phi^T + Qc T/2 (+ the flexure's exact Qd), as the aided filter's.
+    Phi is block diagonal: the slave INS's 15 states (the Taylor transition of their F) and, per
+    axis, the flexure's exact 2 x 2 (which nothing else enters), so the products run over the
+    blocks alone (`propagate_by_blocks`): the 21-state step costs about a third of the dense
+    one."""
     n = model.n_states
     T = model.link_dt
     C = dcm_from_quat(nav.q)
-    write_transfer_model(farr.work_a, i, n, nav, C, f_b)
-    transition_minus_identity(farr, i, n, T, wp.float64(0.5) * T * T)
+    write_transfer_model(farr.work_a, i, N_RIGID, nav, C, f_b)
+    transition_minus_identity(farr, i, N_RIGID, T, wp.float64(0.5) * T * T)
     P = farr.cov
     A = farr.work_b
     if n > N_RIGID:
@@ -754,7 +807,10 @@ def propagate_transfer(
             A[ix(THD + a, TH + a), i] = model.f10[a]
             A[ix(THD + a, THD + a), i] = model.f11[a] - one
     add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
-    propagate_by_transition(farr, i, n)
+    if n > N_RIGID:
+        propagate_by_blocks(farr, i, n)
+    else:
+        propagate_by_transition(farr, i, n)
     add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
     if n > N_RIGID:
         for a in range(3):

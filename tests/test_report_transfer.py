@@ -80,6 +80,8 @@ def test_band_of_the_fleet_mean_is_chi_square_of_ships_times_dof(ships, dof):
     assert lo == pytest.approx(chi2.ppf(0.005, ships * dof) / ships, rel=1e-12)
     assert hi == pytest.approx(chi2.ppf(0.995, ships * dof) / ships, rel=1e-12)
     assert lo < dof < hi
+    lo_at, hi_at = tr.chi2_band(np.array([ships, 0]), dof)  # per epoch: as many ships as finite
+    assert (lo_at[0], hi_at[0]) == (lo, hi) and np.isnan(lo_at[1]) and np.isnan(hi_at[1])
 
 
 def test_band_holds_the_mean_of_consistent_ships_99_percent_of_the_time():
@@ -102,11 +104,45 @@ def test_band_fractions_split_the_first_minute_from_the_rest():
         "inside": 4,
         "above": 2,
         "below": 0,
+        "missing": 0,
         "fraction": 4 / 6,
     }  # t = 0 is not counted
-    assert got["after"] == {"epochs": 6, "inside": 4, "above": 1, "below": 1, "fraction": 4 / 6}
+    assert got["after"] == {
+        "epochs": 6,
+        "inside": 4,
+        "above": 1,
+        "below": 1,
+        "missing": 0,
+        "fraction": 4 / 6,
+    }
     short = tr.band_fractions(t[:4], mean[:4], 1.0, 3.0, 60.0)
     assert short["after"]["epochs"] == 0 and math.isnan(short["after"]["fraction"])
+    gaps = mean.copy()
+    gaps[[2, 11]] = NAN  # an epoch without a finite mean is neither inside nor outside
+    got = tr.band_fractions(t, gaps, 1.0, 3.0, 60.0)
+    assert (got["transient"]["epochs"], got["transient"]["above"]) == (5, 1)
+    assert (got["after"]["missing"], got["after"]["fraction"]) == (1, 4 / 5)
+
+
+def test_a_ship_without_a_finite_nees_leaves_that_epoch_only():
+    ships, epochs = 4, 3
+    nees = np.full((ships, epochs), 3.0)
+    nees[:, 0] = NAN  # every ship at t = 0
+    nees[1, 2] = NAN  # one ship at t = 2 s
+    run = SimpleNamespace(
+        t=np.arange(float(epochs)),
+        meta={},
+        read=lambda path: nees if path.endswith("consistency/nees_mis") else 2 * nees,
+    )
+    st = tr.nees_statistics(run, "s", False)["nees_mis"]
+    np.testing.assert_array_equal(st["ships_at"], [0, 4, 3])
+    np.testing.assert_array_equal(st["mean"], [NAN, 3.0, 3.0])
+    lo3, hi3 = (chi2.ppf(q, 3 * 3) / 3 for q in (0.005, 0.995))
+    assert st["lo_at"][2] == pytest.approx(lo3, rel=1e-12)
+    assert st["hi_at"][2] == pytest.approx(hi3, rel=1e-12)
+    assert math.isnan(st["lo_at"][0]) and st["lo"] == pytest.approx(tr.chi2_band(4, 3)[0])
+    assert st["nonfinite"] == 5 and list(st["nonfinite_t"]) == [0.0, 2.0]
+    assert st["bands"]["transient"]["epochs"] == 2  # t = 0 is neither counted nor drawn
 
 
 # -- end to end ------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ from matplotlib.ticker import MaxNLocator
 
 from .. import transfer as tr
 from ..draw import AXIS_COLORS, DEG, lean_axes, paragraph, plain, plural, text_table, time_axis
+from ..stored import scenario_of
 
 MASTER_WORDS = {
     "ins": "the master INS (its errors reach the slave)",
@@ -21,7 +22,7 @@ def log_axes(ax) -> None:
     ~5 time ticks."""
     ax.grid(True, lw=0.3, alpha=0.6)
     ax.tick_params(labelsize=7)
-    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
 
 
 def _vec(values, scale: float, unit: str) -> str:
@@ -204,19 +205,86 @@ def accuracy_page(fig, run, slave: dict) -> bool:
 
 def _band_words(key: str, st: dict) -> str:
     tb, ab = st["bands"]["transient"], st["bands"]["after"]
+
+    def missing(b):
+        return f", {b['missing']} without a finite NEES" if b["missing"] else ""
+
     first = (
         f"in the first minute (0 < t <= {tr.TRANSIENT_S:g} s; t = 0, the initial covariance, "
-        f"not counted) {tb['inside']} of "
-        f"{tb['epochs']} epochs inside, {tb['above']} above, {tb['below']} below"
+        f"not counted) {tb['inside']} of {tb['epochs']} epochs inside, {tb['above']} above, "
+        f"{tb['below']} below{missing(tb)}"
     )
     if ab["epochs"]:
         after = (
             f"after it {100 * ab['fraction']:.1f}% of {ab['epochs']} epochs inside "
-            f"({ab['above']} above, {ab['below']} below)"
+            f"({ab['above']} above, {ab['below']} below{missing(ab)})"
         )
+    elif ab["missing"]:
+        after = f"after it no epoch with a finite NEES ({ab['missing']} without)"
     else:
         after = "the run ends within the first minute: no epochs after it"
     return f"{key}: {first}; {after}."
+
+
+def nonfinite_words(ns: dict) -> str:
+    parts = []
+    for key in ("nees", "nees_mis"):
+        st = ns[key]
+        if not st["nonfinite"]:
+            continue
+        times = st["nonfinite_t"]
+        shown = ", ".join(f"{v:g}" for v in times[:4]) + (" ..." if times.size > 4 else "")
+        empty = int(np.sum(st["ships_at"] == 0))
+        parts.append(
+            f"{key} is not finite at {plural(st['nonfinite'], 'value')} (ship, epoch) at "
+            f"{plural(times.size, 'epoch')} (t = {shown} s"
+            + (f"; at {plural(empty, 'epoch')} for every ship" if empty else "")
+            + ")"
+        )
+    if not parts:
+        return ""
+    return (
+        "; ".join(parts)
+        + ". There each epoch's mean is over the ships finite at it, against the band of that "
+        "many ships; an epoch without any is not drawn or counted."
+    )
+
+
+def master_words(run) -> str:
+    """For a master "ins": the master's own errors beside what the filter is told of them ("" for
+    a perfect master)."""
+    values = tr.master_note_values(run)
+    spec = scenario_of(run).transfer
+    if values is None or spec is None:
+        return ""
+    told_v = max(
+        np.hypot(a, b) for a, b in zip(spec.link_velocity_noise[:2], spec.master_velocity_sigma[:2])
+    )
+    told_a = max(
+        np.hypot(a, b) for a, b in zip(spec.link_attitude_noise, spec.master_attitude_sigma)
+    )
+    arcsec = tr.ARCMIN / 60.0
+    text = (
+        "The master is the ship's INS: the slave is aligned to its solution, so the true errors "
+        "of the slave's states (against the truth) carry the master's own errors, which the filter "
+        f"has no states for and is told only as white measurement noise ({told_v:.3g} m/s per "
+        "horizontal velocity axis"
+        + (
+            f", {told_a / arcsec:.3g} arcsec per attitude axis"
+            if spec.matching != "velocity"
+            else ""
+        )
+        + f", link noise and master_*_sigma). The master's own error at t = {run.t[-1]:g} s, "
+        f"fleet RMS: velocity {values['vel_n']:.3g} m/s north, {values['vel_e']:.3g} m/s east; "
+        f"attitude {values['att_n'] / arcsec:.3g}, {values['att_e'] / arcsec:.3g}, "
+        f"{values['att_d'] / arcsec:.3g} arcsec (N, E, D)."
+    )
+    if max(values["vel_n"], values["vel_e"]) > 3 * told_v:
+        text += (
+            " That velocity error is more than 3 x what the filter is told: a NEES above the band "
+            "then includes that mismatch of the tuning."
+        )
+    return text
 
 
 def transient_words(run, slave: dict, ns: dict) -> str:
@@ -233,12 +301,14 @@ def transient_words(run, slave: dict, ns: dict) -> str:
         if tb["above"] == 0 or not ab["epochs"] or ab["above"] or ab["fraction"] < 0.95:
             return ""
         st = ns[key]
-        above = run.t[(run.t > 0) & (run.t <= tr.TRANSIENT_S) & (st["mean"] > st["hi"])]
+        first = (run.t > 0) & (run.t <= tr.TRANSIENT_S)
+        with np.errstate(invalid="ignore"):
+            above = run.t[first & (st["mean"] > st["hi_at"])]
         shown.append(f"{key} until t = {above.max():g} s")
     return (
         "The fleet mean is above the band early in the first minute ("
         + ", ".join(shown)
-        + f") and inside it after: the linearization transient of a filter that starts from a "
+        + ") and inside it after: the linearization transient of a filter that starts from a "
         f"{max(spec.mounting_sigma) / DEG:.3g} deg (1 sigma) initial misalignment, which its "
         "first-order error model does not describe until the estimate has taken most of it out."
     )
@@ -260,13 +330,13 @@ def nees_page(fig, run, slave: dict) -> bool:
         f"[{ns['nees_mis']['lo']:.4g}, {ns['nees_mis']['hi']:.4g}] (dof 3). "
         + " ".join(_band_words(k, ns[k]) for k in ("nees", "nees_mis"))
     )
-    left_out = max(ns["nees"]["nonfinite"], ns["nees_mis"]["nonfinite"])
-    if left_out:
-        text += f" {plural(left_out, 'ship')} with a non-finite NEES left out."
+    extra = nonfinite_words(ns)
+    if extra:
+        text += " " + extra
     y = paragraph(fig, 0.05, y, text, width=118)
-    note = transient_words(run, slave, ns)
-    if note:
-        y = paragraph(fig, 0.05, y, note, width=118, color="tab:blue")
+    for note in (master_words(run), transient_words(run, slave, ns)):
+        if note:
+            y = paragraph(fig, 0.05, y, note, width=118, color="tab:blue")
     t, tlabel, _ = time_axis(run.t)
     top, bottom = y - 0.005, 0.06
     h = (top - bottom) / 2
@@ -274,12 +344,14 @@ def nees_page(fig, run, slave: dict) -> bool:
         st = ns[key]
         ax = fig.add_axes([0.11, top - (k + 1) * h + 0.045, 0.84, h - 0.08])
         ax.fill_between(
-            t, st["lo"], st["hi"], color="0.85", lw=0, label=f"{100 * tr.LEVEL:g}% band"
+            t, st["lo_at"], st["hi_at"], color="0.85", lw=0, label=f"{100 * tr.LEVEL:g}% band"
         )
         ax.axhline(st["dof"], color="0.4", lw=0.8, label=f"dof = {st['dof']}")
         ax.plot(t, st["mean"], color="tab:red", lw=1.0, label=f"fleet-mean {key}")
-        shown = np.concatenate([st["mean"][np.isfinite(st["mean"])], [st["lo"], st["hi"]]])
-        if shown.min() > 0 and shown.max() / shown.min() > 20:  # a wide range: log scale
+        shown = np.concatenate(
+            [st["mean"][np.isfinite(st["mean"])], [v for v in (st["lo"], st["hi"]) if v > 0]]
+        )
+        if shown.size and shown.min() > 0 and shown.max() / shown.min() > 20:  # wide: log scale
             ax.set_yscale("log")
         ab = st["bands"]["after"]
         ax.set_title(
@@ -288,6 +360,8 @@ def nees_page(fig, run, slave: dict) -> bool:
                 f"; after the first minute {100 * ab['fraction']:.1f}% of the epochs inside"
                 if ab["epochs"]
                 else "; no epochs after the first minute"
+                if not ab["missing"]
+                else "; no finite NEES after the first minute"
             ),
             fontsize=8,
         )
