@@ -271,7 +271,7 @@ def master_words(run) -> str:
         "horizontal velocity axis"
         + (
             f", {told_a / arcsec:.3g} arcsec per attitude axis"
-            if spec.matching != "velocity"
+            if spec.matching == "velocity+attitude"
             else ""
         )
         + f", link noise and master_*_sigma). The master's own error at t = {run.t[-1]:g} s, "
