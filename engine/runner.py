@@ -537,7 +537,11 @@ def create_run(
             meta["scale_factor_states"] = list(sc.filter.scale_factor_states)
     if sc.transfer is not None:  # each slave's block (engine.physics.channels epoch_channels)
         meta["transfer"] = [
-            {"name": slave.name, "flexure_states": slave.flexure_states}
+            {
+                "name": slave.name,
+                "flexure_states": slave.flexure_states,
+                "master_states": sc.transfer.master_states,
+            }
             for slave in sc.transfer.slaves
         ]
         meta["transfer_link_every"] = sc.transfer.every

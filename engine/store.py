@@ -503,7 +503,8 @@ def _transfer_problem(meta: dict) -> str | None:
                 or not 0 < len(name) <= 32
                 or not name.replace("_", "").replace("-", "").isalnum()
                 or not isinstance(sl.get("flexure_states"), bool)
-                or set(sl) != {"name", "flexure_states"}
+                or not isinstance(sl.get("master_states", False), bool)
+                or not set(sl) <= {"name", "flexure_states", "master_states"}
             ):
                 return f"transfer = {slaves!r}"
     every = meta.get("transfer_link_every", 0)

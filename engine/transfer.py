@@ -16,6 +16,8 @@ from .physics.channels import TRANSFER_ROWS, transfer_channels
 from .physics.choices import Algorithm
 from .physics.draws import ship_ids
 
+LINK_SENT = 13  # kernels/fleet.py LINK_SENT: the columns a message carries (the rest: truth)
+
 
 class Slave:
     """One slave of every ship of the fleet: its models, carried state, kernel and buffer rows."""
@@ -29,7 +31,7 @@ class Slave:
         self.spec, self.row0 = spec, int(row0)
         ids = ship_ids(fleet.ship0, fleet.ship1)
         self.world, self.scenario, self.sensors, self.full = build_slave(
-            sc, spec, s, ids, fleet.device
+            sc, spec, s, ids, fleet.dispersion, fleet.device
         )
         self.motion = slave_motion(self.scenario, fleet.dispersion, fleet.device)
         self.model = build_transfer_model(sc, spec)
@@ -40,7 +42,7 @@ class Slave:
             )
         )
         load_kernel(self.kernel, fleet.device)
-        self.rows = len(transfer_channels(spec.flexure_states))
+        self.rows = len(transfer_channels(spec.flexure_states, sc.transfer.master_states))
         steps = fleet.chunk_epochs * sc.output_every if fleet.record_ships else 1
         rows = max(1, len(fleet.record_ships))
         self.record = SlaveRecord()
@@ -84,7 +86,7 @@ class Slaves:
         )
         if f.record_ships:
             local = [s - f.ship0 for s in f.record_ships]
-            self.start_messages = f.output.link.numpy()[0][:, local].T.copy()
+            self.start_messages = f.output.link.numpy()[0][:LINK_SENT, local].T.copy()
         for s in self.slaves:
             wp.launch(
                 transfer_init,
@@ -135,7 +137,7 @@ class Slaves:
         6]). Copies: the next launch reuses the buffers."""
         f = self.fleet
         local = [s - f.ship0 for s in f.record_ships]
-        link = f.output.link.numpy()[: n_steps // self.every][:, :, local]
+        link = f.output.link.numpy()[: n_steps // self.every][:, :LINK_SENT, local]
         per_slave = [
             (s.spec.name, s.record.inc.numpy().copy(), s.record.flex.numpy().copy())
             for s in self.slaves
@@ -179,17 +181,19 @@ def replay_transfer(sc, slave_name: str, link: np.ndarray, dtheta: np.ndarray, d
         raise RunError("replay: dtheta and dv must be [ship, sub-sample, 3] with whole updates")
     steps = samples // 2
     every = sc.transfer.every
-    if link.shape != (ships, steps // every + 1, 13):
+    if link.shape != (ships, steps // every + 1, LINK_SENT):
         raise RunError(
             f"replay: link must be [ship, {steps // every + 1}, 13] for {steps} updates (the start "
             f"message and one every {every} updates), got {list(link.shape)}"
         )
     model = build_transfer_model(sc, spec)
     epochs = steps // sc.output_every + 1
-    chans = transfer_channels(spec.flexure_states)
+    chans = transfer_channels(spec.flexure_states, sc.transfer.master_states)
     with wp.ScopedDevice("cpu"):
         inp = TransferReplayInput()
-        inp.link = wp.array(np.ascontiguousarray(link.transpose(1, 2, 0)), dtype=wp.float64)
+        full = np.zeros((ships, link.shape[1], 16))  # kernels/fleet.py LINK_WIDTH (no truth)
+        full[:, :, :LINK_SENT] = link
+        inp.link = wp.array(np.ascontiguousarray(full.transpose(1, 2, 0)), dtype=wp.float64)
         inp.dtheta = wp.array(dtheta, dtype=wp.float64)
         inp.dv = wp.array(dv, dtype=wp.float64)
         farr = FilterArrays()

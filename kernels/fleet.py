@@ -196,9 +196,12 @@ def record_increments(
 
 
 # one link message: position, NED velocity, attitude quaternion (body to NED, x y z w) and the body
-# rate w_ib^b, in this order (kernels/transfer.py reads it)
-LINK_WIDTH = 13
-LINK_LAT, LINK_VEL, LINK_Q, LINK_RATE = 0, 3, 6, 10
+# rate w_ib^b, in this order (kernels/transfer.py reads it); then, not sent, the master's true
+# velocity error without the link's noise (the truth a slave filter's master-error states are
+# judged against)
+LINK_SENT = 13
+LINK_WIDTH = 16
+LINK_LAT, LINK_VEL, LINK_Q, LINK_RATE, LINK_TRUE_VEL_ERROR = 0, 3, 6, 10, 13
 LINK_NOISE_STREAM = wp.constant(stream_word("link_noise"))
 
 
@@ -245,6 +248,7 @@ def write_link(
     for a in range(3):
         link[m, LINK_VEL + a, i] = v[a]
         link[m, LINK_RATE + a, i] = w[a]
+        link[m, LINK_TRUE_VEL_ERROR + a, i] = v[a] - n_v[a] - st.node.vel[a]
     for a in range(4):
         link[m, LINK_Q + a, i] = q[a]
 

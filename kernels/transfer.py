@@ -59,7 +59,7 @@ import functools
 
 import warp as wp
 
-from fleetins.engine.physics.channels import TRANSFER_ROWS
+from fleetins.engine.physics.channels import TRANSFER_FLEXURE_CHANNELS, TRANSFER_ROWS
 from fleetins.engine.physics.choices import Algorithm
 
 from .attitude import (
@@ -88,13 +88,21 @@ from .fleet import (
     LINK_LAT,
     LINK_Q,
     LINK_RATE,
+    LINK_TRUE_VEL_ERROR,
     LINK_VEL,
     RunConfig,
     initial_truth,
     record_increments,
     recording_slot,
 )
-from .flexure import FlexureModel, FlexureState, flexure_at, flexure_next, flexure_start
+from .flexure import (
+    FlexureModel,
+    FlexureSample,
+    FlexureState,
+    flexure_at,
+    flexure_next,
+    flexure_start,
+)
 from .imu import (
     ImuModel,
     Increments,
@@ -105,6 +113,7 @@ from .imu import (
     ship_constants,
     term_constants,
 )
+from .sea_flexure import SeaFlexure, sea_flexure_at
 from .strapdown import UPDATES, NavState, without_residues
 from .trajectory import GENERIC, Motion, MotionKind, TruthNode, TruthState, truth_model
 
@@ -141,13 +150,20 @@ R_NEES_MIS = wp.constant(TRANSFER_ROWS["consistency/nees_mis"])
 R_EST_FLEX = wp.constant(TRANSFER_ROWS["estimate/flex_x"])  # rows of the modelled flexure
 R_EST_FLEX_RATE = wp.constant(TRANSFER_ROWS["estimate/flex_rate_x"])
 R_SIGMA_FLEX = wp.constant(TRANSFER_ROWS["sigma/flex_x"])  # then flex_rate_x.., state order
+R_EST_MV = wp.constant(TRANSFER_ROWS["estimate/master_vel_n"])  # then its sigma rows
+R_MV_SHIFT = wp.constant(len(TRANSFER_FLEXURE_CHANNELS))  # without the flexure rows before it
 
 
 @wp.struct
 class TransferModel:
     """What one slave's filter assumes (engine/build/transfer.py build_transfer_model)."""
 
-    n_states: wp.int32  # 15, or 21 with the flexure modelled
+    n_states: wp.int32  # 15, + 6 with the flexure modelled, + 3 with the master's velocity error
+    flex: wp.int32  # 1: the flexure angle and rate are states 15:21
+    mv: wp.int32  # first state of the master's velocity error (N, E, D); 0: not states
+    mv_phi: wp.float64  # its first-order Gauss-Markov transition over link_dt
+    mv_qd: wp.vec3d  # and driving variance
+    p0_mv: wp.vec3d
     attitude: wp.int32  # 1: attitude matching rows after the velocity rows
     rate: wp.int32  # 1: angular-rate matching rows after those
     link_every: wp.int32  # updates per message (and filter step)
@@ -186,7 +202,8 @@ class SlaveWorld:
     mounting: wp.array(dtype=wp.quatd)  # per ship: C_c = C(mu) C(theta_s) as a quaternion
     lever: wp.vec3d  # L
     arm_factor: wp.float64
-    flexure: FlexureModel
+    flexure: FlexureModel  # the Gauss-Markov part
+    sea: SeaFlexure  # the sea-driven hull bend (about y)
 
 
 @wp.struct
@@ -196,6 +213,7 @@ class TransferState:
     q_mis: wp.quatd  # C(mu_est)
     flex_angle: wp.vec3d  # flexure estimates (modelled flexure)
     flex_rate: wp.vec3d
+    master_vel: wp.vec3d  # the master's velocity error estimate (modelled master error)
     sum_dv: wp.vec3d  # corrected velocity increments since the last filter step
 
 
@@ -250,11 +268,36 @@ def quadratic_at(y0: wp.vec3d, p: wp.vec3d, q: wp.vec3d, s: wp.float64):
 
 
 @wp.func
+def deck_flexure(w: SlaveWorld, fs: FlexureState, ship: wp.int32, tau: wp.float64, t: wp.float64):
+    """The dynamic deck flexure: the Gauss-Markov part at its knot interval's local time tau and
+    the sea-driven bend (kernels/sea_flexure.py) at the run's time t."""
+    fl = FlexureSample()
+    fl.angle = zero3()
+    fl.rate = zero3()
+    fl.accel = zero3()
+    if w.flexure.on != 0:
+        fl = flexure_at(w.flexure, fs, tau)
+    if w.sea.on != 0:
+        sea = sea_flexure_at(w.sea, ship, t)
+        fl.angle = fl.angle + sea.angle
+        fl.rate = fl.rate + sea.rate
+        fl.accel = fl.accel + sea.accel
+    return fl
+
+
+@wp.func
+def flexing(w: SlaveWorld):
+    return w.flexure.on != 0 or w.sea.on != 0
+
+
+@wp.func
 def flexure_part(
     w: SlaveWorld,
     Cc: wp.mat33d,
     fs: FlexureState,
+    ship: wp.int32,
     tau: wp.float64,
+    t0: wp.float64,
     s: wp.float64,
     h: wp.float64,
     w0: wp.vec3d,
@@ -266,7 +309,7 @@ def flexure_part(
 ):
     """The flexure's part of the slave's rate and specific force at local time s h of a
     sub-interval that starts at flexure time tau (module docstring)."""
-    fl = flexure_at(w.flexure, fs, tau + s * h)
+    fl = deck_flexure(w, fs, ship, tau + s * h, t0 + s * h)
     rate = quadratic_at(w0, pw, qw, s)
     rate_dot = (pw + qw * (wp.float64(2.0) * s)) / h
     force = quadratic_at(f0, pf, qf, s)
@@ -286,7 +329,9 @@ def slave_increment(
     w: SlaveWorld,
     Cc: wp.mat33d,
     fs: FlexureState,
+    ship: wp.int32,
     tau: wp.float64,
+    t0: wp.float64,
     h: wp.float64,
     a: TruthNode,
     b: TruthNode,
@@ -298,7 +343,7 @@ def slave_increment(
     CcT = wp.transpose(Cc)
     out_dtheta = CcT * dtheta
     out_dv = CcT * dv
-    if w.flexure.on != 0:
+    if flexing(w):
         # y(s) = y0 + p s + q s^2 through y0, y1 with the exact integral h (y0 + p / 2 + q / 3)
         mw = dtheta / h - a.w_ib_b
         dw = b.w_ib_b - a.w_ib_b
@@ -308,9 +353,11 @@ def slave_increment(
         df = b.f_b - a.f_b
         pf = mf * wp.float64(6.0) - df * wp.float64(2.0)
         qf = (df - mf * wp.float64(2.0)) * wp.float64(3.0)
-        g0, f0 = flexure_part(w, Cc, fs, tau, GL_S0, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
-        g1, f1 = flexure_part(w, Cc, fs, tau, wp.float64(0.5), h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
-        g2, f2 = flexure_part(w, Cc, fs, tau, GL_S2, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
+        g0, f0 = flexure_part(w, Cc, fs, ship, tau, t0, GL_S0, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
+        g1, f1 = flexure_part(
+            w, Cc, fs, ship, tau, t0, wp.float64(0.5), h, a.w_ib_b, pw, qw, a.f_b, pf, qf
+        )
+        g2, f2 = flexure_part(w, Cc, fs, ship, tau, t0, GL_S2, h, a.w_ib_b, pw, qw, a.f_b, pf, qf)
         out_dtheta = out_dtheta + ((g0 + g2) * GL_W0 + g1 * GL_W1) * h
         out_dv = out_dv + ((f0 + f2) * GL_W0 + f1 * GL_W1) * h
     return out_dtheta, out_dv
@@ -331,8 +378,16 @@ class SlaveTruth:
 
 @wp.func
 def slave_truth(
-    w: SlaveWorld, Cc: wp.mat33d, qc: wp.quatd, st: TruthState, fs: FlexureState, tau: wp.float64
+    w: SlaveWorld,
+    Cc: wp.mat33d,
+    qc: wp.quatd,
+    st: TruthState,
+    fs: FlexureState,
+    ship: wp.int32,
+    tau: wp.float64,
+    t: wp.float64,
 ):
+    """The slave's truth at the end of the rigid truth state st (flexure time tau, run time t)."""
     rpy = st.node.rpy
     q_b = quat_from_euler(rpy[0], rpy[1], rpy[2])
     out = SlaveTruth()
@@ -343,8 +398,8 @@ def slave_truth(
     out.lon = st.lon
     out.h = st.h
     q = quat_mul(q_b, qc)
-    if w.flexure.on != 0:
-        fl = flexure_at(w.flexure, fs, tau)
+    if flexing(w):
+        fl = deck_flexure(w, fs, ship, tau, t)
         out.flex_angle = fl.angle
         out.flex_rate = fl.rate
         q = quat_mul(q, quat_from_rotvec(fl.angle))
@@ -370,8 +425,11 @@ def true_error(
     qc: wp.quatd,
     gyro_bias: wp.vec3d,
     accel_bias: wp.vec3d,
+    model: TransferModel,
+    master_error: wp.vec3d,
 ):
-    """The filter's states as they truly are (module docstring)."""
+    """The filter's states as they truly are (module docstring); master_error: the master's
+    velocity error in the current message (without the link's noise)."""
     e = vecx()
     phi = attitude_error(nav.q, truth.q)
     dv = nav.v - truth.vel
@@ -384,8 +442,11 @@ def true_error(
         e[EPS + a] = eps[a]
         e[NABLA + a] = nab[a]
         e[MU + a] = dmu[a]
-        e[TH + a] = truth.flex_angle[a] - ts.flex_angle[a]
-        e[THD + a] = truth.flex_rate[a] - ts.flex_rate[a]
+        if model.flex != 0:
+            e[TH + a] = truth.flex_angle[a] - ts.flex_angle[a]
+            e[THD + a] = truth.flex_rate[a] - ts.flex_rate[a]
+        if model.mv > 0:
+            e[model.mv + a] = master_error[a] - ts.master_vel[a]
     return e
 
 
@@ -412,7 +473,6 @@ def write_estimates(
     ts: TransferState,
 ):
     """The filter's rows at epoch ep: estimates and sqrt(diag P) (what a replay writes too)."""
-    n = model.n_states
     P = farr.cov
     mis = rotvec_from_quat(ts.q_mis)
     for a in range(3):
@@ -421,7 +481,7 @@ def write_estimates(
         out[row0 + R_EST_AB + a, ep, i] = ts.accel_bias[a]
     for k in range(N_RIGID):
         out[row0 + R_SIGMA + k, ep, i] = wp.sqrt(wp.max(P[ix(k, k), i], wp.float64(0.0)))
-    if n > N_RIGID:
+    if model.flex != 0:
         for a in range(3):
             out[row0 + R_EST_FLEX + a, ep, i] = ts.flex_angle[a]
             out[row0 + R_EST_FLEX_RATE + a, ep, i] = ts.flex_rate[a]
@@ -429,6 +489,13 @@ def write_estimates(
             out[row0 + R_SIGMA_FLEX + k - N_RIGID, ep, i] = wp.sqrt(
                 wp.max(P[ix(k, k), i], wp.float64(0.0))
             )
+    if model.mv > 0:
+        # after the flexure's rows when those are there (engine/physics/channels.py)
+        r_mv = R_EST_MV - wp.where(model.flex != 0, 0, R_MV_SHIFT)
+        for a in range(3):
+            out[row0 + r_mv + a, ep, i] = ts.master_vel[a]
+            k = model.mv + a
+            out[row0 + r_mv + 3 + a, ep, i] = wp.sqrt(wp.max(P[ix(k, k), i], wp.float64(0.0)))
 
 
 @wp.func
@@ -445,13 +512,14 @@ def write_transfer_epoch(
     qc: wp.quatd,
     gyro_bias: wp.vec3d,
     accel_bias: wp.vec3d,
+    master_error: wp.vec3d,
 ):
     """Every row of the slave's block at epoch ep: the estimates and sigmas, the truth, the true
     errors and the NEES."""
     n = model.n_states
     P = farr.cov
     write_estimates(out, row0, ep, i, model, farr, ts)
-    e = true_error(nav, truth, ts, qc, gyro_bias, accel_bias)
+    e = true_error(nav, truth, ts, qc, gyro_bias, accel_bias, model, master_error)
     mis_true = rotvec_from_quat(qc)
     for a in range(3):
         out[row0 + R_TRUE_MIS + a, ep, i] = mis_true[a]
@@ -473,8 +541,8 @@ def initial_transfer_covariance(
     minus the flexure's arm velocity (module docstring); y = (mu, theta, theta') with variances S,
     G its sensitivities, D the independent variances (master, link, biases)."""
     n = model.n_states
-    for r in range(N_FLEX):
-        for c in range(N_FLEX):
+    for r in range(n):
+        for c in range(n):
             P[ix(r, c), i] = wp.float64(0.0)
     k = model.arm_factor
     Lx = skew_mat(model.lever)
@@ -499,7 +567,7 @@ def initial_transfer_covariance(
             P[ix(DV + c, PHI + r), i] = cross
             P[ix(PHI + r, MU + c), i] = B[r, c] * model.p0_mis[c]
             P[ix(MU + c, PHI + r), i] = B[r, c] * model.p0_mis[c]
-            if n > N_RIGID:
+            if model.flex != 0:
                 P[ix(PHI + r, TH + c), i] = B[r, c] * model.p0_angle[c]
                 P[ix(TH + c, PHI + r), i] = B[r, c] * model.p0_angle[c]
                 P[ix(DV + r, TH + c), i] = Ga[r, c] * model.p0_angle[c]
@@ -512,9 +580,16 @@ def initial_transfer_covariance(
         P[ix(EPS + a, EPS + a), i] = model.p0_gyro_bias[a]
         P[ix(NABLA + a, NABLA + a), i] = model.p0_accel_bias[a]
         P[ix(MU + a, MU + a), i] = model.p0_mis[a]
-        if n > N_RIGID:
+        if model.flex != 0:
             P[ix(TH + a, TH + a), i] = model.p0_angle[a]
             P[ix(THD + a, THD + a), i] = model.p0_rate[a]
+        if model.mv > 0:
+            # the slave starts with the master's velocity: its error is the master's
+            mv = model.mv + a
+            P[ix(DV + a, DV + a), i] = P[ix(DV + a, DV + a), i] + model.p0_mv[a]
+            P[ix(DV + a, mv), i] = model.p0_mv[a]
+            P[ix(mv, DV + a), i] = model.p0_mv[a]
+            P[ix(mv, mv), i] = model.p0_mv[a]
 
 
 @wp.func
@@ -602,6 +677,13 @@ def read_message(link: wp.array3d(dtype=wp.float64), m: wp.int32, i: wp.int32):
     return msg
 
 
+@wp.func
+def master_error(link: wp.array3d(dtype=wp.float64), m: wp.int32, i: wp.int32):
+    """The master's true velocity error in message m (the link buffer's unsent columns)."""
+    c = LINK_TRUE_VEL_ERROR
+    return wp.vec3d(link[m, c, i], link[m, c + 1, i], link[m, c + 2, i])
+
+
 @wp.kernel
 def start_message(
     cfg: RunConfig,
@@ -632,6 +714,7 @@ def start_message(
     for a in range(3):
         link[0, LINK_VEL + a, i] = v[a]
         link[0, LINK_RATE + a, i] = mt.node.w_ib_b[a]
+        link[0, LINK_TRUE_VEL_ERROR + a, i] = v[a] - mt.node.vel[a]
     for a in range(4):
         link[0, LINK_Q + a, i] = q[a]
 
@@ -648,6 +731,7 @@ def filter_start(
     ts.q_mis = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(1.0))
     ts.flex_angle = zero3()
     ts.flex_rate = zero3()
+    ts.master_vel = zero3()
     ts.sum_dv = zero3()
     initial_transfer_covariance(farr.cov, i, model, dcm_from_quat(msg.q), w_nb)
     return nav, ts
@@ -680,9 +764,11 @@ def transfer_init(
     arr.nav[i] = nav
     arr.est[i] = ts
     qc = world.mounting[i]
-    truth = slave_truth(world, dcm_from_quat(qc), qc, st, fs, wp.float64(0.0))
+    truth = slave_truth(world, dcm_from_quat(qc), qc, st, fs, i, wp.float64(0.0), wp.float64(0.0))
     g, a = true_biases(world, i, sensor, full)
-    write_transfer_epoch(out, row0, 0, i, model, arr.filt, nav, ts, truth, qc, g, a)
+    write_transfer_epoch(
+        out, row0, 0, i, model, arr.filt, nav, ts, truth, qc, g, a, master_error(link, 0, i)
+    )
 
 
 @wp.func
@@ -742,14 +828,21 @@ def block_product(
     r: wp.int32,
     c: wp.int32,
     transposed: wp.int32,
+    mv: wp.int32,
 ):
     """sum_k X[r, k] A[c, k] (transposed = 1) or sum_k A[r, k] X[k, c] (0) over the nonzero
-    columns k of A's row (c or r): the 15 INS states, or a flexure axis's angle and rate."""
+    columns k of A's row (c or r): the 15 INS states, a flexure axis's angle and rate, or a
+    master velocity error alone."""
     row = r
     if transposed != 0:
         row = c
     s = wp.float64(0.0)
-    if row < N_RIGID:
+    if mv > 0 and row >= mv:
+        if transposed != 0:
+            s = X[ix(r, row), i] * A[ix(c, row), i]
+        else:
+            s = A[ix(r, row), i] * X[ix(row, c), i]
+    elif row < N_RIGID:
         for k in range(N_RIGID):
             if transposed != 0:
                 s += X[ix(r, k), i] * A[ix(c, k), i]
@@ -767,18 +860,18 @@ def block_product(
 
 
 @wp.func
-def propagate_by_blocks(farr: FilterArrays, i: wp.int32, n: wp.int32):
-    """estimator.propagate_by_transition for the block-diagonal A of the 21 states."""
+def propagate_by_blocks(farr: FilterArrays, i: wp.int32, n: wp.int32, mv: wp.int32):
+    """estimator.propagate_by_transition for the block-diagonal A of the states beyond 15."""
     A = farr.work_b
     P = farr.cov
     M = farr.work_a
     for r in range(n):
         for c in range(n):
-            M[ix(r, c), i] = block_product(P, A, i, r, c, 0)
+            M[ix(r, c), i] = block_product(P, A, i, r, c, 0, mv)
     for r in range(n):
         for c in range(r, n):
             value = P[ix(r, c), i] + M[ix(r, c), i] + M[ix(c, r), i]
-            value = value + block_product(M, A, i, r, c, 1)
+            value = value + block_product(M, A, i, r, c, 1, mv)
             P[ix(r, c), i] = value
             P[ix(c, r), i] = value
 
@@ -799,25 +892,32 @@ def propagate_transfer(
     transition_minus_identity(farr, i, N_RIGID, T, wp.float64(0.5) * T * T)
     P = farr.cov
     A = farr.work_b
-    if n > N_RIGID:
+    if model.flex != 0:
         one = wp.float64(1.0)
         for a in range(3):
             A[ix(TH + a, TH + a), i] = model.f00[a] - one
             A[ix(TH + a, THD + a), i] = model.f01[a]
             A[ix(THD + a, TH + a), i] = model.f10[a]
             A[ix(THD + a, THD + a), i] = model.f11[a] - one
+    if model.mv > 0:
+        for a in range(3):
+            A[ix(model.mv + a, model.mv + a), i] = model.mv_phi - wp.float64(1.0)
     add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
     if n > N_RIGID:
-        propagate_by_blocks(farr, i, n)
+        propagate_by_blocks(farr, i, n, model.mv)
     else:
         propagate_by_transition(farr, i, n)
     add_transfer_noise(P, i, model, C, wp.float64(0.5) * T)
-    if n > N_RIGID:
+    if model.flex != 0:
         for a in range(3):
             P[ix(TH + a, TH + a), i] = P[ix(TH + a, TH + a), i] + model.qd00[a]
             P[ix(TH + a, THD + a), i] = P[ix(TH + a, THD + a), i] + model.qd01[a]
             P[ix(THD + a, TH + a), i] = P[ix(THD + a, TH + a), i] + model.qd01[a]
             P[ix(THD + a, THD + a), i] = P[ix(THD + a, THD + a), i] + model.qd11[a]
+    if model.mv > 0:
+        for a in range(3):
+            k = model.mv + a
+            P[ix(k, k), i] = P[ix(k, k), i] + model.mv_qd[a]
 
 
 @wp.func
@@ -857,18 +957,23 @@ def transfer_update(
     Hd = B * Lx * Cm * (-model.arm_factor)
     Ha = B * skew_mat(w_nb) * Lx * Cm * (-model.arm_factor)
     dx = vecx()
-    if n > N_RIGID:
+    if model.flex != 0:
         for a in range(3):
             dx[TH + a] = ang[a]
             dx[THD + a] = rat[a]
+    if model.mv > 0:
+        for a in range(3):
+            dx[model.mv + a] = model.mv_phi * ts.master_vel[a]
     P = farr.cov
     for r in range(3):
         hv = vecx()
         hv[DV + r] = wp.float64(1.0)
-        if n > N_RIGID:
+        if model.flex != 0:
             for c in range(3):
                 hv[TH + c] = Ha[r, c]
                 hv[THD + c] = Hd[r, c]
+        if model.mv > 0:
+            hv[model.mv + r] = wp.float64(-1.0)  # z_v = dv - dv_master + ...
         dx = row_update(P, i, n, dx, hv, z_v[r], model.r_vel[r])
     if model.attitude != 0:
         q_pred = quat_mul(q_m, ts.q_mis)
@@ -879,7 +984,7 @@ def transfer_update(
             ha[PHI + r] = wp.float64(1.0)
             for c in range(3):
                 ha[MU + c] = -Cp[r, c]
-                if n > N_RIGID:
+                if model.flex != 0:
                     ha[TH + c] = -Cp[r, c]
             dx = row_update(P, i, n, dx, ha, z_a[r], model.r_att[r])
     if model.rate != 0:
@@ -893,9 +998,9 @@ def transfer_update(
             hw[EPS + r] = wp.float64(1.0)
             for c in range(3):
                 hw[MU + c] = Wx[r, c]
-                if n > N_RIGID:
+                if model.flex != 0:
                     hw[TH + c] = Wx[r, c]
-            if n > N_RIGID:
+            if model.flex != 0:
                 hw[THD + r] = wp.float64(1.0)
             dx = row_update(P, i, n, dx, hw, z_w[r], model.r_rate[r])
     symmetrize(P, i, n)
@@ -907,9 +1012,11 @@ def transfer_update(
     out_ts.q_mis = quat_normalize(
         quat_mul(ts.q_mis, quat_from_rotvec(wp.vec3d(dx[MU], dx[MU + 1], dx[MU + 2])))
     )
-    if n > N_RIGID:
+    if model.flex != 0:
         out_ts.flex_angle = wp.vec3d(dx[TH], dx[TH + 1], dx[TH + 2])
         out_ts.flex_rate = wp.vec3d(dx[THD], dx[THD + 1], dx[THD + 2])
+    if model.mv > 0:
+        out_ts.master_vel = wp.vec3d(dx[model.mv], dx[model.mv + 1], dx[model.mv + 2])
     fixed = carried_along_arm(fixed, lat, lon, h, B * model.lever)
     return without_residues(fixed), out_ts
 
@@ -1003,14 +1110,27 @@ def _transfer_advance(v: TransferVariant):
                     fs = flexure_next(world.flexure, fs, world.imu.key, unit)
                 tau = wp.float64(step - fs.knot * knot_every) * cfg.dt
             u = wp.static(true_update)(motion, i, st, step, hs)
+            t0 = wp.float64(step) * cfg.dt
             dtheta1, dv1 = slave_increment(
-                world, Cc, fs, tau, hs, st.node, u.first.state.node, u.first.dtheta, u.first.dv
+                world,
+                Cc,
+                fs,
+                i,
+                tau,
+                t0,
+                hs,
+                st.node,
+                u.first.state.node,
+                u.first.dtheta,
+                u.first.dv,
             )
             dtheta2, dv2 = slave_increment(
                 world,
                 Cc,
                 fs,
+                i,
                 tau + hs,
+                t0 + hs,
                 hs,
                 u.first.state.node,
                 u.second.state.node,
@@ -1033,7 +1153,7 @@ def _transfer_advance(v: TransferVariant):
             nav = wp.static(update)(nav, corrected, cfg.dt)
             if slot >= 0:
                 record_increments(rec.inc, slot, 2 * j, meas, true_inc)
-                fl = slave_truth(world, Cc, qc, st, fs, tau + cfg.dt)
+                fl = slave_truth(world, Cc, qc, st, fs, i, tau + cfg.dt, t0 + cfg.dt)
                 for c in range(3):
                     rec.flex[slot, j, c] = fl.flex_angle[c]
                     rec.flex[slot, j, 3 + c] = fl.flex_rate[c]
@@ -1052,7 +1172,7 @@ def _transfer_advance(v: TransferVariant):
                 )
                 sum_dv = zero3()
             if (j + 1) % cfg.output_every == 0:
-                truth = slave_truth(world, Cc, qc, st, fs, tau + cfg.dt)
+                truth = slave_truth(world, Cc, qc, st, fs, i, tau + cfg.dt, t0 + cfg.dt)
                 gb = consts.gyro_bias
                 ab = consts.accel_bias
                 if wp.static(full):
@@ -1071,6 +1191,7 @@ def _transfer_advance(v: TransferVariant):
                     qc,
                     gb,
                     ab,
+                    master_error(link, (j + 1) / model.link_every - 1, i),
                 )
         ts.sum_dv = sum_dv
         arr.truth[i] = st

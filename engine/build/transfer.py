@@ -37,14 +37,43 @@ def slave_scenario(sc: Scenario, slave: SlaveSpec) -> Scenario:
     )
 
 
-def flexure_process(slave: SlaveSpec, interval: float | None = None) -> FlexureProcess:
-    """The slave's flexure as a second-order Gauss-Markov spec over its knot interval (or the
-    given interval)."""
+def flexure_process(slave: SlaveSpec) -> FlexureProcess:
+    """The Gauss-Markov part of the slave's flexure over its knot interval."""
     f = slave.flexure
     tau = [t if t > 0.0 else 1.0 for t in f.correlation_time]  # axes without flexure: any tau
-    return FlexureProcess.from_correlation_time(
-        f.sigma, tau, f.knot_interval if interval is None else interval
+    return FlexureProcess.from_correlation_time(f.sigma, tau, f.knot_interval)
+
+
+def flexure_model_process(slave: SlaveSpec, interval: float) -> FlexureProcess:
+    """The filter's model of the flexure over the filter step."""
+    f = slave.flexure
+    return FlexureProcess(f.model_sigma, f.model_frequency, f.model_damping_ratio, interval)
+
+
+def sea_flexure(sc: Scenario, slave: SlaveSpec, ships: np.ndarray, dispersion: dict, device: str):
+    """The sea-driven bend of the slave's section against the master's (kernels/sea_flexure.py):
+    the ships' own wave components and phases, the master at imu.lever_arm x from midship."""
+    from fleetins.kernels.sea_flexure import sea_flexure_struct
+
+    f = slave.flexure
+    if not f.sea_on:
+        return sea_flexure_struct(None, device)
+    from ..physics.hull_flexure import flexure_amplitudes
+    from ..physics.sea import ship_components
+
+    keyed = ships if sc.sea.phases == "per-ship" else np.zeros_like(ships)
+    comp = ship_components(sc.sea, sc.seed, keyed)
+    x_master = float(sc.lever_arm[0])
+    values = flexure_amplitudes(
+        sc.sea,
+        comp,
+        dispersion["sea_phase"],
+        x_master,
+        x_master + float(slave.lever_arm[0]),
+        sigma=f.sea_sigma if f.sea_sigma > 0.0 else None,
+        stiffness=f.bending_stiffness if f.sea_sigma <= 0.0 else None,
     )
+    return sea_flexure_struct(values, device)
 
 
 def draw_mounting(sc: Scenario, slave: SlaveSpec, units: np.ndarray) -> np.ndarray:
@@ -58,7 +87,9 @@ def constant_misalignment(mounting: np.ndarray, slave: SlaveSpec) -> np.ndarray:
     return quat_mul(quat_from_rotvec(mounting), quat_from_rotvec(np.asarray(slave.static_flexure)))
 
 
-def build_slave(sc: Scenario, slave: SlaveSpec, s: int, ships: np.ndarray, device: str):
+def build_slave(
+    sc: Scenario, slave: SlaveSpec, s: int, ships: np.ndarray, dispersion: dict, device: str
+):
     """(SlaveWorld, the slave's Motion, its drawn sensor constants, full sensor model) of slave s
     of the given ships."""
     wp = warp()
@@ -80,6 +111,7 @@ def build_slave(sc: Scenario, slave: SlaveSpec, s: int, ships: np.ndarray, devic
         if slave.flexure.on
         else FlexureModel()
     )
+    world.sea = sea_flexure(sc, slave, ships, dispersion, device)
     return world, ssc, sensors, uses_full_model(slave.gyro, slave.accel)
 
 
@@ -101,7 +133,17 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
 
     t = sc.transfer
     m = TransferModel()
-    m.n_states = N_FLEX if slave.flexure_states else N_RIGID
+    m.flex = int(slave.flexure_states)
+    n = N_FLEX if slave.flexure_states else N_RIGID
+    m.mv = n if t.master_states else 0
+    m.n_states = n + (3 if t.master_states else 0)
+    m.mv_phi, m.mv_qd, m.p0_mv = 0.0, _vec((0.0, 0.0, 0.0)), _vec((0.0, 0.0, 0.0))
+    if t.master_states:
+        phi = float(np.exp(-t.interval / t.master_velocity_correlation_time))
+        var = np.square(t.master_velocity_sigma)
+        m.mv_phi = phi
+        m.mv_qd = _vec(var * (1.0 - phi * phi))  # the exact discrete first-order process
+        m.p0_mv = _vec(var)
     m.attitude = int(t.attitude_matching)
     m.rate = int(t.rate_matching)
     m.link_every = t.every
@@ -119,7 +161,15 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     m.q_accel = _vec(np.square(slave.accel.noise_density))
     m.q_gyro_bias = _vec(np.square(bias_drift(slave.gyro)))
     m.q_accel_bias = _vec(np.square(bias_drift(slave.accel)))
-    m.p0_att = _vec(np.square(t.link_attitude_noise) + np.square(t.master_attitude_sigma))
+    # the start's attitude error is B (mu + theta) to first order; the closed-loop corrections of
+    # mu and phi compose (rotation vectors) at second order, |mu|^2 / 2, an independent part the
+    # linear model cannot carry: a direction the motion never observes (the vertical on a calm
+    # straight course) would otherwise keep a variance of rounding against a true error of
+    # arcminutes
+    linearisation = (0.5 * float(np.sum(np.square(slave.mounting_sigma)))) ** 2
+    m.p0_att = _vec(
+        np.square(t.link_attitude_noise) + np.square(t.master_attitude_sigma) + linearisation
+    )
     m.p0_vel = _vec(np.square(t.link_velocity_noise) + np.square(t.initial_velocity_sigma))
     m.p0_gyro_bias = _vec(np.square(initial_bias_sigma(slave.gyro)))
     m.p0_accel_bias = _vec(np.square(initial_bias_sigma(slave.accel)))
@@ -127,8 +177,14 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     zero = (0.0, 0.0, 0.0)
     for name in ("p0_angle", "p0_rate", "f00", "f01", "f10", "f11", "qd00", "qd01", "qd11"):
         setattr(m, name, _vec(zero))
-    if slave.flexure.on:
-        d = discretize(flexure_process(slave, t.interval))
+    if slave.flexure.on and not slave.flexure_states:
+        # an unmodelled Gauss-Markov flexure still enters the start (phi0, dv0) with its
+        # stationary variance
+        d = discretize(flexure_process(slave))
+        m.p0_angle = _vec(d.p_stat[:, 0, 0])
+        m.p0_rate = _vec(d.p_stat[:, 1, 1])
+    if slave.flexure_states:
+        d = discretize(flexure_model_process(slave, t.interval))
         m.p0_angle = _vec(d.p_stat[:, 0, 0])
         m.p0_rate = _vec(d.p_stat[:, 1, 1])
         m.f00, m.f01 = _vec(d.phi[:, 0, 0]), _vec(d.phi[:, 0, 1])

@@ -222,14 +222,24 @@ TRANSFER_FLEXURE_CHANNELS = (
     *_triple("sigma", "flex", "rad", "filter's 1-sigma of the flexure angle"),
     *_triple("sigma", "flex_rate", "rad/s", "filter's 1-sigma of the flexure rate"),
 )
+TRANSFER_MASTER_CHANNELS = (
+    *_triple("estimate", "master_vel", "m/s", "filter's master velocity error estimate", _NED),
+    *_triple("sigma", "master_vel", "m/s", "filter's 1-sigma of the master velocity error", _NED),
+)
 TRANSFER_ROWS = {
-    f"{c.group}/{c.name}": k for k, c in enumerate(TRANSFER_CHANNELS + TRANSFER_FLEXURE_CHANNELS)
+    f"{c.group}/{c.name}": k
+    for k, c in enumerate(TRANSFER_CHANNELS + TRANSFER_FLEXURE_CHANNELS + TRANSFER_MASTER_CHANNELS)
 }
 
 
-def transfer_channels(flexure_states: bool) -> tuple[Channel, ...]:
-    """One slave's rows, in buffer order."""
-    return TRANSFER_CHANNELS + (TRANSFER_FLEXURE_CHANNELS if flexure_states else ())
+def transfer_channels(flexure_states: bool, master_states: bool = False) -> tuple[Channel, ...]:
+    """One slave's rows, in buffer order (the master-error rows directly after the flexure's, or
+    after the base rows without them)."""
+    return (
+        TRANSFER_CHANNELS
+        + (TRANSFER_FLEXURE_CHANNELS if flexure_states else ())
+        + (TRANSFER_MASTER_CHANNELS if master_states else ())
+    )
 
 
 def _check_transfer_rows() -> None:
@@ -255,6 +265,8 @@ def epoch_channels(meta: dict) -> list[tuple[str, Channel]]:
     for slave in meta.get("transfer") or ():
         rows += [
             (f"transfer/{slave['name']}/{c.group}/{c.name}", c)
-            for c in transfer_channels(bool(slave["flexure_states"]))
+            for c in transfer_channels(
+                bool(slave["flexure_states"]), bool(slave.get("master_states", False))
+            )
         ]
     return rows

@@ -31,17 +31,37 @@ KNOT_INTERVAL = 0.02  # s, default flexure knot interval (the link interval wher
 
 @dataclass(frozen=True)
 class FlexureSpec:
-    """The dynamic deck flexure of one slave, per slave axis: sigma (rad) and correlation time (s)
-    of the critically damped second-order Gauss-Markov process (engine/physics/flexure.py), and
-    the knot interval of its truth (a cubic Hermite through the exact discrete process)."""
+    """The dynamic deck flexure of one slave: per slave axis sigma (rad) and correlation time (s)
+    of the critically damped second-order Gauss-Markov process (engine/physics/flexure.py) and the
+    knot interval of its truth (a cubic Hermite through the exact discrete process); the
+    sea-driven hull bend about y (engine/physics/hull_flexure.py), its rms in the scenario's sea
+    or the hull's bending stiffness; and the filter's model of the flexure (a second-order
+    Gauss-Markov process per axis: sigma, natural frequency, damping ratio)."""
 
     sigma: tuple[float, float, float]
     correlation_time: tuple[float, float, float]
     knot_interval: float
+    sea_sigma: float = 0.0
+    """rad, rms of the sea-driven bend (0: none, unless bending_stiffness)"""
+    bending_stiffness: float = 0.0
+    """N m^2, EI of the hull (0: scaled by sea_sigma instead)"""
+    model_sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    model_frequency: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """rad/s, w0 of the filter's model"""
+    model_damping_ratio: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     @property
     def on(self) -> bool:
+        """The Gauss-Markov part is on."""
         return any(s > 0.0 for s in self.sigma)
+
+    @property
+    def sea_on(self) -> bool:
+        return self.sea_sigma > 0.0 or self.bending_stiffness > 0.0
+
+    @property
+    def modelled(self) -> bool:
+        return any(s > 0.0 for s in self.model_sigma)
 
 
 @dataclass(frozen=True)
@@ -76,6 +96,13 @@ class TransferSpec:
     master_attitude_sigma: tuple[float, float, float]
     initial_velocity_sigma: tuple[float, float, float]
     slaves: tuple[SlaveSpec, ...]
+    master_velocity_correlation_time: float = 0.0
+    """s: the master's velocity error is a first-order Gauss-Markov process of this correlation
+    time and sigma master_velocity_sigma, 3 filter states (0: white measurement noise)"""
+
+    @property
+    def master_states(self) -> bool:
+        return self.master_velocity_correlation_time > 0.0 and any(self.master_velocity_sigma)
 
     @property
     def attitude_matching(self) -> bool:
@@ -87,11 +114,10 @@ class TransferSpec:
 
     def measurement_variances(self) -> tuple[tuple, tuple]:
         """What the filter is told of each matching row: the link's noise plus the master's error
-        (white, a stated approximation for an INS error that wanders slowly)."""
+        where that is not a state (white, an approximation for an INS error that wanders)."""
+        master = (0.0, 0.0, 0.0) if self.master_states else self.master_velocity_sigma
         return (
-            tuple(
-                a * a + b * b for a, b in zip(self.link_velocity_noise, self.master_velocity_sigma)
-            ),
+            tuple(a * a + b * b for a, b in zip(self.link_velocity_noise, master)),
             tuple(
                 a * a + b * b for a, b in zip(self.link_attitude_noise, self.master_attitude_sigma)
             ),
@@ -118,6 +144,49 @@ FLEXURE = k.table(
             "between them); a whole multiple of run.dt dividing the link interval",
             default_text=f"{KNOT_INTERVAL:g} s, or the link interval where shorter",
             example="20 ms",
+        ),
+        k.quantity(
+            "sea_sigma",
+            "angle",
+            "rms of the sea-driven bend about y in this scenario's [sea]: the hull's quasi-static "
+            "vertical bending under the ship's own wave components (a uniform free-free beam, "
+            "engine/physics/hull_flexure.py), added to the Gauss-Markov part; needs a [sea] and "
+            "the slave on the hull (|x| <= L/2 with the master at imu.lever_arm x from midship)",
+            example="2 arcmin",
+        ),
+        k.number(
+            "bending_stiffness",
+            "EI of the hull in N m^2 instead of sea_sigma: the bend then follows from the waves "
+            "(rho 1025 kg/m^3)",
+            default=None,
+            example=1.2e14,
+        ),
+        k.triad(
+            "model_sigma",
+            "angle",
+            "the filter's flexure model: sigma per axis of its second-order Gauss-Markov states "
+            "(default: the Gauss-Markov part's; with a sea-driven bend give it)",
+            example="2 arcmin",
+        ),
+        k.triad(
+            "model_correlation_time",
+            "time",
+            "its correlation time, critically damped (w0 = 2.146 / tau; default: the Gauss-Markov "
+            "part's)",
+            example="2 s",
+        ),
+        k.triad(
+            "model_frequency",
+            "frequency",
+            "or its natural frequency w0 (with model_damping_ratio; e.g. the sea's peak "
+            "encounter frequency for a sea-driven bend)",
+            example="0.15 Hz",
+        ),
+        k.number(
+            "model_damping_ratio",
+            "its damping ratio zeta with model_frequency (> 0)",
+            default=None,
+            example=0.3,
         ),
     ],
 )
@@ -217,6 +286,15 @@ TRANSFER = k.table(
             "white measurement noise)",
             example="0.05 m/s",
         ),
+        k.quantity(
+            "master_velocity_correlation_time",
+            "time",
+            "> 0: the master's velocity error is a first-order Gauss-Markov process (sigma "
+            "master_velocity_sigma, this correlation time), three filter states, instead of "
+            "white noise (an aided or damped master's error wanders slowly: as white noise the "
+            "slave's filter averages it away and grows overconfident)",
+            example="60 s",
+        ),
         k.triad(
             "master_attitude_sigma",
             "angle",
@@ -235,7 +313,9 @@ TRANSFER = k.table(
 )
 
 
-def _flexure(table: Table, fields: dict, interval: float, every: int, dt: float) -> FlexureSpec:
+def _flexure(
+    table: Table, fields: dict, interval: float, every: int, dt: float, states: bool
+) -> FlexureSpec:
     sigma = table.triad("sigma")
     tau = table.triad("correlation_time")
     key = table.child("correlation_time")
@@ -260,7 +340,73 @@ def _flexure(table: Table, fields: dict, interval: float, every: int, dt: float)
             f"{knot:g} s must be a whole multiple of run.dt ({dt:g} s) dividing the link "
             f"interval ({interval:g} s)",
         )
-    return FlexureSpec(sigma, tau, knot_every * dt)
+    sea_sigma = table.quantity("sea_sigma") or 0.0
+    stiffness = table.number("bending_stiffness") or 0.0
+    if table.has("sea_sigma") and table.has("bending_stiffness"):
+        raise Invalid(table.child("bending_stiffness"), "give sea_sigma or bending_stiffness")
+    if sea_sigma > MAX_FLEXURE or sea_sigma < 0.0:
+        raise Invalid(
+            table.child("sea_sigma"), f"must be in [0, {math.degrees(MAX_FLEXURE) * 60:g} arcmin]"
+        )
+    if stiffness < 0.0:
+        raise Invalid(table.child("bending_stiffness"), "must be > 0 N m^2")
+    if (sea_sigma > 0.0 or stiffness > 0.0) and fields.get("sea") is None:
+        key = "sea_sigma" if sea_sigma > 0.0 else "bending_stiffness"
+        raise Invalid(table.child(key), "a sea-driven bend needs a [sea] table")
+    model_sigma = table.triad("model_sigma") if table.has("model_sigma") else sigma
+    if max(model_sigma) > MAX_FLEXURE:
+        raise Invalid(
+            table.child("model_sigma"), f"at most {math.degrees(MAX_FLEXURE) * 60:g} arcmin"
+        )
+    if table.has("model_frequency"):
+        if table.has("model_correlation_time"):
+            raise Invalid(
+                table.child("model_frequency"), "give model_frequency or model_correlation_time"
+            )
+        w0 = table.triad("model_frequency")
+        zeta = table.number("model_damping_ratio")
+        if zeta is None or not zeta > 0.0:
+            raise Invalid(
+                table.child("model_damping_ratio"), "must be > 0 (model_frequency is given)"
+            )
+        zeta3 = (zeta, zeta, zeta)
+    else:
+        if table.has("model_damping_ratio"):
+            raise Invalid(
+                table.child("model_damping_ratio"), "goes with model_frequency (give it too)"
+            )
+        model_tau = (
+            table.triad("model_correlation_time") if table.has("model_correlation_time") else tau
+        )
+        w0 = tuple(2.146 / t if t > 0.0 else 1.0 for t in model_tau)
+        zeta3 = (1.0, 1.0, 1.0)
+        for a in range(3):
+            if model_sigma[a] > 0.0 and not model_tau[a] > 0.0:
+                raise Invalid(
+                    table.child("model_correlation_time"),
+                    "missing required key (model_sigma is set: give its correlation time or "
+                    "model_frequency)",
+                )
+    for a in range(3):
+        if model_sigma[a] > 0.0 and not w0[a] > 0.0:
+            raise Invalid(table.child("model_frequency"), "must be > 0")
+        if model_sigma[a] > 0.0 and w0[a] * dt > 0.05:
+            raise Invalid(table.child("model_frequency"), f"too fast for run.dt = {dt:g} s")
+    if (
+        states
+        and (sea_sigma > 0.0 or stiffness > 0.0)
+        and not table.has("model_sigma")
+        and not any(sigma)
+    ):
+        raise Invalid(
+            table.child("model_sigma"),
+            "missing: the sea-driven bend is not a Gauss-Markov process; give the filter's model "
+            "of it (model_sigma with model_frequency and model_damping_ratio), or "
+            "flexure_states = 'off'",
+        )
+    return FlexureSpec(
+        sigma, tau, knot_every * dt, sea_sigma, stiffness, model_sigma, tuple(w0), zeta3
+    )
 
 
 def _slave(table: Table, fields: dict, interval: float, every: int) -> SlaveSpec:
@@ -290,8 +436,9 @@ def _slave(table: Table, fields: dict, interval: float, every: int) -> SlaveSpec
     kappa = table.number("arm_factor")
     if not 0.0 <= kappa <= 1.0:
         raise Invalid(table.child("arm_factor"), f"{kappa:g}: must be in [0, 1]")
-    flexure = _flexure(table.table("flexure"), fields, interval, every, fields["dt"])
-    states = table.string("flexure_states") == "on" and flexure.on
+    states = table.string("flexure_states") == "on"
+    flexure = _flexure(table.table("flexure"), fields, interval, every, fields["dt"], states)
+    states = states and flexure.modelled
     return SlaveSpec(name, lever, gyro, accel, mounting, static, kappa, flexure, states)
 
 
@@ -323,6 +470,11 @@ def read_transfer(table: Table, fields: dict) -> TransferSpec:
         table.triad("master_attitude_sigma"),
         table.triad("initial_velocity_sigma"),
         slaves,
+        k.at_least(
+            table.quantity("master_velocity_correlation_time") or 0.0,
+            0.0,
+            table.child("master_velocity_correlation_time"),
+        ),
     )
     r_vel, r_att = spec.measurement_variances()
     if min(r_vel) <= 0.0:
