@@ -184,7 +184,7 @@ FLEXURE = k.table(
         ),
         k.number(
             "model_damping_ratio",
-            "its damping ratio zeta with model_frequency (> 0)",
+            "its damping ratio zeta with model_frequency (> 0; one number, or three: x, y, z)",
             default=None,
             example=0.3,
         ),
@@ -313,6 +313,22 @@ TRANSFER = k.table(
 )
 
 
+def _ratios(table: Table, name: str) -> tuple[float, float, float]:
+    """A positive plain number, or three (x, y, z)."""
+    raw = table.raw(name)
+    values = raw if isinstance(raw, list) else [raw]
+    if (
+        not table.has(name)
+        or len(values) not in (1, 3)
+        or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values)
+        or not all(math.isfinite(v) and v > 0.0 for v in values)
+    ):
+        raise Invalid(
+            table.child(name), "one positive number or three (x, y, z); model_frequency is given"
+        )
+    return tuple(float(v) for v in (values * 3 if len(values) == 1 else values))
+
+
 def _flexure(
     table: Table, fields: dict, interval: float, every: int, dt: float, states: bool
 ) -> FlexureSpec:
@@ -364,12 +380,7 @@ def _flexure(
                 table.child("model_frequency"), "give model_frequency or model_correlation_time"
             )
         w0 = table.triad("model_frequency")
-        zeta = table.number("model_damping_ratio")
-        if zeta is None or not zeta > 0.0:
-            raise Invalid(
-                table.child("model_damping_ratio"), "must be > 0 (model_frequency is given)"
-            )
-        zeta3 = (zeta, zeta, zeta)
+        zeta3 = _ratios(table, "model_damping_ratio")
     else:
         if table.has("model_damping_ratio"):
             raise Invalid(
@@ -439,6 +450,19 @@ def _slave(table: Table, fields: dict, interval: float, every: int) -> SlaveSpec
     states = table.string("flexure_states") == "on"
     flexure = _flexure(table.table("flexure"), fields, interval, every, fields["dt"], states)
     states = states and flexure.modelled
+    if flexure.sea_on:
+        half = 0.5 * fields["sea"].ship.length
+        x_master = fields["lever_arm"][0]
+        for x, key in (
+            (x_master, "imu.lever_arm"),
+            (x_master + lever[0], table.child("lever_arm")),
+        ):
+            if abs(x) > half:
+                raise Invalid(
+                    key,
+                    f"x = {x:g} m from midship is off the {2 * half:g} m hull: the sea-driven bend "
+                    "needs the master and the slave on it",
+                )
     return SlaveSpec(name, lever, gyro, accel, mounting, static, kappa, flexure, states)
 
 
