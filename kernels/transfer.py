@@ -71,7 +71,7 @@ from .attitude import (
     quat_normalize,
     rotvec_from_quat,
 )
-from .earth import earth_point, earth_rate_ned, transport_rate_ned
+from .earth import EarthPoint, earth_point, earth_rate_ned, transport_rate_ned
 from .error import attitude_error
 from .estimator import (
     FilterArrays,
@@ -201,6 +201,7 @@ class SlaveWorld:
     unit0: wp.int64  # the unit id of launch-local ship 0 (engine/physics/streams.py SLAVE_UNIT)
     mounting: wp.array(dtype=wp.quatd)  # per ship: C_c = C(mu) C(theta_s) as a quaternion
     lever: wp.vec3d  # L
+    arm: wp.vec3d  # the slave point from the centre of rotation (the deck point's truth), body
     arm_factor: wp.float64
     flexure: FlexureModel  # the Gauss-Markov part
     sea: SeaFlexure  # the sea-driven hull bend (about y)
@@ -325,6 +326,40 @@ def flexure_part(
 
 
 @wp.func
+def ned_turn(p: EarthPoint, d_ned: wp.vec3d):
+    """delta: the NED frame at a point d_ned (N, E, D metres) away turned against this one's,
+    C_b^n(there) = (I - [delta x]) C_b^n(here) (the transport rate's geometry)."""
+    east = d_ned[1] * p.inv_r_normal
+    return wp.vec3d(east, -d_ned[0] * p.inv_r_meridian, -east * p.sin_lat * p.sec_lat)
+
+
+@wp.func
+def rigid_fix(node: TruthNode, arm: wp.vec3d):
+    """What the trajectory's lever-arm truth at the slave point leaves out, at one node: it keeps
+    the centre's attitude (Euler angles against the centre's NED) and takes the earth and transport
+    rates at the point, so its body rate differs from the hull's one angular velocity by C^T
+    (w_in(centre) - w_in(point)) (1e-6 rad/s for 100 m and a rolling ship), and its specific force
+    is resolved with the attitude against the centre's NED instead of the point's (C^T delta x f,
+    delta the NED turn over the arm: g 1.6e-5 rad, 15 ug, at 100 m). Returns (rate, specific
+    force) corrections in body axes."""
+    rpy = node.rpy
+    C = dcm_from_quat(quat_from_euler(rpy[0], rpy[1], rpy[2]))
+    p = earth_point(node.sin_lat, node.cos_lat, node.h)
+    d = C * arm  # centre to point, NED metres
+    w_in_p = earth_rate_ned(p) + transport_rate_ned(p, node.vel)
+    w_nb = node.w_ib_b - wp.transpose(C) * w_in_p
+    # the centre: d back, its velocity without the lever-arm term (first order in |d| / R)
+    d_lat = d[0] * p.inv_r_meridian
+    c_pt = earth_point(
+        node.sin_lat - node.cos_lat * d_lat, node.cos_lat + node.sin_lat * d_lat, node.h + d[2]
+    )
+    v_c = node.vel - C * wp.cross(w_nb, arm)
+    w_in_c = earth_rate_ned(c_pt) + transport_rate_ned(c_pt, v_c)
+    delta_b = wp.transpose(C) * ned_turn(c_pt, d)
+    return wp.transpose(C) * (w_in_c - w_in_p), wp.cross(delta_b, node.f_b)
+
+
+@wp.func
 def slave_increment(
     w: SlaveWorld,
     Cc: wp.mat33d,
@@ -339,10 +374,14 @@ def slave_increment(
     dv: wp.vec3d,
 ):
     """The slave's exact increments over one sub-interval [a, b] of the rigid truth at its point
-    (module docstring): C_c^T times the rigid increments plus the flexure's part by quadrature."""
+    (module docstring): C_c^T times the rigid increments (with `rigid_fix`, trapezoidal: its terms
+    are 1e-6 of the whole and smooth) plus the flexure's part by quadrature."""
     CcT = wp.transpose(Cc)
-    out_dtheta = CcT * dtheta
-    out_dv = CcT * dv
+    fw_a, ff_a = rigid_fix(a, w.arm)
+    fw_b, ff_b = rigid_fix(b, w.arm)
+    half_h = wp.float64(0.5) * h
+    out_dtheta = CcT * (dtheta + (fw_a + fw_b) * half_h)
+    out_dv = CcT * (dv + (ff_a + ff_b) * half_h)
     if flexing(w):
         # y(s) = y0 + p s + q s^2 through y0, y1 with the exact integral h (y0 + p / 2 + q / 3)
         mw = dtheta / h - a.w_ib_b
@@ -397,7 +436,10 @@ def slave_truth(
     out.lat = st.lat
     out.lon = st.lon
     out.h = st.h
-    q = quat_mul(q_b, qc)
+    # against the slave point's own NED: the centre's attitude turned by the NED turn over the arm
+    p0 = earth_point(st.node.sin_lat, st.node.cos_lat, st.h)
+    delta = ned_turn(p0, dcm_from_quat(q_b) * w.arm)
+    q = quat_mul(quat_mul(quat_from_rotvec(-delta), q_b), qc)
     if flexing(w):
         fl = deck_flexure(w, fs, ship, tau, t)
         out.flex_angle = fl.angle
@@ -413,6 +455,7 @@ def slave_truth(
         out.lat = st.lat + dn[0] * p.inv_r_meridian
         out.lon = st.lon + dn[1] * p.inv_r_normal * p.sec_lat
         out.h = st.h - dn[2]
+    out.vel = out.vel - wp.cross(delta, out.vel)
     out.q = q
     return out
 
@@ -616,6 +659,14 @@ def arm_velocity(
 
 
 @wp.func
+def in_slave_frame(q: wp.quatd, v: wp.vec3d, lat: wp.float64, h: wp.float64, d_ned: wp.vec3d):
+    """An attitude and a velocity of the master's NED in the NED of a point d_ned away: turned by
+    the NED turn over the arm (3.3 arcsec at 100 m; `ned_turn`)."""
+    delta = ned_turn(earth_point(wp.sin(lat), wp.cos(lat), h), d_ned)
+    return quat_mul(quat_from_rotvec(-delta), q), v - wp.cross(delta, v)
+
+
+@wp.func
 def slave_from_master(
     q_m: wp.quatd,
     v_m: wp.vec3d,
@@ -625,13 +676,15 @@ def slave_from_master(
     w_ib: wp.vec3d,
     lever: wp.vec3d,
 ):
-    """The slave INS started from a master solution with the nominal (zero) mounting."""
+    """The slave INS started from a master solution with the nominal (zero) mounting, in the
+    slave's own NED (`in_slave_frame`)."""
     zero = wp.float64(0.0)
     B = dcm_from_quat(q_m)
     v_arm, w_nb = arm_velocity(B, w_ib, lat, h, v_m, lever)
+    q_s, v_s = in_slave_frame(q_m, v_m + v_arm, lat, h, B * lever)
     nav = NavState()
-    nav.q = q_m
-    nav.v = v_m + v_arm
+    nav.q = q_s
+    nav.v = v_s
     nav.dv_prev = zero3()
     nav.dtheta_prev = zero3()
     nav.dv_sub_prev = zero3()
@@ -951,7 +1004,8 @@ def transfer_update(
     q_m = msg.q
     B = dcm_from_quat(q_m)
     v_arm, w_nb = arm_velocity(B, w_m, lat, h, v_m, model.lever)
-    z_v = nav.v - (v_m + v_arm)
+    q_m_s, v_pred = in_slave_frame(q_m, v_m + v_arm, lat, h, B * model.lever)
+    z_v = nav.v - v_pred
     Cm = dcm_from_quat(ts.q_mis)
     Lx = skew_mat(model.lever)
     Hd = B * Lx * Cm * (-model.arm_factor)
@@ -976,7 +1030,7 @@ def transfer_update(
             hv[model.mv + r] = wp.float64(-1.0)  # z_v = dv - dv_master + ...
         dx = row_update(P, i, n, dx, hv, z_v[r], model.r_vel[r])
     if model.attitude != 0:
-        q_pred = quat_mul(q_m, ts.q_mis)
+        q_pred = quat_mul(q_m_s, ts.q_mis)
         Cp = dcm_from_quat(q_pred)
         z_a = attitude_error(nav.q, q_pred)
         for r in range(3):

@@ -118,16 +118,21 @@ def mean_nees_band(dof: int, ships: int, p: float = 0.99):
 def test_error_free_slave_on_a_rigid_deck_navigates_on_its_own_truth():
     """Exact increments: a slave without sensor errors, mounting or flexure, started from a perfect
     master, follows the slave point's own truth (its attitude and the lever-arm velocity of a
-    rolling, pitching, yawing ship, 80 m away) to the strapdown's precision; the filter, told
-    link noise of 1e-6 m/s and 1e-8 rad, has nothing to correct. A missing lever-arm term (the
-    tangential w' x l is 0.3 m/s^2 here) would leave millimetres per second."""
+    rolling, pitching, yawing ship, 80 m away, in the slave's own NED) for a minute; the filter,
+    told link noise of 1e-6 m/s and 1e-8 rad, has nothing to correct. Measured: 2.9e-8 rad and
+    3.1e-5 m/s, oscillating with the roll: what is left is the trajectory's lever-arm truth, first
+    order in the NED turn over the arm (its velocity components are the centre's NED's; their
+    frame's turn rate times the velocity, about 4e-6 m/s^2 here). Without the slave kernel's
+    rigid_fix (the hull's one angular velocity, the specific force in the point's NED) this test
+    sees 8e-6 rad and 1e-3 m/s; a missing lever-arm term (the tangential w' x l is 0.3 m/s^2
+    here) would leave metres per second."""
     rows = slave_rows(
         scenario(mounting="0 deg", slave="", v_noise="1e-6 m/s", a_noise="1e-8 rad", ships=2)
     )
     att = np.abs(np.stack([rows[f"error/att_{a}"] for a in "ned"]))
     vel = np.abs(np.stack([rows[f"error/vel_{a}"] for a in "ned"]))
-    assert att.max() < 2e-8, att.max()
-    assert vel.max() < 2e-5, vel.max()
+    assert att.max() < 6e-8, att.max()
+    assert vel.max() < 6e-5, vel.max()
 
 
 def test_known_misalignment_is_estimated_within_its_sigma():
@@ -344,3 +349,67 @@ rate = "10 Hz"
     # measured: 87% of the epochs inside, the rest just below (18.2 against 19.6): the aided
     # master's error is only roughly first order
     assert inside >= 0.8 and nees.max() < hi, (inside, nees.min(), nees.max(), lo, hi)
+
+
+def test_slave_true_increments_integrate_to_its_flexed_attitude(tmp_path):
+    """The slave's error-free increments (rigid truth turned by the mounting plus the flexure's
+    quadrature part) against an independent account of its attitude: the ship's truth attitude
+    and position (trajectory truth, not the slave kernel), the constant misalignment and the
+    recorded flexure angle compose C_s^i(t) = C_e^i(t) C_n^e(L, lambda) C_b^n C_c R(theta(t));
+    the increments, integrated in numpy (quaternion products with the two-sample coning term),
+    follow it over 10 s of rolling, pitching, yawing and a 2 arcmin / 2 s flexure to 2e-9 rad
+    (a rigid deck: to rounding). The hull is one rigid body with one angular velocity: the slave
+    point's lever-arm truth keeps the centre's attitude and the point's transport rate, which the
+    slave kernel corrects (kernels/transfer.py rigid_fix); without it this test saw 8.5e-7 rad."""
+    from fleetins.engine.fleet import truth_blocks
+    from fleetins.engine.physics.attitude import dcm_from_quat, quat_from_rotvec, quat_mul
+
+    sc = scenario(ships=2, duration="10 s", static="2 arcmin")
+    run = load_run(run_fleet(sc, tmp_path / "r", device="cpu", record_imu=(1,), progress=False))
+    d = run.transfer_data("slave", 1)
+    th = d["dtheta_true"].reshape(-1, 2, 3)
+    phi = th[:, 0] + th[:, 1] + (2.0 / 3.0) * np.cross(th[:, 0], th[:, 1])
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    integrated = [q]
+    for p in phi:
+        q = quat_mul(q, quat_from_rotvec(p))
+        integrated.append(q / np.linalg.norm(q))
+    integrated = dcm_from_quat(np.array(integrated))  # C_s(t_k)^s(0), k = 0 .. steps
+    truth = next(truth_blocks(sc, ship=1, every=2))  # the ship at every update end
+    lat, lon, t = truth["lat"], truth["lon"], truth["t"]
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    c_ne = np.stack(
+        [
+            np.stack([-sl * co, -so, -cl * co], -1),
+            np.stack([-sl * so, co, -cl * so], -1),
+            np.stack([cl, np.zeros_like(cl), -sl], -1),
+        ],
+        -2,
+    )
+    w = 7.292115e-5 * t
+    c_ei = np.zeros((len(t), 3, 3))
+    c_ei[:, 0, 0], c_ei[:, 0, 1], c_ei[:, 1, 0], c_ei[:, 1, 1] = (
+        np.cos(w),
+        -np.sin(w),
+        np.sin(w),
+        np.cos(w),
+    )
+    c_ei[:, 2, 2] = 1.0
+    mis = np.array([run.read(f"transfer/slave/truth/mis_{a}", (1, 0)) for a in "xyz"])
+    theta = np.vstack([[0.0, 0.0, 0.0], d["flexure_angle"]])
+    theta[0] = [run.read(f"transfer/slave/truth/flex_{a}", (1, 0)) for a in "xyz"]
+    c_sb = dcm_from_quat(quat_mul(quat_from_rotvec(mis), quat_from_rotvec(theta)))
+    c_si = c_ei @ c_ne @ dcm_from_quat(truth["quat"]) @ c_sb
+    relative = np.swapaxes(c_si[:1], 1, 2) @ c_si  # C_s(t_k)^s(0) from the truth
+    diff = np.swapaxes(relative, 1, 2) @ integrated
+    angle = 0.5 * np.stack(
+        [
+            diff[:, 2, 1] - diff[:, 1, 2],
+            diff[:, 0, 2] - diff[:, 2, 0],
+            diff[:, 1, 0] - diff[:, 0, 1],
+        ]
+    )
+    flexure_step = np.abs(np.diff(theta, axis=0)).max()
+    # measured: 7.2e-10 rad (with the flexure; 3.6e-14 on a rigid deck)
+    assert np.abs(angle).max() < 2e-9, (np.abs(angle).max(), flexure_step)
+    assert flexure_step > 1e-6

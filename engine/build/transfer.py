@@ -105,6 +105,7 @@ def build_slave(
     q = constant_misalignment(draw_mounting(sc, slave, units), slave)
     world.mounting = wp.array(np.ascontiguousarray(q), dtype=wp.quatd, device=device)
     world.lever = wp.vec3d(*slave.lever_arm)
+    world.arm = wp.vec3d(*ssc.lever_arm)
     world.arm_factor = float(slave.arm_factor)
     world.flexure = (
         model_struct(flexure_model(flexure_process(slave), sc.dt))
