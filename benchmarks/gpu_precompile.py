@@ -1,6 +1,7 @@
 """Compile every kernel module a device session needs into the kernel cache, several modules at a
 time, before any timed stage: the fleet module (init, shared-truth and generic kernels) and the
-advance kernel of every shipped scenario in both truth modes (engine/fleet.py advance_kernel_for). A
+advance kernel of every shipped scenario in both truth modes (engine/fleet.py advance_kernel_for)
+and the slave kernels of the transfer scenarios (transfer_kernels_for). A
 cold CUDA compile of one module takes tens of seconds, one module per process; on 2026-12-15 the
 first stages of a device call spent their whole time limits compiling (benchmarks/BENCHMARKS.md).
 Later stages then only load from the cache (WARP_CACHE_PATH).
@@ -23,6 +24,8 @@ def modules_to_build() -> list[tuple[str, str]]:
     from fleetins.engine.scenario import load_scenario
 
     seen, jobs = set(), [("", "")]
+    from fleetins.engine.fleet import transfer_kernels_for
+
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
         sc = load_scenario(path)
         for truth in ("per-ship", "shared"):
@@ -30,6 +33,10 @@ def modules_to_build() -> list[tuple[str, str]]:
             if key not in seen:
                 seen.add(key)
                 jobs.append((str(path), truth))
+        for s, kernel in enumerate(transfer_kernels_for(sc)):  # the slaves' kernels
+            if kernel.key not in seen:
+                seen.add(kernel.key)
+                jobs.append((str(path), f"slave:{s}"))
     return jobs
 
 
@@ -44,10 +51,14 @@ def build(job: tuple[str, str], device: str) -> str:
         wp.load_module(fleet, device=device)
         name = "fleetins.kernels.fleet"
     else:
-        from fleetins.engine.fleet import advance_kernel_for
+        from fleetins.engine.fleet import advance_kernel_for, transfer_kernels_for
         from fleetins.engine.scenario import load_scenario
 
-        kernel = advance_kernel_for(load_scenario(job[0]), job[1])
+        sc = load_scenario(job[0])
+        if job[1].startswith("slave:"):
+            kernel = transfer_kernels_for(sc)[int(job[1].split(":")[1])]
+        else:
+            kernel = advance_kernel_for(sc, job[1])
         wp.load_module(kernel.module, device=device)
         name = kernel.key
     return f"{name:<60} {time.perf_counter() - t:7.1f} s"

@@ -134,7 +134,11 @@ def advance_kernel_for(sc: Scenario, truth: str):
     correct = ESTIMATOR if sc.aided else DAMPING if sc.damping is not None else NONE
     return advance_kernel_of(
         Variant(
-            truth=SHARED if truth == "shared" and correct == NONE else PER_SHIP,
+            truth=(
+                SHARED
+                if truth == "shared" and correct == NONE and sc.transfer is None
+                else PER_SHIP
+            ),
             sense=FULL if uses_full_model(sc.gyro, sc.accel) else DEFAULT,
             correct=correct,
             algorithm=Algorithm.from_label(sc.algorithm),
@@ -142,6 +146,30 @@ def advance_kernel_for(sc: Scenario, truth: str):
             link=sc.transfer is not None,
         )
     )
+
+
+def transfer_kernels_for(sc: Scenario) -> list:
+    """The slave kernels of a [transfer] scenario, one per slave (kernels/transfer.py
+    `TransferVariant`): what a run launches after each master launch."""
+    if sc.transfer is None:
+        return []
+    from fleetins.kernels.transfer import TransferVariant, transfer_kernel_of
+
+    from .build.transfer import slave_scenario
+
+    out = []
+    for slave in sc.transfer.slaves:
+        ssc = slave_scenario(sc, slave)
+        out.append(
+            transfer_kernel_of(
+                TransferVariant(
+                    motion_kind(ssc),
+                    uses_full_model(slave.gyro, slave.accel),
+                    Algorithm.from_label(sc.algorithm),
+                )
+            )
+        )
+    return out
 
 
 class Fleet:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .build.motion import motion_kind
 from .build.transfer import build_slave, build_transfer_model, slave_arrays, slave_motion
 from .devices import load_kernel, warp
 from .errors import RunError
@@ -24,7 +23,9 @@ class Slave:
 
     def __init__(self, fleet, s: int, row0: int):
         wp = warp()
-        from fleetins.kernels.transfer import SlaveRecord, TransferVariant, transfer_kernel_of
+        from fleetins.kernels.transfer import SlaveRecord
+
+        from .fleet import transfer_kernels_for
 
         sc = fleet.sc
         spec = sc.transfer.slaves[s]
@@ -36,11 +37,7 @@ class Slave:
         self.motion = slave_motion(self.scenario, fleet.dispersion, fleet.device)
         self.model = build_transfer_model(sc, spec)
         self.arrays = slave_arrays(fleet.ships, self.full, fleet.device)
-        self.kernel = transfer_kernel_of(
-            TransferVariant(
-                motion_kind(self.scenario), self.full, Algorithm.from_label(sc.algorithm)
-            )
-        )
+        self.kernel = transfer_kernels_for(sc)[s]
         load_kernel(self.kernel, fleet.device)
         self.rows = len(transfer_channels(spec.flexure_states, sc.transfer.master_states))
         steps = fleet.chunk_epochs * sc.output_every if fleet.record_ships else 1

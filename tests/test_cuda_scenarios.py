@@ -79,6 +79,9 @@ def stored_arrays(run_dir: Path) -> dict[str, np.ndarray]:
 
 def kind(name: str) -> str:
     group, _, ch = name.partition("/")
+    if group == "transfer":  # transfer/<slave>/<group>/<channel>, the link, recorded data
+        parts = name.split("/")
+        group, ch = (parts[2], parts[3]) if len(parts) == 4 else ("", parts[-1])
     if group in ("estimate", "sigma", "consistency"):
         return "rel"
     if ch in ("pos_n", "pos_e", "pos_d", "h", "horiz", "lat", "lon") or ch.startswith("pos"):

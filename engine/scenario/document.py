@@ -23,7 +23,7 @@ from .run import RUN, read_run
 from .sea import SEA, read_sea
 from .sweep import SWEEP, Sweep
 from .track import Track, read_track
-from .transfer import TRANSFER, TransferSpec, read_transfer
+from .transfer import TRANSFER, TransferSpec, read_transfer, transfer_warnings
 
 ROOT = k.table(
     "",
@@ -178,4 +178,7 @@ def parse_fields(root: Table, path: str, overrides: Overrides) -> dict[str, Any]
     fields.update(read_navigation(root, fields, duration_key))
     if root.has("transfer"):
         fields["transfer"] = read_transfer(root.table("transfer"), fields)
+        fields["warnings"] = tuple(fields.get("warnings", ())) + tuple(
+            transfer_warnings(fields["transfer"], fields)
+        )
     return fields

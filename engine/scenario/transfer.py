@@ -513,3 +513,53 @@ def read_transfer(table: Table, fields: dict) -> TransferSpec:
             "must be > 0 on every axis for attitude matching (with master_attitude_sigma)",
         )
     return spec
+
+
+def transfer_warnings(spec: TransferSpec, fields: dict) -> list[tuple[str, str]]:
+    """Legal but questionable: slave sensor terms the transfer filter has no states for, and a
+    master whose own errors reach the slaves unmodelled."""
+    out = []
+    for j, slave in enumerate(spec.slaves):
+        terms = [
+            f"{kind}.{term}"
+            for kind, sensor in (("gyro", slave.gyro), ("accel", slave.accel))
+            for term in (
+                "scale_factor",
+                "misalignment",
+                "g_sensitivity",
+                "scale_factor_asymmetry",
+            )
+            if hasattr(sensor, term)
+            and any(
+                v != 0.0
+                for part in (getattr(sensor, term), getattr(sensor, term + "_sigma"))
+                for v in _flat(part)
+            )
+        ]
+        if terms:
+            out.append(
+                (
+                    f"transfer.slave[{j}]",
+                    f"{', '.join(terms)}: not states of the transfer filter: under the ship's "
+                    "motion they make errors its sigma does not hold (its NEES above the band)",
+                )
+            )
+    if spec.master == "ins" and not spec.master_states:
+        free = fields.get("filter") is None and fields.get("damping") is None
+        out.append(
+            (
+                "transfer.master_velocity_sigma",
+                "the master's velocity error is told to the filter as white noise"
+                + (" and the master is free inertial: its error grows" if free else "")
+                + "; give master_velocity_correlation_time to model it as states",
+            )
+        )
+    return out
+
+
+def _flat(value):
+    for v in value:
+        if isinstance(v, (tuple, list)):
+            yield from v
+        else:
+            yield v
