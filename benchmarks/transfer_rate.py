@@ -35,6 +35,12 @@ def timed(fleet, sc, steps, repeat, wp, device, part):
     return best
 
 
+def carried(slave) -> tuple:
+    """A slave's state carried from one launch to the next."""
+    a = slave.arrays
+    return (a.truth, a.nav, a.sensor, a.flex, a.est, a.filt.cov)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ships", type=int, default=64)
@@ -72,36 +78,13 @@ def main() -> None:
             wp.synchronize_device(args.device)
             best = float("inf")
             for _ in range(args.repeat):
-                saved = [
-                    tuple(
-                        wp.clone(a)
-                        for a in (
-                            s.arrays.truth,
-                            s.arrays.nav,
-                            s.arrays.sensor,
-                            s.arrays.flex,
-                            s.arrays.est,
-                            s.arrays.filt.cov,
-                        )
-                    )
-                    for s in slaves.slaves
-                ]
+                saved = [[wp.clone(a) for a in carried(s)] for s in slaves.slaves]
                 t0 = time.perf_counter()
                 slaves.advance(sc.output_every, steps)
                 wp.synchronize_device(args.device)
                 best = min(best, time.perf_counter() - t0)
                 for s, arrays in zip(slaves.slaves, saved):
-                    for dst, src in zip(
-                        (
-                            s.arrays.truth,
-                            s.arrays.nav,
-                            s.arrays.sensor,
-                            s.arrays.flex,
-                            s.arrays.est,
-                            s.arrays.filt.cov,
-                        ),
-                        arrays,
-                    ):
+                    for dst, src in zip(carried(s), arrays):
                         wp.copy(dst, src)
             rates["master with link"] = sc.ships * steps / t_master
             rates["slave"] = sc.ships * steps / best

@@ -205,6 +205,61 @@ LINK_LAT, LINK_VEL, LINK_Q, LINK_RATE, LINK_TRUE_VEL_ERROR = 0, 3, 6, 10, 13
 LINK_NOISE_STREAM = wp.constant(stream_word("link_noise"))
 
 
+@wp.struct
+class LinkMessage:
+    """One message of the master's link (the LINK_* columns)."""
+
+    lat: wp.float64
+    lon: wp.float64
+    h: wp.float64
+    v: wp.vec3d
+    q: wp.quatd
+    w_ib: wp.vec3d
+
+
+@wp.func
+def sent_state(cfg: RunConfig, nav: NavState, st: TruthState, w_ib: wp.vec3d):
+    """What the master sends before the link's noise: its solution and body rate, or with
+    `link_perfect` the truth of its point."""
+    msg = LinkMessage()
+    msg.q = nav.q
+    msg.v = nav.v
+    msg.lat = nav.lat
+    msg.lon = nav.lon
+    msg.h = nav.h
+    msg.w_ib = w_ib
+    if cfg.link_perfect != 0:
+        rpy = st.node.rpy
+        msg.q = quat_from_euler(rpy[0], rpy[1], rpy[2])
+        msg.v = st.node.vel
+        msg.lat = st.lat
+        msg.lon = st.lon
+        msg.h = st.h
+        msg.w_ib = st.node.w_ib_b
+    return msg
+
+
+@wp.func
+def write_message(
+    link: wp.array3d(dtype=wp.float64),
+    m: wp.int32,
+    i: wp.int32,
+    msg: LinkMessage,
+    true_vel_error: wp.vec3d,
+):
+    """Message m of ship i into a link buffer [message, LINK_* component, ship], with the unsent
+    truth column (the master's velocity error without the link's noise)."""
+    link[m, LINK_LAT, i] = msg.lat
+    link[m, LINK_LAT + 1, i] = msg.lon
+    link[m, LINK_LAT + 2, i] = msg.h
+    for a in range(3):
+        link[m, LINK_VEL + a, i] = msg.v[a]
+        link[m, LINK_RATE + a, i] = msg.w_ib[a]
+        link[m, LINK_TRUE_VEL_ERROR + a, i] = true_vel_error[a]
+    for a in range(4):
+        link[m, LINK_Q + a, i] = msg.q[a]
+
+
 @wp.func
 def write_link(
     link: wp.array3d(dtype=wp.float64),
@@ -218,39 +273,19 @@ def write_link(
     st: TruthState,
     w_ib: wp.vec3d,
 ):
-    """Message m of the launch at update count k: what the master sends (the solution, or the truth
-    of its point with `link_perfect`), with the link's white noise: the velocity plus n_v, the
-    attitude rotated by n_a (C = (I - [n_a x]) C_sent, as an attitude error)."""
-    q = nav.q
-    v = nav.v
-    lat = nav.lat
-    lon = nav.lon
-    h = nav.h
-    w = w_ib
-    if cfg.link_perfect != 0:
-        rpy = st.node.rpy
-        q = quat_from_euler(rpy[0], rpy[1], rpy[2])
-        v = st.node.vel
-        lat = st.lat
-        lon = st.lon
-        h = st.h
-        w = st.node.w_ib_b
+    """Message m of the launch at update count k: what the master sends (`sent_state`), with the
+    link's white noise: the velocity plus n_v, the attitude rotated by n_a (C = (I - [n_a x])
+    C_sent, as an attitude error)."""
+    msg = sent_state(cfg, nav, st, w_ib)
+    true_vel_error = msg.v - st.node.vel
     z1 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM))
     z2 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM + 1))
     z3 = normal_pair(key, ship_global, k, wp.uint32(LINK_NOISE_STREAM + 2))
     n_v = wp.cw_mul(cfg.link_sigma_vel, wp.vec3d(z1[0], z1[1], z2[0]))
     n_a = wp.cw_mul(cfg.link_sigma_att, wp.vec3d(z2[1], z3[0], z3[1]))
-    q = quat_normalize(quat_mul(quat_from_rotvec(-n_a), q))
-    v = v + n_v
-    link[m, LINK_LAT, i] = lat
-    link[m, LINK_LAT + 1, i] = lon
-    link[m, LINK_LAT + 2, i] = h
-    for a in range(3):
-        link[m, LINK_VEL + a, i] = v[a]
-        link[m, LINK_RATE + a, i] = w[a]
-        link[m, LINK_TRUE_VEL_ERROR + a, i] = v[a] - n_v[a] - st.node.vel[a]
-    for a in range(4):
-        link[m, LINK_Q + a, i] = q[a]
+    msg.q = quat_normalize(quat_mul(quat_from_rotvec(-n_a), msg.q))
+    msg.v = msg.v + n_v
+    write_message(link, m, i, msg, true_vel_error)
 
 
 @wp.func

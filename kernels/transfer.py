@@ -90,10 +90,13 @@ from .fleet import (
     LINK_RATE,
     LINK_TRUE_VEL_ERROR,
     LINK_VEL,
+    LinkMessage,
     RunConfig,
     initial_truth,
     record_increments,
     recording_slot,
+    sent_state,
+    write_message,
 )
 from .flexure import (
     FlexureModel,
@@ -705,16 +708,6 @@ def true_biases(w: SlaveWorld, i: wp.int32, sensor: SensorState, full: wp.int32)
     return g, a
 
 
-@wp.struct
-class LinkMessage:
-    lat: wp.float64
-    lon: wp.float64
-    h: wp.float64
-    v: wp.vec3d
-    q: wp.quatd
-    w_ib: wp.vec3d
-
-
 @wp.func
 def read_message(link: wp.array3d(dtype=wp.float64), m: wp.int32, i: wp.int32):
     """Message m of ship i from a link buffer [message, LINK_* component, ship]."""
@@ -747,29 +740,9 @@ def start_message(
     """Row 0 of the link buffer at t = 0: what every slave starts from, the master's solution (or
     the truth of its point with link_perfect) and the true body rate, without link noise."""
     i = wp.tid()
-    m = master_nav[i]
     mt = master_truth[i]
-    q = m.q
-    v = m.v
-    lat = m.lat
-    lon = m.lon
-    h = m.h
-    if cfg.link_perfect != 0:
-        rpy = mt.node.rpy
-        q = quat_from_euler(rpy[0], rpy[1], rpy[2])
-        v = mt.node.vel
-        lat = mt.lat
-        lon = mt.lon
-        h = mt.h
-    link[0, LINK_LAT, i] = lat
-    link[0, LINK_LAT + 1, i] = lon
-    link[0, LINK_LAT + 2, i] = h
-    for a in range(3):
-        link[0, LINK_VEL + a, i] = v[a]
-        link[0, LINK_RATE + a, i] = mt.node.w_ib_b[a]
-        link[0, LINK_TRUE_VEL_ERROR + a, i] = v[a] - mt.node.vel[a]
-    for a in range(4):
-        link[0, LINK_Q + a, i] = q[a]
+    msg = sent_state(cfg, master_nav[i], mt, mt.node.w_ib_b)
+    write_message(link, 0, i, msg, msg.v - mt.node.vel)
 
 
 @wp.func

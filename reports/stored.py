@@ -191,10 +191,35 @@ class Damping:
 
 @dataclass(frozen=True)
 class TransferFlexure:
-    """A slave's dynamic deck flexure per slave axis (engine FlexureSpec)."""
+    """A slave's dynamic deck flexure (engine FlexureSpec): the world's Gauss-Markov part and
+    sea-driven bend, and the filter's own model of it. Runs from before the sea-driven bend and the
+    filter's own model lack those keys: no bend, and a model that is the Gauss-Markov part
+    (critically damped, w0 = 2.146 / tau), as the filter then had."""
 
-    sigma: Vec3  # rad
+    sigma: Vec3  # rad, the Gauss-Markov part per slave axis
     correlation_time: Vec3  # s
+    sea_sigma: float = 0.0  # rad rms, the sea-driven bend about y (0: none, unless the stiffness)
+    bending_stiffness: float = 0.0  # N m^2, the hull's EI instead of sea_sigma (0: none)
+    model_sigma: Vec3 | None = None  # rad, the filter's model per axis (None: sigma)
+    model_frequency: Vec3 | None = None  # rad/s, its w0 (None: 2.146 / correlation_time)
+    model_damping_ratio: Vec3 | None = None  # its zeta (None: 1, critically damped)
+
+    @property
+    def gauss_markov(self) -> bool:
+        return any(s > 0.0 for s in self.sigma)
+
+    @property
+    def sea(self) -> bool:
+        return self.sea_sigma > 0.0 or self.bending_stiffness > 0.0
+
+    def model(self) -> tuple[Vec3, Vec3, Vec3]:
+        """The filter's flexure model per axis: sigma (rad), w0 (rad/s), zeta."""
+        sigma = self.model_sigma if self.model_sigma is not None else self.sigma
+        w0 = self.model_frequency
+        if w0 is None:
+            w0 = tuple(2.146 / t if t > 0.0 else 1.0 for t in self.correlation_time)
+        zeta = self.model_damping_ratio if self.model_damping_ratio is not None else (1.0,) * 3
+        return tuple(sigma), tuple(w0), tuple(zeta)
 
 
 @dataclass(frozen=True)
@@ -204,7 +229,7 @@ class TransferSlave:
     name: str
     lever_arm: Vec3  # m, master to slave, body axes
     mounting_sigma: Vec3  # rad, drawn per ship
-    flexure_states: bool
+    flexure_states: bool  # the filter models the flexure (6 states)
     static_flexure: Vec3 = ZERO3  # rad
     flexure: TransferFlexure | None = None
     gyro: Triad | None = None
@@ -215,7 +240,7 @@ class TransferSlave:
 class Transfer:
     """The [transfer] table (engine TransferSpec)."""
 
-    matching: str  # "velocity" or "velocity+attitude"
+    matching: str  # "velocity", "velocity+attitude" or "velocity+rate"
     interval: float  # s between link messages
     master: str  # "ins" or "perfect"
     slaves: tuple[TransferSlave, ...]
@@ -223,6 +248,14 @@ class Transfer:
     link_attitude_noise: Vec3 = ZERO3  # rad
     master_velocity_sigma: Vec3 = ZERO3  # m/s, the master's error as the filter is told it
     master_attitude_sigma: Vec3 = ZERO3  # rad
+    master_velocity_correlation_time: float = 0.0  # s; > 0: the master's velocity error as states
+    initial_velocity_sigma: Vec3 = ZERO3  # m/s
+
+    @property
+    def master_states(self) -> bool:
+        """The master's velocity error is 3 first-order Gauss-Markov filter states (engine
+        TransferSpec.master_states); otherwise white measurement noise."""
+        return self.master_velocity_correlation_time > 0.0 and any(self.master_velocity_sigma)
 
 
 @dataclass(frozen=True)

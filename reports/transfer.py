@@ -7,8 +7,14 @@ truth.
 * time to accuracy: per ship, the first epoch from which |error/mis| (the norm over the three axes,
   and each axis) stays below a threshold to the end of the run; ships that never get there are
   counted as such, never given a time;
-* NEES: the fleet mean of consistency/nees (the filter's 15 or 21 states) and nees_mis (the 3
-  misalignment states) against the two-sided chi-square band of the mean of N consistent ships.
+* NEES: the fleet mean of consistency/nees and nees_mis (the 3 misalignment states) against the
+  two-sided chi-square band of the mean of N consistent ships. The filter has 15 states, 6 more
+  with the flexure's (run.json transfer[i]["flexure_states"]) and 3 more with the master's
+  velocity error (["master_states"], absent in older runs: none); the kernel's NEES
+  (kernels/estimator.py `nees`) leaves out the states of zero variance (the master's down velocity
+  error of a vertical channel held to the truth, a flexure axis of model sigma 0), so its degrees
+  of freedom at each ship and epoch are the states whose stored sigma there is > 0
+  (`state_dof`).
 
 Pure numpy (scipy for the chi-square quantiles) over the store; the pages that draw them:
 pages/transfer.py. The per-ship times go to transfer_<slave>.csv (`write_accuracy_csv`)."""
@@ -19,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleetins.engine.physics.channels import transfer_channels
 from fleetins.engine.store import atomic_file
 
 from .stored import scenario_of
@@ -30,11 +37,11 @@ THRESHOLDS = (("1 arcmin", ARCMIN, "1arcmin"), ("1 mrad", MRAD, "1mrad"))
 PARTS = ("norm",) + AXES  # the norm over the three axes, then each axis
 LEVEL = 0.99  # two-sided chi-square band
 TRANSIENT_S = 60.0  # "after the first minute"
-RIGID_STATES, FLEXURE_STATES = 15, 21
 
 
 def slaves(run) -> list[dict]:
-    """run.json's `transfer`: [{"name", "flexure_states"}, ...] ([] for a run without slaves)."""
+    """run.json's `transfer`: [{"name", "flexure_states", "master_states"}, ...] ([] for a run
+    without slaves; "master_states" absent in runs from before those states: False)."""
     return list(run.meta.get("transfer") or ())
 
 
@@ -51,8 +58,62 @@ def slave_spec(run, name: str):
     return next((s for s in spec.slaves if s.name == name), None), spec
 
 
-def state_count(flexure_states: bool) -> int:
-    return FLEXURE_STATES if flexure_states else RIGID_STATES
+def state_names(slave: dict) -> tuple[str, ...]:
+    """The filter's states of one slave (run.json's entry), in state order, by the names of their
+    sigma channels (transfer/NAME/sigma/...): att, vel, gyro_bias, accel_bias, mis, then flex and
+    flex_rate with the flexure states, then master_vel with the master's."""
+    chans = transfer_channels(bool(slave["flexure_states"]), bool(slave.get("master_states")))
+    return tuple(c.name for c in chans if c.group == "sigma")
+
+
+def state_count(slave: dict) -> int:
+    """The number of the filter's states: 15, + 6 (flexure), + 3 (master's velocity error)."""
+    return len(state_names(slave))
+
+
+def _positive_sigmas(run, slave: dict) -> dict:
+    """{state: (ships, epochs) bool, its stored sigma > 0}, kept with the run."""
+    name = slave["name"]
+    cache = getattr(run, "__dict__", None)
+    key = ("_fleetins_transfer_positive", name)
+    if cache is not None and key in cache:
+        return cache[key]
+    positive = {s: read(run, name, f"sigma/{s}") > 0.0 for s in state_names(slave)}  # nan: False
+    if cache is not None:
+        cache[key] = positive
+    return positive
+
+
+def state_dof(run, slave: dict) -> np.ndarray:
+    """(ships, epochs) the degrees of freedom of the kernel's NEES: the filter's states whose
+    stored sigma is > 0 at that ship and epoch (kernels/estimator.py `nees` leaves out a state of
+    zero variance; a non-finite sigma counts as zero there too)."""
+    return sum(p.astype(np.int64) for p in _positive_sigmas(run, slave).values())
+
+
+def zero_variance_states(run, slave: dict) -> tuple[str, ...]:
+    """The filter's states whose stored sigma is not > 0 at some ship and epoch after t = 0 (at
+    any epoch where none is after t = 0), in state order."""
+    t = np.asarray(run.t, dtype=np.float64)
+    after = t > 0 if np.any(t > 0) else np.ones(t.shape, dtype=bool)
+    return tuple(s for s, p in _positive_sigmas(run, slave).items() if not p[:, after].all())
+
+
+def dof_summary(t: np.ndarray, dof: np.ndarray) -> dict:
+    """The dof of a (ships, epochs) array in words' terms: "single" the one count of every ship at
+    every epoch after t = 0 (None where it varies; all epochs where none is after t = 0), "range"
+    (min, max) over those, "t0" the range at t = 0 (None where no epoch is at 0)."""
+    t = np.asarray(t, dtype=np.float64)
+    dof = np.asarray(dof)
+    after = t > 0
+    sel = dof[:, after] if after.any() else dof
+    lo, hi = (int(sel.min()), int(sel.max())) if sel.size else (0, 0)
+    zero = dof[:, t == 0]
+    return {
+        "single": lo if lo == hi and sel.size else None,
+        "range": (lo, hi),
+        "t0": (int(zero.min()), int(zero.max())) if zero.size else None,
+    }
 
 
 def read(run, name: str, path: str) -> np.ndarray:
@@ -196,19 +257,22 @@ def misalignment_statistics(run, name: str, errors: np.ndarray | None = None) ->
 
 
 # -- NEES -----------------------------------------------------------------------------------------
-def chi2_band(ships, dof: int, level: float = LEVEL):
+def chi2_band(ships, dof, level: float = LEVEL):
     """Two-sided `level` band of the mean of `ships` independent chi-square(dof) values: the sum is
     chi-square(ships x dof), so its quantiles over the ships. `ships` a count (floats returned) or
-    an array of counts (arrays); nan where it is below 1."""
+    an array of counts (arrays); nan where it is below 1. `dof` a count or, per entry of `ships`,
+    the mean dof of those ships (chi-square values of different dof d_i sum to chi-square of the
+    sum of the d_i)."""
     from scipy.stats import chi2
 
     n = np.asarray(ships, dtype=np.float64)
+    d = np.asarray(dof, dtype=np.float64)
     tail = 0.5 * (1.0 - level)
+    ok = (n >= 1) & (d > 0)
+    total = np.where(ok, np.maximum(n, 1) * np.where(d > 0, d, 1.0), 1.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        lo = np.where(n >= 1, chi2.ppf(tail, np.maximum(n, 1) * dof) / np.maximum(n, 1), np.nan)
-        hi = np.where(
-            n >= 1, chi2.ppf(1.0 - tail, np.maximum(n, 1) * dof) / np.maximum(n, 1), np.nan
-        )
+        lo = np.where(ok, chi2.ppf(tail, total) / np.maximum(n, 1), np.nan)
+        hi = np.where(ok, chi2.ppf(1.0 - tail, total) / np.maximum(n, 1), np.nan)
     if lo.ndim == 0:
         return float(lo), float(hi)
     return lo, hi
@@ -238,33 +302,53 @@ def band_fractions(t: np.ndarray, mean: np.ndarray, lo, hi, after: float) -> dic
     return out
 
 
-def nees_statistics(run, name: str, flexure_states: bool, level: float = LEVEL) -> dict:
-    """The fleet-mean NEES of one slave over its filter's states ("nees") and its 3 misalignment
-    states ("nees_mis"): at each epoch the mean over the ships whose NEES is finite there
-    ("ships_at", (epochs,)), with the band of that many ships ("lo_at", "hi_at"; "lo", "hi" that of
-    the whole fleet), and the epochs inside it in the first minute and after it. "nonfinite": the
-    (ship, epoch) values left out, "nonfinite_t": the epochs they are at."""
+def nees_statistics(run, slave: dict, level: float = LEVEL) -> dict:
+    """The fleet-mean NEES of one slave (run.json's entry) over its filter's states ("nees") and its
+    3 misalignment states ("nees_mis"): at each epoch the mean over the ships whose NEES is finite
+    there ("ships_at", (epochs,)), with the band of that many ships and their dof ("lo_at",
+    "hi_at"; "dof_at" their mean dof), and the epochs inside it in the first minute and after it.
+    nees's dof per ship and epoch: `state_dof` ("dof" the one count after t = 0, None where it
+    varies; "dof_range", "dof_t0": `dof_summary`); "lo", "hi": the band of the whole fleet at the
+    last epoch ("dof_last" its ships' mean dof). "states": the filter's state count.
+    "nonfinite": the (ship, epoch) values left out, "nonfinite_t": the epochs they are at."""
+    name = slave["name"]
+    t = np.asarray(run.t, dtype=np.float64)
     out = {}
-    for key, dof in (("nees", state_count(flexure_states)), ("nees_mis", 3)):
+    for key in ("nees", "nees_mis"):
         nees = read(run, name, f"consistency/{key}")
+        if key == "nees":
+            dof = np.broadcast_to(state_dof(run, slave), nees.shape)
+            states = state_count(slave)
+        else:
+            dof = np.full(nees.shape, 3, dtype=np.int64)
+            states = 3
         finite = np.isfinite(nees)
         n_at = finite.sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = np.where(n_at > 0, np.where(finite, nees, 0.0).sum(axis=0) / n_at, np.nan)
-        lo_at, hi_at = chi2_band(n_at, dof, level)
-        lo, hi = chi2_band(nees.shape[0], dof, level)
+            dof_at = np.where(n_at > 0, np.where(finite, dof, 0).sum(axis=0) / n_at, np.nan)
+        lo_at, hi_at = chi2_band(n_at, dof_at, level)
+        last = dof[:, -1] if dof.shape[1] else np.zeros(0)
+        dof_last = float(np.mean(last)) if last.size else float("nan")
+        lo, hi = chi2_band(nees.shape[0], dof_last if last.size else 0.0, level)
+        summary = dof_summary(t, dof)
         out[key] = {
             "mean": mean,
             "lo": lo,
             "hi": hi,
             "lo_at": lo_at,
             "hi_at": hi_at,
-            "dof": dof,
+            "dof": summary["single"],
+            "dof_range": summary["range"],
+            "dof_t0": summary["t0"],
+            "dof_at": dof_at,
+            "dof_last": dof_last,
+            "states": states,
             "ships": int(nees.shape[0]),
             "ships_at": n_at,
             "nonfinite": int((~finite).sum()),
-            "nonfinite_t": np.asarray(run.t)[~finite.all(axis=0)],
-            "bands": band_fractions(run.t, mean, lo_at, hi_at, TRANSIENT_S),
+            "nonfinite_t": t[~finite.all(axis=0)],
+            "bands": band_fractions(t, mean, lo_at, hi_at, TRANSIENT_S),
         }
     return out
 

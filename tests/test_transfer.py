@@ -413,3 +413,23 @@ def test_slave_true_increments_integrate_to_its_flexed_attitude(tmp_path):
     # measured: 7.2e-10 rad (with the flexure; 3.6e-14 on a rigid deck)
     assert np.abs(angle).max() < 2e-9, (np.abs(angle).max(), flexure_step)
     assert flexure_step > 1e-6
+
+
+def test_a_sweep_with_transfer_is_refused_in_one_line():
+    text = SHIP.format(
+        duration="10 s",
+        ships=4,
+        motion="",
+        master="",
+        matching="velocity",
+        master_kind="perfect",
+        v_noise="0.01 m/s",
+        a_noise="0.1 mrad",
+        mounting="1 deg",
+        static="0 arcmin",
+        slave="",
+    )
+    text += '[sweep]\nkey = "transfer.matching"\nvalues = ["velocity", "velocity+attitude"]\n'
+    with pytest.raises(ScenarioError) as exc:
+        parse_scenario(text, "swept.toml")
+    assert exc.value.key == "sweep" and "not supported" in str(exc.value)

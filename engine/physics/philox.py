@@ -29,6 +29,7 @@ DOMAIN_SENSOR_PROCESS = DOMAINS["sensor_process"]
 DOMAIN_SEA_PHASE = DOMAINS["sea_phase"]
 DOMAIN_AIDING_NOISE = DOMAINS["aiding"]
 DOMAIN_INITIAL_ERROR = DOMAINS["initial_error"]
+DOMAIN_TRANSFER = DOMAINS["transfer"]
 
 
 def _words(a: np.ndarray, n: int) -> list[np.ndarray]:

@@ -72,6 +72,13 @@ def _sweep_scenario(data: dict, path: str, text: str, overrides: Overrides) -> S
     and the Sweep."""
     root = Table(data, "", ROOT)
     sweep = root.table("sweep")
+    if "transfer" in data:
+        # the transfer pages and each slave's store layout are the fleet's whole: a sweep would
+        # pool its values into one misalignment curve
+        raise Invalid(
+            "sweep",
+            "a [sweep] with [transfer] is not supported yet: run one scenario file per value",
+        )
     keys, listed = sweeps.read_keys(sweep, ROOT.allowed())
     values = sweeps.read_values(sweep, keys, listed)
     ships = sweeps.read_ships(sweep, root.table("fleet"), len(values), overrides.ships)

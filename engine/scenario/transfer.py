@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from . import keys as k
 from .aiding import rate_interval
+from .estimator import _flat
 from .imu import ACCEL, GYRO, GRADES, SensorSpec, read_sensor
 from .keys import Invalid, Table
 
@@ -555,11 +556,3 @@ def transfer_warnings(spec: TransferSpec, fields: dict) -> list[tuple[str, str]]
             )
         )
     return out
-
-
-def _flat(value):
-    for v in value:
-        if isinstance(v, (tuple, list)):
-            yield from v
-        else:
-            yield v

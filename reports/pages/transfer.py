@@ -15,6 +15,12 @@ MASTER_WORDS = {
     "ins": "the master INS (its errors reach the slave)",
     "perfect": "a perfect master (the truth of the master point)",
 }
+MATCHING_WORDS = {
+    "velocity": "velocity matching (the lever-arm compensated velocity)",
+    "velocity+attitude": "velocity-plus-attitude matching",
+    "velocity+rate": "velocity-plus-angular-rate matching (the slave's body rate against the "
+    "master's)",
+}
 
 
 def log_axes(ax) -> None:
@@ -25,19 +31,81 @@ def log_axes(ax) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
 
 
-def _vec(values, scale: float, unit: str) -> str:
+def _vec(values, scale: float, unit: str, digits: int = 3, axes: str = "") -> str:
+    """Three values as one 'per axis' or as a tuple (then followed by `axes`, as "N, E, D")."""
     values = [v / scale for v in values]
+    unit = f" {unit}" if unit else ""
     if all(v == values[0] for v in values):
-        return f"{values[0]:.3g} {unit} per axis"
-    return "(" + ", ".join(f"{v:.3g}" for v in values) + f") {unit}"
+        return f"{values[0]:.{digits}g}{unit} per axis"
+    return (
+        "("
+        + ", ".join(f"{v:.{digits}g}" for v in values)
+        + f"){unit}"
+        + (f" {axes}" if axes else "")
+    )
+
+
+def _range(lo: int, hi: int) -> str:
+    return f"{lo}" if lo == hi else f"{lo} to {hi}"
+
+
+def dof_words(st: dict) -> str:
+    """The NEES's degrees of freedom of `nees_statistics`' "nees": the one count after t = 0, or
+    its range."""
+    return f"{st['dof']}" if st["dof"] is not None else _range(*st["dof_range"])
+
+
+def flexure_words(spec, modelled: bool) -> list[str]:
+    """What the world's dynamic flexure has (the Gauss-Markov part, the sea-driven bend about y)
+    and what the filter models of it."""
+    flex = spec.flexure
+    world = []
+    if flex is not None and flex.gauss_markov:
+        world.append(
+            f"Gauss-Markov {_vec(flex.sigma, tr.ARCMIN, 'arcmin')}, correlation time "
+            f"{_vec(flex.correlation_time, 1.0, 's')}"
+        )
+    if flex is not None and flex.sea_sigma > 0.0:
+        world.append(f"a sea-driven bend about y of {flex.sea_sigma / tr.ARCMIN:.3g} arcmin rms")
+    elif flex is not None and flex.bending_stiffness > 0.0:
+        world.append(
+            f"a sea-driven bend about y from the hull's bending stiffness (EI "
+            f"{flex.bending_stiffness:.3g} N m^2)"
+        )
+    words = [("dynamic flexure: " + ", plus ".join(world)) if world else "no dynamic flexure"]
+    if modelled and flex is not None:
+        sigma, w0, zeta = flex.model()
+        words.append(
+            f"the filter's flexure model (6 states, second-order Gauss-Markov): sigma "
+            f"{_vec(sigma, tr.ARCMIN, 'arcmin')}, w0 {_vec(w0, 1.0, 'rad/s')}, zeta "
+            f"{_vec(zeta, 1.0, '', 2)}"
+        )
+    elif world:
+        words.append("the flexure not modelled by the filter (no flexure states)")
+    return words
+
+
+def master_state_words(transfer) -> str:
+    """The master's velocity error as filter states ("" where it is white noise)."""
+    if transfer is None or not transfer.master_states:
+        return ""
+    return (
+        "; the master's velocity error modelled by 3 first-order Gauss-Markov states (sigma "
+        f"{_vec(transfer.master_velocity_sigma, 1e-3, 'mm/s', axes='N, E, D')}, correlation time "
+        f"{transfer.master_velocity_correlation_time:g} s)"
+    )
 
 
 def header(fig, run, slave: dict, what: str) -> float:
-    """Title (slave, matching, master) and the slave's configuration; returns the y below it."""
+    """Title (slave, matching, master, states) and the slave's configuration; returns the y below
+    it."""
     name = slave["name"]
     spec, transfer = tr.slave_spec(run, name)
     matching = transfer.matching if transfer is not None else "n/a"
     master = transfer.master if transfer is not None else "n/a"
+    states = tr.state_count(slave)
+    dof = tr.dof_summary(run.t, tr.state_dof(run, slave))
+    nonzero = f"{dof['single']}" if dof["single"] is not None else _range(*dof["range"])
     plain(
         fig,
         0.05,
@@ -51,13 +119,15 @@ def header(fig, run, slave: dict, what: str) -> float:
         0.05,
         0.945,
         f"{matching} matching · master: {master} · {plural(run.ships, 'ship')} · "
-        f"{tr.state_count(bool(slave['flexure_states']))} filter states",
+        f"{plural(states, 'filter state')}"
+        + ("" if nonzero == f"{states}" else f", {nonzero} of nonzero variance"),
         fontsize=9,
         color="0.25",
     )
     link = (
-        f"Link: {matching} matching every {transfer.interval:g} s from "
-        f"{MASTER_WORDS.get(master, master)}."
+        f"Link: {MATCHING_WORDS.get(matching, matching + ' matching')} every "
+        f"{transfer.interval:g} s from {MASTER_WORDS.get(master, master)}"
+        f"{master_state_words(transfer)}."
         if transfer is not None
         else "The stored scenario has no [transfer] table."
     )
@@ -67,15 +137,7 @@ def header(fig, run, slave: dict, what: str) -> float:
         words.append(f"mounting misalignment {_vec(spec.mounting_sigma, DEG, 'deg')} (1 sigma)")
         if any(spec.static_flexure):
             words.append(f"static flexure {_vec(spec.static_flexure, tr.ARCMIN, 'arcmin')}")
-        flex = spec.flexure
-        if flex is not None and any(flex.sigma):
-            words.append(
-                f"deck flexure {_vec(flex.sigma, tr.ARCMIN, 'arcmin')}, correlation time "
-                f"{_vec(flex.correlation_time, 1.0, 's')}, "
-                + ("modelled by 6 filter states" if spec.flexure_states else "not modelled")
-            )
-        else:
-            words.append("no dynamic flexure")
+        words += flexure_words(spec, bool(slave["flexure_states"]))
     slave_words = (" Slave: " + "; ".join(words) + ".") if words else ""
     return paragraph(fig, 0.05, 0.93, link + slave_words, width=118)
 
@@ -251,38 +313,72 @@ def nonfinite_words(ns: dict) -> str:
 
 
 def master_words(run) -> str:
-    """For a master "ins": the master's own errors beside what the filter is told of them ("" for
-    a perfect master)."""
+    """For a master "ins": the master's own errors beside what the filter is told of them (its
+    velocity error as white noise or as Gauss-Markov states, its attitude error in the attitude
+    rows or only in the start, its gyro noise in the rate rows); "" for a perfect master."""
     values = tr.master_note_values(run)
     spec = scenario_of(run).transfer
     if values is None or spec is None:
         return ""
-    told_v = max(
-        np.hypot(a, b) for a, b in zip(spec.link_velocity_noise[:2], spec.master_velocity_sigma[:2])
-    )
-    told_a = max(
-        np.hypot(a, b) for a, b in zip(spec.link_attitude_noise, spec.master_attitude_sigma)
-    )
     arcsec = tr.ARCMIN / 60.0
+    link_v = max(spec.link_velocity_noise[:2])
+    if spec.master_states:
+        told_v = max(spec.master_velocity_sigma[:2])
+        told = "the sigma of those states"
+        velocity = (
+            "the master's velocity error as 3 first-order Gauss-Markov states (sigma "
+            f"{_vec(spec.master_velocity_sigma, 1.0, 'm/s', axes='N, E, D')}, correlation time "
+            f"{spec.master_velocity_correlation_time:g} s"
+            + (
+                "; an axis of sigma 0 has no variance and no part in the NEES"
+                if min(spec.master_velocity_sigma) <= 0.0
+                else ""
+            )
+            + f"), with the link's noise ({link_v:.3g} m/s per horizontal axis) as white "
+            "measurement noise"
+        )
+    else:
+        told_v = max(
+            np.hypot(a, b)
+            for a, b in zip(spec.link_velocity_noise[:2], spec.master_velocity_sigma[:2])
+        )
+        told = "what the filter is told"
+        velocity = (
+            "the master's velocity error only as white measurement noise, no states "
+            f"({told_v:.3g} m/s per horizontal axis, link noise and master_velocity_sigma)"
+        )
+    if spec.matching == "velocity+attitude":
+        told_a = max(
+            np.hypot(a, b) for a, b in zip(spec.link_attitude_noise, spec.master_attitude_sigma)
+        )
+        attitude = (
+            "its attitude error as white noise of the attitude rows, no states "
+            f"({told_a / arcsec:.3g} arcsec per axis, link noise and master_attitude_sigma)"
+        )
+    else:
+        attitude = (
+            "its attitude error, without attitude rows, only in the start's attitude variance, "
+            "no states (the slave starts from the master's attitude: master_attitude_sigma "
+            f"{max(spec.master_attitude_sigma) / arcsec:.3g} arcsec)"
+        )
+    parts = [velocity, attitude]
+    if spec.matching == "velocity+rate":
+        parts.append(
+            "its gyro's white noise in the rate rows' noise (with the slave's), no states for its "
+            "gyro bias"
+        )
     text = (
         "The master is the ship's INS: the slave is aligned to its solution, so the true errors "
-        "of the slave's states (against the truth) carry the master's own errors, which the filter "
-        f"has no states for and is told only as white measurement noise ({told_v:.3g} m/s per "
-        "horizontal velocity axis"
-        + (
-            f", {told_a / arcsec:.3g} arcsec per attitude axis"
-            if spec.matching == "velocity+attitude"
-            else ""
-        )
-        + f", link noise and master_*_sigma). The master's own error at t = {run.t[-1]:g} s, "
+        "of the slave's states (against the truth) carry the master's own errors. The filter "
+        "models " + "; ".join(parts) + f". The master's own error at t = {run.t[-1]:g} s, "
         f"fleet RMS: velocity {values['vel_n']:.3g} m/s north, {values['vel_e']:.3g} m/s east; "
         f"attitude {values['att_n'] / arcsec:.3g}, {values['att_e'] / arcsec:.3g}, "
         f"{values['att_d'] / arcsec:.3g} arcsec (N, E, D)."
     )
     if max(values["vel_n"], values["vel_e"]) > 3 * told_v:
         text += (
-            " That velocity error is more than 3 x what the filter is told: a NEES above the band "
-            "then includes that mismatch of the tuning."
+            f" That velocity error is more than 3 x {told}: a NEES above the band then includes "
+            "that mismatch of the tuning."
         )
     return text
 
@@ -315,18 +411,43 @@ def transient_words(run, slave: dict, ns: dict) -> str:
 
 
 def nees_page(fig, run, slave: dict) -> bool:
-    name = slave["name"]
-    ns = tr.nees_statistics(run, name, bool(slave["flexure_states"]))
+    ns = tr.nees_statistics(run, slave)
     y = header(fig, run, slave, "consistency (NEES)")
-    n, dof = ns["nees"]["ships"], ns["nees"]["dof"]
+    st = ns["nees"]
+    n, states = st["ships"], st["states"]
+    dof = dof_words(st)
+    zero = tr.zero_variance_states(run, slave)
+    rule = (
+        f"over its states of nonzero variance (nees: of its {plural(states, 'state')} the "
+        "kernel's NEES leaves out those whose variance is 0"
+        + (f", here {', '.join(zero)}" if zero else ", here none")
+        + ": dof = the count of states whose stored sigma is > 0, "
+        + (
+            f"{dof} at every ship and epoch after t = 0"
+            if st["dof"] is not None
+            else f"from {dof} over the ships and epochs after t = 0, each epoch's band that of "
+            "the sum of its ships' dof"
+        )
+        + (
+            f", {_range(*st['dof_t0'])} at t = 0"
+            if st["dof_t0"] is not None and st["dof_t0"] != st["dof_range"]
+            else ""
+        )
+        + ")"
+    )
+    fleet = (
+        f"dof {dof}"
+        if st["dof"] is not None
+        else f"at t = {run.t[-1]:g} s, dof {st['dof_last']:.4g} on average over the ships"
+    )
     text = (
-        "NEES = e^T P^-1 e per ship and epoch (e: the true error of the filter's states), over "
-        f"its {dof} states (nees) and over its 3 misalignment states (nees_mis, their 3 x 3 block "
+        "NEES = e^T P^-1 e per ship and epoch (e: the true error of the filter's states), "
+        f"{rule} and over its 3 misalignment states (nees_mis, their 3 x 3 block "
         f"of P), averaged over {plural(n, 'ship')}. A consistent filter's fleet mean lies in the "
         f"two-sided {100 * tr.LEVEL:g}% chi-square band of the mean of {n} (chi-square of "
         f"{n} x dof degrees of freedom, divided by {n}) at each epoch with probability "
         f"{tr.LEVEL:g}: "
-        f"nees [{ns['nees']['lo']:.4g}, {ns['nees']['hi']:.4g}] (dof {dof}), nees_mis "
+        f"nees [{st['lo']:.4g}, {st['hi']:.4g}] ({fleet}), nees_mis "
         f"[{ns['nees_mis']['lo']:.4g}, {ns['nees_mis']['hi']:.4g}] (dof 3). "
         + " ".join(_band_words(k, ns[k]) for k in ("nees", "nees_mis"))
     )
@@ -346,7 +467,10 @@ def nees_page(fig, run, slave: dict) -> bool:
         ax.fill_between(
             t, st["lo_at"], st["hi_at"], color="0.85", lw=0, label=f"{100 * tr.LEVEL:g}% band"
         )
-        ax.axhline(st["dof"], color="0.4", lw=0.8, label=f"dof = {st['dof']}")
+        if st["dof"] is not None:
+            ax.axhline(st["dof"], color="0.4", lw=0.8, label=f"dof = {st['dof']}")
+        else:
+            ax.plot(t, st["dof_at"], color="0.4", lw=0.8, label="dof (mean of the ships)")
         ax.plot(t, st["mean"], color="tab:red", lw=1.0, label=f"fleet-mean {key}")
         shown = np.concatenate(
             [st["mean"][np.isfinite(st["mean"])], [v for v in (st["lo"], st["hi"]) if v > 0]]
@@ -354,8 +478,13 @@ def nees_page(fig, run, slave: dict) -> bool:
         if shown.size and shown.min() > 0 and shown.max() / shown.min() > 20:  # wide: log scale
             ax.set_yscale("log")
         ab = st["bands"]["after"]
+        states = (
+            f"{plural(st['states'], 'state')}, dof {dof_words(st)}"
+            if key == "nees" and dof_words(st) != f"{st['states']}"
+            else f"{plural(st['states'], 'state')}"
+        )
         ax.set_title(
-            f"{key}: {st['dof']} states"
+            f"{key}: {states}"
             + (
                 f"; after the first minute {100 * ab['fraction']:.1f}% of the epochs inside"
                 if ab["epochs"]
