@@ -14,7 +14,7 @@ import time
 from .devices import cpu_threads, load_kernels
 from .fleet import PROFILE_INTERVAL, Fleet, truth_mode
 from .physics.draws import sensor_term_fields
-from .physics.channels import N_OUTPUT_CHANNELS, aided_channels
+from .physics.channels import N_OUTPUT_CHANNELS, aided_channels, transfer_channels
 from .scenario import Scenario
 from .store import SENSOR_FIELDS
 
@@ -24,10 +24,19 @@ CALIBRATION_STEPS = 1000
 
 def store_estimate(sc: Scenario, record_imu=()) -> int:
     """Bytes of a run's arrays before compression (Blosc LZ4 saves 1.4x-2.5x on the stored
-    channels): the epoch channels, the sensor constants, the recorded increments and the truth
-    profile."""
+    channels): the epoch channels (the slaves' too), the sensor constants, the recorded increments
+    (and transfer data) and the truth profile."""
     aided = len(aided_channels(sc.filter.scale_factor_states)) if sc.aided else 0
-    channels = sc.ships * sc.epochs * (N_OUTPUT_CHANNELS + aided)
+    slaves = 0
+    if sc.transfer is not None:  # each slave's block, and its recorded data (engine/store.py)
+        t = sc.transfer
+        slaves = sum(len(transfer_channels(s.flexure_states, t.master_states)) for s in t.slaves)
+        record_imu_transfer = len(record_imu) * (
+            (sc.steps // t.every + 1) * 13 + len(t.slaves) * sc.steps * 18
+        )
+    else:
+        record_imu_transfer = 0
+    channels = sc.ships * sc.epochs * (N_OUTPUT_CHANNELS + aided + slaves)
     sensors = sc.ships * (
         3 * len(SENSOR_FIELDS)
         + sum(math.prod(shape) for shape, _ in sensor_term_fields(sc).values())
@@ -36,7 +45,7 @@ def store_estimate(sc: Scenario, record_imu=()) -> int:
     profile = (int(sc.duration / PROFILE_INTERVAL) + 1) * 16 * (
         1 + (len(sc.sweep.labels) if sc.sweep else 0)
     ) + sc.epochs
-    return 8 * (channels + sensors + imu + profile)
+    return 8 * (channels + sensors + imu + record_imu_transfer + profile)
 
 
 def estimate_seconds(sc: Scenario, truth: str = "auto") -> dict:
