@@ -16,6 +16,11 @@ truth.
   of freedom at each ship and epoch are the states whose stored sigma there is > 0
   (`state_dof`).
 
+A sweep run ([sweep] in the scenario) never pools its values: every statistic is computed over one
+value's ship block at a time (`value_runs`: a view of the run that holds that block's ships and its
+value's own scenario), the pages drawn per slave and value, and transfer_<slave>.csv gets a
+`sweep_value` column.
+
 Pure numpy (scipy for the chi-square quantiles) over the store; the pages that draw them:
 pages/transfer.py. The per-ship times go to transfer_<slave>.csv (`write_accuracy_csv`)."""
 
@@ -47,6 +52,47 @@ def slaves(run) -> list[dict]:
 
 def has_transfer(run) -> bool:
     return bool(slaves(run))
+
+
+class ValueRun:
+    """One sweep value's ships [ship0, ship1) of a run, read as a run of its own by the statistics
+    and pages here: `read` gives that block's rows (the ship axis first), `meta` is the run's with
+    the value's own scenario and no sweep, `t` the run's epochs; `index`, `label`, `count` (values
+    in the sweep) and `keys` (the swept keys) name the value."""
+
+    def __init__(self, run, index: int):
+        sweep = run.meta["sweep"]
+        self.run, self.index = run, index
+        self.ship0, self.ship1 = (int(v) for v in sweep["ranges"][index])
+        self.label = str(sweep["labels"][index])
+        self.count = len(sweep["labels"])
+        self.keys = tuple(map(str, sweep["keys"]))
+        self.t = run.t
+        self.epochs = getattr(run, "epochs", len(run.t))
+        self.ships = self.ship1 - self.ship0
+        self.path = getattr(run, "path", None)
+        meta = {k: v for k, v in run.meta.items() if k != "sweep"}
+        blocks = sweep.get("scenarios") or ()
+        if index < len(blocks):
+            meta["scenario"] = {**run.meta["scenario"], **blocks[index]}
+        self.meta = meta
+
+    def read(self, path: str, selection=Ellipsis) -> np.ndarray:
+        rows = slice(self.ship0, self.ship1)
+        if selection is Ellipsis:
+            return self.run.read(path, rows)
+        sel = selection if isinstance(selection, tuple) else (selection,)
+        if sel and sel[0] == slice(None):
+            return self.run.read(path, (rows,) + sel[1:])
+        return np.asarray(self.run.read(path, rows))[sel]
+
+
+def value_runs(run) -> list:
+    """[run] for a run without a sweep, else one ValueRun per swept value, in value order."""
+    sweep = run.meta.get("sweep")
+    if not sweep:
+        return [run]
+    return [ValueRun(run, i) for i in range(len(sweep["labels"]))]
 
 
 def slave_spec(run, name: str):
@@ -210,13 +256,21 @@ def accuracy_columns(acc: Accuracy) -> dict:
 def write_accuracy_csv(path, run, name: str, acc: Accuracy | None = None) -> None:
     """transfer_<name>.csv: a header row of column names with their units (generate.py's CSV
     conventions), then one row per ship, values as the shortest text that reads back to the same
-    float64: ship; t_<threshold>_<part>_s (threshold 1arcmin or 1mrad, part norm, x, y or z) the
-    first epoch time in s from which that |error/mis| stays below the threshold to the end of the
-    run, nan where it does not within the run; nonfinite 0/1."""
-    acc = accuracy(run, name) if acc is None else acc
-    columns = accuracy_columns(acc)
+    float64: for a sweep run first sweep_value (the value's index in run.json sweep.labels, each
+    value's times over its own ships); ship; t_<threshold>_<part>_s (threshold 1arcmin or 1mrad,
+    part norm, x, y or z) the first epoch time in s from which that |error/mis| stays below the
+    threshold to the end of the run, nan where it does not within the run; nonfinite 0/1."""
+    if run.meta.get("sweep") and acc is None:
+        parts = []
+        for view in value_runs(run):
+            cols = accuracy_columns(accuracy(view, name))
+            cols["ship"] = cols["ship"] + view.ship0
+            parts.append({"sweep_value": np.full(view.ships, view.index), **cols})
+        columns = {n: np.concatenate([p[n] for p in parts]) for n in parts[0]}
+    else:
+        columns = accuracy_columns(accuracy(run, name) if acc is None else acc)
     names = list(columns)
-    ints = {"ship", "nonfinite"}
+    ints = {"sweep_value", "ship", "nonfinite"}
     cells = [
         np.asarray(columns[n]).astype(np.int64 if n in ints else np.float64).tolist() for n in names
     ]

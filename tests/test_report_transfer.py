@@ -486,3 +486,63 @@ def test_a_transfer_run_has_its_pages_csv_and_a_clean_layout(tmp_path, monkeypat
                     expected = run.t[k]
                 value = float(row[f"t_{tag}_{part}_s"])
                 assert value == expected or (math.isnan(value) and math.isnan(expected))
+
+
+def test_a_sweep_run_has_the_pages_of_each_value_over_its_own_ships(tmp_path, monkeypatch):
+    pypdf = pytest.importorskip("pypdf")
+    text = SMALL + '[sweep]\nkey = "transfer.matching"\nvalues = ["velocity", "velocity+attitude"]'
+    sc = parse_scenario(text, "transfer-sweep.toml", duration="20 s")
+    assert sc.sweep.ships_per_value == 4
+    run_dir = tmp_path / "run"
+    runner.run_fleet(sc, run_dir, device="cpu", progress=False)
+    found, names = [], []
+
+    def inspect(name, fig):
+        names.append(name)
+        found.extend(faults(name, fig))
+
+    monkeypatch.setattr(pdf_mod, "write_pdf", functools.partial(pdf_mod.write_pdf, inspect=inspect))
+    result = generate_report(run_dir, tmp_path / "report", progress=False, log=lambda m: None)
+    assert not found, "\n".join(found)
+    assert [n for n in names if n.startswith("transfer_")] == [
+        f"transfer_{k}_page_aircraft_value{i}"
+        for i in range(2)
+        for k in ("misalignment", "accuracy", "nees")
+    ]
+    text = " ".join(
+        " ".join(p.extract_text().split()) for p in pypdf.PdfReader(result["pdf"]).pages
+    )
+    assert "misalignment · value 1 of 2" in text and "(NEES) · value 2 of 2" in text
+    assert "transfer.matching = velocity, ships 0 to 3 alone" in text
+    assert "transfer.matching = velocity+attitude, ships 4 to 7 alone" in text
+    assert "velocity matching · master: perfect · 4 ships" in text
+    assert "velocity+attitude matching · master: perfect · 4 ships" in text
+
+    # each value's statistics are those of its own ships: the view reads its block alone
+    run = load_run(run_dir)
+    views = tr.value_runs(run)
+    assert [(v.ship0, v.ship1, v.label) for v in views] == [
+        (0, 4, "velocity"),
+        (4, 8, "velocity+attitude"),
+    ]
+    err = run.read("transfer/aircraft/error/mis_x")
+    sig = run.read("transfer/aircraft/sigma/mis_x")
+    for v in views:
+        st = tr.misalignment_statistics(v, "aircraft")
+        block = err[v.ship0 : v.ship1]
+        np.testing.assert_array_equal(st["x"]["rms"], np.sqrt(np.mean(block**2, axis=0)))
+        np.testing.assert_array_equal(st["x"]["sigma"], np.median(sig[v.ship0 : v.ship1], axis=0))
+        assert stored.scenario_of(v).transfer.matching == v.label
+    # attitude matching finds the heading misalignment: its sigma ends below velocity matching's
+    assert np.median(sig[4:, -1]) < np.median(sig[:4, -1])
+    with open(result["transfer_aircraft_csv"]) as f:
+        rows = list(csv.DictReader(f))
+    assert [(int(r["sweep_value"]), int(r["ship"])) for r in rows] == [
+        (s // 4, s) for s in range(8)
+    ]
+    for v in views:
+        acc = tr.accuracy(v, "aircraft")
+        for k, row in enumerate(rows[v.ship0 : v.ship1]):
+            value = float(row["t_1mrad_norm_s"])
+            expected = acc.times[("1 mrad", "norm")][k]
+            assert value == expected or (math.isnan(value) and math.isnan(expected))

@@ -415,7 +415,7 @@ def test_slave_true_increments_integrate_to_its_flexed_attitude(tmp_path):
     assert flexure_step > 1e-6
 
 
-def test_a_sweep_with_transfer_is_refused_in_one_line():
+def _swept(sweep: str, slave: str = "") -> str:
     text = SHIP.format(
         duration="10 s",
         ships=4,
@@ -427,9 +427,36 @@ def test_a_sweep_with_transfer_is_refused_in_one_line():
         a_noise="0.1 mrad",
         mounting="1 deg",
         static="0 arcmin",
-        slave="",
+        slave=slave,
     )
-    text += '[sweep]\nkey = "transfer.matching"\nvalues = ["velocity", "velocity+attitude"]\n'
+    return text + sweep
+
+
+def test_a_sweep_over_the_matching_gives_each_block_its_matching():
+    sc = parse_scenario(
+        _swept('[sweep]\nkey = "transfer.matching"\nvalues = ["velocity", "velocity+attitude"]\n'),
+        "swept.toml",
+    )
+    blocks = sc.sweep.scenarios
+    assert [b.transfer.matching for b in blocks] == ["velocity", "velocity+attitude"]
+    assert sc.sweep.ships_per_value == 2
+    assert sc.for_ships(2, 4).transfer.attitude_matching
+    assert not sc.for_ships(0, 2).transfer.attitude_matching
+
+
+def test_a_sweep_that_changes_the_slaves_store_layout_is_refused_naming_the_key():
+    text = _swept(
+        '[sweep]\nkey = "transfer.slave[0].flexure_states"\nvalues = ["on", "off"]\n', FLEXURE
+    )
     with pytest.raises(ScenarioError) as exc:
         parse_scenario(text, "swept.toml")
-    assert exc.value.key == "sweep" and "not supported" in str(exc.value)
+    message = str(exc.value)
+    assert exc.value.key == "sweep.key" and "\n" not in message
+    assert 'transfer.slave[0].flexure_states = "off"' in message
+    assert "flexure states off against on" in message and "store layout" in message
+    # the same sweep without flexure changes nothing the store holds (no flexure to model)
+    sc = parse_scenario(
+        _swept('[sweep]\nkey = "transfer.slave[0].flexure_states"\nvalues = ["on", "off"]\n'),
+        "swept.toml",
+    )
+    assert [b.transfer.slaves[0].flexure_states for b in sc.sweep.scenarios] == [False, False]

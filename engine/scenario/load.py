@@ -69,16 +69,10 @@ def parse_scenario(
 def _sweep_scenario(data: dict, path: str, text: str, overrides: Overrides) -> Scenario:
     """A scenario with a [sweep]: every value's block parsed as the file with that value written in
     (so each value is validated as the file's own would be); the result has the first block's fields
-    and the Sweep."""
+    and the Sweep. With [transfer], every value keeps the first one's store layout
+    (`_same_transfer_layout`)."""
     root = Table(data, "", ROOT)
     sweep = root.table("sweep")
-    if "transfer" in data:
-        # the transfer pages and each slave's store layout are the fleet's whole: a sweep would
-        # pool its values into one misalignment curve
-        raise Invalid(
-            "sweep",
-            "a [sweep] with [transfer] is not supported yet: run one scenario file per value",
-        )
     keys, listed = sweeps.read_keys(sweep, ROOT.allowed())
     values = sweeps.read_values(sweep, keys, listed)
     ships = sweeps.read_ships(sweep, root.table("fleet"), len(values), overrides.ships)
@@ -95,8 +89,60 @@ def _sweep_scenario(data: dict, path: str, text: str, overrides: Overrides) -> S
         except Invalid as err:
             raise sweeps.block_error(err, sweep, keys, listed, value, i) from None
         blocks.append(Scenario(path=path, text=text, **fields))
+    if blocks[0].transfer is not None:
+        _same_transfer_layout(blocks, sweep, keys, values)
     numeric, dimension = sweeps.numeric(keys, values)
     found = sweeps.Sweep(
         keys, values, sweeps.labels(values), numeric, dimension, ships // len(values), tuple(blocks)
     )
     return dataclasses.replace(blocks[0], sweep=found)
+
+
+def transfer_layout(sc: Scenario) -> tuple:
+    """What a [transfer] scenario's store holds of its slaves, one run.json for every ship: per
+    slave its name and flexure states, the master's velocity states, and the link interval in
+    updates (the recorded link messages)."""
+    t = sc.transfer
+    return (
+        tuple((s.name, s.flexure_states) for s in t.slaves),
+        t.master_states,
+        t.every,
+    )
+
+
+def _same_transfer_layout(blocks: list, sweep: Table, keys: tuple, values: tuple) -> None:
+    """Every value's slaves as the first value's (engine/runner.py writes one run.json "transfer"
+    for the fleet): else Invalid, one line naming the value and what differs, at sweep.key where
+    one key is swept (that key changes the layout), else at sweep.values[i]."""
+    names0, states0, every0 = transfer_layout(blocks[0])
+    for i, block in enumerate(blocks[1:], start=1):
+        names, states, every = transfer_layout(block)
+        if [n for n, _ in names] != [n for n, _ in names0]:
+            what = (
+                f"slaves {', '.join(n for n, _ in names)} against "
+                f"{', '.join(n for n, _ in names0)} in sweep.values[0]"
+            )
+        elif names != names0:
+            j = next(j for j, (a, b) in enumerate(zip(names, names0)) if a != b)
+            what = (
+                f"transfer.slave[{j}] flexure states {'on' if names[j][1] else 'off'} against "
+                f"{'on' if names0[j][1] else 'off'} in sweep.values[0]"
+            )
+        elif states != states0:
+            what = (
+                f"the master's velocity error states {'on' if states else 'off'} against "
+                f"{'on' if states0 else 'off'} in sweep.values[0]"
+            )
+        elif every != every0:
+            what = (
+                f"a link interval of {block.transfer.interval:g} s against "
+                f"{blocks[0].transfer.interval:g} s in sweep.values[0]"
+            )
+        else:
+            continue
+        written = ", ".join(f"{key} = {sweeps._shown(v)}" for key, v in zip(keys, values[i]))
+        raise Invalid(
+            sweep.child("key") if len(keys) == 1 else f"{sweep.child('values')}[{i}]",
+            f"{written} gives {what}: every value of a sweep with [transfer] must keep the "
+            "slaves' store layout (their names, flexure states, the master's states, link rate)",
+        )

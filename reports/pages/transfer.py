@@ -1,6 +1,8 @@
 """The transfer-alignment pages, three per slave (reports/transfer.py's statistics): the
 misalignment left after the estimate against the filter's sigma, the time each ship takes to reach
-1 arcmin and 1 mrad for good, and the fleet NEES against its chi-square band."""
+1 arcmin and 1 mrad for good, and the fleet NEES against its chi-square band. A sweep run has the
+three per slave and swept value, each over that value's ships alone (tr.value_runs), for the first
+MAX_SWEEP_VALUES values (transfer_<slave>.csv holds every value's)."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ MATCHING_WORDS = {
     "velocity+rate": "velocity-plus-angular-rate matching (the slave's body rate against the "
     "master's)",
 }
+MAX_SWEEP_VALUES = 8  # a sweep run: the values with pages of their own (the first ones)
 
 
 def log_axes(ax) -> None:
@@ -106,13 +109,21 @@ def header(fig, run, slave: dict, what: str) -> float:
     states = tr.state_count(slave)
     dof = tr.dof_summary(run.t, tr.state_dof(run, slave))
     nonzero = f"{dof['single']}" if dof["single"] is not None else _range(*dof["range"])
+    value = getattr(run, "label", None)  # a sweep value's ships (tr.ValueRun)
     plain(
         fig,
         0.05,
         0.965,
-        f"Transfer alignment of slave '{name}': {what}",
+        f"Transfer alignment of slave '{name}': {what}"
+        + (f" · value {run.index + 1} of {run.count}" if value is not None else ""),
         fontsize=13,
         weight="bold",
+    )
+    swept = (
+        f"Sweep value {run.index + 1} of {run.count}: {', '.join(run.keys)} = {value}, ships "
+        f"{run.ship0} to {run.ship1 - 1} alone (every statistic here is over this value's ships). "
+        if value is not None
+        else ""
     )
     plain(
         fig,
@@ -139,7 +150,7 @@ def header(fig, run, slave: dict, what: str) -> float:
             words.append(f"static flexure {_vec(spec.static_flexure, tr.ARCMIN, 'arcmin')}")
         words += flexure_words(spec, bool(slave["flexure_states"]))
     slave_words = (" Slave: " + "; ".join(words) + ".") if words else ""
-    return paragraph(fig, 0.05, 0.93, link + slave_words, width=118)
+    return paragraph(fig, 0.05, 0.93, swept + link + slave_words, width=118)
 
 
 def misalignment_page(fig, run, slave: dict) -> bool:
@@ -502,18 +513,22 @@ def nees_page(fig, run, slave: dict) -> bool:
 
 
 def transfer_pages(run) -> list:
-    """Three pages per slave, in the order of the scenario's slaves ([] without slaves)."""
+    """Three pages per slave, in the order of the scenario's slaves ([] without slaves); a sweep
+    run's three per slave and value (the first MAX_SWEEP_VALUES), each over that value's ships."""
     pages = []
+    views = tr.value_runs(run)[:MAX_SWEEP_VALUES]
     for slave in tr.slaves(run):
-        for kind, draw in (
-            ("misalignment", misalignment_page),
-            ("accuracy", accuracy_page),
-            ("nees", nees_page),
-        ):
+        for view in views:
+            tag = f"_value{view.index}" if view is not run else ""
+            for kind, draw in (
+                ("misalignment", misalignment_page),
+                ("accuracy", accuracy_page),
+                ("nees", nees_page),
+            ):
 
-            def page(fig, run, stats=None, slave=slave, draw=draw) -> bool:
-                return draw(fig, run, slave)
+                def page(fig, run, stats=None, slave=slave, draw=draw, view=view) -> bool:
+                    return draw(fig, view, slave)
 
-            page.__name__ = f"transfer_{kind}_page_{slave['name']}"
-            pages.append(page)
+                page.__name__ = f"transfer_{kind}_page_{slave['name']}{tag}"
+                pages.append(page)
     return pages
