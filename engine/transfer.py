@@ -14,8 +14,9 @@ from .errors import RunError
 from .physics.channels import TRANSFER_ROWS, transfer_channels
 from .physics.choices import Algorithm
 from .physics.draws import ship_ids
+from .store import TRANSFER_LINK_COLUMNS
 
-LINK_SENT = 13  # kernels/fleet.py LINK_SENT: the columns a message carries (the rest: truth)
+LINK_SENT = len(TRANSFER_LINK_COLUMNS)  # the columns a message carries (kernels/fleet.py LINK_SENT)
 
 
 class Slave:
@@ -36,7 +37,7 @@ class Slave:
         )
         self.motion = slave_motion(self.scenario, fleet.dispersion, fleet.device)
         self.model = build_transfer_model(sc, spec)
-        self.arrays = slave_arrays(fleet.ships, self.full, fleet.device)
+        self.arrays = slave_arrays(fleet.ships, fleet.device)
         self.kernel = transfer_kernels_for(sc)[s]
         load_kernel(self.kernel, fleet.device)
         self.rows = len(transfer_channels(spec.flexure_states, sc.transfer.master_states))
@@ -162,6 +163,7 @@ def replay_transfer(sc, slave_name: str, link: np.ndarray, dtheta: np.ndarray, d
     data, epoch 0 the start."""
     wp = warp()
     from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
+    from fleetins.kernels.fleet import LINK_WIDTH
     from fleetins.kernels.transfer import TransferReplayInput, transfer_replay_kernel
 
     if sc.transfer is None:
@@ -188,7 +190,7 @@ def replay_transfer(sc, slave_name: str, link: np.ndarray, dtheta: np.ndarray, d
     chans = transfer_channels(spec.flexure_states, sc.transfer.master_states)
     with wp.ScopedDevice("cpu"):
         inp = TransferReplayInput()
-        full = np.zeros((ships, link.shape[1], 16))  # kernels/fleet.py LINK_WIDTH (no truth)
+        full = np.zeros((ships, link.shape[1], LINK_WIDTH))  # the unsent truth columns: 0
         full[:, :, :LINK_SENT] = link
         inp.link = wp.array(np.ascontiguousarray(full.transpose(1, 2, 0)), dtype=wp.float64)
         inp.dtheta = wp.array(dtheta, dtype=wp.float64)

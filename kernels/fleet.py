@@ -199,7 +199,7 @@ def record_increments(
 # rate w_ib^b, in this order (kernels/transfer.py reads it); then, not sent, the master's true
 # velocity error without the link's noise (the truth a slave filter's master-error states are
 # judged against)
-LINK_SENT = 13
+LINK_SENT = 13  # engine/store.py TRANSFER_LINK_COLUMNS, asserted in tests/test_transfer.py
 LINK_WIDTH = 16
 LINK_LAT, LINK_VEL, LINK_Q, LINK_RATE, LINK_TRUE_VEL_ERROR = 0, 3, 6, 10, 13
 LINK_NOISE_STREAM = wp.constant(stream_word("link_noise"))

@@ -115,6 +115,7 @@ from .imu import (
     sense_full,
     ship_constants,
     term_constants,
+    zero3,
 )
 from .sea_flexure import SeaFlexure, sea_flexure_at
 from .strapdown import UPDATES, NavState, without_residues
@@ -232,11 +233,6 @@ class SlaveArrays:
 
 
 @wp.func
-def zero3():
-    return wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-
-
-@wp.func
 def right_jacobian_times(theta: wp.vec3d, rate: wp.vec3d):
     """J_r(theta) rate, with R(theta)^T dR/dt = [J_r theta' x]: J_r = I - a [theta x] + b [theta
     x]^2, a = (1 - cos t) / t^2, b = (t - sin t) / t^3 (series below 0.01 rad)."""
@@ -332,8 +328,7 @@ def flexure_part(
 def ned_turn(p: EarthPoint, d_ned: wp.vec3d):
     """delta: the NED frame at a point d_ned (N, E, D metres) away turned against this one's,
     C_b^n(there) = (I - [delta x]) C_b^n(here) (the transport rate's geometry)."""
-    east = d_ned[1] * p.inv_r_normal
-    return wp.vec3d(east, -d_ned[0] * p.inv_r_meridian, -east * p.sin_lat * p.sec_lat)
+    return transport_rate_ned(p, d_ned)  # the same geometry: a displacement for a velocity
 
 
 @wp.func
@@ -375,13 +370,16 @@ def slave_increment(
     b: TruthNode,
     dtheta: wp.vec3d,
     dv: wp.vec3d,
+    fw_a: wp.vec3d,
+    ff_a: wp.vec3d,
+    fw_b: wp.vec3d,
+    ff_b: wp.vec3d,
 ):
     """The slave's exact increments over one sub-interval [a, b] of the rigid truth at its point
-    (module docstring): C_c^T times the rigid increments (with `rigid_fix`, trapezoidal: its terms
-    are 1e-6 of the whole and smooth) plus the flexure's part by quadrature."""
+    (module docstring): C_c^T times the rigid increments (with `rigid_fix` of the two nodes,
+    fw_*, ff_*, each node's computed once by the caller; trapezoidal: its terms are 1e-6 of the
+    whole and smooth) plus the flexure's part by quadrature."""
     CcT = wp.transpose(Cc)
-    fw_a, ff_a = rigid_fix(a, w.arm)
-    fw_b, ff_b = rigid_fix(b, w.arm)
     half_h = wp.float64(0.5) * h
     out_dtheta = CcT * (dtheta + (fw_a + fw_b) * half_h)
     out_dv = CcT * (dv + (ff_a + ff_b) * half_h)
@@ -1129,6 +1127,8 @@ def _transfer_advance(v: TransferVariant):
         Cc = dcm_from_quat(qc)
         knot_every = wp.int64(world.flexure.knot_every)
         sum_dv = ts.sum_dv
+        # the rigid-body correction at the update's start node (the last update's end node)
+        fw0, ff0 = rigid_fix(st.node, world.arm)
         for j in range(n_steps):
             step = step0 + wp.int64(j)
             tau = wp.float64(0.0)
@@ -1138,6 +1138,8 @@ def _transfer_advance(v: TransferVariant):
                 tau = wp.float64(step - fs.knot * knot_every) * cfg.dt
             u = wp.static(true_update)(motion, i, st, step, hs)
             t0 = wp.float64(step) * cfg.dt
+            fw1, ff1 = rigid_fix(u.first.state.node, world.arm)
+            fw2, ff2 = rigid_fix(u.second.state.node, world.arm)
             dtheta1, dv1 = slave_increment(
                 world,
                 Cc,
@@ -1150,6 +1152,10 @@ def _transfer_advance(v: TransferVariant):
                 u.first.state.node,
                 u.first.dtheta,
                 u.first.dv,
+                fw0,
+                ff0,
+                fw1,
+                ff1,
             )
             dtheta2, dv2 = slave_increment(
                 world,
@@ -1163,7 +1169,13 @@ def _transfer_advance(v: TransferVariant):
                 u.second.state.node,
                 u.second.dtheta,
                 u.second.dv,
+                fw1,
+                ff1,
+                fw2,
+                ff2,
             )
+            fw0 = fw2
+            ff0 = ff2
             true_inc = Increments()
             true_inc.dtheta1 = dtheta1
             true_inc.dtheta2 = dtheta2
@@ -1200,11 +1212,7 @@ def _transfer_advance(v: TransferVariant):
                 sum_dv = zero3()
             if (j + 1) % cfg.output_every == 0:
                 truth = slave_truth(world, Cc, qc, st, fs, i, tau + cfg.dt, t0 + cfg.dt)
-                gb = consts.gyro_bias
-                ab = consts.accel_bias
-                if wp.static(full):
-                    gb = gb + sensor.gyro_gm + sensor.gyro_rw
-                    ab = ab + sensor.accel_gm + sensor.accel_rw
+                gb, ab = true_biases(world, i, sensor, wp.static(int(full)))
                 write_transfer_epoch(
                     out,
                     row0,

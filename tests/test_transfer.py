@@ -460,3 +460,14 @@ def test_a_sweep_that_changes_the_slaves_store_layout_is_refused_naming_the_key(
         "swept.toml",
     )
     assert [b.transfer.slaves[0].flexure_states for b in sc.sweep.scenarios] == [False, False]
+
+
+def test_one_message_layout():
+    """The link's columns as the kernels write them and as the store and the export name them."""
+    from fleetins.engine.store import TRANSFER_LINK_COLUMNS
+    from fleetins.kernels import fleet
+
+    assert fleet.LINK_SENT == len(TRANSFER_LINK_COLUMNS) == fleet.LINK_TRUE_VEL_ERROR
+    assert TRANSFER_LINK_COLUMNS[fleet.LINK_VEL] == "vel_n_m_s"
+    assert TRANSFER_LINK_COLUMNS[fleet.LINK_Q] == "q_x"
+    assert TRANSFER_LINK_COLUMNS[fleet.LINK_RATE] == "w_ib_x_rad_s"

@@ -17,6 +17,7 @@ from ..physics.sensor_model import uses_full_model
 from ..scenario import Scenario
 from ..scenario.estimator import bias_drift, initial_bias_sigma
 from ..scenario.transfer import SlaveSpec
+from .config import wp_vec
 from .imu import build_imu
 from .motion import build_motion
 
@@ -121,11 +122,6 @@ def slave_motion(ssc: Scenario, dispersion: dict, device: str):
     return build_motion(ssc, dispersion, device)
 
 
-def _vec(values) -> object:
-    wp = warp()
-    return wp.vec3d(*(float(v) for v in values))
-
-
 def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     """What the slave's filter assumes: the configured sensor terms (as the aided filter's
     defaults: engine/scenario/estimator.py), the link and master errors, the mounting and the
@@ -138,63 +134,63 @@ def build_transfer_model(sc: Scenario, slave: SlaveSpec):
     n = N_FLEX if slave.flexure_states else N_RIGID
     m.mv = n if t.master_states else 0
     m.n_states = n + (3 if t.master_states else 0)
-    m.mv_phi, m.mv_qd, m.p0_mv = 0.0, _vec((0.0, 0.0, 0.0)), _vec((0.0, 0.0, 0.0))
+    m.mv_phi, m.mv_qd, m.p0_mv = 0.0, wp_vec((0.0, 0.0, 0.0)), wp_vec((0.0, 0.0, 0.0))
     if t.master_states:
         phi = float(np.exp(-t.interval / t.master_velocity_correlation_time))
         var = np.square(t.master_velocity_sigma)
         m.mv_phi = phi
-        m.mv_qd = _vec(var * (1.0 - phi * phi))  # the exact discrete first-order process
-        m.p0_mv = _vec(var)
+        m.mv_qd = wp_vec(var * (1.0 - phi * phi))  # the exact discrete first-order process
+        m.p0_mv = wp_vec(var)
     m.attitude = int(t.attitude_matching)
     m.rate = int(t.rate_matching)
     m.link_every = t.every
     m.link_dt = t.interval
-    m.lever = _vec(slave.lever_arm)
+    m.lever = wp_vec(slave.lever_arm)
     m.arm_factor = float(slave.arm_factor)
     r_vel, r_att = t.measurement_variances()
-    m.r_vel = _vec(r_vel)
-    m.r_att = _vec(r_att)
+    m.r_vel = wp_vec(r_vel)
+    m.r_att = wp_vec(r_att)
     # the rate at the end of an update from its two half-increments, (3 dtheta2 - dtheta1) / dt:
     # white noise of variance (9 + 1) N^2 (dt / 2) / dt^2 = 5 N^2 / dt per gyro, slave and master
     master_noise = np.zeros(3) if t.master == "perfect" else np.square(sc.gyro.noise_density)
-    m.r_rate = _vec(5.0 * (np.square(slave.gyro.noise_density) + master_noise) / sc.dt)
-    m.q_gyro = _vec(np.square(slave.gyro.noise_density))
-    m.q_accel = _vec(np.square(slave.accel.noise_density))
-    m.q_gyro_bias = _vec(np.square(bias_drift(slave.gyro)))
-    m.q_accel_bias = _vec(np.square(bias_drift(slave.accel)))
+    m.r_rate = wp_vec(5.0 * (np.square(slave.gyro.noise_density) + master_noise) / sc.dt)
+    m.q_gyro = wp_vec(np.square(slave.gyro.noise_density))
+    m.q_accel = wp_vec(np.square(slave.accel.noise_density))
+    m.q_gyro_bias = wp_vec(np.square(bias_drift(slave.gyro)))
+    m.q_accel_bias = wp_vec(np.square(bias_drift(slave.accel)))
     # the start's attitude error is B (mu + theta) to first order; the closed-loop corrections of
     # mu and phi compose (rotation vectors) at second order, |mu|^2 / 2, an independent part the
     # linear model cannot carry: a direction the motion never observes (the vertical on a calm
     # straight course) would otherwise keep a variance of rounding against a true error of
     # arcminutes
     linearisation = (0.5 * float(np.sum(np.square(slave.mounting_sigma)))) ** 2
-    m.p0_att = _vec(
+    m.p0_att = wp_vec(
         np.square(t.link_attitude_noise) + np.square(t.master_attitude_sigma) + linearisation
     )
-    m.p0_vel = _vec(np.square(t.link_velocity_noise) + np.square(t.initial_velocity_sigma))
-    m.p0_gyro_bias = _vec(np.square(initial_bias_sigma(slave.gyro)))
-    m.p0_accel_bias = _vec(np.square(initial_bias_sigma(slave.accel)))
-    m.p0_mis = _vec(np.square(slave.mounting_sigma))
+    m.p0_vel = wp_vec(np.square(t.link_velocity_noise) + np.square(t.initial_velocity_sigma))
+    m.p0_gyro_bias = wp_vec(np.square(initial_bias_sigma(slave.gyro)))
+    m.p0_accel_bias = wp_vec(np.square(initial_bias_sigma(slave.accel)))
+    m.p0_mis = wp_vec(np.square(slave.mounting_sigma))
     zero = (0.0, 0.0, 0.0)
     for name in ("p0_angle", "p0_rate", "f00", "f01", "f10", "f11", "qd00", "qd01", "qd11"):
-        setattr(m, name, _vec(zero))
+        setattr(m, name, wp_vec(zero))
     if slave.flexure.on and not slave.flexure_states:
         # an unmodelled Gauss-Markov flexure still enters the start (phi0, dv0) with its
         # stationary variance
         d = discretize(flexure_process(slave))
-        m.p0_angle = _vec(d.p_stat[:, 0, 0])
-        m.p0_rate = _vec(d.p_stat[:, 1, 1])
+        m.p0_angle = wp_vec(d.p_stat[:, 0, 0])
+        m.p0_rate = wp_vec(d.p_stat[:, 1, 1])
     if slave.flexure_states:
         d = discretize(flexure_model_process(slave, t.interval))
-        m.p0_angle = _vec(d.p_stat[:, 0, 0])
-        m.p0_rate = _vec(d.p_stat[:, 1, 1])
-        m.f00, m.f01 = _vec(d.phi[:, 0, 0]), _vec(d.phi[:, 0, 1])
-        m.f10, m.f11 = _vec(d.phi[:, 1, 0]), _vec(d.phi[:, 1, 1])
-        m.qd00, m.qd01, m.qd11 = _vec(d.qd[:, 0, 0]), _vec(d.qd[:, 0, 1]), _vec(d.qd[:, 1, 1])
+        m.p0_angle = wp_vec(d.p_stat[:, 0, 0])
+        m.p0_rate = wp_vec(d.p_stat[:, 1, 1])
+        m.f00, m.f01 = wp_vec(d.phi[:, 0, 0]), wp_vec(d.phi[:, 0, 1])
+        m.f10, m.f11 = wp_vec(d.phi[:, 1, 0]), wp_vec(d.phi[:, 1, 1])
+        m.qd00, m.qd01, m.qd11 = wp_vec(d.qd[:, 0, 0]), wp_vec(d.qd[:, 0, 1]), wp_vec(d.qd[:, 1, 1])
     return m
 
 
-def slave_arrays(n: int, full: bool, device: str):
+def slave_arrays(n: int, device: str):
     """A slave's carried state for n ships (kernels/transfer.py SlaveArrays)."""
     wp = warp()
     from fleetins.kernels.estimator import N_ENTRIES, FilterArrays, FilterState
